@@ -1,0 +1,284 @@
+"""Ground a PDDL domain and problem once, with Fast Downward's own parser and grounder.
+
+The result is a :class:`GroundTask`: fluent atoms numbered 0..n-1, and ground actions whose
+preconditions and effects are bitmasks over those atoms, so that a state is a Python ``int``.
+
+Uncertainty changes the initial state, not the actions. We therefore ground from the *union*
+initial state (the known facts plus every candidate fact of every uncertain entity). Relaxed
+reachability is monotone in the initial state, so the ground actions and fluent atoms found from
+the union cover every possible world. Predicates that hold candidate facts are forced to be
+fluent (a never-applicable action that adds them is added to the domain), because Fast Downward
+would otherwise treat a predicate no action changes (``person-at``) as static and evaluate it
+against the union state, which is true in no single world.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from fast_downward.translate import normalize, options as fd_options, pddl, pddl_parser
+from fast_downward.translate import instantiate as fd_instantiate
+
+from portal_service.errors import ProblemError
+
+NEVER_PREDICATE = "__portal_never"
+FLUENT_ACTION_PREFIX = "__portal_fluent_"
+
+_ATOM_RE = re.compile(r"^\(\s*([^\s()]+)((?:\s+[^\s()]+)*)\s*\)$")
+
+
+def parse_atom(text: str) -> tuple[str, tuple[str, ...]]:
+    """``"(at cup t1)"`` -> ``("at", ("cup", "t1"))``; names are lower-cased as PDDL is."""
+    match = _ATOM_RE.match(text.strip())
+    if not match:
+        raise ValueError(f"not a PDDL atom: {text!r} (expected e.g. '(at cup table1)')")
+    return match.group(1).lower(), tuple(a.lower() for a in match.group(2).split())
+
+
+def format_atom(predicate: str, args: Sequence[str]) -> str:
+    return "(" + " ".join((predicate, *args)) + ")"
+
+
+def fd_atom_name(atom: pddl.Atom) -> str:
+    return format_atom(atom.predicate, atom.args)
+
+
+@dataclass(frozen=True)
+class GroundAction:
+    """One ground action; preconditions and effects are bitmasks over the fluent atoms."""
+
+    index: int
+    name: str  # "(move c1 c2)", as Fast Downward writes it in a plan
+    schema: str
+    args: tuple[str, ...]
+    pre: int
+    pre_neg: int
+    add: int
+    delete: int
+
+    def applicable(self, state: int) -> bool:
+        return state & self.pre == self.pre and not state & self.pre_neg
+
+    def apply(self, state: int) -> int:
+        return (state & ~self.delete) | self.add
+
+
+@dataclass(frozen=True)
+class Schema:
+    """What the uncertainty file may refer to: an action schema's parameter names and types."""
+
+    name: str
+    parameters: tuple[tuple[str, str], ...]  # (?c, cell)
+
+
+@dataclass
+class GroundTask:
+    domain_path: str
+    problem_path: str
+    domain_name: str
+    atoms: tuple[str, ...]  # fluent atoms, "(at cup t1)"; bit i is atoms[i]
+    atom_index: dict[str, int]
+    static_facts: frozenset[str]  # atoms true in every state (needed to write PDDL problems)
+    actions: tuple[GroundAction, ...]
+    action_index: dict[str, int]
+    goal_pos: int
+    goal_neg: int
+    known_init: int  # fluent atoms true in problem.pddl's :init
+    objects: dict[str, str]  # object -> type
+    type_objects: dict[str, tuple[str, ...]]  # type (and supertypes) -> objects
+    predicates: dict[str, tuple[str, ...]]  # predicate -> argument types
+    schemas: dict[str, Schema]
+    requirements: tuple[str, ...] = field(default=())
+
+    @property
+    def n_atoms(self) -> int:
+        return len(self.atoms)
+
+    def is_goal(self, state: int) -> bool:
+        return state & self.goal_pos == self.goal_pos and not state & self.goal_neg
+
+    def atoms_of(self, state: int) -> list[str]:
+        """The true fluent atoms of a state, in bit order."""
+        out = []
+        while state:
+            low = state & -state
+            out.append(self.atoms[low.bit_length() - 1])
+            state ^= low
+        return out
+
+    def state_of(self, atoms: Iterable[str]) -> int:
+        state = 0
+        for atom in atoms:
+            state |= 1 << self.atom_index[atom]
+        return state
+
+
+# Fast Downward keeps its translator options in a module global; every entry point sets them.
+# Unreachable facts must be kept: reachability is computed from the union initial state, and a
+# value unreachable from it (an uncertain atom being false) is reachable in some world.
+TRANSLATOR_OPTIONS = ("--keep-unreachable-facts",)
+
+
+def set_translator_options(domain_path: Path | str, problem_path: Path | str) -> None:
+    fd_options.set_options([str(domain_path), str(problem_path), *TRANSLATOR_OPTIONS])
+
+
+def _parse(domain_path: Path, problem_path: Path) -> pddl.Task:
+    for path in (domain_path, problem_path):
+        if not path.is_file():
+            raise ProblemError(path, "file not found")
+    sink = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+            return pddl_parser.open(str(domain_path), str(problem_path))
+    except pddl_parser.ParseError as exc:
+        text = " ".join(str(exc).split())
+        # Fast Downward says which of the two files it could not parse.
+        culprit = problem_path if "problem file" in text and "domain file" not in text else domain_path
+        if "Could not parse problem" in text:
+            culprit = problem_path
+        text = re.sub(r"^Error: Could not parse (domain|problem) file: \S+ Reason: ", "", text)
+        raise ProblemError(culprit, f"invalid PDDL: {text}") from None
+    except SystemExit as exc:  # the parser exits on unreadable files
+        raise ProblemError(domain_path, " ".join(str(exc).split())) from None
+    except (AssertionError, KeyError, ValueError, TypeError, AttributeError, IndexError) as exc:
+        raise ProblemError(problem_path, f"invalid PDDL: {type(exc).__name__}: {exc}") from None
+
+
+def _check_supported(task: pddl.Task, domain_path: Path) -> None:
+    if task.axioms:
+        raise ProblemError(domain_path, "derived predicates (:derived) are not supported")
+    for action in task.actions:
+        for effect in action.effects:
+            if not isinstance(effect.condition, pddl.Truth):
+                raise ProblemError(
+                    domain_path, f"action {action.name}: conditional effects (when) are not supported"
+                )
+
+
+def _force_fluent(task: pddl.Task, predicates: Iterable[str]) -> None:
+    """Add a never-applicable action adding each predicate, so the grounder keeps it fluent."""
+    task.predicates.append(pddl.Predicate(NEVER_PREDICATE, []))
+    by_name = {p.name: p for p in task.predicates}
+    for name in sorted(set(predicates)):
+        pred = by_name[name]
+        params = [pddl.TypedObject(f"?x{i}", arg.type_name) for i, arg in enumerate(pred.arguments)]
+        effect = pddl.Effect([], pddl.Truth(), pddl.Atom(name, [p.name for p in params]))
+        task.actions.append(
+            pddl.Action(FLUENT_ACTION_PREFIX + name, params, len(params),
+                        pddl.Atom(NEVER_PREDICATE, []), [effect], None)
+        )
+
+
+def load_fd_task(domain_path: str | Path, problem_path: str | Path) -> pddl.Task:
+    """Parse with Fast Downward's parser (unnormalized), checking only what we cannot support."""
+    domain_path, problem_path = Path(domain_path), Path(problem_path)
+    task = _parse(domain_path, problem_path)
+    _check_supported(task, domain_path)
+    return task
+
+
+def prepare_union_task(task: pddl.Task, union_atoms: Iterable[str], fluent_predicates: Iterable[str]) -> pddl.Task:
+    """Add the candidate facts to :init and force their predicates fluent (mutates ``task``)."""
+    present = {fd_atom_name(a) for a in task.init if isinstance(a, pddl.Atom)}
+    for text in union_atoms:
+        if text not in present:
+            pred, args = parse_atom(text)
+            task.init.append(pddl.Atom(pred, list(args)))
+            present.add(text)
+    _force_fluent(task, fluent_predicates)
+    return task
+
+
+def ground(domain_path: str | Path, problem_path: str | Path,
+           union_atoms: Sequence[str] = (), fluent_predicates: Sequence[str] = ()) -> GroundTask:
+    """Ground the task from the union initial state (see the module docstring)."""
+    domain_path, problem_path = Path(domain_path), Path(problem_path)
+    task = load_fd_task(domain_path, problem_path)
+    objects = {o.name: o.type_name for o in task.objects}
+    predicates = {p.name: tuple(a.type_name for a in p.arguments) for p in task.predicates}
+    schemas = {
+        a.name: Schema(a.name, tuple((p.name, p.type_name) for p in a.parameters)) for a in task.actions
+    }
+    type_objects = {t: tuple(sorted(objs)) for t, objs in
+                    fd_instantiate.get_objects_by_type(task.objects, task.types).items()}
+    # The parser adds (= o o) for every object; those are not facts a problem file states.
+    known_init_names = {fd_atom_name(a) for a in task.init if isinstance(a, pddl.Atom) and a.predicate != "="}
+    prepare_union_task(task, union_atoms, fluent_predicates)
+
+    set_translator_options(domain_path, problem_path)
+    sink = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+            normalize.normalize(task)
+            (_reachable, fluent_facts, fd_actions, goal_list, axioms, _params) = fd_instantiate.explore(task)
+    except (AssertionError, KeyError, ValueError, TypeError, AttributeError) as exc:
+        raise ProblemError(domain_path, f"grounding failed: {type(exc).__name__}: {exc}") from None
+    if axioms:
+        raise ProblemError(domain_path, "derived predicates are not supported")
+    if goal_list is None:
+        raise ProblemError(problem_path, "the goal contradicts facts that never change")
+
+    names = set()
+    for lit in fluent_facts:
+        names.add(fd_atom_name(lit))
+    for act in fd_actions:
+        for lit in act.precondition:
+            names.add(fd_atom_name(lit.positive() if lit.negated else lit))
+        for _cond, lit in act.add_effects + act.del_effects:
+            names.add(fd_atom_name(lit))
+    for lit in goal_list:
+        names.add(fd_atom_name(lit.positive() if lit.negated else lit))
+    names.discard(format_atom(NEVER_PREDICATE, ()))
+    atoms = tuple(sorted(names))
+    atom_index = {a: i for i, a in enumerate(atoms)}
+
+    actions: list[GroundAction] = []
+    action_index: dict[str, int] = {}
+    for act in sorted(fd_actions, key=lambda a: a.name):
+        schema, *args = act.name.strip("()").split()
+        if schema.startswith(FLUENT_ACTION_PREFIX):
+            continue
+        if act.name in action_index:
+            raise ProblemError(domain_path, f"action {schema}: disjunctive or quantified preconditions "
+                                            "that split one ground action are not supported")
+        pre = pre_neg = add = delete = 0
+        for lit in act.precondition:
+            if lit.negated:
+                pre_neg |= 1 << atom_index[fd_atom_name(lit.positive())]
+            else:
+                pre |= 1 << atom_index[fd_atom_name(lit)]
+        for _cond, lit in act.add_effects:
+            add |= 1 << atom_index[fd_atom_name(lit)]
+        for _cond, lit in act.del_effects:
+            delete |= 1 << atom_index[fd_atom_name(lit)]
+        ga = GroundAction(len(actions), act.name, schema, tuple(args), pre, pre_neg, add, delete & ~add)
+        action_index[act.name] = ga.index
+        actions.append(ga)
+
+    goal_pos = goal_neg = 0
+    for lit in goal_list:
+        if lit.negated:
+            goal_neg |= 1 << atom_index[fd_atom_name(lit.positive())]
+        else:
+            goal_pos |= 1 << atom_index[fd_atom_name(lit)]
+
+    known_init = 0
+    static = set()
+    for name in known_init_names:
+        if name in atom_index:
+            known_init |= 1 << atom_index[name]
+        else:
+            static.add(name)
+    return GroundTask(
+        domain_path=str(domain_path), problem_path=str(problem_path), domain_name=task.domain_name,
+        atoms=atoms, atom_index=atom_index, static_facts=frozenset(static), actions=tuple(actions),
+        action_index=action_index, goal_pos=goal_pos, goal_neg=goal_neg, known_init=known_init,
+        objects=objects, type_objects=type_objects, predicates=predicates, schemas=schemas,
+        requirements=tuple(task.requirements.requirements),
+    )

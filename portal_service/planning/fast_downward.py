@@ -1,0 +1,223 @@
+"""Fast Downward, wrapped once: the search binary and driver that ``up-fast-downward`` installs.
+
+A planning job is cheap because the task is translated to SAS+ once per problem
+(:class:`~portal_service.planning.determinize.SasTemplate`); each job swaps in the particle's
+initial state and runs only the compiled ``downward`` search, in its own temporary folder, with
+a time and memory limit. Plans are cached by determinized state. When the fast path cannot
+serve (the state does not fit the template, or its plan does not check out in the simulator),
+the job falls back to the full ``fast-downward.py`` driver on a written PDDL problem.
+
+"No plan exists" is a :class:`PlanStatus`, not an exception.
+"""
+
+from __future__ import annotations
+
+import enum
+import importlib.util
+import logging
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from pathlib import Path
+
+from portal_service.errors import PlannerError
+from portal_service.model.problem import Problem
+from portal_service.model.simulator import Simulator
+from portal_service.planning.determinize import FastPathUnavailable, SasTemplate, pddl_problem_text
+
+log = logging.getLogger(__name__)
+
+def _downward_root() -> Path:
+    # Located, not imported: importing up_fast_downward pulls in unified-planning, which we
+    # do not need; we use only the files it ships.
+    spec = importlib.util.find_spec("up_fast_downward")
+    if spec is None or not spec.submodule_search_locations:
+        raise PlannerError("up-fast-downward is not installed (pip install up-fast-downward)")
+    return Path(list(spec.submodule_search_locations)[0]) / "downward"
+
+
+DOWNWARD_ROOT = _downward_root()
+SEARCH_BINARY = DOWNWARD_ROOT / "builds" / "release" / "bin" / "downward"
+DRIVER = DOWNWARD_ROOT / "fast-downward.py"
+
+# Search configurations, as data (like Fast Downward's aliases).
+# "satisficing" (A* with the inadmissible FF heuristic) is the default: on sampled worlds of
+# office and elevator its plans were as short as A*/LM-cut's, about 4x faster (bench/planning_job.py
+# prints both). Plan length matters here: POrTAL inserts whole plans into its tree and FF-Replan
+# executes them, so a detour in a plan is a detour of the robot. "optimal" (A* with LM-cut)
+# guarantees shortest plans; the bounds and hindsight optimization use it.
+CONFIGS: dict[str, tuple[str, ...]] = {
+    "satisficing": ("--search", "astar(ff())"),
+    "optimal": ("--search", "astar(lmcut())"),
+}
+DEFAULT_CONFIG = "satisficing"
+
+
+class PlanStatus(enum.Enum):
+    PLAN = "plan"
+    UNSOLVABLE = "unsolvable"
+    TIMEOUT = "timeout"
+    ERROR = "error"
+
+
+# Exit codes of the search component and driver (Fast Downward's driver/returncodes.py).
+_EXIT_STATUS = {0: PlanStatus.PLAN, 10: PlanStatus.UNSOLVABLE, 11: PlanStatus.UNSOLVABLE,
+                12: PlanStatus.UNSOLVABLE, 23: PlanStatus.TIMEOUT, 24: PlanStatus.TIMEOUT,
+                21: PlanStatus.TIMEOUT}
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    status: PlanStatus
+    plan: tuple[int, ...] = ()  # ground action indices
+    search_time: float = 0.0  # wall seconds of the planner call (0 when cached)
+    cached: bool = False
+    path: str = "fast"  # "fast" (search only), "driver" (full fast-downward.py), "cache"
+    detail: str = ""
+
+    @property
+    def cost(self) -> int:
+        return len(self.plan)
+
+
+def _limit_memory(megabytes: int):
+    def apply() -> None:
+        limit = megabytes * 1024 * 1024
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    return apply
+
+
+class FastDownward:
+    """Plans for determinized particles of one problem. Not thread-safe: one per thread/process."""
+
+    def __init__(self, problem: Problem, config: str = DEFAULT_CONFIG, time_limit: float = 30.0,
+                 memory_limit_mb: int = 2048, cache_size: int = 200_000, fast_path: bool = True):
+        if config not in CONFIGS:
+            raise ValueError(f"unknown planner configuration {config!r} (choose from {', '.join(CONFIGS)})")
+        if not SEARCH_BINARY.is_file():
+            raise PlannerError(f"Fast Downward search binary not found at {SEARCH_BINARY}")
+        self.problem = problem
+        self.sim = Simulator(problem)
+        self.config = config
+        self.time_limit = time_limit
+        self.memory_limit_mb = memory_limit_mb
+        self.fast_path = fast_path
+        self._template: SasTemplate | None = None
+        self._cache: OrderedDict[int, PlanResult] = OrderedDict()
+        self._cache_size = cache_size
+        self.stats = {"calls": 0, "cache_hits": 0, "fast": 0, "driver": 0, "fallbacks": 0,
+                      "search_seconds": 0.0}
+
+    @property
+    def template(self) -> SasTemplate:
+        if self._template is None:
+            self._template = SasTemplate(self.problem)
+        return self._template
+
+    # ---- the one entry point ------------------------------------------------------------
+
+    def plan(self, state: int) -> PlanResult:
+        """A plan from ``state`` to the goal (cached by state)."""
+        self.stats["calls"] += 1
+        hit = self._cache.get(state)
+        if hit is not None:
+            self._cache.move_to_end(state)
+            self.stats["cache_hits"] += 1
+            return PlanResult(hit.status, hit.plan, 0.0, True, "cache", hit.detail)
+        if self.sim.is_goal(state):
+            result = PlanResult(PlanStatus.PLAN, (), 0.0, False, "fast")
+        else:
+            result = None
+            if self.fast_path:
+                try:
+                    result = self.plan_fast(state)
+                except FastPathUnavailable as exc:
+                    log.debug("fast path unavailable: %s", exc)
+                if result is not None and result.status is PlanStatus.PLAN and not self._valid(state, result.plan):
+                    log.warning("fast-path plan does not reach the goal in the simulator; using the driver")
+                    result = None
+                if result is None:
+                    self.stats["fallbacks"] += 1
+            if result is None:
+                result = self.plan_driver(state)
+        if result.status in (PlanStatus.PLAN, PlanStatus.UNSOLVABLE):
+            self._cache[state] = result
+            if len(self._cache) > self._cache_size:
+                self._cache.popitem(last=False)
+        return result
+
+    def _valid(self, state: int, plan: tuple[int, ...]) -> bool:
+        final, ok = self.sim.run_plan(state, list(plan))
+        return ok and self.sim.is_goal(final)
+
+    # ---- the fast path: search only, on the swapped SAS+ task ---------------------------
+
+    def plan_fast(self, state: int) -> PlanResult:
+        sas = self.template.sas_text(state)
+        with tempfile.TemporaryDirectory(prefix="portal-fd-") as tmp:
+            plan_file = Path(tmp) / "sas_plan"
+            cmd = [str(SEARCH_BINARY), *CONFIGS[self.config], "--internal-plan-file", str(plan_file)]
+            result = self._run(cmd, tmp, sas, plan_file)
+        self.stats["fast"] += 1
+        return PlanResult(result.status, result.plan, result.search_time, False, "fast", result.detail)
+
+    # ---- the full driver: translate + search from a written PDDL problem ----------------
+
+    def plan_driver(self, state: int) -> PlanResult:
+        with tempfile.TemporaryDirectory(prefix="portal-fd-") as tmp:
+            problem_file = Path(tmp) / "problem.pddl"
+            problem_file.write_text(pddl_problem_text(self.problem, state))
+            plan_file = Path(tmp) / "sas_plan"
+            cmd = [sys.executable, str(DRIVER), "--plan-file", str(plan_file),
+                   "--sas-file", str(Path(tmp) / "output.sas"),
+                   str(Path(self.problem.files.domain).resolve()), str(problem_file), *CONFIGS[self.config]]
+            result = self._run(cmd, tmp, None, plan_file)
+        self.stats["driver"] += 1
+        return PlanResult(result.status, result.plan, result.search_time, False, "driver", result.detail)
+
+    def _run(self, cmd: list[str], cwd: str, stdin: str | None, plan_file: Path) -> PlanResult:
+        log.debug("running %s", " ".join(cmd))
+        start = time.perf_counter()
+        try:
+            proc = subprocess.run(cmd, cwd=cwd, input=stdin, capture_output=True, text=True,
+                                  timeout=self.time_limit, preexec_fn=_limit_memory(self.memory_limit_mb))
+        except subprocess.TimeoutExpired:
+            elapsed = time.perf_counter() - start
+            self.stats["search_seconds"] += elapsed
+            return PlanResult(PlanStatus.TIMEOUT, (), elapsed, detail=f"over {self.time_limit}s")
+        except OSError as exc:
+            raise PlannerError(f"could not run {cmd[0]}: {exc}") from exc
+        elapsed = time.perf_counter() - start
+        self.stats["search_seconds"] += elapsed
+        status = _EXIT_STATUS.get(proc.returncode, PlanStatus.ERROR)
+        if status is not PlanStatus.PLAN:
+            tail = (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or [""])[-1]
+            return PlanResult(status, (), elapsed, detail=f"exit code {proc.returncode}: {tail}"[:300])
+        plan_path = plan_file if plan_file.exists() else Path(str(plan_file) + ".1")
+        if not plan_path.exists():
+            return PlanResult(PlanStatus.ERROR, (), elapsed, detail="planner wrote no plan file")
+        return PlanResult(PlanStatus.PLAN, self.parse_plan(plan_path.read_text()), elapsed)
+
+    def parse_plan(self, text: str) -> tuple[int, ...]:
+        index = self.problem.task.action_index
+        plan = []
+        for line in text.splitlines():
+            line = line.strip().lower()
+            if not line or line.startswith(";"):
+                continue
+            if line not in index:
+                raise PlannerError(f"plan names an unknown action {line!r}")
+            plan.append(index[line])
+        return tuple(plan)
+
+    def action_names(self, plan: tuple[int, ...]) -> list[str]:
+        return [self.problem.task.actions[a].name for a in plan]
+
+
+def planner_available() -> bool:
+    return SEARCH_BINARY.is_file() and os.access(SEARCH_BINARY, os.X_OK) and DRIVER.is_file()

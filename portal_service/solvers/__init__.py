@@ -1,0 +1,1 @@
+"""Online solvers: each offers ``act() -> (action, info)`` and ``update(action, observation)``."""

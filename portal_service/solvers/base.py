@@ -1,0 +1,97 @@
+"""What every online solver shares: the budget, the context it runs in, and its interface.
+
+A solver is built from a frozen settings dataclass (one documented field per hyperparameter)
+and a :class:`Context`; it owns its RNG, tree and caches, and offers
+
+- ``act() -> (action index, info dict)`` — plan from the current history and choose an action;
+- ``update(action, observation)`` — advance the history by the real action and observation.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from portal_service.model.belief import WorldFilter
+from portal_service.model.problem import Problem
+from portal_service.model.simulator import Simulator
+from portal_service.planning.fast_downward import PlanResult
+
+
+class PlanFn(Protocol):
+    """Determinize a particle and plan for it (Fast Downward in-process, or a worker pool)."""
+
+    def plan(self, state: int) -> PlanResult: ...
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Planning budget per action: seconds, or a fixed number of iterations (reproducible).
+
+    The first action gets ``first_action_factor`` times the budget: the paper's startup
+    allowance, in which the initial tree is built before the robot moves.
+    """
+
+    seconds: float | None = None
+    iterations: int | None = None
+    first_action_factor: float = 5.0
+
+    def __post_init__(self):
+        if (self.seconds is None) == (self.iterations is None):
+            raise ValueError("give exactly one of seconds or iterations")
+        if self.seconds is not None and self.seconds <= 0:
+            raise ValueError("seconds must be positive")
+        if self.iterations is not None and self.iterations < 1:
+            raise ValueError("iterations must be at least 1")
+
+    def start(self, first: bool) -> "BudgetClock":
+        factor = self.first_action_factor if first else 1.0
+        if self.seconds is not None:
+            return BudgetClock(deadline=time.perf_counter() + self.seconds * factor, iterations=None)
+        return BudgetClock(deadline=None, iterations=max(1, int(round(self.iterations * factor))))
+
+
+@dataclass
+class BudgetClock:
+    deadline: float | None
+    iterations: int | None
+    done: int = 0
+
+    def more(self) -> bool:
+        if self.iterations is not None:
+            return self.done < self.iterations
+        return time.perf_counter() < self.deadline
+
+    def tick(self) -> None:
+        self.done += 1
+
+
+@dataclass
+class Context:
+    """Everything a solver needs from the model layer, passed in explicitly."""
+
+    problem: Problem
+    simulator: Simulator
+    planner: PlanFn | None
+    rng: np.random.Generator
+
+    def world_filter(self) -> WorldFilter:
+        return WorldFilter(self.problem, self.simulator)
+
+
+def argmax_random(values: list[float], rng: np.random.Generator) -> int:
+    """Index of the largest value; ties broken by the solver's RNG (reproducible)."""
+    best = max(values)
+    ties = [i for i, v in enumerate(values) if v == best]
+    return ties[0] if len(ties) == 1 else ties[int(rng.integers(len(ties)))]
+
+
+class OnlineSolver(Protocol):
+    name: str
+
+    def act(self) -> tuple[int, dict]: ...
+
+    def update(self, action: int, observation: int) -> None: ...

@@ -1,0 +1,59 @@
+"""POrTAL transport layer: Zenoh keys, wire messages, sessions, MCAP recording.
+
+A thin layer: it knows nothing of the planners or the model.  See
+``PROTOCOL.md`` in this folder for the robot interface.
+
+Modules:
+
+* :mod:`.keys` -- key expressions ``portal/<robot>/...`` and name validation.
+* :mod:`.messages` -- msgpack wire format, validation, JSON twins, drop counts.
+* :mod:`.session` -- Zenoh options/config, sessions, router, liveliness roster.
+* :mod:`.pubsub` -- typed publisher/subscriber helpers.
+* :mod:`.recorder` / :mod:`.mcap_reader` -- MCAP recording and crash-safe reading.
+"""
+
+from .errors import MessageError, RecordingError, SessionError, TransportError, ZenohConfigError
+from .messages import (
+    MESSAGE_TYPES,
+    SCHEMA_VERSION,
+    Action,
+    DropCounter,
+    Event,
+    Message,
+    Observation,
+    PlanJob,
+    PlanResult,
+    RobotState,
+    SeqTracker,
+    SeqVerdict,
+    Stats,
+    decode,
+    decode_any,
+    json_schema,
+    to_json_dict,
+)
+
+__all__ = [
+    "TransportError",
+    "MessageError",
+    "ZenohConfigError",
+    "SessionError",
+    "RecordingError",
+    "SCHEMA_VERSION",
+    "MESSAGE_TYPES",
+    "Message",
+    "Action",
+    "Observation",
+    "RobotState",
+    "PlanJob",
+    "PlanResult",
+    "Stats",
+    "Event",
+    "decode",
+    "decode_any",
+    "to_json_dict",
+    "json_schema",
+    "DropCounter",
+    "SeqTracker",
+    "SeqVerdict",
+]
