@@ -1,0 +1,294 @@
+"""POrTAL: Plan-Orchestrated Tree Assembly for Lookahead (Algorithm 1 of the paper).
+
+The tree alternates observation nodes (histories h, holding their particles B(h)) and action
+nodes (ha). Values are expected returns with reward -1 per action and no discounting, so
+-V(h) estimates the expected number of steps to the goal.
+
+``Search(h)``: while budget remains, sample s ~ B(h) and ``Traverse(s, h)``; return
+argmax_b V(hb).
+
+``Traverse(s, h)``: N(h) += 1. If h is meaningful and Expand(N(h), N_sim(h)), i.e.
+N_sim(h) < k * N(h)^alpha, then N_sim(h) += 1, plan for s with Fast Downward and ``Rollout``
+the plan from h. Otherwise pick a = argmax_b V(hb) + c sqrt(log N(h) / N(hb)), N(ha) += 1,
+simulate (s', o) = Sim(s, a), and around ``Traverse(s', hao)`` replace hao's share of V(ha):
+V(ha) -= g |B(hao)|/|B(h)| V(hao) before, += after; then V(h) = max_b V(hb).
+
+``Rollout(s, h, (a_k..a_n))``: simulate s under a_k to (s', o). If ha_k is new, simulate every
+particle s_alt of B(h) under a_k: its successor joins B(ha_k o_alt) (a new child is meaningful
+when o_alt != o, the plan's own observation), and V(ha_k) += r_alt / |B(h)|. Then around
+``Rollout(s', ha_k o, rest)`` replace ha_k o's share of V(ha_k) as in Traverse; V(h) = max.
+
+Where the paper leaves a choice open, the choice is a setting (see :class:`PortalSettings`):
+
+- ``approx``: Approx(hao) for a new leaf is the mean value of its *neighbours*, the sibling
+  observation nodes under the same action node that have a value of their own (children, or
+  terminal); it is computed once the plan's own branch has been inserted (before that no
+  sibling has a value), and is 0 where there is none. ``"zero"`` uses 0 throughout.
+- Every new child's Approx value is counted in V(ha) when the child is created, so V(ha) is the
+  belief-weighted expectation E[r] + g sum_o |B(hao)|/|B(h)| V(hao) at all times. The paper's
+  replace-around-the-call updates assume this (they subtract a child's old share); as printed,
+  Algorithm 1 never adds a sibling's initial share.
+- ``leaf``: at a non-terminal leaf that is not (or not yet) expandable, the iteration plans
+  from it as if it were meaningful (``"plan"``), since a leaf's value is only a guess; ``"stop"``
+  ends the iteration there instead.
+- ``particles``: the root holds this many particles; after the real step the child becomes the
+  root, and a root with fewer than ``min_particles`` is refilled from the exact set of worlds
+  consistent with the history (its old subtree is dropped: it was built on other particles).
+- A planner call that finds no plan (a dead end for that particle) gives the leaf the value
+  ``dead_end_value`` if it has no children.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+from portal_service.model.belief import ParticleBelief, WorldFilter
+from portal_service.planning.fast_downward import PlanStatus
+from portal_service.solvers.base import Budget, Context, argmax_random
+
+
+@dataclass(frozen=True)
+class PortalSettings:
+    c: float = 20.0  # UCT exploration constant (paper: 20)
+    gamma: float = 1.0  # discount (paper: none)
+    k: float = 0.5  # Expand: N_sim(h) < k * N(h)^alpha (paper: k = 1/2)
+    alpha: float = 1.0  # (paper: alpha = 1)
+    particles: int = 1000  # particles at the root
+    min_particles: int = 20  # refill a new root holding fewer
+    approx: str = "siblings"  # "siblings" (mean of valued neighbours) or "zero"
+    leaf: str = "plan"  # at a non-expandable leaf: "plan" from it, or "stop"
+    dead_end_value: float = -1000.0  # value of a leaf no plan leaves
+
+    def __post_init__(self):
+        if self.approx not in ("siblings", "zero"):
+            raise ValueError("approx must be 'siblings' or 'zero'")
+        if self.leaf not in ("plan", "stop"):
+            raise ValueError("leaf must be 'plan' or 'stop'")
+        if self.particles < 1 or self.min_particles < 0:
+            raise ValueError("particles must be >= 1 and min_particles >= 0")
+
+
+class ObservationNode:
+    __slots__ = ("parent", "observation", "belief", "n", "n_sim", "value", "children",
+                 "meaningful", "terminal", "valued", "depth")
+
+    def __init__(self, parent: "ActionNode | None", observation: int | None, depth: int, meaningful: bool):
+        self.parent = parent
+        self.observation = observation
+        self.belief = ParticleBelief()
+        self.n = 0
+        self.n_sim = 0
+        self.value = 0.0
+        self.children: dict[int, ActionNode] = {}  # action -> node, in insertion order
+        self.meaningful = meaningful
+        self.terminal = False
+        self.valued = False  # has a value of its own (children or terminal), not Approx
+        self.depth = depth
+
+
+class ActionNode:
+    __slots__ = ("parent", "action", "n", "value", "children")
+
+    def __init__(self, parent: ObservationNode, action: int):
+        self.parent = parent
+        self.action = action
+        self.n = 0
+        self.value = 0.0
+        self.children: dict[int, ObservationNode] = {}  # observation -> node
+
+
+class Portal:
+    """The POrTAL planner: owns its tree, its RNG (from the context) and its world filter."""
+
+    name = "portal"
+
+    def __init__(self, settings: PortalSettings, ctx: Context, budget: Budget):
+        if ctx.planner is None:
+            raise ValueError("POrTAL needs a planner (Fast Downward)")
+        self.settings = settings
+        self.ctx = ctx
+        self.sim = ctx.simulator
+        self.rng = ctx.rng
+        self.budget = budget
+        self.filter: WorldFilter = ctx.world_filter()
+        self.steps_taken = 0
+        self.stats = {"planner_calls": 0, "plans_inserted": 0, "dead_ends": 0, "refills": 0}
+        self.root = self._new_root()
+
+    # ---- tree bookkeeping ------------------------------------------------------------------
+
+    def _new_root(self) -> ObservationNode:
+        root = ObservationNode(None, None, 0, meaningful=True)  # the root is meaningful
+        root.belief = self.filter.sample(self.settings.particles, self.rng)
+        self._mark_terminal(root)
+        return root
+
+    def _mark_terminal(self, node: ObservationNode) -> None:
+        node.terminal = all(self.sim.is_goal(s) for s, _n in node.belief.items())
+        if node.terminal:
+            node.value, node.valued = 0.0, True
+
+    def _share(self, parent: ObservationNode, child: ObservationNode) -> float:
+        return self.settings.gamma * child.belief.total / parent.belief.total
+
+    @staticmethod
+    def _best_value(node: ObservationNode) -> float:
+        return max(child.value for child in node.children.values())
+
+    def tree_size(self) -> int:
+        count, stack = 0, [self.root]
+        while stack:
+            node = stack.pop()
+            count += 1
+            for act in node.children.values():
+                count += 1
+                stack.extend(act.children.values())
+        return count
+
+    # ---- Algorithm 1 ---------------------------------------------------------------------
+
+    def expand(self, node: ObservationNode) -> bool:
+        return node.n_sim < self.settings.k * node.n ** self.settings.alpha
+
+    def search(self) -> tuple[int, dict]:
+        clock = self.budget.start(first=self.steps_taken == 0)
+        start = time.perf_counter()
+        calls0 = self.stats["planner_calls"]
+        planner_stats = getattr(self.ctx.planner, "stats", {})
+        hits0 = planner_stats.get("cache_hits", 0)
+        while clock.more():
+            s = self.root.belief.sample(self.rng)
+            self.traverse(s, self.root)
+            clock.tick()
+            if not self.root.children and self.root.terminal:
+                break
+        if not self.root.children:
+            raise RuntimeError("POrTAL has no action at the root (no plan found from any particle)")
+        actions = list(self.root.children)
+        best = actions[argmax_random([self.root.children[a].value for a in actions], self.rng)]
+        info = {
+            "iterations": clock.done,
+            "seconds": round(time.perf_counter() - start, 4),
+            "tree_nodes": self.tree_size(),
+            "root_visits": self.root.n,
+            "root_particles": self.root.belief.total,
+            "planner_calls": self.stats["planner_calls"] - calls0,
+            "cache_hits": planner_stats.get("cache_hits", 0) - hits0,
+            "value": round(self.root.children[best].value, 4),
+        }
+        return best, info
+
+    act = search
+
+    def traverse(self, s: int, h: ObservationNode) -> None:
+        h.n += 1
+        if h.terminal:
+            return
+        if (h.meaningful and self.expand(h)) or (not h.children and self.settings.leaf == "plan"):
+            h.n_sim += 1
+            self.plan_and_rollout(s, h)
+            return
+        if not h.children:
+            return  # leaf == "stop"
+        a = self._ucb(h)
+        ha = h.children[a]
+        ha.n += 1
+        step = self.sim.step(s, a)
+        hao = ha.children.get(step.observation)
+        if hao is None:
+            # Cannot happen for particles of B(h) (children hold all of B(h)'s successors);
+            # kept as a guard so a foreign particle ends the iteration instead of the run.
+            return
+        old = hao.value
+        self.traverse(step.state, hao)
+        ha.value += self._share(h, hao) * (hao.value - old)
+        h.value = self._best_value(h)
+        h.valued = True
+
+    def _ucb(self, h: ObservationNode) -> int:
+        actions = list(h.children)
+        log_n = math.log(h.n) if h.n > 1 else 0.0
+        scores = []
+        for a in actions:
+            child = h.children[a]
+            if child.n == 0:
+                scores.append(math.inf)
+            else:
+                scores.append(child.value + self.settings.c * math.sqrt(log_n / child.n))
+        return actions[argmax_random(scores, self.rng)]
+
+    def plan_and_rollout(self, s: int, h: ObservationNode) -> None:
+        self.stats["planner_calls"] += 1
+        result = self.ctx.planner.plan(s)
+        if result.status is PlanStatus.PLAN:
+            if result.plan:
+                self.stats["plans_inserted"] += 1
+                self.rollout(s, h, result.plan, 0)
+            return
+        if result.status is PlanStatus.UNSOLVABLE:
+            self.stats["dead_ends"] += 1
+            if not h.children:
+                h.value, h.valued = self.settings.dead_end_value, True
+        # A timeout or error inserts nothing; the iteration simply ends.
+
+    def rollout(self, s: int, h: ObservationNode, plan: tuple[int, ...], k: int) -> None:
+        if k == len(plan) or h.terminal:
+            return
+        a = plan[k]
+        step = self.sim.step(s, a)
+        ha = h.children.get(a)
+        new = ha is None
+        if new:
+            ha = ActionNode(h, a)
+            h.children[a] = ha
+            total = h.belief.total
+            for s_alt, count in h.belief.items():
+                alt = self.sim.step(s_alt, a)
+                child = ha.children.get(alt.observation)
+                if child is None:
+                    child = ObservationNode(ha, alt.observation, h.depth + 1,
+                                            meaningful=alt.observation != step.observation)
+                    ha.children[alt.observation] = child
+                child.belief.add(alt.state, count)
+                ha.value += count * alt.reward / total
+            for child in ha.children.values():
+                self._mark_terminal(child)  # new children start at value 0 (Approx comes below)
+        o_child = ha.children.get(step.observation)
+        if o_child is None:
+            return  # s was not among B(h)'s particles (see traverse)
+        old = o_child.value
+        self.rollout(step.state, o_child, plan, k + 1)
+        ha.value += self._share(h, o_child) * (o_child.value - old)
+        if new and self.settings.approx == "siblings":
+            self._approx_siblings(h, ha)
+        h.value = self._best_value(h)
+        h.valued = True
+
+    def _approx_siblings(self, h: ObservationNode, ha: ActionNode) -> None:
+        """Give each still-unvalued new leaf the mean value of its valued neighbours."""
+        valued = [c.value for c in ha.children.values() if c.valued]
+        if not valued:
+            return
+        mean = sum(valued) / len(valued)
+        for child in ha.children.values():
+            if not child.valued and not child.children:
+                ha.value += self._share(h, child) * (mean - child.value)
+                child.value = mean
+
+    # ---- the real step ---------------------------------------------------------------------
+
+    def update(self, action: int, observation: int) -> None:
+        """T(h a o) becomes the root; a root with too few particles is refilled exactly."""
+        self.steps_taken += 1
+        self.filter.update(action, observation)
+        ha = self.root.children.get(action)
+        child = ha.children.get(observation) if ha is not None else None
+        if child is not None and child.belief.total >= self.settings.min_particles:
+            child.parent = None
+            child.meaningful = True  # a new root must be able to plan
+            self.root = child
+            return
+        self.stats["refills"] += 1
+        self.root = self._new_root()
