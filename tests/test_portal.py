@@ -1,0 +1,159 @@
+"""POrTAL (Algorithm 1) and FF-Replan: hand-computed tree values, determinism, and episodes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from portal_service import scenarios
+from portal_service.model.problem import Problem, ProblemFiles
+from portal_service.model.simulator import Simulator
+from portal_service.planning.fast_downward import FastDownward
+from portal_service.runner import run_episode
+from portal_service.solvers.base import Budget, Context
+from portal_service.solvers.portal import ObservationNode, Portal, PortalSettings
+
+TINY_DOMAIN = """
+(define (domain tiny)
+  (:requirements :strips :typing :negative-preconditions)
+  (:types cell item)
+  (:predicates (robot-at ?c - cell) (connected ?a ?b - cell) (at ?i - item ?c - cell)
+               (holding ?i - item) (hand-empty) (sensed-here))
+  (:action move :parameters (?a ?b - cell)
+    :precondition (and (robot-at ?a) (connected ?a ?b))
+    :effect (and (not (robot-at ?a)) (robot-at ?b) (not (sensed-here))))
+  (:action sense :parameters (?c - cell)
+    :precondition (and (robot-at ?c) (not (sensed-here))) :effect (sensed-here))
+  (:action grab :parameters (?i - item ?c - cell)
+    :precondition (and (robot-at ?c) (sensed-here) (at ?i ?c) (hand-empty))
+    :effect (and (not (at ?i ?c)) (not (hand-empty)) (holding ?i))))
+"""
+# s is joined to t1 and t2 (not to each other); the cup is at t1 or t2, 50/50.
+TINY_PROBLEM = """
+(define (problem tiny) (:domain tiny)
+  (:objects s t1 t2 - cell cup - item)
+  (:init (robot-at s) (hand-empty) (connected s t1) (connected t1 s) (connected s t2) (connected t2 s))
+  (:goal (holding cup)))
+"""
+TINY_UNCERTAINTY = """
+[[entity]]
+name = "cup"
+candidates = [{ facts = ["(at cup t1)"], p = 0.5 }, { facts = ["(at cup t2)"], p = 0.5 }]
+[[observe]]
+action = "sense"
+reveals = ["(at ?x ?c)"]
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("tiny")
+    (folder / "domain.pddl").write_text(TINY_DOMAIN)
+    (folder / "problem.pddl").write_text(TINY_PROBLEM)
+    (folder / "uncertainty.toml").write_text(TINY_UNCERTAINTY)
+    return Problem(ProblemFiles.folder(folder))
+
+
+def _portal(problem: Problem, seed: int = 0, **settings) -> Portal:
+    sim = Simulator(problem)
+    ctx = Context(problem, sim, FastDownward(problem), np.random.default_rng(seed))
+    return Portal(PortalSettings(**settings), ctx, Budget(iterations=1))
+
+
+def test_traverse_and_rollout_match_hand_computed_values(tiny):
+    portal = _portal(tiny)
+    task = tiny.task
+    s1, s2 = tiny.initial_state(0), tiny.initial_state(1)  # cup at t1, cup at t2
+    root = ObservationNode(None, None, 0, meaningful=True)
+    root.belief.add(s1)
+    root.belief.add(s2)
+    portal.root = root
+    move_t1 = task.action_index["(move s t1)"]
+    sense_t1 = task.action_index["(sense t1)"]
+
+    # Iteration 1, particle s1: the root is meaningful and Expand(1, 0) holds (0 < 1/2), so the
+    # plan (move s t1, sense t1, grab cup t1) is inserted. Both particles move to t1 (one
+    # observation); sense t1 splits them: "cup at t1" (the plan's, value -1 after the grab)
+    # and "nothing" (meaningful; Approx = mean of valued siblings = -1).
+    # V(sense) = -1 + 1/2 (-1) + 1/2 (-1) = -2; V(move) = -1 + V(after move) = -3.
+    portal.traverse(s1, root)
+    ha0 = root.children[move_t1]
+    after_move = ha0.children[0]
+    ha1 = after_move.children[sense_t1]
+    seen = next(n for o, n in ha1.children.items() if o != 0)
+    empty = ha1.children[0]
+    assert (root.n, root.n_sim) == (1, 1)
+    assert ha0.n == 0 and ha0.value == pytest.approx(-3.0)
+    assert ha1.value == pytest.approx(-2.0)
+    assert seen.value == pytest.approx(-1.0) and not seen.meaningful
+    assert empty.value == pytest.approx(-1.0) and empty.meaningful and not empty.children
+    assert root.value == pytest.approx(-3.0)
+
+    # Iteration 2, particle s2: Expand(2, 1) fails (1 < 1 is false), so UCT takes the only
+    # action; at the meaningful "nothing" node Expand(1, 0) holds and the 4-step plan from t1
+    # (move t1 s, move s t2, sense t2, grab) is inserted: V(nothing) = -4.
+    # V(sense) = -1 + 1/2 (-1) + 1/2 (-4) = -3.5; V(move) = -4.5 = the policy's expected cost.
+    portal.traverse(s2, root)
+    assert (root.n, root.n_sim) == (2, 1)
+    assert ha0.n == 1 and ha1.n == 1 and after_move.n == 1
+    assert (empty.n, empty.n_sim) == (1, 1)
+    assert empty.value == pytest.approx(-4.0)
+    assert ha1.value == pytest.approx(-3.5)
+    assert ha0.value == pytest.approx(-4.5)
+    assert root.value == pytest.approx(-4.5)
+
+
+def test_approx_zero_leaves_new_leaves_at_zero(tiny):
+    portal = _portal(tiny, approx="zero")
+    s1, s2 = tiny.initial_state(0), tiny.initial_state(1)
+    root = ObservationNode(None, None, 0, meaningful=True)
+    root.belief.add(s1)
+    root.belief.add(s2)
+    portal.root = root
+    portal.traverse(s1, root)
+    ha1 = root.children[tiny.task.action_index["(move s t1)"]].children[0].children[
+        tiny.task.action_index["(sense t1)"]]
+    # -1 + 1/2 (-1) + 1/2 * 0
+    assert ha1.value == pytest.approx(-1.5)
+    assert ha1.children[0].value == 0.0
+
+
+def test_same_seed_and_iterations_give_the_same_actions():
+    problem = scenarios.load("office", 2, "high", 3)
+    first = run_episode(problem, "portal", Budget(iterations=15), seed=3)
+    second = run_episode(problem, "portal", Budget(iterations=15), seed=3)
+    assert first.reached_goal
+    assert first.actions == second.actions
+    assert [t.info["tree_nodes"] for t in first.trace] == [t.info["tree_nodes"] for t in second.trace]
+
+
+def _expected_steps(problem, algo, budget, seed=1):
+    steps = {}
+    for world, p, _state in problem.iter_worlds():
+        result = run_episode(problem, algo, budget, seed=seed, world=world)
+        assert result.reached_goal
+        steps[world] = result.steps
+    return steps, sum(problem.world_probability(w) * n for w, n in steps.items())
+
+
+def test_teaser_portal_checks_the_kitchen_table_first_and_beats_ffreplan():
+    problem = scenarios.load("teaser")
+    # FF-Replan plans for the likelier desk: 25 steps there (12 moves, sense, grab, 10 back,
+    # put); if the cup is on the kitchen table it comes back: 28. Expected 0.8*25 + 0.2*28.
+    ff_steps, ff_expected = _expected_steps(problem, "ffreplan", Budget(iterations=1))
+    assert ff_steps == {0: 28, 1: 25}
+    assert ff_expected == pytest.approx(25.6)
+    # POrTAL looks at the kitchen table on its way: 7 steps if the cup is there, else 28.
+    portal_steps, portal_expected = _expected_steps(problem, "portal", Budget(iterations=100))
+    assert portal_steps == {0: 7, 1: 28}
+    assert portal_expected == pytest.approx(23.8)
+    assert portal_expected < ff_expected
+
+
+@pytest.mark.parametrize("name", ["office", "elevator"])
+@pytest.mark.parametrize("algo,budget", [("ffreplan", Budget(iterations=1)), ("portal", Budget(iterations=10))])
+def test_reaches_the_goal_in_every_world_with_two_locations(name, algo, budget):
+    problem = scenarios.load(name, 2, "low", 0)
+    for world, _p, _s in problem.iter_worlds():
+        result = run_episode(problem, algo, budget, seed=world, world=world)
+        assert result.reached_goal, (name, algo, world, result.actions)
