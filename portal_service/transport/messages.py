@@ -246,12 +246,13 @@ def _check_str(where: str, value: object, min_len: int, max_len: int) -> str:
     return str(value)
 
 
-def _check_strlist(where: str, value: object, max_items: int, max_len: int) -> tuple[str, ...]:
+def _check_strlist(where: str, value: object, max_items: int, max_len: int,
+                   min_len: int = 1) -> tuple[str, ...]:
     if not isinstance(value, (list, tuple)):
         raise _fail(where, f"expected list of str, got {_type_name(value)}")
     if len(value) > max_items:
         raise _fail(where, f"list longer than {max_items} items ({len(value)})")
-    return tuple(_check_str(f"{where}[{i}]", item, 1, max_len) for i, item in enumerate(value))
+    return tuple(_check_str(f"{where}[{i}]", item, min_len, max_len) for i, item in enumerate(value))
 
 
 def _check_scalar(where: str, value: object) -> int | float | str | bool:
@@ -276,7 +277,7 @@ def _check_map(where: str, value: object, allow_lists: bool) -> dict[str, Any]:
         key = _check_str(f"{where} key", key, 1, MAX_MAP_KEY_LEN)
         sub = f"{where}[{key!r}]"
         if allow_lists and isinstance(item, (list, tuple)):
-            out[key] = _check_strlist(sub, item, MAX_DETAIL_LIST, MAX_TEXT_LEN)
+            out[key] = _check_strlist(sub, item, MAX_DETAIL_LIST, MAX_TEXT_LEN, min_len=0)
         else:
             out[key] = _check_scalar(sub, item)
     return out
@@ -362,7 +363,8 @@ class Message:
         stamp = getattr(self, "stamp", None)
         if stamp is None:
             return None
-        ns = int(stamp * 1e9)
+        seconds = math.floor(stamp)  # split first: stamp * 1e9 loses the nanoseconds
+        ns = int(seconds) * 1_000_000_000 + round((stamp - seconds) * 1e9)
         return ns if 0 <= ns < 2**64 else None
 
 
@@ -587,7 +589,8 @@ def _resolve_type(expected: type[Message] | str) -> type[Message]:
         if cls is None:
             raise ValueError(f"unknown message type name {expected!r}")
         return cls
-    if isinstance(expected, type) and expected.TYPE in MESSAGE_TYPES:
+    if isinstance(expected, type) and issubclass(expected, Message) \
+            and MESSAGE_TYPES.get(expected.TYPE) is expected:
         return expected
     raise TypeError(f"expected a message class or type name, got {expected!r}")
 
