@@ -271,6 +271,12 @@ def close_session(session: zenoh.Session) -> None:
 # --------------------------------------------------------------------------
 
 
+class _RefuseInlinePassword(argparse.Action):
+    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[override]
+        parser.error("passwords are not accepted on the command line (other users can see "
+                     "them); put it in a file and pass --password-file PATH")
+
+
 def add_argparse_flags(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add ``--mode --connect --listen --user --password-file`` and friends."""
     group = parser.add_argument_group("zenoh")
@@ -284,6 +290,9 @@ def add_argparse_flags(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     group.add_argument("--user", default=None, help="zenoh user name (needs --password-file)")
     group.add_argument("--password-file", default=None, metavar="PATH",
                        help="file whose first line is the zenoh password")
+    # Explicitly refused, so that argparse's prefix matching cannot turn
+    # "--password SECRET" into "--password-file SECRET".
+    group.add_argument("--password", action=_RefuseInlinePassword, nargs="?", help=argparse.SUPPRESS)
     group.add_argument("--auth-dictionary-file", default=None, metavar="PATH",
                        help="file of user:password lines accepted from other processes")
     group.add_argument("--multicast-scouting", action="store_true",
