@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from portal_service.errors import PlannerError, ProblemError
+from portal_service.transport.errors import TransportError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -165,6 +166,103 @@ def cmd_bounds(args) -> int:
     return EXIT_OK
 
 
+def _zenoh(args, role: str = "member"):
+    from portal_service.transport.session import options_from_args
+
+    return options_from_args(args, role=role)
+
+
+def _problem_argv(args) -> list[str]:
+    return ["--scenario", args.problem, "--locations", str(args.locations), "--variance", args.variance,
+            "--seed", str(args.seed)]
+
+
+def cmd_worker(args) -> int:
+    from portal_service.service.processes import run_worker
+
+    return run_worker(_load(args), args.robot, args.id, _zenoh(args), args.planner_config)
+
+
+def cmd_robot(args) -> int:
+    from portal_service.runner import draw_world
+    from portal_service.service.processes import run_robot
+
+    problem = _load(args)
+    world = draw_world(problem, args.seed) if args.world is None else args.world
+    if not 0 <= world < problem.n_worlds:
+        raise UsageError(f"portal robot: --world {world} is out of range 0..{problem.n_worlds - 1}")
+    return run_robot(problem, args.robot, world, _zenoh(args), args.action_time)
+
+
+def cmd_record(args) -> int:
+    from portal_service.service.processes import run_recorder
+
+    return run_recorder(args.robot, _zenoh(args, role="hub"), args.out_dir, args.path)
+
+
+def cmd_coordinator(args) -> int:
+    from portal_service.service.coordinator import Coordinator
+    from portal_service.service.processes import announce, report_sent, stop_on_signals
+
+    problem = _load(args)
+    spec = {"problem": args.problem, "locations": args.locations, "variance": args.variance}
+    coordinator = Coordinator(problem, args.robot, _zenoh(args), args.algo, _budget(args), args.seed, spec,
+                              planner_config=args.planner_config, max_steps=args.max_steps,
+                              job_timeout=args.job_timeout)
+    stop = stop_on_signals()
+    announce("coordinator")
+    result = coordinator.run(stop)
+    report_sent(result.get("sent", {}))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=2))
+    outcome = "reached the goal" if result["reached_goal"] else "did NOT reach the goal"
+    print(f"{args.algo}: {outcome} in {result['steps']} steps ({result['seconds']:.1f} s)")
+    return EXIT_OK if result["reached_goal"] else EXIT_FAILED
+
+
+def cmd_up(args) -> int:
+    from portal_service.service.processes import up
+
+    coordinator_args = ["--algo", args.algo, "--planner-config", args.planner_config,
+                        "--max-steps", str(args.max_steps), "--job-timeout", str(args.job_timeout)]
+    if args.iterations is not None:
+        coordinator_args += ["--iterations", str(args.iterations)]
+    else:
+        coordinator_args += ["--time-per-action", str(args.time_per_action or 1.0)]
+    result = up(_problem_argv(args), args.robot, args.workers, coordinator_args, args.action_time, args.world,
+                args.out_dir, args.json, args.planner_config)
+    outcome = "reached the goal" if result.get("reached_goal") else "did NOT reach the goal"
+    print(f"{args.algo}: {outcome} in {result.get('steps', 0)} steps "
+          f"({result.get('seconds', 0.0):.1f} s, {args.workers} workers)")
+    if result.get("actions"):
+        print("actions: " + " ".join(result["actions"]))
+    print(f"recording: {result.get('recording')}")
+    return EXIT_OK if result.get("reached_goal") else EXIT_FAILED
+
+
+def cmd_replay(args) -> int:
+    from portal_service.service import replay
+
+    return replay.main(args)
+
+
+def cmd_router(args) -> int:
+    import threading
+
+    from portal_service.service.processes import announce, stop_on_signals
+    from portal_service.transport.session import run_router
+
+    stop = stop_on_signals()
+    ready = threading.Event()
+    thread = threading.Thread(target=run_router, args=(_zenoh(args), stop, ready), daemon=True)
+    thread.start()
+    if ready.wait(10):
+        announce("router")
+    thread.join()
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     from portal_service.runner import ALGORITHMS, DEFAULT_MAX_STEPS
     from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG
@@ -198,6 +296,73 @@ def build_parser() -> argparse.ArgumentParser:
     _add_problem_args(p, positional=False)
     p.add_argument("--time-limit", type=_positive_float, default=120.0, help="seconds for the exact optimum")
     p.set_defaults(func=cmd_bounds)
+
+    from portal_service.transport.session import add_argparse_flags
+
+    def robot_flag(p):
+        p.add_argument("--robot", default="robot1", help="robot name: the key namespace portal/<robot>/...")
+
+    p = sub.add_parser("up", help="coordinator, workers, robot and recorder as processes; one episode")
+    _add_problem_args(p, positional=False)
+    p.add_argument("--algo", default="portal", choices=ALGORITHMS)
+    _add_budget_args(p)
+    p.add_argument("--workers", type=_positive_int, default=2)
+    p.add_argument("--world", type=_nonnegative_int, help="fix the true world")
+    p.add_argument("--action-time", type=float, default=0.0, help="seconds the robot takes per action")
+    p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
+    p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
+    p.add_argument("--job-timeout", type=_positive_float, default=40.0)
+    p.add_argument("--out-dir", default="logs", help="where the MCAP recording goes")
+    p.add_argument("--json", metavar="PATH")
+    robot_flag(p)
+    p.set_defaults(func=cmd_up)
+
+    p = sub.add_parser("coordinator", help="the coordinator alone (owns the tree; talks to robot and workers)")
+    _add_problem_args(p, positional=False)
+    p.add_argument("--algo", default="portal", choices=ALGORITHMS)
+    _add_budget_args(p)
+    p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
+    p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
+    p.add_argument("--job-timeout", type=_positive_float, default=40.0)
+    p.add_argument("--json", metavar="PATH")
+    robot_flag(p)
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_coordinator)
+
+    p = sub.add_parser("worker", help="a Fast Downward planning worker")
+    _add_problem_args(p, positional=False)
+    p.add_argument("--id", required=True, help="unique worker id")
+    p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
+    robot_flag(p)
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_worker)
+
+    p = sub.add_parser("robot", help="the simulated robot holding the true world")
+    _add_problem_args(p, positional=False)
+    p.add_argument("--world", type=_nonnegative_int, help="fix the true world (else drawn from --seed)")
+    p.add_argument("--action-time", type=float, default=0.0, help="seconds per action")
+    robot_flag(p)
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_robot)
+
+    p = sub.add_parser("record", help="record every message of a robot's namespace to MCAP")
+    p.add_argument("--out-dir", default="logs")
+    p.add_argument("--path", help="exact file to write (default: logs/<robot>-<UTC time>.mcap)")
+    robot_flag(p)
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_record)
+
+    p = sub.add_parser("replay", help="print, re-publish or verify an MCAP recording")
+    p.add_argument("file")
+    p.add_argument("--publish", action="store_true", help="send the recorded traffic again over Zenoh")
+    p.add_argument("--speed", type=_positive_float, default=1.0)
+    p.add_argument("--verify", action="store_true", help="re-run the coordinator against the recorded observations")
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser("router", help="run a Zenoh router from the Python package (no zenohd needed)")
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_router, mode="router")
     return parser
 
 
@@ -212,6 +377,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except ProblemError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except TransportError as exc:  # bad Zenoh flags, unreadable password file, bad recording
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except PlannerError as exc:

@@ -115,6 +115,7 @@ class Portal:
         self.filter: WorldFilter = ctx.world_filter()
         self.steps_taken = 0
         self.stats = {"planner_calls": 0, "plans_inserted": 0, "dead_ends": 0, "refills": 0}
+        self._waiting: dict[int, list[ObservationNode]] = {}  # state -> nodes awaiting its plan
         self.root = self._new_root()
 
     # ---- tree bookkeeping ------------------------------------------------------------------
@@ -158,12 +159,15 @@ class Portal:
         calls0 = self.stats["planner_calls"]
         planner_stats = getattr(self.ctx.planner, "stats", {})
         hits0 = planner_stats.get("cache_hits", 0)
-        while clock.more():
-            s = self.root.belief.sample(self.rng)
-            self.traverse(s, self.root)
-            clock.tick()
-            if not self.root.children and self.root.terminal:
-                break
+        if self._pipelined():
+            self._search_pipelined(clock)
+        else:
+            while clock.more():
+                s = self.root.belief.sample(self.rng)
+                self.traverse(s, self.root)
+                clock.tick()
+                if not self.root.children and self.root.terminal:
+                    break
         if not self.root.children:
             raise RuntimeError("POrTAL has no action at the root (no plan found from any particle)")
         actions = list(self.root.children)
@@ -181,6 +185,65 @@ class Portal:
         return best, info
 
     act = search
+
+    # ---- pipelined planning: several jobs in flight (a worker pool) ----------------------
+    #
+    # With a time budget and a planner that can ``submit`` jobs, a planning step does not wait:
+    # the particle and node are remembered, the job goes out, and traversal goes on with other
+    # particles. When a plan returns it is rolled out from its node, and the change of that
+    # node's value is carried up to the root with the same replace-a-share updates Traverse
+    # makes on its way back. With an iteration budget every job is awaited, so a run is
+    # reproducible to the action whatever the workers' timing.
+
+    def _pipelined(self) -> bool:
+        return self.budget.seconds is not None and hasattr(self.ctx.planner, "submit")
+
+    def _search_pipelined(self, clock) -> None:
+        planner = self.ctx.planner
+        while clock.more() or (not self.root.children and self._waiting and planner.in_flight()):
+            self._collect(planner.collect(timeout=0.0))
+            if planner.in_flight() >= planner.capacity() or (not clock.more()):
+                self._collect(planner.collect(timeout=0.01))
+                continue
+            s = self.root.belief.sample(self.rng)
+            self.traverse(s, self.root)
+            clock.tick()
+            if not self.root.children and self.root.terminal:
+                break
+
+    def ponder(self, seconds: float) -> int:
+        """Go on growing the tree (e.g. while the robot executes); returns iterations done."""
+        clock = Budget(seconds=seconds, first_action_factor=1.0).start(first=False)
+        if self._pipelined():
+            self._search_pipelined(clock)
+        else:
+            while clock.more() and not self.root.terminal:
+                self.traverse(self.root.belief.sample(self.rng), self.root)
+                clock.tick()
+        return clock.done
+
+    def _collect(self, results) -> None:
+        for state, result in results:
+            for node in self._waiting.pop(state, []):
+                if self._in_tree(node):
+                    old = node.value
+                    self._apply_plan(state, node, result)
+                    self._propagate(node, old)
+
+    def _in_tree(self, node: ObservationNode) -> bool:
+        while node.parent is not None:
+            node = node.parent.parent
+        return node is self.root
+
+    def _propagate(self, node: ObservationNode, old: float) -> None:
+        while node.parent is not None and node.value != old:
+            ha = node.parent
+            parent = ha.parent
+            ha.value += self._share(parent, node) * (node.value - old)
+            old = parent.value
+            parent.value = self._best_value(parent)
+            parent.valued = True
+            node = parent
 
     def traverse(self, s: int, h: ObservationNode) -> None:
         h.n += 1
@@ -221,7 +284,19 @@ class Portal:
 
     def plan_and_rollout(self, s: int, h: ObservationNode) -> None:
         self.stats["planner_calls"] += 1
-        result = self.ctx.planner.plan(s)
+        planner = self.ctx.planner
+        if self._pipelined():
+            result = planner.cached(s)
+            if result is None:
+                if s not in self._waiting:
+                    planner.submit(s)
+                self._waiting.setdefault(s, []).append(h)
+                return
+        else:
+            result = planner.plan(s)
+        self._apply_plan(s, h, result)
+
+    def _apply_plan(self, s: int, h: ObservationNode, result) -> None:
         if result.status is PlanStatus.PLAN:
             if result.plan:
                 self.stats["plans_inserted"] += 1

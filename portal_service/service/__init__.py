@@ -1,0 +1,1 @@
+"""The distributed service: coordinator, worker pool client, launcher and replay (over Zenoh)."""

@@ -1,0 +1,180 @@
+"""The coordinator: owns the solver (tree and belief), talks to the robot and the workers.
+
+One episode: wait until the robot is heard from; then, per step, choose an action (planning
+jobs go to the worker pool), publish it with the next seq, keep planning while the robot
+executes it (time budgets only), and take the robot's observation of that seq. An action not
+answered within ``action_timeout`` is published again with the same seq: the robot answers a
+duplicate from memory and never executes it twice. Observations with another seq or episode
+are counted and dropped. The solver never sees the transport: it gets the pool as its planner.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+import uuid
+
+from portal_service.model.problem import Problem
+from portal_service.model.simulator import Simulator
+from portal_service.planning.fast_downward import DEFAULT_CONFIG
+from portal_service.runner import make_solver, solver_rng
+from portal_service.service.worker_pool import WorkerPool
+from portal_service.solvers.base import Budget, Context
+from portal_service.transport import keys
+from portal_service.transport import messages as m
+from portal_service.transport.session import ZenohOptions, close_session, open_session
+
+log = logging.getLogger(__name__)
+
+
+class EpisodeAborted(Exception):
+    pass
+
+
+def _scalar_info(info: dict) -> dict:
+    return {k: v for k, v in info.items() if isinstance(v, (int, float, str, bool))}
+
+
+class Coordinator:
+    def __init__(self, problem: Problem, robot: str, zenoh_options: ZenohOptions, algo: str, budget: Budget,
+                 seed: int, spec: dict, planner_config: str = DEFAULT_CONFIG, max_steps: int = 300,
+                 job_timeout: float = 40.0, action_timeout: float = 30.0, robot_wait: float = 60.0,
+                 episode: str | None = None):
+        self.problem = problem
+        self.sim = Simulator(problem)
+        self.robot = keys.validate_robot(robot)
+        self.options = zenoh_options
+        self.algo = algo
+        self.budget = budget
+        self.seed = seed
+        self.spec = spec
+        self.planner_config = planner_config
+        self.max_steps = max_steps
+        self.job_timeout = job_timeout
+        self.action_timeout = action_timeout
+        self.robot_wait = robot_wait
+        self.episode = episode or uuid.uuid4().hex[:12]
+        self.drops = m.DropCounter("coordinator")
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.sent: dict[str, int] = {}
+        self.trace: list[dict] = []
+
+    def _put(self, pub, key: str, msg: m.Message) -> None:
+        pub.put(msg.encode())
+        self.sent[key] = self.sent.get(key, 0) + 1
+
+    def run(self, stop: threading.Event | None = None) -> dict:
+        stop = stop or threading.Event()
+        session = open_session(self.options)
+        pool = None
+        try:
+            akey, skey, ekey = keys.action_key(self.robot), keys.stats_key(self.robot), keys.event_key(self.robot)
+            action_pub = session.declare_publisher(akey)
+            stats_pub = session.declare_publisher(skey)
+            event_pub = session.declare_publisher(ekey)
+
+            def event(kind: str, detail: dict) -> None:
+                self._put(event_pub, ekey, m.Event(episode=self.episode, kind=kind, detail=detail, stamp=time.time()))
+
+            subs = [session.declare_subscriber(k, lambda s: self.inbox.put((str(s.key_expr), bytes(s.payload))))
+                    for k in (keys.observation_key(self.robot), keys.state_key(self.robot))]
+            self._wait_for_robot(stop)
+            planner = None
+            if self.algo != "pomcp":
+                pool = WorkerPool(session, self.robot, self.problem, self.episode, self.planner_config,
+                                  job_timeout=self.job_timeout, on_event=event)
+                pool.roster.wait_for(lambda alive: len(alive) > 0, timeout=10.0)
+                planner = pool
+            ctx = Context(self.problem, self.sim, planner, solver_rng(self.seed))
+            solver = make_solver(self.algo, ctx, self.budget)
+            event("episode_start", {**self.spec, "algo": self.algo, "seed": self.seed,
+                                    "iterations": self.budget.iterations or 0,
+                                    "seconds": float(self.budget.seconds or 0.0),
+                                    "planner_config": self.planner_config, "problem_id": self.problem.problem_id,
+                                    "workers": sorted(pool.roster.alive()) if pool else []})
+            result = self._episode(solver, action_pub, akey, stats_pub, skey, stop)
+            event("episode_end", {"steps": result["steps"], "reached_goal": result["reached_goal"]})
+            if pool is not None:
+                result["pool"] = dict(pool.stats)
+                result["pool_drops"] = pool.drops.total() if callable(getattr(pool.drops, "total", None)) else 0
+            result["sent"] = dict(self.sent)
+            if pool is not None:
+                for key, n in pool.sent.items():
+                    result["sent"][key] = result["sent"].get(key, 0) + n
+            for sub in subs:
+                sub.undeclare()
+            return result
+        finally:
+            if pool is not None:
+                pool.close()
+            close_session(session)
+
+    def _wait_for_robot(self, stop: threading.Event) -> None:
+        deadline = time.perf_counter() + self.robot_wait
+        while not stop.is_set() and time.perf_counter() < deadline:
+            try:
+                key, payload = self.inbox.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            if key == keys.state_key(self.robot) and m.decode_or_drop(payload, m.RobotState, key, self.drops):
+                return
+        raise EpisodeAborted(f"no robot answered on {keys.state_key(self.robot)} within {self.robot_wait:g} s")
+
+    def _episode(self, solver, action_pub, akey, stats_pub, skey, stop) -> dict:
+        actions: list[str] = []
+        reached = False
+        start = time.perf_counter()
+        seq = 0
+        while not reached and len(actions) < self.max_steps and not stop.is_set():
+            action, info = solver.act()
+            seq += 1
+            name = self.problem.task.actions[action].name
+            msg = m.Action(seq=seq, episode=self.episode, action=name, stamp=time.time())
+            self._put(action_pub, akey, msg)
+            obs, pondered = self._await_observation(solver, msg, action_pub, akey, stop)
+            info = {**info, "pondered": pondered}
+            self._put(stats_pub, skey, m.Stats(seq=seq, episode=self.episode, payload=_scalar_info(info)))
+            observation = self.sim.encode_observation(obs.failed, list(obs.facts))
+            solver.update(action, observation)
+            actions.append(name)
+            reached = obs.reached_goal
+            self.trace.append({"step": seq, "action": name,
+                               "observation": self.sim.describe_observation(observation), "info": info})
+        return {"algo": self.algo, "seed": self.seed, "episode": self.episode, "steps": len(actions),
+                "reached_goal": reached, "actions": actions, "seconds": round(time.perf_counter() - start, 3),
+                "trace": self.trace}
+
+    def _await_observation(self, solver, action: m.Action, action_pub, akey, stop):
+        """The robot's observation of this action; plans meanwhile; re-sends if unanswered."""
+        sent_at = time.perf_counter()
+        pondered = 0
+        index = self.problem.task.atom_index
+        while not stop.is_set():
+            try:
+                key, payload = self.inbox.get_nowait()
+            except queue.Empty:
+                if self.budget.seconds is not None and hasattr(solver, "ponder"):
+                    pondered += solver.ponder(0.02)
+                else:
+                    time.sleep(0.005)
+                if time.perf_counter() - sent_at > self.action_timeout:
+                    log.warning("no observation of action %d within %.0f s; sending it again",
+                                action.seq, self.action_timeout)
+                    self._put(action_pub, akey, action)
+                    sent_at = time.perf_counter()
+                continue
+            if key != keys.observation_key(self.robot):
+                continue  # robot states are recorded; the coordinator needs only observations
+            obs = m.decode_or_drop(payload, m.Observation, key, self.drops)
+            if obs is None:
+                continue
+            if obs.episode != self.episode or obs.seq != action.seq or obs.action != action.action:
+                self.drops.record(key, "unexpected", f"seq {obs.seq} while waiting for {action.seq}")
+                continue
+            if any(f not in index for f in obs.facts):
+                self.drops.record(key, "invalid", "observation names an unknown atom")
+                continue
+            return obs, pondered
+        raise EpisodeAborted("stopped")

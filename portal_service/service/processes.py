@@ -1,0 +1,192 @@
+"""Each part as a process (``portal worker|robot|coordinator|record``) and ``portal up``.
+
+A part prints ``READY <role>`` on stdout once its Zenoh session, subscriptions and tokens are
+declared, and ``SENT <json>`` (its counts of messages sent, by key) when it stops. It stops on
+SIGTERM or SIGINT through a stop event, never by being killed mid-write.
+
+``portal up`` starts the recorder first, as the hub listening on a free loopback port, then the
+workers, the robot and the coordinator, each connecting to it; when the coordinator ends the
+episode it stops the others (the recorder last, so it has every message) and reports.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+from portal_service.transport.session import ZenohOptions
+
+
+def stop_on_signals() -> threading.Event:
+    stop = threading.Event()
+
+    def handler(_signum, _frame):
+        stop.set()
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+    return stop
+
+
+def announce(role: str) -> None:
+    print(f"READY {role}", flush=True)
+
+
+def report_sent(sent: dict) -> None:
+    print("SENT " + json.dumps(sent, sort_keys=True), flush=True)
+
+
+def run_worker(problem, robot: str, worker_id: str, options: ZenohOptions, config: str) -> int:
+    from workers.worker import Worker
+
+    worker = Worker(problem, robot, worker_id, options, config)
+    stop = stop_on_signals()
+    worker.serve(stop, ready=lambda: announce(f"worker {worker_id}"))
+    from portal_service.transport import keys
+    report_sent({keys.result_key(robot, worker_id): worker.sent})
+    return 0
+
+
+def run_robot(problem, robot: str, world: int, options: ZenohOptions, action_time: float) -> int:
+    from portal_service.transport import keys
+    from robot_sim.robot import Robot
+
+    bot = Robot(problem, world, robot, options, action_time)
+    stop = stop_on_signals()
+    bot.serve(stop, ready=lambda: announce("robot"))
+    report_sent({keys.observation_key(robot): bot.sent["observation"], keys.state_key(robot): bot.sent["state"]})
+    return 0
+
+
+def run_recorder(robot: str, options: ZenohOptions, out_dir: str, path: str | None = None) -> int:
+    from portal_service.transport.recorder import Recorder
+    from portal_service.transport.session import close_session, open_session
+
+    stop = stop_on_signals()
+    session = open_session(options)
+    try:
+        recorder = Recorder(robot, session, out_dir=out_dir, path=path).start()
+        print(f"RECORDING {recorder.path}", flush=True)
+        announce("recorder")
+        stop.wait()
+        stats = recorder.stop()
+        print("RECORDED " + json.dumps(recorder.counts(), sort_keys=True), flush=True)
+        del stats
+    finally:
+        close_session(session)
+    return 0
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+class Part:
+    """A child process of ``portal up``, with its stdout read line by line on a thread."""
+
+    def __init__(self, role: str, argv: list[str], log_dir: Path):
+        self.role = role
+        self.lines: list[str] = []
+        self.ready = threading.Event()
+        self.stderr_path = log_dir / f"{role.replace(' ', '-')}.stderr.log"
+        self._stderr = open(self.stderr_path, "w")
+        self.proc = subprocess.Popen([sys.executable, "-m", "portal_service.cli", *argv], stdout=subprocess.PIPE,
+                                     stderr=self._stderr, text=True, bufsize=1)
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            line = line.rstrip("\n")
+            self.lines.append(line)
+            if line.startswith("READY"):
+                self.ready.set()
+
+    def wait_ready(self, timeout: float) -> None:
+        if not self.ready.wait(timeout):
+            raise RuntimeError(f"{self.role} did not start within {timeout:g} s (see {self.stderr_path})")
+
+    def value(self, prefix: str):
+        for line in self.lines:
+            if line.startswith(prefix + " "):
+                return line[len(prefix) + 1:]
+        return None
+
+    def stop(self, timeout: float = 15.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        try:
+            code = self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            code = self.proc.wait()
+        self._reader.join(2.0)
+        self._stderr.close()
+        return code
+
+
+def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list[str], action_time: float,
+       world: int | None, out_dir: str, json_path: str | None, worker_config: str) -> dict:
+    """Start every part as its own process, run one episode, stop everything, report."""
+    port = free_port()
+    hub = [f"--listen", f"tcp/127.0.0.1:{port}"]
+    member = ["--connect", f"tcp/127.0.0.1:{port}"]
+    log_dir = Path(out_dir)
+    log_dir.mkdir(parents=True, exist_ok=True)
+    parts: list[Part] = []
+    try:
+        recorder = Part("recorder", ["record", "--robot", robot, "--out-dir", out_dir, *hub], log_dir)
+        parts.append(recorder)
+        recorder.wait_ready(30)
+        for i in range(workers):
+            parts.append(Part(f"worker w{i + 1}", ["worker", "--robot", robot, "--id", f"w{i + 1}",
+                                                  "--planner-config", worker_config, *problem_args, *member],
+                              log_dir))
+        robot_argv = ["robot", "--robot", robot, "--action-time", str(action_time), *problem_args, *member]
+        if world is not None:
+            robot_argv += ["--world", str(world)]
+        parts.append(Part("robot", robot_argv, log_dir))
+        for part in parts[1:]:
+            part.wait_ready(60)
+        summary_file = log_dir / f".coordinator-{port}.json"
+        coordinator = Part("coordinator", ["coordinator", "--robot", robot, *problem_args, *coordinator_args,
+                                           "--json", str(summary_file), *member], log_dir)
+        parts.append(coordinator)
+        code = coordinator.proc.wait()
+        coordinator.stop()
+        time.sleep(0.5)  # let the last messages reach the recorder
+        for part in parts[1:-1]:
+            part.stop()
+        recorder.stop()
+        result = json.loads(summary_file.read_text()) if summary_file.exists() else {"reached_goal": False}
+        if summary_file.exists():
+            summary_file.unlink()
+        result["coordinator_exit"] = code
+        result["recording"] = recorder.value("RECORDING")
+        recorded = recorder.value("RECORDED")
+        result["recorded"] = json.loads(recorded) if recorded else {}
+        sent: dict[str, int] = {}
+        for part in parts:
+            value = part.value("SENT")
+            if value:
+                for key, n in json.loads(value).items():
+                    sent[key] = sent.get(key, 0) + n
+        result["sent"] = sent
+        result["logs"] = {p.role: str(p.stderr_path) for p in parts}
+        if json_path:
+            Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+            Path(json_path).write_text(json.dumps(result, indent=2))
+        return result
+    finally:
+        for part in parts:
+            if part.proc.poll() is None:
+                part.proc.kill()
+                part.proc.wait()

@@ -1,0 +1,1 @@
+"""The simulated robot: holds the hidden true world and executes actions received over Zenoh."""

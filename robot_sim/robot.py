@@ -1,0 +1,113 @@
+"""The simulated robot, speaking the robot interface of ``portal_service/transport/PROTOCOL.md``.
+
+It holds the true world (the coordinator never sees it), subscribes to
+``portal/<robot>/robot/action``, executes each action with the same generative model the
+planners use (taking ``action_time`` seconds, during which the coordinator goes on planning),
+and answers with exactly one ``Observation`` carrying the action's seq, then its ``RobotState``.
+A duplicated action (same seq) is answered again from memory, never executed twice; an action
+older than the last one is dropped; until the first action it repeats its state every second so
+a coordinator that joins late learns where it is. A real robot replaces this process by
+speaking the same keys and messages.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+
+from portal_service.model.problem import Problem
+from portal_service.model.simulator import FAILED, Simulator
+from portal_service.transport import keys
+from portal_service.transport import messages as m
+from portal_service.transport.session import ZenohOptions, close_session, open_session
+
+log = logging.getLogger(__name__)
+
+
+class Robot:
+    def __init__(self, problem: Problem, world: int, robot: str, zenoh_options: ZenohOptions,
+                 action_time: float = 0.0):
+        self.problem = problem
+        self.sim = Simulator(problem)
+        self.world = world
+        self.state = problem.initial_state(world)
+        self.robot = keys.validate_robot(robot)
+        self.options = zenoh_options
+        self.action_time = action_time
+        self.drops = m.DropCounter(f"robot {robot}")
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.answers: dict[tuple[str, int], m.Observation] = {}
+        self.last: tuple[str, int] | None = None
+        self.executed: list[str] = []
+        self.sent = {"observation": 0, "state": 0}
+        self._state_seq = 0
+        self.reached_goal = self.sim.is_goal(self.state)
+
+    def _robot_state(self, episode: str) -> m.RobotState:
+        atoms = self.problem.task.atoms_of(self.state)
+        position = next((a[1:-1].split()[1] for a in atoms if a.startswith("(robot-at ")), "unknown")
+        holding = tuple(a[1:-1].split()[1] for a in atoms if a.startswith("(holding "))
+        x, y = self.problem.coords.get(position, (0.0, 0.0))
+        self._state_seq += 1
+        return m.RobotState(seq=self._state_seq, episode=episode, position=position, x=float(x), y=float(y),
+                            holding=holding, stamp=time.time())
+
+    def serve(self, stop: threading.Event, ready=None) -> None:
+        session = open_session(self.options)
+        try:
+            sub = session.declare_subscriber(keys.action_key(self.robot),
+                                             lambda s: self.inbox.put((str(s.key_expr), bytes(s.payload))))
+            obs_pub = session.declare_publisher(keys.observation_key(self.robot))
+            state_pub = session.declare_publisher(keys.state_key(self.robot))
+            if ready is not None:
+                ready()
+            next_heartbeat = 0.0
+            while not stop.is_set():
+                try:
+                    key, payload = self.inbox.get(timeout=0.1)
+                except queue.Empty:
+                    if self.last is None and time.perf_counter() >= next_heartbeat:
+                        state_pub.put(self._robot_state("idle").encode())
+                        self.sent["state"] += 1
+                        next_heartbeat = time.perf_counter() + 1.0
+                    continue
+                action = m.decode_or_drop(payload, m.Action, key, self.drops)
+                if action is None:
+                    continue
+                ident = (action.episode, action.seq)
+                if ident in self.answers:  # a duplicate: answer again, do not execute again
+                    obs_pub.put(self.answers[ident].encode())
+                    self.sent["observation"] += 1
+                    continue
+                if self.last is not None and ident[0] == self.last[0] and ident[1] < self.last[1]:
+                    self.drops.record(key, "out_of_order", f"seq {action.seq} after {self.last[1]}")
+                    continue
+                obs = self.execute(action)
+                obs_pub.put(obs.encode())
+                self.sent["observation"] += 1
+                state_pub.put(self._robot_state(action.episode).encode())
+                self.sent["state"] += 1
+            sub.undeclare()
+        finally:
+            close_session(session)
+
+    def execute(self, action: m.Action) -> m.Observation:
+        index = self.problem.task.action_index.get(action.action)
+        if self.action_time > 0:
+            time.sleep(self.action_time)
+        if index is None:
+            failed, facts = True, ()
+        else:
+            step = self.sim.step(self.state, index)
+            self.state = step.state
+            failed = step.observation == FAILED
+            facts = tuple(self.sim.observation_facts(step.observation))
+        self.executed.append(action.action)
+        self.reached_goal = self.sim.is_goal(self.state)
+        obs = m.Observation(seq=action.seq, episode=action.episode, action=action.action, failed=failed,
+                            facts=facts, reached_goal=self.reached_goal, stamp=time.time())
+        self.answers[(action.episode, action.seq)] = obs
+        self.last = (action.episode, action.seq)
+        return obs

@@ -1,0 +1,1 @@
+"""The Fast Downward planning worker, served over Zenoh."""
