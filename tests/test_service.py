@@ -1,0 +1,119 @@
+"""The distributed service with real processes, real Zenoh on 127.0.0.1 and real MCAP files."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from portal_service.service.replay import verify
+from portal_service.transport import messages as m
+from portal_service.transport.mcap_reader import Recording
+
+SCENARIO = ["--scenario", "office", "--locations", "2", "--variance", "low", "--seed", "1"]
+
+
+def portal(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "portal_service.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def episode(tmp_path_factory):
+    out = tmp_path_factory.mktemp("up")
+    proc = portal("up", *SCENARIO, "--algo", "portal", "--workers", "2", "--iterations", "10",
+                  "--out-dir", str(out), "--json", str(out / "up.json"))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return json.loads((out / "up.json").read_text()), out
+
+
+def test_up_reaches_the_goal_and_records_every_message_sent(episode):
+    result, _out = episode
+    assert result["reached_goal"]
+    assert result["steps"] == len(result["actions"]) > 0
+    recording = Recording(result["recording"])
+    counts: dict[str, int] = {}
+    for rec in recording.messages():
+        counts[rec.topic] = counts.get(rec.topic, 0) + 1
+    assert recording.complete
+    # Every part reported what it sent; the recording holds exactly that, key by key.
+    assert {k: n for k, n in result["sent"].items() if n} == counts
+    assert counts["portal/robot1/robot/action"] == result["steps"]
+    assert counts["portal/robot1/robot/observation"] == result["steps"]
+
+
+def test_distributed_and_in_process_choose_the_same_actions(episode, tmp_path):
+    result, _out = episode
+    proc = portal("run", *SCENARIO, "--algo", "portal", "--iterations", "10", "--quiet",
+                  "--json", str(tmp_path / "run.json"))
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((tmp_path / "run.json").read_text())["actions"] == result["actions"]
+
+
+def test_replay_prints_a_timeline_and_verifies(episode):
+    result, _out = episode
+    proc = portal("replay", result["recording"])
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.count("action #") == result["steps"]
+    assert "event episode_start" in proc.stdout
+    proc = portal("replay", result["recording"], "--verify")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "verified: all" in proc.stdout
+
+
+def test_verify_reports_the_first_divergence_of_an_altered_recording(episode):
+    result, _out = episode
+    records = list(Recording(result["recording"]).messages())
+    # Alter the first sense observation that saw something: the robot now "saw nothing".
+    altered, where = [], None
+    for rec in records:
+        msg = rec.message
+        if where is None and isinstance(msg, m.Observation) and msg.facts:
+            msg = m.Observation(seq=msg.seq, episode=msg.episode, action=msg.action, failed=msg.failed,
+                                facts=(), reached_goal=msg.reached_goal, stamp=msg.stamp)
+            where = msg.seq
+            rec = rec._replace(message=msg, data=msg.encode())
+        altered.append(rec)
+    assert where is not None
+    ok, text = verify(altered)
+    assert not ok
+    assert "step" in text
+    ok, _text = verify(records)
+    assert ok
+
+
+def test_worker_killed_mid_job_loses_no_job(tmp_path):
+    """SIGKILL one worker while jobs are in flight: they are re-sent and the episode ends."""
+    out = tmp_path / "kill"
+    proc = subprocess.Popen([sys.executable, "-m", "portal_service.cli", "up", *SCENARIO, "--algo", "portal",
+                             "--workers", "2", "--time-per-action", "0.3", "--out-dir", str(out),
+                             "--json", str(out / "up.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    victim = None
+    deadline = time.time() + 60
+    while time.time() < deadline and victim is None:
+        found = subprocess.run(["pgrep", "-f", "portal_service.cli worker .*--id w1"], capture_output=True, text=True)
+        pids = [int(p) for p in found.stdout.split()]
+        coordinator = subprocess.run(["pgrep", "-f", "portal_service.cli coordinator"], capture_output=True,
+                                     text=True).stdout.split()
+        if pids and coordinator:
+            time.sleep(1.5)  # the episode is under way: jobs are in flight
+            victim = pids[0]
+            os.kill(victim, signal.SIGKILL)
+        time.sleep(0.1)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert victim is not None, "worker w1 never started"
+    assert proc.returncode == 0, stdout + stderr
+    result = json.loads((out / "up.json").read_text())
+    assert result["reached_goal"]
+    events = [r.message for r in Recording(result["recording"]).messages() if isinstance(r.message, m.Event)]
+    assert any(e.kind == "worker_left" and e.detail.get("worker") == "w1" for e in events)
+    pool = result["pool"]
+    # No job lost: every job got an answer (re-sent ones included), none is left unanswered.
+    assert pool["results"] + pool["local_plans"] == pool["jobs"]
