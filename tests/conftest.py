@@ -1,0 +1,40 @@
+"""Shared fixtures: cached built-in scenarios and the real ``portal`` command."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from typing import Callable
+
+import pytest
+
+from portal_service import scenarios
+from portal_service.model.problem import Problem
+
+
+@pytest.fixture(scope="session")
+def load_scenario() -> Callable[..., Problem]:
+    """``scenarios.load(name, locations, variance, seed)``, grounded once per session and arguments.
+
+    Problems are not changed by the code that uses them, so sharing them is safe.
+    """
+    cache: dict[tuple, Problem] = {}
+
+    def load(name: str, locations: int = 4, variance: str = "low", seed: int = 0) -> Problem:
+        key = (name, locations, variance, seed)
+        if key not in cache:
+            cache[key] = scenarios.load(name, locations, variance, seed)
+        return cache[key]
+
+    return load
+
+
+@pytest.fixture(scope="session")
+def portal_cli() -> Callable[..., subprocess.CompletedProcess]:
+    """Run the real ``portal`` command line in a subprocess: ``portal_cli("check", "teaser")``."""
+
+    def run(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "portal_service.cli", *args],
+                              capture_output=True, text=True, timeout=timeout)
+
+    return run

@@ -1,0 +1,112 @@
+"""Bad input gives one clean line and exit code 2: every folder under tests/broken, and bad flags.
+
+Runs the real ``portal`` command as a subprocess, so what is tested is what a user sees.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+BROKEN = Path(__file__).parent / "broken"
+CASES = sorted(p.name for p in BROKEN.iterdir() if p.is_dir())
+
+# Cases that do not give a clean one-line error today: case -> what the code does instead.
+KNOWN_BAD = {
+    "domain_empty": "Traceback (StopIteration from Fast Downward's lisp parser): "
+                    "grounding._parse (model/grounding.py:138) does not catch it",
+    "problem_empty": "Traceback (StopIteration from Fast Downward's lisp parser): "
+                     "grounding._parse (model/grounding.py:138) does not catch it",
+    "problem_object_unknown_type": "Traceback (KeyError 'mug' from get_objects_by_type, called "
+                                   "outside any try in grounding.ground, model/grounding.py:209)",
+    "uncertain_wrong_arity": "Traceback (IndexError in Fast Downward's build_model): the union atom "
+                             "(at cup) is added to :init (model/grounding.py:212) before "
+                             "Problem._check_atoms checks arity (model/problem.py:66)",
+    "domain_unknown_type": "says 'problem.pddl: the goal contradicts facts that never change' "
+                           "instead of naming the undeclared type 'room' in domain.pddl",
+    "goal_undefined_object": "names domain.pddl: grounding._parse (model/grounding.py:142) blames the domain for "
+                             "'Parsing problem ->' errors",
+    "init_undeclared_predicate": "names domain.pddl: grounding._parse (model/grounding.py:142) blames the domain for "
+                                 "'Parsing problem ->' errors",
+    "init_wrong_arity": "names domain.pddl: grounding._parse (model/grounding.py:142) blames the domain for "
+                        "'Parsing problem ->' errors",
+    "problem_undefined_object": "names domain.pddl: grounding._parse (model/grounding.py:142) blames the domain for "
+                                "'Parsing problem ->' errors",
+    "problem_unknown_keyword": "names domain.pddl: grounding._parse (model/grounding.py:142) blames the domain for "
+                               "'Parsing problem ->' errors",
+    "goal_unreachable_one_way_cell": "accepted (exit 0): the delete-relaxed reachability check "
+                                     "cannot see that the robot never leaves pit",
+}
+
+
+@pytest.fixture(scope="module")
+def checked(portal_cli) -> dict[str, subprocess.CompletedProcess]:
+    """``portal check`` of every case, run concurrently (each is its own process)."""
+    with ThreadPoolExecutor(max_workers=min(8, os.cpu_count() or 1)) as pool:
+        procs = pool.map(lambda case: portal_cli("check", str(BROKEN / case)), CASES)
+        return dict(zip(CASES, procs))
+
+
+def expected_substrings(case: str) -> list[str]:
+    lines = (BROKEN / case / "expect.txt").read_text().splitlines()
+    return [line.strip() for line in lines if line.strip() and not line.lstrip().startswith("#")]
+
+
+def assert_clean_error(proc: subprocess.CompletedProcess, substrings: list[str]) -> None:
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1, proc.stderr
+    for sub in substrings:
+        assert sub in lines[0], f"{sub!r} not in {lines[0]!r}"
+
+
+def test_enough_cases_and_each_has_an_expectation():
+    assert len(CASES) >= 25
+    for case in CASES:
+        assert expected_substrings(case), f"{case}/expect.txt names no substring"
+    assert set(KNOWN_BAD) <= set(CASES)
+
+
+@pytest.mark.parametrize("case", [
+    pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=KNOWN_BAD[c])) if c in KNOWN_BAD else c
+    for c in CASES
+])
+def test_broken_folder_is_refused_in_one_line(case, checked):
+    assert_clean_error(checked[case], expected_substrings(case))
+
+
+def test_the_unbroken_base_is_accepted(portal_cli):
+    """The cases are the teaser with one thing broken; the teaser itself must pass."""
+    proc = portal_cli("check", str(Path(__file__).parent.parent / "portal_service" / "scenarios" / "teaser"))
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+
+
+BAD_FLAGS = [  # (arguments, substrings the one-line error must contain)
+    (["run", "--locations", "11"], ["--locations", "11"]),
+    (["run", "--locations", "1"], ["--locations", "1"]),
+    (["run", "--variance", "extreme"], ["--variance", "extreme"]),
+    (["run", "--iterations", "0"], ["--iterations", "0"]),
+    (["run", "--time-per-action", "-1"], ["--time-per-action", "-1"]),
+    (["run", "--time-per-action", "nan"], ["--time-per-action", "nan"]),
+    (["run", "--iterations", "5", "--time-per-action", "1"], ["--time-per-action", "--iterations"]),
+    (["run", "--seed", "-3"], ["--seed", "-3"]),
+    (["run", "--scenario", "teaser", "--world", "99"], ["--world 99", "0..1"]),
+    (["run", "--scenario", "no-such-scenario"], ["no-such-scenario"]),
+    (["check", "no-such-scenario"], ["no-such-scenario"]),
+    (["check", "office", "--locations", "eleven"], ["--locations", "eleven"]),
+    (["run", "--algo", "magic"], ["--algo", "magic"]),
+    (["frobnicate"], ["frobnicate"]),
+]
+
+
+@pytest.mark.parametrize("args, substrings", [pytest.param(a, s, id=" ".join(a)) for a, s in BAD_FLAGS])
+def test_bad_command_line_value_is_refused_in_one_line(portal_cli, args, substrings):
+    proc = portal_cli(*args)
+    assert_clean_error(proc, substrings)
+    assert proc.stdout == ""
