@@ -106,7 +106,15 @@ def cmd_check(args) -> int:
     print("uncertain entities " + ", ".join(f"{e['name']} ({e['candidates']} candidates)"
                                             for e in d["uncertain_entities"]))
     print(f"possible worlds {d['worlds']}")
-    print("goal reachable in every world (delete-relaxed check): yes")
+    from portal_service.planning.checks import unreachable_world, worlds_to_check
+    from portal_service.planning.fast_downward import FastDownward
+
+    bad = unreachable_world(problem, FastDownward(problem), args.max_worlds)
+    if bad is not None:
+        raise ProblemError(problem.files.problem, f"the goal is unreachable in world {bad} "
+                                                  f"({' '.join(problem.world_facts(bad))}): Fast Downward finds no plan")
+    checked = len(worlds_to_check(problem, args.max_worlds))
+    print(f"goal reachable: yes (delete-relaxed in every world; Fast Downward plans from {checked} worlds)")
     if args.worlds:
         for index, p, _state in problem.iter_worlds():
             print(f"{index}\t{p:.6g}\t{' '.join(problem.world_facts(index))}")
@@ -274,6 +282,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="validate a problem folder or built-in scenario and summarise it")
     _add_problem_args(p, positional=True)
     p.add_argument("--worlds", action="store_true", help="list every possible world: index, probability, atoms")
+    p.add_argument("--max-worlds", type=_positive_int, default=256,
+                   help="plan from at most this many worlds to check the goal is reachable (default 256)")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("export", help="write a built-in scenario variant as a folder you can edit")

@@ -21,3 +21,7 @@ class ProblemError(PortalError):
 
 class PlannerError(PortalError):
     """Fast Downward could not be run at all (not: it found no plan, which is a result)."""
+
+
+class BeliefError(PortalError, RuntimeError):
+    """No world is consistent with the history (the observations contradict the model)."""

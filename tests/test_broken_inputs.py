@@ -16,31 +16,7 @@ BROKEN = Path(__file__).parent / "broken"
 CASES = sorted(p.name for p in BROKEN.iterdir() if p.is_dir())
 
 # Cases that do not give a clean one-line error today: case -> what the code does instead.
-KNOWN_BAD = {
-    "domain_empty": "Traceback (StopIteration from Fast Downward's lisp parser): "
-                    "grounding._parse (model/grounding.py:138) does not catch it",
-    "problem_empty": "Traceback (StopIteration from Fast Downward's lisp parser): "
-                     "grounding._parse (model/grounding.py:138) does not catch it",
-    "problem_object_unknown_type": "Traceback (KeyError 'mug' from get_objects_by_type, called "
-                                   "outside any try in grounding.ground, model/grounding.py:209)",
-    "uncertain_wrong_arity": "Traceback (IndexError in Fast Downward's build_model): the union atom "
-                             "(at cup) is added to :init (model/grounding.py:212) before "
-                             "Problem._check_atoms checks arity (model/problem.py:66)",
-    "domain_unknown_type": "says 'problem.pddl: the goal contradicts facts that never change' "
-                           "instead of naming the undeclared type 'room' in domain.pddl",
-    "goal_undefined_object": "names domain.pddl: grounding._parse (model/grounding.py:142) blames the domain for "
-                             "'Parsing problem ->' errors",
-    "init_undeclared_predicate": "names domain.pddl: grounding._parse (model/grounding.py:142) blames the domain for "
-                                 "'Parsing problem ->' errors",
-    "init_wrong_arity": "names domain.pddl: grounding._parse (model/grounding.py:142) blames the domain for "
-                        "'Parsing problem ->' errors",
-    "problem_undefined_object": "names domain.pddl: grounding._parse (model/grounding.py:142) blames the domain for "
-                                "'Parsing problem ->' errors",
-    "problem_unknown_keyword": "names domain.pddl: grounding._parse (model/grounding.py:142) blames the domain for "
-                               "'Parsing problem ->' errors",
-    "goal_unreachable_one_way_cell": "accepted (exit 0): the delete-relaxed reachability check "
-                                     "cannot see that the robot never leaves pit",
-}
+KNOWN_BAD: dict[str, str] = {}
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from portal_service.errors import BeliefError
+
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 
@@ -121,7 +123,7 @@ class WorldFilter:
         belief = ParticleBelief()
         if self.exact:
             if not self.states:
-                raise RuntimeError("no world is consistent with the history")
+                raise BeliefError("no world is consistent with the history")
             picks = rng.choice(len(self.states), size=n, p=self.posterior())
             for i in picks:
                 belief.add(self.states[int(i)])
@@ -133,5 +135,5 @@ class WorldFilter:
             if state is not None:
                 belief.add(state)
         if not len(belief):
-            raise RuntimeError("rejection sampling found no world consistent with the history")
+            raise BeliefError("rejection sampling found no world consistent with the history")
         return belief

@@ -132,22 +132,43 @@ def _parse(domain_path: Path, problem_path: Path) -> pddl.Task:
     for path in (domain_path, problem_path):
         if not path.is_file():
             raise ProblemError(path, "file not found")
+    for path in (domain_path, problem_path):
+        if not path.read_text(encoding="latin-1").strip():
+            raise ProblemError(path, "invalid PDDL: the file is empty")
     sink = io.StringIO()
     try:
         with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
             return pddl_parser.open(str(domain_path), str(problem_path))
     except pddl_parser.ParseError as exc:
         text = " ".join(str(exc).split())
-        # Fast Downward says which of the two files it could not parse.
-        culprit = problem_path if "problem file" in text and "domain file" not in text else domain_path
-        if "Could not parse problem" in text:
-            culprit = problem_path
+        # Fast Downward says which file it could not parse, or which part it was parsing.
+        in_problem = ("Could not parse problem" in text or "Parsing problem" in text
+                      or text.startswith("Error: Could not parse problem"))
+        culprit = problem_path if in_problem else domain_path
         text = re.sub(r"^Error: Could not parse (domain|problem) file: \S+ Reason: ", "", text)
         raise ProblemError(culprit, f"invalid PDDL: {text}") from None
     except SystemExit as exc:  # the parser exits on unreadable files
         raise ProblemError(domain_path, " ".join(str(exc).split())) from None
-    except (AssertionError, KeyError, ValueError, TypeError, AttributeError, IndexError) as exc:
+    except (AssertionError, KeyError, ValueError, TypeError, AttributeError, IndexError, StopIteration) as exc:
         raise ProblemError(problem_path, f"invalid PDDL: {type(exc).__name__}: {exc}") from None
+
+
+def _check_types(task: pddl.Task, domain_path: Path, problem_path: Path) -> None:
+    """Every type used must be declared (Fast Downward fails obscurely, or not at all, otherwise)."""
+    declared = {t.name for t in task.types} | {"object"}
+    for action in task.actions:
+        for param in action.parameters:
+            if param.type_name not in declared:
+                raise ProblemError(domain_path, f"action {action.name}: parameter {param.name} has undeclared "
+                                                f"type {param.type_name!r}")
+    for pred in task.predicates:
+        for arg in pred.arguments:
+            if arg.type_name not in declared:
+                raise ProblemError(domain_path, f"predicate {pred.name}: undeclared type {arg.type_name!r}")
+    for obj in task.objects:
+        if obj.type_name not in declared:
+            where = domain_path if obj.name in {c.name for c in getattr(task, "constants", [])} else problem_path
+            raise ProblemError(where, f"object {obj.name}: undeclared type {obj.type_name!r}")
 
 
 def _check_supported(task: pddl.Task, domain_path: Path) -> None:
@@ -179,6 +200,7 @@ def load_fd_task(domain_path: str | Path, problem_path: str | Path) -> pddl.Task
     """Parse with Fast Downward's parser (unnormalized), checking only what we cannot support."""
     domain_path, problem_path = Path(domain_path), Path(problem_path)
     task = _parse(domain_path, problem_path)
+    _check_types(task, domain_path, problem_path)
     _check_supported(task, domain_path)
     return task
 
@@ -196,10 +218,15 @@ def prepare_union_task(task: pddl.Task, union_atoms: Iterable[str], fluent_predi
 
 
 def ground(domain_path: str | Path, problem_path: str | Path,
-           union_atoms: Sequence[str] = (), fluent_predicates: Sequence[str] = ()) -> GroundTask:
-    """Ground the task from the union initial state (see the module docstring)."""
+           union_atoms: Sequence[str] = (), fluent_predicates: Sequence[str] = (),
+           task: pddl.Task | None = None) -> GroundTask:
+    """Ground the task from the union initial state (see the module docstring).
+
+    ``task`` is the parsed task when the caller has it already (it is modified).
+    """
     domain_path, problem_path = Path(domain_path), Path(problem_path)
-    task = load_fd_task(domain_path, problem_path)
+    if task is None:
+        task = load_fd_task(domain_path, problem_path)
     objects = {o.name: o.type_name for o in task.objects}
     predicates = {p.name: tuple(a.type_name for a in p.arguments) for p in task.predicates}
     schemas = {

@@ -100,17 +100,24 @@ class Problem:
 
     @staticmethod
     def _ground(files: ProblemFiles, union: list[str], preds: list[str]) -> GroundTask:
-        # Unknown predicates must be refused before grounding, which would otherwise fail obscurely.
+        # Uncertain atoms are checked against the parsed task before grounding, which would
+        # otherwise fail obscurely on an unknown predicate or a wrong arity.
         from portal_service.model.grounding import load_fd_task
 
         fd_task = load_fd_task(files.domain, files.problem)
-        known = {p.name for p in fd_task.predicates}
+        arity = {p.name: len(p.arguments) for p in fd_task.predicates}
+        objects = {o.name for o in fd_task.objects}
         for fact in union:
-            pred = parse_atom(fact)[0]
-            if pred not in known:
+            pred, args = parse_atom(fact)
+            if pred not in arity:
                 raise ProblemError(files.uncertainty, f"{fact}: unknown predicate {pred!r} "
                                                       f"(not declared in {Path(files.domain).name})")
-        return ground(files.domain, files.problem, union, preds)
+            if len(args) != arity[pred]:
+                raise ProblemError(files.uncertainty, f"{fact}: {pred} takes {arity[pred]} arguments, not {len(args)}")
+            for arg in args:
+                if arg not in objects:
+                    raise ProblemError(files.uncertainty, f"{fact}: unknown object {arg!r}")
+        return ground(files.domain, files.problem, union, preds, task=fd_task)
 
     def _check_atoms(self, path: Path, union: Sequence[str]) -> None:
         task = self.task

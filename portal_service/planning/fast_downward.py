@@ -17,6 +17,7 @@ import importlib.util
 import logging
 import os
 import resource
+import signal
 import subprocess
 import sys
 import tempfile
@@ -184,19 +185,25 @@ class FastDownward:
         log.debug("running %s", " ".join(cmd))
         start = time.perf_counter()
         try:
-            proc = subprocess.run(cmd, cwd=cwd, input=stdin, capture_output=True, text=True,
-                                  timeout=self.time_limit, preexec_fn=_limit_memory(self.memory_limit_mb))
+            # Its own session, so a timeout kills the driver's translate/search children too.
+            proc = subprocess.Popen(cmd, cwd=cwd, stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL,
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                    preexec_fn=_limit_memory(self.memory_limit_mb), start_new_session=True)
+        except OSError as exc:
+            raise PlannerError(f"could not run {cmd[0]}: {exc}") from exc
+        try:
+            stdout, stderr = proc.communicate(stdin, timeout=self.time_limit)
         except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
             elapsed = time.perf_counter() - start
             self.stats["search_seconds"] += elapsed
             return PlanResult(PlanStatus.TIMEOUT, (), elapsed, detail=f"over {self.time_limit}s")
-        except OSError as exc:
-            raise PlannerError(f"could not run {cmd[0]}: {exc}") from exc
         elapsed = time.perf_counter() - start
         self.stats["search_seconds"] += elapsed
         status = _EXIT_STATUS.get(proc.returncode, PlanStatus.ERROR)
         if status is not PlanStatus.PLAN:
-            tail = (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or [""])[-1]
+            tail = (stderr.strip().splitlines() or stdout.strip().splitlines() or [""])[-1]
             return PlanResult(status, (), elapsed, detail=f"exit code {proc.returncode}: {tail}"[:300])
         plan_path = plan_file if plan_file.exists() else Path(str(plan_file) + ".1")
         if not plan_path.exists():
