@@ -86,13 +86,6 @@ class PlanResult:
         return len(self.plan)
 
 
-def _limit_memory(megabytes: int):
-    def apply() -> None:
-        limit = megabytes * 1024 * 1024
-        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-    return apply
-
-
 class FastDownward:
     """Plans for determinized particles of one problem. Not thread-safe: one per thread/process."""
 
@@ -182,29 +175,44 @@ class FastDownward:
         return PlanResult(result.status, result.plan, result.search_time, False, "driver", result.detail)
 
     def _run(self, cmd: list[str], cwd: str, stdin: str | None, plan_file: Path) -> PlanResult:
+        """Run one planner process in ``cwd`` with the time and memory limits.
+
+        The input is a file and the output goes to a file (no pipes to pump), and the memory
+        limit is applied with prlimit after the spawn rather than in a preexec function, which
+        would force Python's slow fork path: together about a third of a fast job's time.
+        """
         log.debug("running %s", " ".join(cmd))
         start = time.perf_counter()
-        try:
-            # Its own session, so a timeout kills the driver's translate/search children too.
-            proc = subprocess.Popen(cmd, cwd=cwd, stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL,
-                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                    preexec_fn=_limit_memory(self.memory_limit_mb), start_new_session=True)
-        except OSError as exc:
-            raise PlannerError(f"could not run {cmd[0]}: {exc}") from exc
-        try:
-            stdout, stderr = proc.communicate(stdin, timeout=self.time_limit)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.communicate()
-            elapsed = time.perf_counter() - start
-            self.stats["search_seconds"] += elapsed
-            return PlanResult(PlanStatus.TIMEOUT, (), elapsed, detail=f"over {self.time_limit}s")
+        job = Path(cwd)
+        if stdin is not None:
+            (job / "task.sas").write_text(stdin)
+        with open(job / "task.sas" if stdin is not None else os.devnull, "rb") as inp, \
+                open(job / "planner.log", "wb") as out:
+            try:
+                # Its own session, so a timeout kills the driver's translate/search children too.
+                proc = subprocess.Popen(cmd, cwd=cwd, stdin=inp, stdout=out, stderr=subprocess.STDOUT,
+                                        start_new_session=True)
+            except OSError as exc:
+                raise PlannerError(f"could not run {cmd[0]}: {exc}") from exc
+            limit = self.memory_limit_mb * 1024 * 1024
+            try:
+                resource.prlimit(proc.pid, resource.RLIMIT_AS, (limit, limit))
+            except (ProcessLookupError, PermissionError, OSError):
+                pass  # it already ended, or the platform refuses: the time limit still holds
+            try:
+                proc.wait(timeout=self.time_limit)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+                elapsed = time.perf_counter() - start
+                self.stats["search_seconds"] += elapsed
+                return PlanResult(PlanStatus.TIMEOUT, (), elapsed, detail=f"over {self.time_limit}s")
         elapsed = time.perf_counter() - start
         self.stats["search_seconds"] += elapsed
         status = _EXIT_STATUS.get(proc.returncode, PlanStatus.ERROR)
         if status is not PlanStatus.PLAN:
-            tail = (stderr.strip().splitlines() or stdout.strip().splitlines() or [""])[-1]
-            return PlanResult(status, (), elapsed, detail=f"exit code {proc.returncode}: {tail}"[:300])
+            lines = (job / "planner.log").read_text(errors="replace").strip().splitlines() or [""]
+            return PlanResult(status, (), elapsed, detail=f"exit code {proc.returncode}: {lines[-1]}"[:300])
         plan_path = plan_file if plan_file.exists() else Path(str(plan_file) + ".1")
         if not plan_path.exists():
             return PlanResult(PlanStatus.ERROR, (), elapsed, detail="planner wrote no plan file")
