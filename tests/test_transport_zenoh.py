@@ -218,6 +218,7 @@ while True:
     if got is None:
         break
     a = got.message
+    pub.wait_for_subscribers(10)
     pub.publish(m.Observation(a.seq, a.episode, a.action, False, ["at robot c2"], a.seq == 2, time.time()))
 """
 
@@ -230,7 +231,7 @@ def test_two_processes_exchange_messages(children, sessions):
     obs = MessageSubscriber(sess, keys.observation_key("r1"), m.Observation)
     act = MessagePublisher(sess, keys.action_key("r1"), m.Action)
     # the subscription must reach the robot before the first action is sent
-    assert wait_until(lambda: act._publisher.matching_status, 5.0)
+    assert act.wait_for_subscribers(5.0)
     tracker = m.SeqTracker()
     for seq in range(3):
         act.publish(m.Action(seq, "ep1", f"move c{seq} c{seq + 1}", time.time()))
@@ -376,7 +377,7 @@ def test_run_router_forwards_between_peers_and_clients(sessions):
         peer = sessions(s.ZenohOptions(connect=(loopback(port),), listen=()))
         sub = MessageSubscriber(client, keys.event_key("r1"), m.Event)
         pub = MessagePublisher(peer, keys.event_key("r1"), m.Event)
-        assert wait_until(lambda: pub._publisher.matching_status, 5.0)
+        assert pub.wait_for_subscribers(5.0)
         pub.publish(m.Event("none", "warning", {"text": "hello"}, time.time()))
         got = sub.recv(timeout=5)
         assert got is not None and got.message.detail == {"text": "hello"}
@@ -423,7 +424,7 @@ def test_subscriber_drops_and_counts_garbage(sessions):
     drops = m.DropCounter("test")
     sub = MessageSubscriber(b, keys.action_key("r1"), m.Action, drops=drops)
     pub = MessagePublisher(a, keys.action_key("r1"), m.Action)
-    assert wait_until(lambda: pub._publisher.matching_status, 5.0)
+    assert pub.wait_for_subscribers(5.0)
     a.put(keys.action_key("r1"), b"\x93garbage")
     a.put(keys.action_key("r1"), m.Observation(0, "e", "a", False, [], False, 0.0).encode())
     a.put(keys.action_key("r1"), b"x" * (m.DEFAULT_MAX_PAYLOAD + 1))
@@ -441,7 +442,7 @@ def test_subscriber_queue_full_is_counted(sessions):
     b = sessions(s.ZenohOptions(connect=(loopback(port),)))
     sub = MessageSubscriber(b, keys.state_key("r1"), m.RobotState, maxsize=5)
     pub = MessagePublisher(a, keys.state_key("r1"), m.RobotState)
-    assert wait_until(lambda: pub._publisher.matching_status, 5.0)
+    assert pub.wait_for_subscribers(5.0)
     for seq in range(20):
         pub.publish(m.RobotState(seq, "e", "c", 0.0, 0.0, [], 1.0))
     assert wait_until(lambda: sub.drops.total() == 15, 5)

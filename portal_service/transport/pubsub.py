@@ -46,6 +46,30 @@ class MessagePublisher(Generic[M]):
             express=express,
         )
 
+    @property
+    def has_subscribers(self) -> bool:
+        """True if Zenoh knows a subscriber matching this key.
+
+        (``zenoh.Publisher.matching_status`` is a ``MatchingStatus`` object,
+        always truthy, despite its stub saying ``bool``: read ``.matching``.)
+        """
+        return bool(self._publisher.matching_status.matching)
+
+    def wait_for_subscribers(self, timeout: float) -> bool:
+        """Wait until a matching subscriber is known; False on timeout.
+
+        A message put before the remote subscription has reached this
+        session is not delivered to it (pub/sub has no memory), so a
+        sender that must not lose its first message waits here -- and the
+        protocol still answers lost messages with timeouts and re-sends.
+        """
+        deadline = time.monotonic() + timeout
+        while not self.has_subscribers:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.005)
+        return True
+
     def publish(self, msg: M) -> bytes:
         """Encode and send ``msg``; returns the bytes sent.
 
