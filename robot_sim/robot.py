@@ -21,6 +21,7 @@ from portal_service.model.problem import Problem
 from portal_service.model.simulator import FAILED, Simulator
 from portal_service.transport import keys
 from portal_service.transport import messages as m
+from portal_service.transport.pubsub import MessagePublisher
 from portal_service.transport.session import ZenohOptions, close_session, open_session
 
 log = logging.getLogger(__name__)
@@ -59,8 +60,8 @@ class Robot:
         try:
             sub = session.declare_subscriber(keys.action_key(self.robot),
                                              lambda s: self.inbox.put((str(s.key_expr), bytes(s.payload))))
-            obs_pub = session.declare_publisher(keys.observation_key(self.robot))
-            state_pub = session.declare_publisher(keys.state_key(self.robot))
+            obs_pub = MessagePublisher(session, keys.observation_key(self.robot), m.Observation)
+            state_pub = MessagePublisher(session, keys.state_key(self.robot), m.RobotState, block=False)
             if ready is not None:
                 ready()
             next_heartbeat = 0.0
@@ -69,7 +70,7 @@ class Robot:
                     key, payload = self.inbox.get(timeout=0.1)
                 except queue.Empty:
                     if self.last is None and time.perf_counter() >= next_heartbeat:
-                        state_pub.put(self._robot_state("idle").encode())
+                        state_pub.publish(self._robot_state("idle"))
                         self.sent["state"] += 1
                         next_heartbeat = time.perf_counter() + 1.0
                     continue
@@ -78,16 +79,16 @@ class Robot:
                     continue
                 ident = (action.episode, action.seq)
                 if ident in self.answers:  # a duplicate: answer again, do not execute again
-                    obs_pub.put(self.answers[ident].encode())
+                    obs_pub.publish(self.answers[ident])
                     self.sent["observation"] += 1
                     continue
                 if self.last is not None and ident[0] == self.last[0] and ident[1] < self.last[1]:
                     self.drops.record(key, "out_of_order", f"seq {action.seq} after {self.last[1]}")
                     continue
                 obs = self.execute(action)
-                obs_pub.put(obs.encode())
+                obs_pub.publish(obs)
                 self.sent["observation"] += 1
-                state_pub.put(self._robot_state(action.episode).encode())
+                state_pub.publish(self._robot_state(action.episode))
                 self.sent["state"] += 1
             sub.undeclare()
         finally:

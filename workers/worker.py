@@ -18,6 +18,7 @@ from portal_service.model.problem import Problem
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, CONFIGS, FastDownward
 from portal_service.transport import keys
 from portal_service.transport import messages as m
+from portal_service.transport.pubsub import MessagePublisher
 from portal_service.transport.session import (WORKER_LEASE_MS, ZenohOptions, close_session,
                                               declare_worker_token, open_session)
 
@@ -53,7 +54,7 @@ class Worker:
         try:
             sub = session.declare_subscriber(keys.job_key(self.robot, self.worker_id),
                                              lambda s: self.inbox.put((str(s.key_expr), bytes(s.payload))))
-            pub = session.declare_publisher(keys.result_key(self.robot, self.worker_id))
+            pub = MessagePublisher(session, keys.result_key(self.robot, self.worker_id), m.PlanResult)
             token = declare_worker_token(session, self.robot, self.worker_id)
             if ready is not None:
                 ready()
@@ -65,7 +66,7 @@ class Worker:
                 job = m.decode_or_drop(payload, m.PlanJob, key, self.drops)
                 if job is None:
                     continue
-                pub.put(self.answer(job).encode())
+                pub.publish(self.answer(job))
                 self.sent += 1
             token.undeclare()
             sub.undeclare()

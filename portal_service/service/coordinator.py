@@ -24,6 +24,7 @@ from portal_service.service.worker_pool import WorkerPool
 from portal_service.solvers.base import Budget, Context
 from portal_service.transport import keys
 from portal_service.transport import messages as m
+from portal_service.transport.pubsub import MessagePublisher
 from portal_service.transport.session import ZenohOptions, close_session, open_session
 
 log = logging.getLogger(__name__)
@@ -61,8 +62,8 @@ class Coordinator:
         self.sent: dict[str, int] = {}
         self.trace: list[dict] = []
 
-    def _put(self, pub, key: str, msg: m.Message) -> None:
-        pub.put(msg.encode())
+    def _put(self, pub: MessagePublisher, key: str, msg: m.Message) -> None:
+        pub.publish(msg)
         self.sent[key] = self.sent.get(key, 0) + 1
 
     def run(self, stop: threading.Event | None = None) -> dict:
@@ -71,9 +72,10 @@ class Coordinator:
         pool = None
         try:
             akey, skey, ekey = keys.action_key(self.robot), keys.stats_key(self.robot), keys.event_key(self.robot)
-            action_pub = session.declare_publisher(akey)
-            stats_pub = session.declare_publisher(skey)
-            event_pub = session.declare_publisher(ekey)
+            # Actions and events must not be dropped under congestion; statistics may be.
+            action_pub = MessagePublisher(session, akey, m.Action)
+            stats_pub = MessagePublisher(session, skey, m.Stats, block=False)
+            event_pub = MessagePublisher(session, ekey, m.Event)
 
             def event(kind: str, detail: dict) -> None:
                 self._put(event_pub, ekey, m.Event(episode=self.episode, kind=kind, detail=detail, stamp=time.time()))

@@ -12,6 +12,7 @@ episode it stops the others (the recorder last, so it has every message) and rep
 from __future__ import annotations
 
 import json
+import resource
 import signal
 import socket
 import subprocess
@@ -75,9 +76,10 @@ def run_recorder(robot: str, options: ZenohOptions, out_dir: str, path: str | No
         print(f"RECORDING {recorder.path}", flush=True)
         announce("recorder")
         stop.wait()
-        stats = recorder.stop()
+        recorder.stop()
         print("RECORDED " + json.dumps(recorder.counts(), sort_keys=True), flush=True)
-        del stats
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        print(f"RECORDER_CPU {usage.ru_utime + usage.ru_stime:.3f}", flush=True)
     finally:
         close_session(session)
     return 0
@@ -171,6 +173,8 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
             summary_file.unlink()
         result["coordinator_exit"] = code
         result["recording"] = recorder.value("RECORDING")
+        cpu = recorder.value("RECORDER_CPU")
+        result["recorder_cpu_seconds"] = float(cpu) if cpu else None
         recorded = recorder.value("RECORDED")
         result["recorded"] = json.loads(recorded) if recorded else {}
         sent: dict[str, int] = {}

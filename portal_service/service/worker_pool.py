@@ -30,6 +30,7 @@ from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward, PlanResult, PlanStatus
 from portal_service.transport import keys
 from portal_service.transport import messages as m
+from portal_service.transport.pubsub import MessagePublisher
 from portal_service.transport.session import worker_roster
 
 log = logging.getLogger(__name__)
@@ -85,7 +86,7 @@ class WorkerPool:
     def _publisher(self, worker: str):
         pub = self._publishers.get(worker)
         if pub is None:
-            pub = self.session.declare_publisher(keys.job_key(self.robot, worker))
+            pub = MessagePublisher(self.session, keys.job_key(self.robot, worker), m.PlanJob)
             self._publishers[worker] = pub
         return pub
 
@@ -172,7 +173,7 @@ class WorkerPool:
         msg = m.PlanJob(job_id=job.job_id, episode=self.episode,
                         state=tuple(self.problem.task.atoms_of(job.state)), config=self.config,
                         time_limit=float(self.time_limit), problem_id=self.problem.problem_id, stamp=time.time())
-        self._publisher(worker).put(msg.encode())
+        self._publisher(worker).publish(msg)
         key = keys.job_key(self.robot, worker)
         self.sent[key] = self.sent.get(key, 0) + 1
 
