@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -239,7 +240,7 @@ def cmd_up(args) -> int:
     else:
         coordinator_args += ["--time-per-action", str(args.time_per_action or 1.0)]
     result = up(_problem_argv(args), args.robot, args.workers, coordinator_args, args.action_time, args.world,
-                args.out_dir, args.json, args.planner_config)
+                args.out_dir, args.json, args.planner_config, args.hub_port)
     outcome = "reached the goal" if result.get("reached_goal") else "did NOT reach the goal"
     print(f"{args.algo}: {outcome} in {result.get('steps', 0)} steps "
           f"({result.get('seconds', 0.0):.1f} s, {args.workers} workers)")
@@ -324,6 +325,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--job-timeout", type=_positive_float, default=40.0)
     p.add_argument("--out-dir", default="logs", help="where the MCAP recording goes")
     p.add_argument("--json", metavar="PATH")
+    p.add_argument("--hub-port", type=_positive_int, help="loopback port of the hub (default: a free one), "
+                                                          "for parts started by hand to --connect to")
     robot_flag(p)
     p.set_defaults(func=cmd_up)
 
@@ -380,7 +383,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
-        logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
+        # PORTAL_LOG_LEVEL reaches the parts that portal up starts, which have no -v of their own.
+        level = "DEBUG" if args.verbose else os.environ.get("PORTAL_LOG_LEVEL", "WARNING").upper()
+        logging.basicConfig(level=getattr(logging, level, logging.WARNING),
                             format="%(levelname)s %(name)s: %(message)s")
         return args.func(args)
     except UsageError as exc:

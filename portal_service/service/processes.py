@@ -136,9 +136,10 @@ class Part:
 
 
 def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list[str], action_time: float,
-       world: int | None, out_dir: str, json_path: str | None, worker_config: str) -> dict:
+       world: int | None, out_dir: str, json_path: str | None, worker_config: str,
+       hub_port: int | None = None) -> dict:
     """Start every part as its own process, run one episode, stop everything, report."""
-    port = free_port()
+    port = hub_port or free_port()
     hub = [f"--listen", f"tcp/127.0.0.1:{port}"]
     member = ["--connect", f"tcp/127.0.0.1:{port}"]
     log_dir = Path(out_dir)

@@ -40,6 +40,7 @@ Where the paper leaves a choice open, the choice is a setting (see :class:`Porta
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -47,6 +48,11 @@ from dataclasses import dataclass
 from portal_service.model.belief import ParticleBelief, WorldFilter
 from portal_service.planning.fast_downward import PlanStatus
 from portal_service.solvers.base import Budget, Context, argmax_random
+
+log = logging.getLogger(__name__)
+
+# How long an action may wait, past its budget, for the first plan of a root that has none.
+PLAN_WAIT_SECONDS = 120.0
 
 
 @dataclass(frozen=True)
@@ -168,6 +174,17 @@ class Portal:
                 clock.tick()
                 if not self.root.children and self.root.terminal:
                     break
+        if not self.root.children and not self.root.terminal and self._pipelined():
+            # The budget ran out before any plan came back (e.g. every worker died mid-job):
+            # wait for a plan (the pool plans in-process when no worker is left) rather than
+            # leave the robot without an action.
+            log.warning("no action at the root after the budget (%d states awaiting plans); waiting",
+                        len(self._waiting))
+            deadline = time.perf_counter() + PLAN_WAIT_SECONDS
+            while not self.root.children and time.perf_counter() < deadline:
+                if not self._waiting:
+                    self.plan_and_rollout(self.root.belief.sample(self.rng), self.root)
+                self._collect(self.ctx.planner.collect(timeout=0.05))
         if not self.root.children:
             raise RuntimeError("POrTAL has no action at the root (no plan found from any particle)")
         actions = list(self.root.children)

@@ -1,0 +1,135 @@
+"""Faults the distributed service survives, with real processes on 127.0.0.1."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from portal_service.service.processes import free_port
+from portal_service.transport import messages as m
+from portal_service.transport.mcap_reader import Recording
+
+SCENARIO = ["--scenario", "office", "--locations", "2", "--variance", "low", "--seed", "2"]
+
+
+def start_up(tmp: Path, robot: str, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "portal_service.cli", "up", *SCENARIO, "--robot", robot,
+                             "--out-dir", str(tmp), "--json", str(tmp / "up.json"), *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def pids(pattern: str) -> list[int]:
+    found = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True)
+    return [int(p) for p in found.stdout.split()]
+
+
+def wait_for(pattern: str, timeout: float = 60.0) -> list[int]:
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        found = pids(pattern)
+        if found:
+            return found
+        time.sleep(0.1)
+    raise AssertionError(f"no process matches {pattern!r}")
+
+
+def events(recording: str) -> list[m.Event]:
+    return [r.message for r in Recording(recording).messages() if isinstance(r.message, m.Event)]
+
+
+def executed_actions_recorded(result: dict) -> None:
+    """Every action the robot executed (answered) is in the recording, once per seq."""
+    recs = list(Recording(result["recording"]).messages())
+    actions = {r.message.seq for r in recs if isinstance(r.message, m.Action)}
+    answered = {r.message.seq for r in recs if isinstance(r.message, m.Observation)}
+    assert answered <= actions
+    robot_sent = result["sent"].get(f"portal/{result['robot']}/robot/observation", 0)
+    assert robot_sent == sum(1 for r in recs if isinstance(r.message, m.Observation))
+
+
+def test_all_workers_gone_the_coordinator_plans_in_process(tmp_path):
+    proc = start_up(tmp_path, "rgone", "--workers", "2", "--time-per-action", "0.3")
+    wait_for("portal_service.cli coordinator .*--robot rgone")
+    time.sleep(1.5)
+    for pid in pids("portal_service.cli worker .*--robot rgone"):
+        os.kill(pid, signal.SIGKILL)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, out + err
+    result = json.loads((tmp_path / "up.json").read_text())
+    result["robot"] = "rgone"
+    assert result["reached_goal"]
+    kinds = [e.kind for e in events(result["recording"])]
+    assert kinds.count("worker_left") == 2
+    assert "planning_in_process" in kinds
+    assert result["pool"]["local_plans"] > 0
+    executed_actions_recorded(result)
+
+
+def test_a_hung_worker_is_dropped_and_its_jobs_resent(tmp_path):
+    proc = start_up(tmp_path, "rhang", "--workers", "2", "--time-per-action", "0.3")
+    wait_for("portal_service.cli coordinator .*--robot rhang")
+    time.sleep(1.0)
+    victim = wait_for("portal_service.cli worker .*--robot rhang .*--id w1")[0]
+    os.kill(victim, signal.SIGSTOP)  # hangs: its sockets stay open, only its lease can expire
+    try:
+        out, err = proc.communicate(timeout=300)
+    finally:
+        try:
+            os.kill(victim, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    result = json.loads((tmp_path / "up.json").read_text())
+    assert proc.returncode == 0, out + err
+    assert result["reached_goal"]
+    left = [e for e in events(result["recording"]) if e.kind == "worker_left"]
+    assert any(e.detail.get("worker") == "w1" for e in left)
+    assert result["pool"]["results"] + result["pool"]["local_plans"] == result["pool"]["jobs"]
+
+
+def test_a_worker_joining_mid_episode_gets_work(tmp_path):
+    port = free_port()
+    proc = start_up(tmp_path, "rjoin", "--workers", "1", "--time-per-action", "0.4", "--hub-port", str(port))
+    wait_for("portal_service.cli coordinator .*--robot rjoin")
+    time.sleep(1.0)
+    late = subprocess.Popen([sys.executable, "-m", "portal_service.cli", "worker", *SCENARIO, "--robot", "rjoin",
+                             "--id", "late", "--connect", f"tcp/127.0.0.1:{port}"],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        out, err = proc.communicate(timeout=300)
+    finally:
+        late.send_signal(signal.SIGTERM)
+        late_out, _ = late.communicate(timeout=30)
+    assert proc.returncode == 0, out + err
+    result = json.loads((tmp_path / "up.json").read_text())
+    assert result["reached_goal"]
+    kinds = [(e.kind, e.detail.get("worker")) for e in events(result["recording"])]
+    assert ("worker_joined", "late") in kinds
+    topics = {r.topic for r in Recording(result["recording"]).messages()}
+    assert "portal/rjoin/worker/late/result" in topics, "the late worker answered no job"
+    assert "SENT" in late_out
+
+
+def test_coordinator_killed_the_recording_holds_every_executed_action(tmp_path):
+    proc = start_up(tmp_path, "rkill", "--workers", "1", "--time-per-action", "0.3", "--action-time", "0.2")
+    wait_for("portal_service.cli coordinator .*--robot rkill")
+    time.sleep(4.0)
+    for pid in pids("portal_service.cli coordinator .*--robot rkill"):
+        os.kill(pid, signal.SIGKILL)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1  # the episode did not end at the goal, and up says so
+    result = json.loads((tmp_path / "up.json").read_text())
+    result["robot"] = "rkill"
+    assert result["coordinator_exit"] == -signal.SIGKILL
+    recording = Recording(result["recording"])
+    records = list(recording.messages())
+    assert any(isinstance(r.message, m.Action) for r in records)
+    executed_actions_recorded(result)
+    # and the recording replays up to that point
+    replay = subprocess.run([sys.executable, "-m", "portal_service.cli", "replay", result["recording"]],
+                            capture_output=True, text=True, timeout=60)
+    assert replay.returncode == 0 and "action #1" in replay.stdout
