@@ -184,3 +184,19 @@ def test_a_tiny_time_limit_gives_timeout(load_scenario, fast_path):
     assert result.search_time < 1.0  # the job was stopped, not waited for
     assert not fd.plan(state).cached  # a timeout is not a fact about the state
     assert FastDownward(problem, "optimal", fast_path=fast_path).plan(state).status is PlanStatus.PLAN
+
+
+def test_a_plan_answers_every_state_on_its_way(load_scenario):
+    """The cache stores each plan's suffixes: no second planner call along a plan."""
+    problem = load_scenario("office", 2, "low", 0)
+    planner = FastDownward(problem)
+    sim = Simulator(problem)
+    state = problem.initial_state(1)
+    first = planner.plan(state)
+    assert first.status is PlanStatus.PLAN and len(first.plan) > 3
+    runs = planner.stats["fast"] + planner.stats["driver"]
+    for k, action in enumerate(first.plan[:-1]):
+        state = sim.step(state, action).state
+        again = planner.plan(state)
+        assert again.cached and again.plan == first.plan[k + 1:]
+    assert planner.stats["fast"] + planner.stats["driver"] == runs

@@ -12,7 +12,6 @@ the job falls back to the full ``fast-downward.py`` driver on a written PDDL pro
 
 from __future__ import annotations
 
-import enum
 import importlib.util
 import logging
 import os
@@ -22,14 +21,14 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections import OrderedDict
-from dataclasses import dataclass
 from pathlib import Path
 
 from portal_service.errors import PlannerError
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.determinize import FastPathUnavailable, SasTemplate, pddl_problem_text
+from portal_service.planning.plan_cache import PlanCache
+from portal_service.planning.result import PlanResult, PlanStatus
 
 log = logging.getLogger(__name__)
 
@@ -59,31 +58,10 @@ CONFIGS: dict[str, tuple[str, ...]] = {
 DEFAULT_CONFIG = "satisficing"
 
 
-class PlanStatus(enum.Enum):
-    PLAN = "plan"
-    UNSOLVABLE = "unsolvable"
-    TIMEOUT = "timeout"
-    ERROR = "error"
-
-
 # Exit codes of the search component and driver (Fast Downward's driver/returncodes.py).
 _EXIT_STATUS = {0: PlanStatus.PLAN, 10: PlanStatus.UNSOLVABLE, 11: PlanStatus.UNSOLVABLE,
                 12: PlanStatus.UNSOLVABLE, 23: PlanStatus.TIMEOUT, 24: PlanStatus.TIMEOUT,
                 21: PlanStatus.TIMEOUT}
-
-
-@dataclass(frozen=True)
-class PlanResult:
-    status: PlanStatus
-    plan: tuple[int, ...] = ()  # ground action indices
-    search_time: float = 0.0  # wall seconds of the planner call (0 when cached)
-    cached: bool = False
-    path: str = "fast"  # "fast" (search only), "driver" (full fast-downward.py), "cache"
-    detail: str = ""
-
-    @property
-    def cost(self) -> int:
-        return len(self.plan)
 
 
 class FastDownward:
@@ -102,8 +80,7 @@ class FastDownward:
         self.memory_limit_mb = memory_limit_mb
         self.fast_path = fast_path
         self._template: SasTemplate | None = None
-        self._cache: OrderedDict[int, PlanResult] = OrderedDict()
-        self._cache_size = cache_size
+        self.cache = PlanCache(self.sim, cache_size)
         self.stats = {"calls": 0, "cache_hits": 0, "fast": 0, "driver": 0, "fallbacks": 0,
                       "search_seconds": 0.0}
 
@@ -116,13 +93,12 @@ class FastDownward:
     # ---- the one entry point ------------------------------------------------------------
 
     def plan(self, state: int) -> PlanResult:
-        """A plan from ``state`` to the goal (cached by state)."""
+        """A plan from ``state`` to the goal (cached by state, with the suffixes of every plan)."""
         self.stats["calls"] += 1
-        hit = self._cache.get(state)
+        hit = self.cache.get(state)
         if hit is not None:
-            self._cache.move_to_end(state)
             self.stats["cache_hits"] += 1
-            return PlanResult(hit.status, hit.plan, 0.0, True, "cache", hit.detail)
+            return hit
         if self.sim.is_goal(state):
             result = PlanResult(PlanStatus.PLAN, (), 0.0, False, "fast")
         else:
@@ -139,10 +115,7 @@ class FastDownward:
                     self.stats["fallbacks"] += 1
             if result is None:
                 result = self.plan_driver(state)
-        if result.status in (PlanStatus.PLAN, PlanStatus.UNSOLVABLE):
-            self._cache[state] = result
-            if len(self._cache) > self._cache_size:
-                self._cache.popitem(last=False)
+        self.cache.put(state, result)
         return result
 
     def _valid(self, state: int, plan: tuple[int, ...]) -> bool:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward, PlanResult, PlanStatus
+from portal_service.planning.plan_cache import PlanCache
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport.pubsub import MessagePublisher
@@ -71,7 +72,7 @@ class WorkerPool:
         self._jobs: dict[str, _Job] = {}  # outstanding, by job id
         self._by_state: dict[int, str] = {}
         self._unassigned: list[str] = []
-        self._cache: dict[int, PlanResult] = {}
+        self._cache = PlanCache(self.sim)
         self._local: FastDownward | None = None  # in-process fallback when no worker is alive
         self._no_worker_since: float | None = None
         self.sent: dict[str, int] = {}
@@ -103,7 +104,7 @@ class WorkerPool:
         hit = self._cache.get(state)
         if hit is not None:
             self.stats["cache_hits"] += 1
-            return PlanResult(hit.status, hit.plan, 0.0, True, "cache")
+            return hit
         if self.sim.is_goal(state):
             return PlanResult(PlanStatus.PLAN, ())
         return None
@@ -235,8 +236,7 @@ class WorkerPool:
         self._by_state.pop(job.state, None)
         if job.job_id in self._unassigned:
             self._unassigned.remove(job.job_id)
-        if result.status in (PlanStatus.PLAN, PlanStatus.UNSOLVABLE):
-            self._cache[job.state] = result
+        self._cache.put(job.state, result)
 
     def _plan_locally_if_alone(self) -> list[tuple[int, PlanResult]]:
         """All workers gone for a while: plan in-process so the robot is not left waiting."""
