@@ -51,6 +51,14 @@ def _entity_toml(name: str, template: str, pool: list[str]) -> str:
     return f'\n[[entity]]\nname = "{name}"\ntemplate = "{template}"\npool = [{pool_text}]\n'
 
 
+def _shaping_toml(subgoals: list[str]) -> str:
+    goals = ", ".join(f'"{g}"' for g in subgoals)
+    return ('\n# POMCP reward shaping (the paper\'s): +1 per subgoal reached, +1 per entity found, '
+            '+0.1 per sense.\n'
+            f'[shaping]\nsubgoals = [{goals}]\n'
+            'subgoal_reward = 1.0\nfound_reward = 1.0\nsense_reward = 0.1\nsense_actions = ["sense"]\n')
+
+
 def office() -> tuple[str, str]:
     """A hallway of 8 cells with four 2x2 rooms off it, three tables in each room."""
     coords: dict[str, tuple[float, float]] = {}
@@ -92,9 +100,7 @@ def office() -> tuple[str, str]:
     for item in ("cup", "plate", "box"):
         toml += _entity_toml(item, f"(at {item} ?)", tables)
     toml += OBSERVE_ITEMS
-    toml += '\n# POMCP reward shaping (the paper\'s): +1 per subgoal reached, +1 per entity found, +0.1 per sense.\n'
-    toml += '[shaping]\nsubgoals = ["(in cup box)", "(in plate box)"]\n'
-    toml += 'subgoal_reward = 1.0\nfound_reward = 1.0\nsense_reward = 0.1\nsense_actions = ["sense"]\n'
+    toml += _shaping_toml(["(in cup box)", "(in plate box)"])
     toml += _cells_toml(coords)
     return problem, toml
 
@@ -142,9 +148,7 @@ def elevator() -> tuple[str, str]:
     toml += _entity_toml("recipient", "(person-at recipient ?)", regions)
     toml += _entity_toml("staff", "(person-at staff ?)", regions)
     toml += OBSERVE_ITEMS_PEOPLE
-    toml += '\n# POMCP reward shaping (the paper\'s): +1 per subgoal reached, +1 per entity found, +0.1 per sense.\n'
-    toml += '[shaping]\nsubgoals = ["(delivered package recipient)", "(reported staff)"]\n'
-    toml += 'subgoal_reward = 1.0\nfound_reward = 1.0\nsense_reward = 0.1\nsense_actions = ["sense"]\n'
+    toml += _shaping_toml(["(delivered package recipient)", "(reported staff)"])
     toml += _cells_toml(coords)
     return problem, toml
 
@@ -168,8 +172,7 @@ def teaser() -> tuple[str, str, str]:
                    '  { facts = ["(at cup ktable)"], p = 0.2 },\n'
                    '  { facts = ["(at cup desk)"], p = 0.8 },\n]\n')
     uncertainty += OBSERVE_ITEMS
-    uncertainty += '\n[shaping]\nsubgoals = ["(at cup kitchen)"]\nsubgoal_reward = 1.0\nfound_reward = 1.0\n'
-    uncertainty += 'sense_reward = 0.1\nsense_actions = ["sense"]\n'
+    uncertainty += _shaping_toml(["(at cup kitchen)"])
     toml = ('# Built-in scenario "teaser" (Figure 1 of the paper); its uncertainty.toml is fixed.\n'
             '[scenario]\ndescription = "Teaser: bring the cup to the kitchen; 20% on the kitchen table '
             'near the way, 80% on the far desk."\n')
