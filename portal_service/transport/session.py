@@ -42,7 +42,10 @@ sessions it opened from a hook that runs before the interpreter joins threads.
 Authentication: ``transport/auth/usrpwd``.  Because members accept links from
 each other (the gossip mesh), *every* process needs the user, the password and
 the dictionary file of allowed ``user:password`` lines; a process without the
-dictionary refuses incoming mesh links.
+dictionary refuses incoming mesh links.  The access-controlled deployment
+(``deploy/README.md``, :mod:`portal_service.transport.acl`) is different:
+one router holds the dictionary and the ACL, every part is a *client* of it
+and needs only its own user and password.
 """
 
 from __future__ import annotations
@@ -56,7 +59,7 @@ import stat
 import threading
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import zenoh
 
@@ -115,7 +118,9 @@ class ZenohOptions:
     standalone* (connect nowhere); ``connect`` without ``listen`` listens on
     ``tcp/127.0.0.1:0`` in peer mode.  ``lease_ms`` sets
     ``transport/link/tx/lease`` (how long others wait before declaring this
-    process dead when it stops answering).
+    process dead when it stops answering).  ``access_control`` is inserted
+    as the config's ``access_control`` section (a router's ACL, see
+    :mod:`portal_service.transport.acl`).
     """
 
     mode: str = "peer"
@@ -126,6 +131,7 @@ class ZenohOptions:
     multicast_scouting: bool = False
     lease_ms: int | None = None
     auth_dictionary_file: str | None = None
+    access_control: Mapping[str, Any] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -142,6 +148,8 @@ class ZenohOptions:
         if self.lease_ms is not None:
             if isinstance(self.lease_ms, bool) or not isinstance(self.lease_ms, int) or self.lease_ms < 100:
                 raise ZenohConfigError(f"lease_ms must be an int >= 100, got {self.lease_ms!r}")
+        if self.access_control is not None and not isinstance(self.access_control, Mapping):
+            raise ZenohConfigError(f"access_control must be a mapping, got {type(self.access_control).__name__}")
 
     def resolved_listen(self) -> tuple[str, ...]:
         """The listen endpoints make_config will use."""
@@ -194,6 +202,8 @@ def make_config(opts: ZenohOptions) -> zenoh.Config:
                         "incoming links from other authenticated processes", opts.mode)
     elif opts.auth_dictionary_file is not None:
         _insert(config, "transport/auth/usrpwd/dictionary_file", opts.auth_dictionary_file)
+    if opts.access_control is not None:
+        _insert(config, "access_control", dict(opts.access_control))
     return config
 
 

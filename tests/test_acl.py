@@ -1,0 +1,608 @@
+"""Zenoh access control (deploy/, portal_service.transport.acl) -- a real router process on 127.0.0.1.
+
+The router runs in its own process (``python -m portal_service.transport.acl
+router``), as deployed; the clients are sessions of this test process.  Each
+``zenoh.open`` has its own runtime and its own TCP link to the router, and the
+router's ACL judges each link by the user name authenticated on it, so
+clients in one process are judged exactly like clients in separate processes
+(``test_clients_in_separate_processes_are_judged_alike`` checks it).
+
+Every forbidden put is sent by a session that *knows* a matching subscriber
+(its publisher's matching status is true, so its client really sends the
+put) and that subscribes to nothing itself (so no local delivery can hide
+anything): the put reaches the router and is refused there.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import re
+import socket
+import stat
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from portal_service.transport import acl, keys
+from portal_service.transport import session as s
+from portal_service.transport.errors import SessionError, ZenohConfigError
+
+REPO = Path(__file__).resolve().parents[1]
+ROBOT = "r1"
+USERS = {"coordinator": "coordinator", "robot": "robot", "worker": "worker",
+         "worker-w2": "worker:w2", "recorder": "recorder"}
+GUEST = "guest"  # in the dictionary, so it can connect, but without a role
+ANSI = re.compile(r"\x1b\[[0-9;]*m")
+# The router logs each ACL decision at TRACE level (zenoh writes its log to stdout).
+ACL_TRACE = {"RUST_LOG": "zenoh::net::routing::interceptor::access_control=trace"}
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def wait_until(predicate, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.005)
+    return True
+
+
+class Inbox:
+    """Payloads received by one subscriber."""
+
+    def __init__(self, session: zenoh.Session, key_expr: str) -> None:
+        self._lock = threading.Lock()
+        self._payloads: list[bytes] = []
+        self.subscriber = session.declare_subscriber(key_expr, self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        with self._lock:
+            self._payloads.append(sample.payload.to_bytes())
+
+    def payloads(self) -> list[bytes]:
+        with self._lock:
+            return list(self._payloads)
+
+    def has(self, payload: bytes) -> bool:
+        return payload in self.payloads()
+
+
+class Child:
+    """A Python child process; its stdout lines are readable with a timeout."""
+
+    def __init__(self, argv: list[str], **env: str) -> None:
+        env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1", **env)
+        self.proc = subprocess.Popen([sys.executable, *argv], cwd=REPO, env=env, text=True,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.stdout: list[str] = []  # every stdout line, ANSI colours removed
+        self.stderr: list[str] = []
+        for stream, sink in ((self.proc.stdout, self._stdout_line), (self.proc.stderr, self.stderr.append)):
+            threading.Thread(target=self._pump, args=(stream, sink), daemon=True).start()
+
+    def _stdout_line(self, line: str) -> None:
+        self.stdout.append(ANSI.sub("", line))
+        self.lines.put(line)
+
+    @staticmethod
+    def _pump(stream, sink) -> None:
+        for line in stream:
+            sink(line.rstrip("\n"))
+
+    def expect(self, prefix: str, timeout: float = 15.0) -> str:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                line = self.lines.get(timeout=0.1)
+            except queue.Empty:
+                if self.proc.poll() is not None and self.lines.empty():
+                    break
+                continue
+            if line.startswith(prefix):
+                return line
+        raise AssertionError(f"no {prefix!r} line from child; rc={self.proc.poll()} "
+                             f"stderr={self.stderr[-20:]}")
+
+    def stop(self) -> int:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+        return self.proc.wait(timeout=10)
+
+
+# ------------------------------------------------------------ the deployment
+
+
+class Deployment:
+    def __init__(self, folder: Path) -> None:
+        self.files = acl.write_credentials(folder, [*USERS, GUEST])
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        user_flags = [f"--user={user}={role}" for user, role in USERS.items()]
+        self.router = Child(["-m", "portal_service.transport.acl", "router", "--robot", ROBOT,
+                             "--dictionary", str(self.files["dictionary"]),
+                             "--listen", self.endpoint, *user_flags], **ACL_TRACE)
+        self.router.expect("READY")
+        self._sessions: list[zenoh.Session] = []
+        self._senders: dict[str, zenoh.Session] = {}
+
+    def password(self, user: str) -> str:
+        return self.files[user].read_text().strip()
+
+    def connect(self, user: str) -> zenoh.Session:
+        session = s.open_session(acl.client_options(self.endpoint, user, self.password(user)))
+        self._sessions.append(session)
+        return session
+
+    def sender(self, user: str) -> zenoh.Session:
+        """A session of ``user`` that subscribes to nothing (one per user)."""
+        if user not in self._senders:
+            self._senders[user] = self.connect(user)
+        return self._senders[user]
+
+    def close(self) -> int:
+        for session in self._sessions:
+            s.close_session(session)
+        return self.router.stop()
+
+
+@pytest.fixture(scope="module")
+def deployment(tmp_path_factory):
+    dep = Deployment(tmp_path_factory.mktemp("acl"))
+    yield dep
+    assert dep.close() == 0, dep.router.stderr[-20:]
+
+
+LEGIT_SUBSCRIPTIONS = {
+    "coordinator": [keys.observation_key(ROBOT), keys.state_key(ROBOT), keys.results_pattern(ROBOT)],
+    "robot": [keys.action_key(ROBOT)],
+    "worker": [keys.job_key(ROBOT, "w1")],
+    "worker-w2": [keys.job_key(ROBOT, "w2")],
+    "recorder": [keys.all_keys(ROBOT)],
+}
+
+
+@pytest.fixture(scope="module")
+def inboxes(deployment):
+    """Each user's session with the subscriptions it needs: ``inboxes[user]`` (one Inbox per user)."""
+    boxes: dict[str, list[Inbox]] = {}
+    for user, key_exprs in LEGIT_SUBSCRIPTIONS.items():
+        session = deployment.connect(user)
+        boxes[user] = [Inbox(session, k) for k in key_exprs]
+
+    class Boxes:
+        def has(self, user: str, payload: bytes) -> bool:
+            return any(box.has(payload) for box in boxes[user])
+
+    return Boxes()
+
+
+def publish(session: zenoh.Session, key: str, payload: bytes, *, must_match: bool = True) -> None:
+    publisher = session.declare_publisher(key)
+    try:
+        if must_match:
+            assert wait_until(lambda: publisher.matching_status.matching, 5.0), \
+                f"the sender never learnt of a subscriber on {key}"
+        publisher.put(payload)
+    finally:
+        publisher.undeclare()
+
+
+# ------------------------------------------------------------ allowed
+
+
+ALLOWED = [
+    ("coordinator", keys.action_key(ROBOT), "robot"),
+    ("coordinator", keys.job_key(ROBOT, "w1"), "worker"),
+    ("coordinator", keys.job_key(ROBOT, "w2"), "worker-w2"),
+    ("coordinator", keys.stats_key(ROBOT), "recorder"),
+    ("coordinator", keys.event_key(ROBOT), "recorder"),
+    ("robot", keys.observation_key(ROBOT), "coordinator"),
+    ("robot", keys.state_key(ROBOT), "coordinator"),
+    ("worker", keys.result_key(ROBOT, "w1"), "coordinator"),
+    ("worker", keys.result_key(ROBOT, "w7"), "coordinator"),  # an unbound worker may take any id
+    ("worker-w2", keys.result_key(ROBOT, "w2"), "coordinator"),
+]
+
+
+@pytest.mark.parametrize("sender,key,receiver", ALLOWED, ids=[f"{a}->{k.split('/', 2)[2]}" for a, k, _ in ALLOWED])
+def test_right_user_is_allowed(deployment, inboxes, sender, key, receiver):
+    tag = f"allowed {sender} {key} {time.monotonic_ns()}".encode()
+    publish(deployment.sender(sender), key, tag)
+    assert wait_until(lambda: inboxes.has(receiver, tag), 5.0), f"{receiver} did not receive it"
+    assert wait_until(lambda: inboxes.has("recorder", tag), 5.0), "the recorder did not receive it"
+
+
+# ------------------------------------------------------------ refused
+
+# (sender, key, the user that would receive it if it passed, the user allowed to send on key)
+REFUSED = [
+    ("recorder", keys.action_key(ROBOT), "robot", "coordinator"),
+    ("robot", keys.action_key(ROBOT), "robot", "coordinator"),
+    ("worker", keys.action_key(ROBOT), "robot", "coordinator"),
+    ("coordinator", keys.observation_key(ROBOT), "coordinator", "robot"),
+    ("worker", keys.observation_key(ROBOT), "coordinator", "robot"),
+    ("recorder", keys.state_key(ROBOT), "coordinator", "robot"),
+    ("robot", keys.result_key(ROBOT, "w1"), "coordinator", "worker"),
+    ("coordinator", keys.result_key(ROBOT, "w1"), "coordinator", "worker"),
+    ("worker-w2", keys.result_key(ROBOT, "w1"), "coordinator", "worker"),  # bound to w2
+    ("robot", keys.job_key(ROBOT, "w1"), "worker", "coordinator"),
+    ("worker", keys.job_key(ROBOT, "w1"), "worker", "coordinator"),
+    ("recorder", keys.job_key(ROBOT, "w2"), "worker-w2", "coordinator"),
+    ("robot", keys.stats_key(ROBOT), "recorder", "coordinator"),
+    ("worker", keys.event_key(ROBOT), "recorder", "coordinator"),
+]
+
+
+@pytest.mark.parametrize("sender,key,receiver,owner", REFUSED,
+                         ids=[f"{a}->{k.split('/', 2)[2]}" for a, k, _, _ in REFUSED])
+def test_wrong_user_is_refused(deployment, inboxes, sender, key, receiver, owner):
+    stamp = time.monotonic_ns()
+    forged = f"forged {sender} {key} {stamp}".encode()
+    canary = f"canary {owner} {key} {stamp}".encode()
+    publish(deployment.sender(sender), key, forged)  # known subscriber: the put is really sent
+    publish(deployment.sender(owner), key, canary)   # the rightful sender, afterwards
+    assert wait_until(lambda: inboxes.has(receiver, canary) and inboxes.has("recorder", canary), 5.0)
+    time.sleep(0.1)
+    assert not inboxes.has(receiver, forged)
+    assert not inboxes.has("recorder", forged)
+
+
+def test_the_router_process_is_the_one_refusing(deployment, inboxes):
+    forged = f"forged {time.monotonic_ns()}".encode()
+    publish(deployment.sender("recorder"), keys.action_key(ROBOT), forged)
+    verdict = f"is unauthorized to Put (ingress) on {keys.action_key(ROBOT)}"
+    assert wait_until(lambda: any("Username(recorder)" in line and verdict in line
+                                  for line in deployment.router.stdout), 5.0)
+    assert not inboxes.has("robot", forged)
+
+
+def test_user_without_role_may_do_nothing(deployment, inboxes):
+    guest = deployment.connect(GUEST)  # its password is right: it does connect...
+    assert wait_until(lambda: len(guest.info.routers_zid()) == 1, 5.0)
+    spy = Inbox(guest, keys.all_keys(ROBOT))
+    forged = f"forged guest {time.monotonic_ns()}".encode()
+    publish(guest, keys.action_key(ROBOT), forged, must_match=False)  # ...but is told of no subscriber
+    canary = f"canary {time.monotonic_ns()}".encode()
+    publish(deployment.sender("coordinator"), keys.action_key(ROBOT), canary)
+    assert wait_until(lambda: inboxes.has("robot", canary), 5.0)
+    time.sleep(0.1)
+    assert not inboxes.has("robot", forged) and not inboxes.has("recorder", forged)
+    assert spy.payloads() == [forged]  # only its own put, delivered locally; nothing from the router
+
+
+def test_refused_subscriptions_receive_nothing(deployment, inboxes):
+    spies = {
+        "robot reads results": Inbox(deployment.connect("robot"), keys.results_pattern(ROBOT)),
+        "robot reads jobs": Inbox(deployment.connect("robot"), keys.job_key(ROBOT, "w1")),
+        "w2 reads w1's jobs": Inbox(deployment.connect("worker-w2"), keys.job_key(ROBOT, "w1")),
+        "worker reads everything": Inbox(deployment.connect("worker"), keys.all_keys(ROBOT)),
+        "coordinator reads everything": Inbox(deployment.connect("coordinator"), keys.all_keys(ROBOT)),
+        "recorder reads every robot": Inbox(deployment.connect("recorder"), "portal/**"),
+    }
+    time.sleep(0.2)  # let the (refused) declarations reach the router
+    tag = f"secret {time.monotonic_ns()}".encode()
+    for sender, key, receiver in [("coordinator", keys.job_key(ROBOT, "w1"), "worker"),
+                                  ("worker", keys.result_key(ROBOT, "w1"), "coordinator"),
+                                  ("robot", keys.observation_key(ROBOT), "coordinator")]:
+        publish(deployment.sender(sender), key, tag + key.encode())
+        assert wait_until(lambda: inboxes.has(receiver, tag + key.encode()), 5.0)
+    time.sleep(0.1)
+    assert {name: spy.payloads() for name, spy in spies.items()} == {name: [] for name in spies}
+
+
+def test_only_workers_declare_worker_tokens(deployment):
+    coordinator = deployment.connect("coordinator")
+    roster = s.worker_roster(coordinator, ROBOT)
+    recorder_roster = s.worker_roster(deployment.connect("recorder"), ROBOT)  # may not watch tokens
+    tokens = [
+        s.declare_worker_token(deployment.connect("worker"), ROBOT, "w1"),
+        s.declare_worker_token(deployment.connect("worker-w2"), ROBOT, "w2"),
+        s.declare_worker_token(deployment.connect("worker-w2"), ROBOT, "w3"),  # bound to w2
+        s.declare_worker_token(deployment.connect("robot"), ROBOT, "evil"),
+        s.declare_worker_token(deployment.connect("recorder"), ROBOT, "spy"),
+    ]
+    try:
+        assert roster.wait_for(lambda alive: alive >= {"w1", "w2"}, 5.0)
+        time.sleep(0.3)
+        assert roster.alive() == {"w1", "w2"}
+        assert recorder_roster.alive() == frozenset()
+    finally:
+        for token in tokens:
+            token.undeclare()
+        roster.close()
+        recorder_roster.close()
+
+
+def test_queries_are_refused(deployment):
+    worker = deployment.connect("worker")
+    queryable = worker.declare_queryable(keys.job_key(ROBOT, "w1"),
+                                         lambda query: query.reply(query.key_expr, b"answer"))
+    try:
+        time.sleep(0.2)
+        replies = list(deployment.connect("coordinator").get(keys.job_key(ROBOT, "w1"), timeout=0.5))
+        assert [r for r in replies if r.ok is not None] == []
+    finally:
+        queryable.undeclare()
+
+
+# ------------------------------------------------------------ no credentials
+
+
+@pytest.mark.parametrize("username,password", [(None, None), ("robot", "wrong"), ("intruder", "x")],
+                         ids=["no credentials", "wrong password", "unknown user"])
+def test_client_without_valid_credentials_cannot_connect(deployment, username, password):
+    opts = s.ZenohOptions(mode="client", connect=(deployment.endpoint,), username=username, password=password)
+    with pytest.raises(SessionError):
+        s.open_session(opts)
+
+
+def test_peer_without_credentials_gets_no_link(deployment, inboxes):
+    # A peer's zenoh.open returns even when it cannot connect (it keeps retrying).
+    peer = s.open_session(s.ZenohOptions(connect=(deployment.endpoint,)))
+    try:
+        forged = f"forged anonymous {time.monotonic_ns()}".encode()
+        time.sleep(0.5)
+        peer.put(keys.action_key(ROBOT), forged)
+        canary = f"canary {time.monotonic_ns()}".encode()
+        publish(deployment.sender("coordinator"), keys.action_key(ROBOT), canary)
+        assert wait_until(lambda: inboxes.has("robot", canary), 5.0)
+        time.sleep(0.1)
+        assert peer.info.routers_zid() == [] and peer.info.peers_zid() == []
+        assert not inboxes.has("robot", forged)
+    finally:
+        s.close_session(peer)
+
+
+CLIENT = """
+import sys, time
+from portal_service.transport import acl, keys, session as s
+endpoint, robot, tag = sys.argv[1:4]
+for user, password in zip(sys.argv[4::2], sys.argv[5::2]):
+    session = s.open_session(acl.client_options(endpoint, user, password))
+    pub = session.declare_publisher(keys.action_key(robot))
+    deadline = time.monotonic() + 5
+    while not pub.matching_status.matching and time.monotonic() < deadline:
+        time.sleep(0.005)
+    pub.put(f"{tag} {user}".encode())
+    print("SENT", user, pub.matching_status.matching, flush=True)
+time.sleep(0.2)
+"""
+
+
+def test_clients_in_separate_processes_are_judged_alike(deployment, inboxes):
+    tag = f"child {time.monotonic_ns()}"
+    child = Child(["-c", textwrap.dedent(CLIENT), deployment.endpoint, ROBOT, tag,
+                   "recorder", deployment.password("recorder"),
+                   "coordinator", deployment.password("coordinator")])
+    try:
+        assert child.expect("SENT recorder") == "SENT recorder True"
+        assert child.expect("SENT coordinator") == "SENT coordinator True"
+        assert wait_until(lambda: inboxes.has("robot", f"{tag} coordinator".encode()), 5.0)
+        time.sleep(0.1)
+        assert not inboxes.has("robot", f"{tag} recorder".encode())
+    finally:
+        assert child.stop() in (0, -15)
+
+
+def test_an_episode_runs_through_the_access_controlled_router(tmp_path):
+    """The real service (recorder, bound worker w2, robot, coordinator) as clients of the ACL router."""
+    users = {"coordinator": "coordinator", "robot": "robot", "worker-w2": "worker:w2", "recorder": "recorder"}
+    files = acl.write_credentials(tmp_path / "creds", users)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = Child(["-m", "portal_service.transport.acl", "router", "--robot", ROBOT, "--listen", endpoint,
+                    "--dictionary", str(files["dictionary"]), *[f"--user={u}={r}" for u, r in users.items()]])
+    parts: list[Child] = []
+    try:
+        router.expect("READY")
+
+        def portal(user: str, *argv: str) -> list[str]:
+            return ["-m", "portal_service.cli", *argv, "--scenario", "teaser", "--robot", ROBOT,
+                    "--mode", "client", "--connect", endpoint, "--user", user,
+                    "--password-file", str(files[user])]
+
+        for user, argv, ready in [("recorder", ("record", "--out-dir", str(tmp_path / "rec")), "READY recorder"),
+                                  ("worker-w2", ("worker", "--id", "w2"), "READY worker w2"),
+                                  ("robot", ("robot",), "READY robot")]:
+            argv = portal(user, *argv)
+            if user == "recorder":  # portal record takes no --scenario
+                argv = [a for a in argv if a not in ("--scenario", "teaser")]
+            parts.append(Child(argv))
+            parts[-1].expect(ready, timeout=30)
+        done = subprocess.run([sys.executable, *portal("coordinator", "coordinator", "--iterations", "50",
+                                                       "--json", str(tmp_path / "c.json"))],
+                              cwd=REPO, capture_output=True, text=True, timeout=120,
+                              env=dict(os.environ, PYTHONPATH=str(REPO)))
+        assert done.returncode == 0, done.stderr[-2000:]
+        summary = json.loads((tmp_path / "c.json").read_text())
+        assert summary["reached_goal"] is True
+        assert summary["pool"]["jobs"] > 0 and summary["pool"]["results"] == summary["pool"]["jobs"]
+        assert summary["pool"]["resent"] == 0 and summary["pool"]["local_plans"] == 0
+        recorder = parts[0]
+        assert recorder.stop() in (0, -15)
+        recorded = json.loads(recorder.expect("RECORDED").split(" ", 1)[1])
+        assert recorded[keys.result_key(ROBOT, "w2")] == summary["pool"]["results"]
+        assert recorded[keys.action_key(ROBOT)] == summary["steps"]
+        assert recorded[keys.observation_key(ROBOT)] == summary["steps"]
+    finally:
+        for part in parts:
+            part.stop()
+        router.stop()
+
+
+# ------------------------------------------------------------ why a router
+
+
+def _acl_peer(tmp_path: Path, user: str, listen: list[str], connect: list[str], allow_user: str | None):
+    opts = s.ZenohOptions(listen=tuple(listen) or ("tcp/127.0.0.1:0",), connect=tuple(connect),
+                          username=user, password=f"{user}-pw", auth_dictionary_file=str(tmp_path / "users"),
+                          access_control=None if allow_user is None else {
+                              "enabled": True, "default_permission": "deny",
+                              "rules": [{"id": "all", "permission": "allow", "flows": ["ingress", "egress"],
+                                         "messages": ["put", "declare_subscriber"], "key_exprs": ["t/**"]}],
+                              "subjects": [{"id": "them", "usernames": [allow_user]}],
+                              "policies": [{"rules": ["all"], "subjects": ["them"]}]})
+    return s.open_session(opts)
+
+
+def test_peer_acl_only_knows_the_peers_that_connected_to_it(tmp_path):
+    """usrpwd authenticates the side that opens a link to the side that accepts it, not back.
+
+    So an ACL in a peer matches only the users of links *it accepted*; on a link
+    it opened the remote is anonymous and gets default_permission.  This is why
+    the deployment puts the ACL in a router that accepts every link.
+    """
+    (tmp_path / "users").write_text("a:a-pw\nb:b-pw\n")
+    outcome = {}
+    for acl_in in ("acceptor", "opener"):
+        endpoint = f"tcp/127.0.0.1:{free_port()}"
+        a = _acl_peer(tmp_path, "a", [endpoint], [], "b" if acl_in == "acceptor" else None)
+        b = _acl_peer(tmp_path, "b", [], [endpoint], "a" if acl_in == "opener" else None)
+        try:
+            assert wait_until(lambda: len(b.info.peers_zid()) == 1, 5.0)
+            at_a, at_b = Inbox(a, "t/x"), Inbox(b, "t/x")
+            time.sleep(0.3)
+            a.put("t/x", b"from a")
+            b.put("t/x", b"from b")
+            time.sleep(0.3)
+            outcome[acl_in] = (sorted(at_a.payloads()), sorted(at_b.payloads()))
+        finally:
+            s.close_session(a)
+            s.close_session(b)
+    # ACL in the acceptor a: it knows b is "b", allowed: both directions pass.
+    assert outcome["acceptor"] == ([b"from a", b"from b"], [b"from a", b"from b"])
+    # ACL in the opener b: it cannot tell that a is "a": everything across the link is denied.
+    assert outcome["opener"] == ([b"from a"], [b"from b"])
+
+
+# ------------------------------------------------------------ the configuration itself
+
+
+def _includes(granted: tuple[str, ...], key: str) -> bool:
+    return any(zenoh.KeyExpr(g).includes(zenoh.KeyExpr(key)) for g in granted)
+
+
+def test_who_may_publish_what():
+    roles = [*acl.ROLES, "worker:w1"]
+    publishers = {
+        key: sorted(r for r in roles if _includes(acl.grants(ROBOT, r).publish, key))
+        for key in [keys.action_key(ROBOT), keys.observation_key(ROBOT), keys.state_key(ROBOT),
+                    keys.job_key(ROBOT, "w1"), keys.result_key(ROBOT, "w1"), keys.result_key(ROBOT, "w2"),
+                    keys.stats_key(ROBOT), keys.event_key(ROBOT), keys.action_key("r2"),
+                    keys.alive_key(ROBOT, "w1")]
+    }
+    assert publishers == {
+        keys.action_key(ROBOT): ["coordinator"],
+        keys.observation_key(ROBOT): ["robot"],
+        keys.state_key(ROBOT): ["robot"],
+        keys.job_key(ROBOT, "w1"): ["coordinator"],
+        keys.result_key(ROBOT, "w1"): ["worker", "worker:w1"],
+        keys.result_key(ROBOT, "w2"): ["worker"],
+        keys.stats_key(ROBOT): ["coordinator"],
+        keys.event_key(ROBOT): ["coordinator"],
+        keys.action_key("r2"): [],
+        keys.alive_key(ROBOT, "w1"): [],  # a token, not a put
+    }
+    assert acl.grants(ROBOT, "recorder").publish == ()
+    assert [r for r in roles if acl.grants(ROBOT, r).tokens] == ["worker", "worker:w1"]
+
+
+def test_acl_config_is_well_formed_and_accepted_by_zenoh(tmp_path):
+    config = acl.acl_config(ROBOT, {**USERS, "worker-b": "worker"})
+    assert config["enabled"] is True and config["default_permission"] == "deny"
+    rule_ids = [r["id"] for r in config["rules"]]
+    subject_ids = [sub["id"] for sub in config["subjects"]]
+    assert len(set(rule_ids)) == len(rule_ids) and len(set(subject_ids)) == len(subject_ids)
+    assert all(r["permission"] == "allow" for r in config["rules"])
+    # a subject without user names would match every link
+    assert all(sub["usernames"] and set(sub) == {"id", "usernames"} for sub in config["subjects"])
+    assert {u for sub in config["subjects"] for u in sub["usernames"]} == {*USERS, "worker-b"}
+    for policy in config["policies"]:
+        assert set(policy["rules"]) <= set(rule_ids) and set(policy["subjects"]) <= set(subject_ids)
+    assert all(k.startswith(f"portal/{ROBOT}/") for r in config["rules"] for k in r["key_exprs"])
+    assert acl.acl_config(ROBOT, dict(reversed(list(USERS.items())))) == acl.acl_config(ROBOT, USERS)
+    made = s.make_config(acl.router_options(ROBOT, _dictionary_of(USERS, tmp_path)))
+    assert json.loads(made.get_json("access_control"))["enabled"] is True
+
+
+def _dictionary_of(users, folder: Path) -> str:
+    path = folder / "dictionary"
+    path.write_text("".join(f"{u}:pw\n" for u in users))
+    return str(path)
+
+
+@pytest.mark.parametrize("users", [{}, {"a:b": "robot"}, {"": "robot"}, {"a": "admin"}, {"a": "worker:"},
+                                   {"a": "worker:x/y"}, {"a": "worker:*"}, {"a": None}],
+                         ids=["empty", "colon", "blank", "unknown role", "no id", "slash", "wildcard", "none"])
+def test_bad_users_are_refused(users):
+    with pytest.raises(ZenohConfigError):
+        acl.acl_config(ROBOT, users)
+
+
+def test_options_refuse_a_non_mapping_acl():
+    with pytest.raises(ZenohConfigError):
+        s.ZenohOptions(access_control=[("enabled", True)])  # type: ignore[arg-type]
+    assert s.make_config(s.ZenohOptions()).get_json("access_control/enabled") == "false"
+
+
+def test_router_options_warn_about_dictionary_mismatches(tmp_path, caplog):
+    dictionary = _dictionary_of(["coordinator", "stranger"], tmp_path)
+    with caplog.at_level("WARNING", logger="portal_service.transport.acl"):
+        opts = acl.router_options(ROBOT, dictionary, {"coordinator": "coordinator", "robot": "robot"})
+    assert opts.mode == "router" and opts.auth_dictionary_file == dictionary
+    text = caplog.text
+    assert "robot has a role but no password" in text and "stranger" in text and "no role" in text
+    with pytest.raises(ZenohConfigError):
+        acl.router_options(ROBOT, tmp_path / "missing")
+
+
+def test_write_credentials(tmp_path):
+    files = acl.write_credentials(tmp_path / "c", ["robot", "coordinator"])
+    assert sorted(files) == ["coordinator", "dictionary", "robot"]
+    lines = files["dictionary"].read_text().splitlines()
+    assert [line.split(":")[0] for line in lines] == ["coordinator", "robot"]
+    assert {line.split(":", 1)[1] for line in lines} == {files[u].read_text().strip() for u in ("robot", "coordinator")}
+    assert all(stat.S_IMODE(p.stat().st_mode) == 0o600 for p in files.values())
+    assert s.read_password_file(str(files["robot"])) == files["robot"].read_text().strip()
+    with pytest.raises(ZenohConfigError):
+        acl.write_credentials(tmp_path / "c", ["robot"])  # never overwrites
+    with pytest.raises(ZenohConfigError):
+        acl.write_credentials(tmp_path / "d", ["bad:name"])
+
+
+def test_shipped_config_is_the_generated_one():
+    text = (REPO / "deploy" / "acl" / "robot1-router.json5").read_text()
+    body = "\n".join(line for line in text.splitlines() if not line.startswith("//"))
+    assert json.loads(body) == acl.router_config("robot1", "/etc/portal/zenoh/dictionary")
+    read = json.loads(zenoh.Config.from_json5(text).get_json("access_control"))
+    # zenoh fills the subject fields we leave out (interfaces, cert_common_names,
+    # link_protocols, zids) with null, which matches anything: only user names count.
+    read["subjects"] = [{k: v for k, v in sub.items() if v is not None} for sub in read["subjects"]]
+    assert read == acl.acl_config("robot1")
+
+
+def test_cli_prints_config_and_refuses_bad_roles(tmp_path):
+    run = lambda *argv: subprocess.run([sys.executable, "-m", "portal_service.transport.acl", *argv],
+                                       capture_output=True, text=True, timeout=30, cwd=REPO)
+    done = run("config", "--robot", "r9", "--dictionary", "/d", "--user", "c=coordinator",
+               "--listen", "tcp/127.0.0.1:7999")
+    assert done.returncode == 0, done.stderr
+    body = json.loads("\n".join(line for line in done.stdout.splitlines() if not line.startswith("//")))
+    assert body == acl.router_config("r9", "/d", {"c": "coordinator"}, ["tcp/127.0.0.1:7999"])
+    bad = run("config", "--robot", "r9", "--dictionary", "/d", "--user", "c=boss")
+    assert bad.returncode == 2 and "invalid role 'boss'" in bad.stderr
