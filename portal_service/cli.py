@@ -268,6 +268,69 @@ def cmd_router(args) -> int:
     return EXIT_OK
 
 
+def cmd_bench(args) -> int:
+    import os
+    import time
+
+    from portal_service import evaluation
+
+    def hms(seconds: float) -> str:
+        seconds = int(round(seconds))
+        return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+    grid = evaluation.make_grid(args.grid, args.budget_scale)
+    if args.budget_scale is not None and grid.budget_scale is None:
+        raise UsageError(f"portal bench: --budget-scale scales time budgets; grid {grid.name} has iteration budgets")
+    episodes = args.episodes or grid.default_episodes
+    cpus = os.cpu_count() or 1
+    jobs = args.jobs or cpus
+    out = Path(args.out or Path("bench/out") / grid.name)
+    for algo, why in grid.skipped.items():
+        print(f"bench: skipping {algo}: {why}", file=sys.stderr)
+    if grid.budget_scale is not None and jobs > cpus:
+        print(f"bench: warning: {jobs} jobs on {cpus} CPUs: time budgets would buy less than they say", file=sys.stderr)
+    try:
+        plan = evaluation.plan_run(grid, out, episodes)
+    except evaluation.EvaluationError as exc:
+        raise UsageError(f"portal bench: {exc}") from None
+    scale = "iteration budgets" if grid.budget_scale is None else f"budget scale {grid.budget_scale:g}"
+    print(f"bench: grid {grid.name} ({scale}): {len(grid.cells)} cells x {episodes} episodes and the references "
+          f"of {len(grid.settings)} settings: {plan.total} tasks, {plan.already} already done, {len(plan.todo)} "
+          f"to run on {jobs} processes; results in {out}", file=sys.stderr)
+    if plan.bad_lines:
+        print(f"bench: ignored {plan.bad_lines} unreadable lines in {out}/*.jsonl", file=sys.stderr)
+
+    def show(p) -> None:
+        if p.error is not None:
+            what = f"FAILED: {p.error}"
+        elif p.task.cell is not None:
+            r = p.record
+            what = f"{r['steps']} steps{'' if r['reached_goal'] else ' (goal NOT reached)'}, {r['seconds']:.1f} s"
+        else:
+            r = p.record
+            what = f"d*={r['world_optimal']}, clairvoyant {r['clairvoyant']}, exact {r['exact_status']}"
+        left = "?" if p.left is None else hms(p.left)
+        print(f"[{p.done}/{p.total}] {hms(p.elapsed)} elapsed, ~{left} left  {p.task.label}: {what}",
+              file=sys.stderr, flush=True)
+
+    started = time.perf_counter()
+    try:
+        summary = evaluation.execute(plan, jobs, show)
+        paths = evaluation.write_report(grid, out, episodes)
+    except evaluation.EvaluationError as exc:
+        print(f"error: portal bench: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    for path in paths:
+        print(path)
+    print(f"bench: ran {summary.ran} tasks in {hms(time.perf_counter() - started)}", file=sys.stderr)
+    if summary.failed:
+        task, error = summary.failed[0]
+        print(f"bench: {len(summary.failed)} tasks failed (they run again next time); first: {task.label}: {error}",
+              file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     from portal_service.runner import ALGORITHMS, DEFAULT_MAX_STEPS
     from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG
@@ -372,6 +435,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("router", help="run a Zenoh router from the Python package (no zenohd needed)")
     add_argparse_flags(p)
     p.set_defaults(func=cmd_router, mode="router")
+
+    p = sub.add_parser("bench", help="the paper's evaluation grid (or a quick smoke grid): parallel episodes, "
+                                     "resumable JSONL results, PNG plots and a markdown table")
+    p.add_argument("--grid", required=True, choices=("paper", "smoke"))
+    p.add_argument("--episodes", type=_positive_int, help="episodes per cell (default: paper 10, smoke 2)")
+    p.add_argument("--jobs", type=_positive_int, help="parallel processes (default: the number of CPUs)")
+    p.add_argument("--out", help="results folder (default bench/out/<grid>); a rerun resumes there")
+    p.add_argument("--budget-scale", type=_positive_float, metavar="S",
+                   help="paper grid: seconds per action = the paper's x S (default 0.0625: 4 s -> 0.25 s)")
+    p.set_defaults(func=cmd_bench)
     return parser
 
 

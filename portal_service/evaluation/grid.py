@@ -1,0 +1,248 @@
+"""The experiment grids as data: which episodes the paper's evaluation runs, and the smoke grid.
+
+A *cell* is one (domain, candidate locations N, variance, algorithm, budget); episode i of a
+cell uses seed i for the scenario variant, the true world and the solver's RNG (see
+:mod:`portal_service.runner`), so episode i meets the same world under every algorithm.
+
+**paper** (Section IV):
+
+- *Algorithm Comparison*: office and elevator x N in {2, 4, 6, 8, 10} x low/medium/high, with
+  POrTAL and POMCP at two budgets per action in the ratio 1:4 (the paper's 4 s and 16 s),
+  FF-Replan (no budget: it plans once per surprise) and hindsight optimization at the small
+  budget. 2 x 5 x 3 = 30 settings x 6 algorithm/budget pairs = 180 cells.
+- *Time Comparison*: POrTAL at the paper's 2, 4, 8, 16 and 32 s per action (1:2:4:8:16),
+  N in {4, 8}, high variance. The paper does not say which domain; both are run. 20 cells, of
+  which the 4 s and 16 s ones are Algorithm Comparison cells already (a cell is run once and
+  shared): 12 new, 192 distinct cells in all.
+
+Every algorithm gets five times its budget for the first action (:class:`Budget`).
+
+**Budget scale.** Budgets are the paper's seconds per action times ``budget_scale``
+(:data:`DEFAULT_BUDGET_SCALE` = 1/16: 4 s -> 0.25 s, 16 s -> 1 s, 2..32 s -> 0.125..2 s). Why
+1/16 on this 2-core machine:
+
+- *Planner calls per action.* A planning job here takes ~0.03 s on the translate-once fast path
+  and ~0.27 s through the full ``fast-downward.py`` driver (translate + search), which is how a
+  straightforward implementation calls the planner (``python bench/planning_job.py``, office
+  and elevator, N = 4). The paper's 4 s thus bought about 15 driver calls; 0.25 s buys about
+  8 fresh fast-path calls (cached plans cost next to nothing). Same order of planner calls per
+  action, about 2x fewer: the scaled grid under- rather than over-budgets POrTAL. A scale of
+  1/8 matches the planner calls more closely at twice the cost (``--budget-scale 0.125``).
+- *Fairness between algorithms.* Every algorithm gets the same scaled wall clock, so the
+  comparison at equal budget and the 1:4 and 1:2:4:8:16 ratios are those of the paper; the
+  scale moves only the absolute level. POMCP, pure Python simulation, is slowed by the scale
+  as much as POrTAL.
+- *Cost.* At 1/16 an episode takes about (5 + steps) x 0.25 s or x 1 s; one episode of every
+  cell is of the order of an hour or two on 2 cores (mostly POMCP's episodes, which run to the
+  step limit when it does not reach the goal), so 10 episodes per cell fit in about a day.
+  At the paper's own budgets the same run would take 16 times as long.
+- *No oversubscription.* One episode is one Python process plus, in turns, one Fast Downward
+  search: it uses one core. With ``--jobs`` at most the number of cores, each episode gets the
+  wall clock its budget says.
+
+**smoke**: the teaser and office N = 2 (low variance) with small *iteration* budgets (fast and
+reproducible), 2 episodes per cell, and a short step limit; a miniature Time Comparison
+(POrTAL at 5, 10, 20 iterations) so every output is exercised. Its purpose is to check the
+tool, not the numbers.
+
+POMCP and hindsight optimization are included only if their modules import
+(:func:`available_algorithms`); the grid says what it skipped and why.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+
+from portal_service.runner import DEFAULT_MAX_STEPS
+from portal_service.solvers.base import Budget
+
+PAPER_LOCATIONS = (2, 4, 6, 8, 10)
+PAPER_VARIANCES = ("low", "medium", "high")
+PAPER_DOMAINS = ("office", "elevator")
+PAPER_ALGORITHM_BUDGETS = (4.0, 16.0)  # seconds per action, the paper's (ratio 1:4)
+PAPER_HINDSIGHT_BUDGET = 4.0
+PAPER_TIME_BUDGETS = (2.0, 4.0, 8.0, 16.0, 32.0)  # ratio 1:2:4:8:16
+PAPER_TIME_LOCATIONS = (4, 8)
+PAPER_TIME_VARIANCE = "high"
+DEFAULT_BUDGET_SCALE = 1.0 / 16.0
+PAPER_EPISODES = 10
+SMOKE_EPISODES = 2
+SMOKE_MAX_STEPS = 100
+
+# Reference values, per scenario variant (domain, N, variance, seed):
+CLAIRVOYANT_MAX_WORLDS = 64  # the expectation over all worlds only up to N = 4 (N^3 optimal searches)
+EXACT_MAX_LOCATIONS = 2  # the exact optimum only for N = 2 (8 worlds) ...
+PAPER_EXACT_TIME_LIMIT = 120.0  # ... and at most this many seconds (killed after a grace period)
+SMOKE_EXACT_TIME_LIMIT = 10.0
+
+ALGORITHM_NAMES = {"portal": "POrTAL", "pomcp": "POMCP", "ffreplan": "FF-Replan", "hindsight": "Hindsight"}
+_OPTIONAL = {"pomcp": ("portal_service.solvers.pomcp", "POMCP", "POMCPSettings"),
+             "hindsight": ("portal_service.solvers.hindsight", "Hindsight", "HindsightSettings")}
+
+
+def available_algorithms() -> tuple[tuple[str, ...], dict[str, str]]:
+    """(algorithms that can run, {skipped algorithm: why}); POMCP and hindsight are optional."""
+    available = ["portal", "ffreplan"]
+    skipped: dict[str, str] = {}
+    for algo, (module, *names) in _OPTIONAL.items():
+        try:
+            mod = importlib.import_module(module)
+            for name in names:
+                getattr(mod, name)
+        except Exception as exc:  # a module being written may fail in any way; say how
+            skipped[algo] = f"{module} does not import: {type(exc).__name__}: {' '.join(str(exc).split())}"
+        else:
+            available.append(algo)
+    order = ("portal", "pomcp", "ffreplan", "hindsight")
+    return tuple(a for a in order if a in available), skipped
+
+
+def _fmt(x: float) -> str:
+    return f"{x:g}"
+
+
+@dataclass(frozen=True, order=True)
+class Setting:
+    """A scenario family: episode i of it is the variant with seed i."""
+
+    domain: str
+    locations: int
+    variance: str
+
+    @property
+    def key(self) -> str:
+        return f"{self.domain}/N{self.locations}/{self.variance}"
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One algorithm with one budget on one setting. ``paper_seconds`` is the paper's budget it scales."""
+
+    domain: str
+    locations: int
+    variance: str
+    algo: str
+    budget_seconds: float | None = None
+    budget_iterations: int | None = None
+    paper_seconds: float | None = None
+    max_steps: int = DEFAULT_MAX_STEPS
+
+    def __post_init__(self):
+        if self.budget_seconds is not None and self.budget_iterations is not None:
+            raise ValueError("a cell has a time budget or an iteration budget, not both")
+
+    @property
+    def setting(self) -> Setting:
+        return Setting(self.domain, self.locations, self.variance)
+
+    @property
+    def budget_label(self) -> str:
+        if self.budget_seconds is not None:
+            return f"{_fmt(self.budget_seconds)}s"
+        if self.budget_iterations is not None:
+            return f"{self.budget_iterations}it"
+        return "-"
+
+    @property
+    def key(self) -> str:
+        """What identifies the cell in the results (with the episode index: one episode)."""
+        return f"{self.setting.key}/{self.algo}/{self.budget_label}/max{self.max_steps}"
+
+    @property
+    def line(self) -> str:
+        """The algorithm and budget, as a plot legend says it."""
+        name = ALGORITHM_NAMES.get(self.algo, self.algo)
+        if self.budget_seconds is not None:
+            paper = f" (paper {_fmt(self.paper_seconds)} s)" if self.paper_seconds is not None else ""
+            return f"{name} {_fmt(self.budget_seconds)} s{paper}"
+        if self.budget_iterations is not None:
+            return f"{name} {self.budget_iterations} it"
+        return name
+
+    def budget(self) -> Budget:
+        if self.budget_seconds is not None:
+            return Budget(seconds=self.budget_seconds)
+        # FF-Replan has no budget (it plans when surprised); the runner still wants one.
+        return Budget(iterations=self.budget_iterations or 1)
+
+
+@dataclass(frozen=True)
+class Grid:
+    name: str
+    algorithm_comparison: tuple[Cell, ...]
+    time_comparison: tuple[Cell, ...]
+    default_episodes: int
+    budget_scale: float | None  # None: iteration budgets, nothing scaled
+    exact_time_limit: float
+    skipped: dict[str, str] = field(default_factory=dict)
+    clairvoyant_max_worlds: int = CLAIRVOYANT_MAX_WORLDS
+    exact_max_locations: int = EXACT_MAX_LOCATIONS
+
+    @property
+    def cells(self) -> tuple[Cell, ...]:
+        """Every distinct cell, Algorithm Comparison first (a shared cell is run once)."""
+        return tuple(dict.fromkeys(self.algorithm_comparison + self.time_comparison))
+
+    @property
+    def settings(self) -> tuple[Setting, ...]:
+        return tuple(dict.fromkeys(c.setting for c in self.cells))
+
+
+def _scaled(paper_seconds: float, scale: float) -> float:
+    return round(paper_seconds * scale, 6)
+
+
+def paper_grid(budget_scale: float = DEFAULT_BUDGET_SCALE, algorithms: tuple[str, ...] | None = None,
+               skipped: dict[str, str] | None = None) -> Grid:
+    if not budget_scale > 0:
+        raise ValueError("budget_scale must be positive")
+    if algorithms is None:
+        algorithms, skipped = available_algorithms()
+    comparison: list[Cell] = []
+    for domain in PAPER_DOMAINS:
+        for variance in PAPER_VARIANCES:
+            for n in PAPER_LOCATIONS:
+                for algo in ("portal", "pomcp"):
+                    if algo in algorithms:
+                        for paper in PAPER_ALGORITHM_BUDGETS:
+                            comparison.append(Cell(domain, n, variance, algo, _scaled(paper, budget_scale),
+                                                   paper_seconds=paper))
+                comparison.append(Cell(domain, n, variance, "ffreplan"))
+                if "hindsight" in algorithms:
+                    comparison.append(Cell(domain, n, variance, "hindsight",
+                                           _scaled(PAPER_HINDSIGHT_BUDGET, budget_scale),
+                                           paper_seconds=PAPER_HINDSIGHT_BUDGET))
+    timing = [Cell(domain, n, PAPER_TIME_VARIANCE, "portal", _scaled(paper, budget_scale), paper_seconds=paper)
+              for domain in PAPER_DOMAINS for n in PAPER_TIME_LOCATIONS for paper in PAPER_TIME_BUDGETS]
+    return Grid("paper", tuple(comparison), tuple(timing), PAPER_EPISODES, budget_scale,
+                PAPER_EXACT_TIME_LIMIT, dict(skipped or {}))
+
+
+def smoke_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, str] | None = None) -> Grid:
+    if algorithms is None:
+        algorithms, skipped = available_algorithms()
+    m = SMOKE_MAX_STEPS
+    comparison: list[Cell] = []
+    # The teaser has one entity with its own two candidates (0.2, 0.8): N = 2, variance "fixed".
+    for domain, n, variance in (("teaser", 2, "fixed"), ("office", 2, "low")):
+        for algo, budgets in (("portal", (5, 20)), ("pomcp", (5, 20))):
+            if algo in algorithms:
+                comparison += [Cell(domain, n, variance, algo, budget_iterations=b, max_steps=m) for b in budgets]
+        comparison.append(Cell(domain, n, variance, "ffreplan", max_steps=m))
+        if "hindsight" in algorithms:
+            comparison.append(Cell(domain, n, variance, "hindsight", budget_iterations=5, max_steps=m))
+    timing = tuple(Cell("office", 2, "low", "portal", budget_iterations=b, max_steps=m) for b in (5, 10, 20))
+    return Grid("smoke", tuple(comparison), timing, SMOKE_EPISODES, None, SMOKE_EXACT_TIME_LIMIT,
+                dict(skipped or {}))
+
+
+GRID_NAMES = ("paper", "smoke")
+
+
+def make_grid(name: str, budget_scale: float | None = None) -> Grid:
+    if name == "paper":
+        return paper_grid(DEFAULT_BUDGET_SCALE if budget_scale is None else budget_scale)
+    if name == "smoke":
+        return smoke_grid()
+    raise ValueError(f"unknown grid {name!r} (choose from {', '.join(GRID_NAMES)})")

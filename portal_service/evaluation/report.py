@@ -1,0 +1,407 @@
+"""Figures and tables from the results files, in the paper's layout.
+
+- ``algorithm_comparison.png``: one panel per (domain, variance), steps to the goal against
+  the number of candidate locations N, one line per algorithm and budget with a band of one
+  standard error of the mean; the dashed line is the clairvoyant bound on the same worlds
+  (mean of d*(I_w) over the episodes' true worlds), crosses the exact optimum where known.
+- ``time_comparison.png``: POrTAL's steps against its budget per action, one panel per
+  domain, one line per N.
+- ``results.md``: the run's budgets, scale and machine, then mean +- standard error per cell
+  with the number of episodes and the goal rate, and the reference values.
+
+Only the episodes 0..K-1 of the grid's cells count (K = the run's episodes per cell). An
+episode that did not reach the goal counts with its step count (the step limit): the goal
+rate says how often that happened.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from portal_service.evaluation import store
+from portal_service.evaluation.grid import ALGORITHM_NAMES, Cell, Grid, Setting
+from portal_service.evaluation.run import EvaluationError
+
+ALGORITHM_FIGURE = "algorithm_comparison.png"
+TIME_FIGURE = "time_comparison.png"
+TABLE = "results.md"
+
+_COLOURS = {"portal": ("#9ecae1", "#08519c"), "pomcp": ("#fdae6b", "#a63603"),
+            "ffreplan": ("#31a354", "#31a354"), "hindsight": ("#9e9ac8", "#54278f")}
+
+
+@dataclass(frozen=True)
+class Stat:
+    n: int
+    mean: float
+    se: float  # standard error of the mean (sample s.d. / sqrt(n)); nan for n < 2
+
+    @classmethod
+    def of(cls, values: list[float]) -> "Stat":
+        values = [float(v) for v in values if v is not None]
+        n = len(values)
+        if n == 0:
+            return cls(0, math.nan, math.nan)
+        mean = sum(values) / n
+        if n < 2:
+            return cls(n, mean, math.nan)
+        var = sum((v - mean) ** 2 for v in values) / (n - 1)
+        return cls(n, mean, math.sqrt(var / n))
+
+    def text(self, digits: int = 1) -> str:
+        if self.n == 0:
+            return "-"
+        se = "-" if math.isnan(self.se) else f"{self.se:.{digits}f}"
+        return f"{self.mean:.{digits}f} ± {se}"
+
+
+@dataclass
+class CellResult:
+    cell: Cell
+    records: list[dict]
+
+    @property
+    def steps(self) -> Stat:
+        return Stat.of([r["steps"] for r in self.records])
+
+    @property
+    def goal_rate(self) -> float:
+        return sum(bool(r["reached_goal"]) for r in self.records) / len(self.records) if self.records else math.nan
+
+    def mean_of(self, field: str) -> float:
+        return Stat.of([r.get(field) for r in self.records]).mean
+
+
+@dataclass
+class References:
+    setting: Setting
+    records: list[dict]
+
+    @property
+    def world_optimal(self) -> Stat:
+        return Stat.of([r["world_optimal"] for r in self.records])
+
+    @property
+    def clairvoyant(self) -> Stat:
+        return Stat.of([r["clairvoyant"] for r in self.records if r.get("clairvoyant") is not None])
+
+    @property
+    def exact_attempted(self) -> int:
+        return sum(r.get("exact_status") not in (None, "not attempted") for r in self.records)
+
+    @property
+    def exact_solved(self) -> list[dict]:
+        return [r for r in self.records if r.get("exact_status") == "solved"]
+
+    @property
+    def exact_value(self) -> Stat:
+        return Stat.of([r["exact_value"] for r in self.exact_solved])
+
+    @property
+    def exact_policy_steps(self) -> Stat:
+        return Stat.of([r["exact_policy_steps"] for r in self.exact_solved])
+
+
+def collect(grid: Grid, out: Path, episodes: int) -> tuple[dict[str, CellResult], dict[str, References]]:
+    results, bounds = store.results_file(out), store.bounds_file(out)
+    cells = {c.key: CellResult(c, []) for c in grid.cells}
+    for r in results.values():
+        cr = cells.get(r.get("cell"))
+        if cr is not None and int(r["episode"]) < episodes:
+            cr.records.append(r)
+    refs = {s.key: References(s, []) for s in grid.settings}
+    for r in bounds.values():
+        ref = refs.get(r.get("setting"))
+        if ref is not None and int(r["seed"]) < episodes:
+            ref.records.append(r)
+    for cr in cells.values():
+        cr.records.sort(key=lambda r: r["episode"])
+    for ref in refs.values():
+        ref.records.sort(key=lambda r: r["seed"])
+    return cells, refs
+
+
+# ---- figures -------------------------------------------------------------------------------
+
+def _pyplot():
+    try:
+        import matplotlib
+    except ImportError:
+        raise EvaluationError("the plots need matplotlib (pip install 'portal-service[bench]')") from None
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _line_key(cell: Cell) -> tuple:
+    return (cell.algo, cell.budget_seconds, cell.budget_iterations, cell.paper_seconds)
+
+
+def _style(cell: Cell, budgets: list) -> dict:
+    light, dark = _COLOURS.get(cell.algo, ("#777777", "#333333"))
+    big = len(budgets) > 1 and (cell.budget_seconds or cell.budget_iterations or 0) == max(budgets)
+    return {"color": dark if big else light, "marker": "s" if big else "o", "linewidth": 1.8 if big else 1.4}
+
+
+def plot_algorithm_comparison(grid: Grid, cells: dict[str, CellResult], refs: dict[str, References],
+                              path: Path) -> Path | None:
+    chosen = [c for c in grid.algorithm_comparison if cells[c.key].records]
+    if not chosen:
+        return None
+    plt = _pyplot()
+    domains = list(dict.fromkeys(c.domain for c in chosen))
+    variances = {d: list(dict.fromkeys(c.variance for c in chosen if c.domain == d)) for d in domains}
+    cols = max(len(v) for v in variances.values())
+    fig, axes = plt.subplots(len(domains), cols, figsize=(max(4.2 * cols, 9.0), 3.4 * len(domains) + 0.8),
+                             squeeze=False)
+    handles: dict[str, object] = {}
+    for row, domain in enumerate(domains):
+        for col in range(cols):
+            ax = axes[row][col]
+            if col >= len(variances[domain]):
+                ax.set_visible(False)
+                continue
+            variance = variances[domain][col]
+            panel = [c for c in chosen if c.domain == domain and c.variance == variance]
+            lines: dict[tuple, list[Cell]] = {}
+            for c in panel:
+                lines.setdefault(_line_key(c), []).append(c)
+            for group in lines.values():
+                group.sort(key=lambda c: c.locations)
+                budgets = sorted({(c.budget_seconds or c.budget_iterations or 0) for c in panel
+                                  if c.algo == group[0].algo})
+                xs = [c.locations for c in group]
+                stats = [cells[c.key].steps for c in group]
+                ys = [s.mean for s in stats]
+                lo = [s.mean - (0 if math.isnan(s.se) else s.se) for s in stats]
+                hi = [s.mean + (0 if math.isnan(s.se) else s.se) for s in stats]
+                style = _style(group[0], budgets)
+                (h,) = ax.plot(xs, ys, label=group[0].line, markersize=4, **style)
+                ax.fill_between(xs, lo, hi, color=style["color"], alpha=0.2, linewidth=0)
+                handles.setdefault(group[0].line, h)
+            settings = sorted({c.locations for c in panel})
+            ref = [refs.get(Setting(domain, n, variance).key) for n in settings]
+            pts = [(n, r.world_optimal.mean) for n, r in zip(settings, ref) if r is not None and r.records]
+            if pts:
+                (h,) = ax.plot([p[0] for p in pts], [p[1] for p in pts], "k--", marker="_", linewidth=1.2,
+                               label="clairvoyant bound (same worlds)")
+                handles.setdefault(h.get_label(), h)
+            ex = [(n, r.exact_policy_steps.mean) for n, r in zip(settings, ref) if r is not None and r.exact_solved]
+            if ex:
+                (h,) = ax.plot([p[0] for p in ex], [p[1] for p in ex], "kx", markersize=8, linestyle="none",
+                               label="exact optimum (same worlds)")
+                handles.setdefault(h.get_label(), h)
+            ax.set_title(f"{domain}, {variance} variance")
+            ax.set_xticks(settings)
+            ax.set_xlabel("candidate locations per entity (N)")
+            ax.set_ylabel("steps to the goal")
+            ax.grid(alpha=0.3)
+    fig.legend(list(handles.values()), list(handles.keys()), loc="lower center",
+               ncol=min(4, len(handles)), fontsize=8, frameon=False)
+    fig.suptitle(f"Algorithm Comparison (grid {grid.name}; lower is better; bands: ±1 s.e.)", fontsize=11)
+    rows_of_legend = math.ceil(len(handles) / 4)
+    fig.tight_layout(rect=(0, 0.04 + 0.035 * rows_of_legend, 1, 0.96))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _budget_x(cell: Cell) -> float:
+    return cell.budget_seconds if cell.budget_seconds is not None else float(cell.budget_iterations or 0)
+
+
+def plot_time_comparison(grid: Grid, cells: dict[str, CellResult], path: Path) -> Path | None:
+    chosen = [c for c in grid.time_comparison if cells[c.key].records]
+    if not chosen:
+        return None
+    plt = _pyplot()
+    domains = list(dict.fromkeys(c.domain for c in chosen))
+    fig, axes = plt.subplots(1, len(domains), figsize=(max(4.6 * len(domains), 7.0), 3.8), squeeze=False)
+    seconds = chosen[0].budget_seconds is not None
+    for ax, domain in zip(axes[0], domains):
+        panel = [c for c in chosen if c.domain == domain]
+        for n in sorted({c.locations for c in panel}):
+            group = sorted((c for c in panel if c.locations == n), key=_budget_x)
+            xs = [_budget_x(c) for c in group]
+            stats = [cells[c.key].steps for c in group]
+            ys = [s.mean for s in stats]
+            se = [0 if math.isnan(s.se) else s.se for s in stats]
+            (h,) = ax.plot(xs, ys, marker="o", markersize=4, label=f"N = {n} ({group[0].variance} variance)")
+            ax.fill_between(xs, [y - e for y, e in zip(ys, se)], [y + e for y, e in zip(ys, se)],
+                            color=h.get_color(), alpha=0.2, linewidth=0)
+        ticks = sorted({_budget_x(c) for c in panel})
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(ticks)
+        if seconds:
+            paper = {c.budget_seconds: c.paper_seconds for c in panel}
+            ax.set_xticklabels([f"{t:g}\n({paper[t]:g})" if paper.get(t) is not None else f"{t:g}" for t in ticks])
+            ax.set_xlabel("seconds per action here (the paper's in brackets)")
+        else:
+            ax.set_xticklabels([f"{t:g}" for t in ticks])
+            ax.set_xlabel("iterations per action")
+        ax.minorticks_off()
+        ax.set_ylabel("steps to the goal")
+        ax.set_title(f"POrTAL, {domain}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Time Comparison (grid {grid.name}; lower is better; bands: ±1 s.e.)", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# ---- the table -----------------------------------------------------------------------------
+
+def _pct(x: float) -> str:
+    return "-" if math.isnan(x) else f"{100 * x:.0f}%"
+
+
+def _num(x, digits: int = 1) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    return f"{x:.{digits}f}"
+
+
+def _budget_text(cell: Cell) -> str:
+    if cell.budget_seconds is not None:
+        return f"{cell.budget_seconds:g} s"
+    if cell.budget_iterations is not None:
+        return f"{cell.budget_iterations} it"
+    return "-"
+
+
+def _scale_text(grid: Grid) -> str:
+    if grid.budget_scale is None:
+        return ("iteration budgets per action (nothing scaled; reproducible), the first action "
+                f"{grid.cells[0].budget().first_action_factor:g}x")
+    pairs = sorted({(c.paper_seconds, c.budget_seconds) for c in grid.cells if c.paper_seconds is not None})
+    shown = ", ".join(f"{p:g} s → {b:g} s" for p, b in pairs)
+    return (f"the paper's seconds per action × {grid.budget_scale:g} ({shown}); the first action gets "
+            f"{grid.cells[0].budget().first_action_factor:g}× (see portal_service/evaluation/grid.py for why)")
+
+
+def _summary_cell(cr: CellResult, episodes: int) -> str:
+    if not cr.records:
+        return "-"
+    text = cr.steps.text()
+    notes = []
+    if cr.goal_rate < 1:
+        notes.append(f"goal {_pct(cr.goal_rate)}")
+    if len(cr.records) < episodes:
+        notes.append(f"n={len(cr.records)}")
+    return text + (f" ({', '.join(notes)})" if notes else "")
+
+
+def write_table(grid: Grid, cells: dict[str, CellResult], refs: dict[str, References], episodes: int,
+                path: Path, run: dict | None = None, figures: list[Path] | None = None) -> Path:
+    run = run or {}
+    lines = [f"# Benchmark results: grid `{grid.name}`", ""]
+    done = sum(len(cr.records) for cr in cells.values())
+    total = len(grid.cells) * episodes
+    lines += [f"- Budgets: {_scale_text(grid)}.",
+              f"- Episodes: {episodes} per cell; episode i uses seed i for the scenario variant, the true world "
+              "and the solver's RNG, so every algorithm meets the same worlds (paired).",
+              f"- Done: {done} of {total} episodes ({len(grid.cells)} cells).",
+              "- Steps: mean ± standard error of the mean over episodes; an episode that did not reach the goal "
+              "counts with the step limit (goal rate below 100% says how often).",
+              ]
+    if run:
+        lines.append(f"- Machine: {run.get('cpus')} CPUs, {run.get('system')}, Python {run.get('python')}, "
+                     f"commit {run.get('commit')}; {run.get('jobs')} parallel episodes.")
+    for algo, why in grid.skipped.items():
+        lines.append(f"- Skipped {ALGORITHM_NAMES.get(algo, algo)}: {why}.")
+    if figures:
+        lines.append("- Figures: " + ", ".join(f"[{p.name}]({p.name})" for p in figures) + ".")
+    lines.append("")
+
+    # Algorithm Comparison, wide: one row per setting, one column per algorithm and budget.
+    columns: dict[tuple, str] = {}
+    for c in grid.algorithm_comparison:
+        columns.setdefault(_line_key(c), c.line)
+    lines += ["## Algorithm Comparison: steps to the goal", "",
+              "| domain | variance | N | " + " | ".join(columns.values())
+              + " | clairvoyant (same worlds) | clairvoyant (expectation) | exact optimum (same worlds) |",
+              "|" + "---|" * (3 + len(columns) + 3)]
+    by_setting: dict[Setting, dict[tuple, CellResult]] = {}
+    for c in grid.algorithm_comparison:
+        by_setting.setdefault(c.setting, {})[_line_key(c)] = cells[c.key]
+    for setting, row in by_setting.items():
+        ref = refs.get(setting.key)
+        values = [_summary_cell(row[k], episodes) if k in row else "" for k in columns]
+        clair = ref.world_optimal.text() if ref and ref.records else "-"
+        expect = ref.clairvoyant.text(2) if ref and ref.clairvoyant.n else "-"
+        exact = "-"
+        if ref and ref.exact_attempted:
+            solved = ref.exact_solved
+            exact = (ref.exact_policy_steps.text() if solved else "not solved") + \
+                f" ({len(solved)}/{ref.exact_attempted} solved)"
+        lines.append(f"| {setting.domain} | {setting.variance} | {setting.locations} | " + " | ".join(values)
+                     + f" | {clair} | {expect} | {exact} |")
+    lines.append("")
+
+    if grid.time_comparison:
+        lines += ["## Time Comparison: POrTAL's steps to the goal against its budget", "",
+                  "| domain | variance | N | budget | paper budget | episodes | goal rate | steps |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for c in sorted(grid.time_comparison, key=lambda c: (c.domain, c.locations, _budget_x(c))):
+            cr = cells[c.key]
+            paper = f"{c.paper_seconds:g} s" if c.paper_seconds is not None else "-"
+            lines.append(f"| {c.domain} | {c.variance} | {c.locations} | {_budget_text(c)} | {paper} | "
+                         f"{len(cr.records)} | {_pct(cr.goal_rate)} | {cr.steps.text()} |")
+        lines.append("")
+
+    lines += ["## Every cell", "",
+              "Planner searches: Fast Downward searches actually run (not cache hits) per action; iterations: "
+              "tree iterations per action (the first action's 5× included).", "",
+              "| domain | variance | N | algorithm | budget | paper budget | episodes | goal rate | steps | "
+              "searches/action | iterations/action | seconds/episode |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for c in grid.cells:
+        cr = cells[c.key]
+        paper = f"{c.paper_seconds:g} s" if c.paper_seconds is not None else "-"
+        lines.append(f"| {c.domain} | {c.variance} | {c.locations} | {ALGORITHM_NAMES.get(c.algo, c.algo)} | "
+                     f"{_budget_text(c)} | {paper} | {len(cr.records)} | {_pct(cr.goal_rate)} | {cr.steps.text()} | "
+                     f"{_num(cr.mean_of('searches_per_action'), 2)} | {_num(cr.mean_of('iterations_per_action'))} | "
+                     f"{_num(cr.mean_of('seconds'))} |")
+    lines.append("")
+
+    lines += ["## Reference values", "",
+              "Per scenario variant (seed): d*(I_w) of the episode's true world (a lower bound on every policy's "
+              "steps in that episode), the expectation over all worlds where there are at most "
+              f"{grid.clairvoyant_max_worlds}, and the exact optimum for N ≤ {grid.exact_max_locations} "
+              f"(at most {grid.exact_time_limit:g} s each).", "",
+              "| domain | variance | N | variants | clairvoyant (same worlds) | clairvoyant (expectation) | "
+              "exact optimum: expected steps | exact optimum: steps in the same worlds | exact: solved/attempted |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for s in grid.settings:
+        ref = refs[s.key]
+        lines.append(f"| {s.domain} | {s.variance} | {s.locations} | {len(ref.records)} | "
+                     f"{ref.world_optimal.text()} | {ref.clairvoyant.text(2) if ref.clairvoyant.n else '-'} | "
+                     f"{ref.exact_value.text(2) if ref.exact_solved else '-'} | "
+                     f"{ref.exact_policy_steps.text() if ref.exact_solved else '-'} | "
+                     f"{len(ref.exact_solved)}/{ref.exact_attempted} |")
+    lines.append("")
+    Path(path).write_text("\n".join(lines))
+    return Path(path)
+
+
+def write_report(grid: Grid, out: Path, episodes: int, run: dict | None = None) -> list[Path]:
+    """Both figures (where there is data) and the table; the paths written.
+
+    ``run`` describes the machine and the run (default: the last line of ``<out>/runs.jsonl``).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if run is None:
+        runs = store.read_runs(out)
+        run = runs[-1] if runs else None
+    cells, refs = collect(grid, out, episodes)
+    figures = [p for p in (plot_algorithm_comparison(grid, cells, refs, out / ALGORITHM_FIGURE),
+                           plot_time_comparison(grid, cells, out / TIME_FIGURE)) if p is not None]
+    table = write_table(grid, cells, refs, episodes, out / TABLE, run, figures)
+    return figures + [table]

@@ -1,0 +1,247 @@
+"""Run a grid: plan the missing episodes, run them in parallel processes, append each result.
+
+The order is episode-major (episode 0 of every cell, its reference values, then episode 1 of
+every cell, ...), so a run stopped early has covered every cell equally. Results already in
+``<out>/results.jsonl`` (key: cell + episode) and ``<out>/bounds.jsonl`` (key: setting + seed)
+are not run again: an interrupted run resumes, a finished run re-run runs nothing.
+
+This module never prints: progress goes to a callback (the CLI shows it).
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import subprocess
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from portal_service.errors import PortalError
+from portal_service.evaluation import store
+from portal_service.evaluation.grid import Cell, Grid, Setting
+
+# A guess of an episode's length (steps) for the time-left estimate before anything has finished.
+_GUESS_STEPS = 40
+
+
+class EvaluationError(PortalError):
+    """The evaluation cannot go on (a worker process died, the output folder is unusable, ...)."""
+
+
+@dataclass(frozen=True)
+class Task:
+    kind: str  # "episode" or "references"
+    setting: Setting
+    episode: int  # the seed
+    cell: Cell | None = None
+
+    @property
+    def key(self) -> str:
+        if self.cell is not None:
+            return f"{self.cell.key}#{self.episode}"
+        return f"{self.setting.key}#{self.episode}"
+
+    @property
+    def group(self) -> str:
+        """Tasks expected to take about as long as each other."""
+        return self.cell.key if self.cell is not None else f"references/{self.setting.key}"
+
+    @property
+    def label(self) -> str:
+        s = self.setting
+        where = f"{s.domain} N={s.locations} {s.variance}"
+        if self.cell is None:
+            return f"{where} references #{self.episode}"
+        return f"{where} {self.cell.algo} {self.cell.budget_label} #{self.episode}"
+
+    def prior_seconds(self, grid: Grid) -> float:
+        """A rough a-priori duration, only for the time-left estimate (calibrated as results come)."""
+        if self.cell is None:
+            worlds = self.setting.locations ** 3
+            seconds = 0.5
+            if worlds <= grid.clairvoyant_max_worlds:
+                seconds += 0.25 * worlds
+            if self.setting.locations <= grid.exact_max_locations:
+                seconds += grid.exact_time_limit / 2
+            return seconds
+        c = self.cell
+        factor = c.budget().first_action_factor
+        if c.budget_seconds is not None:
+            return 0.5 + c.budget_seconds * (factor + _GUESS_STEPS)
+        if c.budget_iterations is not None:
+            return 0.5 + 0.01 * c.budget_iterations * (factor + _GUESS_STEPS)
+        return 0.5
+
+
+def tasks_for(grid: Grid, episodes: int) -> list[Task]:
+    out = []
+    for i in range(episodes):
+        out += [Task("episode", cell.setting, i, cell) for cell in grid.cells]
+        out += [Task("references", setting, i) for setting in grid.settings]
+    return out
+
+
+@dataclass
+class Progress:
+    """One finished task, and where the run stands."""
+
+    done: int
+    total: int
+    elapsed: float
+    left: float | None  # estimated seconds to go
+    task: Task
+    record: dict | None
+    error: str | None
+
+
+@dataclass
+class RunPlan:
+    grid: Grid
+    out: Path
+    episodes: int
+    todo: list[Task]
+    already: int  # tasks of this grid and episode count found done on disk
+    total: int
+    bad_lines: int  # unreadable lines in the JSONL files (a torn last line after a kill)
+
+
+@dataclass
+class RunSummary:
+    ran: int = 0
+    failed: list[tuple[Task, str]] = field(default_factory=list)
+    seconds: float = 0.0
+    interrupted: bool = False
+
+
+def plan_run(grid: Grid, out: Path, episodes: int) -> RunPlan:
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise EvaluationError(f"{out}: not a folder")
+    results, bounds = store.results_file(out), store.bounds_file(out)
+    tasks = tasks_for(grid, episodes)
+    todo = [t for t in tasks if t.key not in (results if t.cell is not None else bounds)]
+    return RunPlan(grid, out, episodes, todo, len(tasks) - len(todo), len(tasks),
+                   results.bad_lines + bounds.bad_lines)
+
+
+class _Clock:
+    """Time left: remaining tasks' expected durations over the workers, calibrated as tasks finish.
+
+    A task's expected duration is the mean of its group's finished tasks (same cell, or same
+    setting's references) if there are any, else its prior times the observed/prior ratio so far.
+    """
+
+    def __init__(self, grid: Grid, tasks: list[Task], jobs: int):
+        self.grid = grid
+        self.jobs = jobs
+        self.remaining = {t.key: t for t in tasks}
+        self.observed: dict[str, list[float]] = {}
+        self.prior_done = 0.0
+        self.observed_done = 0.0
+
+    def finished(self, task: Task, seconds: float) -> None:
+        self.remaining.pop(task.key, None)
+        self.observed.setdefault(task.group, []).append(seconds)
+        self.prior_done += task.prior_seconds(self.grid)
+        self.observed_done += seconds
+
+    def left(self) -> float:
+        ratio = self.observed_done / self.prior_done if self.prior_done > 0 else 1.0
+        total = 0.0
+        for t in self.remaining.values():
+            seen = self.observed.get(t.group)
+            total += sum(seen) / len(seen) if seen else t.prior_seconds(self.grid) * ratio
+        return total / max(1, min(self.jobs, len(self.remaining)))
+
+
+def _machine() -> dict:
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(__file__).parent, timeout=10).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    return {"cpus": os.cpu_count(), "machine": platform.machine(), "system": platform.platform(),
+            "processor": platform.processor() or None, "python": sys.version.split()[0], "commit": commit}
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End the pool's worker processes now (an interrupted run must not wait for long episodes).
+
+    The executor has no public way to do this; its ``_processes`` map is read defensively.
+    """
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        try:
+            process.terminate()
+        except (OSError, ValueError):
+            pass
+
+
+def execute(plan: RunPlan, jobs: int, progress: Callable[[Progress], None] | None = None) -> RunSummary:
+    """Run ``plan.todo`` on ``jobs`` processes, appending each result as soon as it arrives."""
+    from portal_service.evaluation.episodes import run_task
+
+    grid = plan.grid
+    results, bounds = store.results_file(plan.out), store.bounds_file(plan.out)
+    summary = RunSummary()
+    started = time.perf_counter()
+    stamp = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    clock = _Clock(grid, plan.todo, jobs)
+    done = plan.already
+    meta = {"grid": grid.name, "budget_scale": grid.budget_scale, "episodes": plan.episodes, "jobs": jobs,
+            "started": stamp, "to_run": len(plan.todo), "already_done": plan.already,
+            "skipped_algorithms": grid.skipped, **_machine()}
+    pool = ProcessPoolExecutor(max_workers=jobs) if plan.todo else None
+    ok = False
+    try:
+        pending = {}
+        for task in plan.todo:
+            if task.cell is not None:
+                args = (task.cell, task.episode, grid.name)
+            else:
+                args = (task.setting, task.episode, grid.clairvoyant_max_worlds, grid.exact_max_locations,
+                        grid.exact_time_limit)
+            pending[pool.submit(run_task, task.kind, args)] = (task, time.perf_counter())
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                task, _submitted = pending.pop(future)
+                try:
+                    record = future.result()
+                except BrokenProcessPool as exc:
+                    raise EvaluationError(f"a worker process died while running {task.label} ({exc})") from None
+                error = record.get("error")
+                done += 1
+                summary.ran += 1
+                seconds = record.get("wall_seconds", record.get("seconds", 0.0)) or 0.0
+                clock.finished(task, seconds)
+                if error is not None:
+                    summary.failed.append((task, error))
+                    record = None
+                elif task.cell is not None:
+                    results.append(record)
+                else:
+                    bounds.append(record)
+                if progress is not None:
+                    progress(Progress(done, plan.total, time.perf_counter() - started, clock.left(), task,
+                                      record, error))
+        ok = True
+    except KeyboardInterrupt:
+        summary.interrupted = True
+        raise
+    finally:
+        if pool is not None:
+            if not ok:
+                _stop_workers(pool)
+            pool.shutdown(wait=ok, cancel_futures=True)
+        summary.seconds = time.perf_counter() - started
+        meta.update({"finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                     "ran": summary.ran, "failed": len(summary.failed), "interrupted": summary.interrupted,
+                     "seconds": round(summary.seconds, 1)})
+        store.append_run(plan.out, meta)
+    return summary

@@ -1,0 +1,109 @@
+"""Results on disk: JSON lines, appended one record at a time, read back to resume.
+
+Only the parent process writes (each line with one ``write`` and a flush), so a run killed at
+any moment leaves at most one torn last line; reading skips lines that do not parse (and says
+how many), and the next append starts on a fresh line.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Callable, Iterable
+
+RESULTS = "results.jsonl"
+BOUNDS = "bounds.jsonl"
+RUNS = "runs.jsonl"
+
+
+class JsonLines:
+    """An append-only JSON-lines file keyed by ``key(record)``: the first record of a key wins."""
+
+    def __init__(self, path: Path, key: Callable[[dict], str]):
+        self.path = Path(path)
+        self.key = key
+        self.records: dict[str, dict] = {}
+        self.bad_lines = 0
+        if self.path.exists():
+            for line in self.path.read_text().splitlines():
+                if not line.strip():
+                    continue
+                try:
+                    record = json.loads(line)
+                    k = key(record)
+                except (ValueError, KeyError, TypeError):
+                    self.bad_lines += 1
+                    continue
+                self.records.setdefault(k, record)
+
+    def __contains__(self, k: str) -> bool:
+        return k in self.records
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def values(self) -> Iterable[dict]:
+        return self.records.values()
+
+    def append(self, record: dict) -> None:
+        record = _finite(record)
+        k = self.key(record)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        line = json.dumps(record, separators=(",", ":"), allow_nan=False) + "\n"
+        with open(self.path, "a+b") as f:
+            if f.tell() > 0:  # after a torn last line, start a fresh one
+                f.seek(-1, 2)
+                if f.read(1) != b"\n":
+                    line = "\n" + line
+            f.write(line.encode())
+            f.flush()
+        self.records.setdefault(k, record)
+
+
+def _finite(value):
+    """JSON has no inf or NaN: they are written as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
+
+
+def episode_key(record: dict) -> str:
+    """Cell key + episode: what a resumed run looks up."""
+    return f"{record['cell']}#{int(record['episode'])}"
+
+
+def bounds_key(record: dict) -> str:
+    return f"{record['setting']}#{int(record['seed'])}"
+
+
+def results_file(out: Path) -> JsonLines:
+    return JsonLines(Path(out) / RESULTS, episode_key)
+
+
+def bounds_file(out: Path) -> JsonLines:
+    return JsonLines(Path(out) / BOUNDS, bounds_key)
+
+
+def append_run(out: Path, meta: dict) -> None:
+    path = Path(out) / RUNS
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as f:
+        f.write(json.dumps(meta, separators=(",", ":")) + "\n")
+
+
+def read_runs(out: Path) -> list[dict]:
+    path = Path(out) / RUNS
+    if not path.exists():
+        return []
+    runs = []
+    for line in path.read_text().splitlines():
+        try:
+            runs.append(json.loads(line))
+        except ValueError:
+            continue
+    return runs
