@@ -196,7 +196,7 @@ def cmd_robot(args) -> int:
     world = draw_world(problem, args.seed) if args.world is None else args.world
     if not 0 <= world < problem.n_worlds:
         raise UsageError(f"portal robot: --world {world} is out of range 0..{problem.n_worlds - 1}")
-    return run_robot(problem, args.robot, world, _zenoh(args), args.action_time)
+    return run_robot(problem, args.robot, world, _zenoh(args), args.action_time, args.journal)
 
 
 def cmd_record(args) -> int:
@@ -213,7 +213,7 @@ def cmd_coordinator(args) -> int:
     spec = {"problem": args.problem, "locations": args.locations, "variance": args.variance}
     coordinator = Coordinator(problem, args.robot, _zenoh(args), args.algo, _budget(args), args.seed, spec,
                               planner_config=args.planner_config, max_steps=args.max_steps,
-                              job_timeout=args.job_timeout)
+                              job_timeout=args.job_timeout, action_timeout=args.action_timeout)
     stop = stop_on_signals()
     announce("coordinator")
     result = coordinator.run(stop)
@@ -230,7 +230,8 @@ def cmd_up(args) -> int:
     from portal_service.service.processes import up
 
     coordinator_args = ["--algo", args.algo, "--planner-config", args.planner_config,
-                        "--max-steps", str(args.max_steps), "--job-timeout", str(args.job_timeout)]
+                        "--max-steps", str(args.max_steps), "--job-timeout", str(args.job_timeout),
+                        "--action-timeout", str(args.action_timeout)]
     if args.iterations is not None:
         coordinator_args += ["--iterations", str(args.iterations)]
     else:
@@ -382,6 +383,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
     p.add_argument("--job-timeout", type=_positive_float, default=40.0)
+    p.add_argument("--action-timeout", type=_positive_float, default=30.0,
+                   help="re-send an action (same seq) the robot has not answered within this many seconds")
     p.add_argument("--out-dir", default="logs", help="where the MCAP recording goes")
     p.add_argument("--json", metavar="PATH")
     p.add_argument("--hub-port", type=_positive_int, help="loopback port of the hub (default: a free one), "
@@ -396,6 +399,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
     p.add_argument("--job-timeout", type=_positive_float, default=40.0)
+    p.add_argument("--action-timeout", type=_positive_float, default=30.0,
+                   help="re-send an action (same seq) the robot has not answered within this many seconds")
     p.add_argument("--json", metavar="PATH")
     robot_flag(p)
     add_argparse_flags(p)
@@ -413,6 +418,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_problem_args(p, positional=False)
     p.add_argument("--world", type=_nonnegative_int, help="fix the true world (else drawn from --seed)")
     p.add_argument("--action-time", type=float, default=0.0, help="seconds per action")
+    p.add_argument("--journal", help="file of executed actions: a restarted robot resumes from it")
     robot_flag(p)
     add_argparse_flags(p)
     p.set_defaults(func=cmd_robot)

@@ -8,14 +8,21 @@ A duplicated action (same seq) is answered again from memory, never executed twi
 older than the last one is dropped; until the first action it repeats its state every second so
 a coordinator that joins late learns where it is. A real robot replaces this process by
 speaking the same keys and messages.
+
+With a journal file, every executed action is appended (and synced) before its observation is
+sent; a restarted robot replays the journal to recover its true state and its answers, so the
+coordinator's re-sent action is answered, not executed again, and no action is skipped.
 """
 
 from __future__ import annotations
 
+import json
 import logging
+import os
 import queue
 import threading
 import time
+from pathlib import Path
 
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import FAILED, Simulator
@@ -29,7 +36,7 @@ log = logging.getLogger(__name__)
 
 class Robot:
     def __init__(self, problem: Problem, world: int, robot: str, zenoh_options: ZenohOptions,
-                 action_time: float = 0.0):
+                 action_time: float = 0.0, journal: str | Path | None = None):
         self.problem = problem
         self.sim = Simulator(problem)
         self.world = world
@@ -45,6 +52,33 @@ class Robot:
         self.sent = {"observation": 0, "state": 0}
         self._state_seq = 0
         self.reached_goal = self.sim.is_goal(self.state)
+        self.journal = Path(journal) if journal else None
+        self.replayed = self._replay_journal()
+
+    def _replay_journal(self) -> int:
+        if self.journal is None or not self.journal.exists():
+            return 0
+        count = 0
+        for line in self.journal.read_text().splitlines():
+            try:
+                entry = json.loads(line)
+                action = m.Action(seq=int(entry["seq"]), episode=str(entry["episode"]), action=str(entry["action"]),
+                                  stamp=float(entry["stamp"]))
+            except (ValueError, KeyError, TypeError, m.MessageError):
+                break  # a torn last line: everything before it was executed
+            self._execute(action, sleep=False)
+            count += 1
+        log.info("replayed %d executed actions from %s", count, self.journal)
+        return count
+
+    def _log_executed(self, action: m.Action) -> None:
+        if self.journal is None:
+            return
+        with open(self.journal, "a") as f:
+            f.write(json.dumps({"episode": action.episode, "seq": action.seq, "action": action.action,
+                                "stamp": action.stamp}) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
 
     def _robot_state(self, episode: str) -> m.RobotState:
         atoms = self.problem.task.atoms_of(self.state)
@@ -95,8 +129,13 @@ class Robot:
             close_session(session)
 
     def execute(self, action: m.Action) -> m.Observation:
+        obs = self._execute(action, sleep=True)
+        self._log_executed(action)
+        return obs
+
+    def _execute(self, action: m.Action, sleep: bool) -> m.Observation:
         index = self.problem.task.action_index.get(action.action)
-        if self.action_time > 0:
+        if sleep and self.action_time > 0:
             time.sleep(self.action_time)
         if index is None:
             failed, facts = True, ()

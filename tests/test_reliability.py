@@ -133,3 +133,31 @@ def test_coordinator_killed_the_recording_holds_every_executed_action(tmp_path):
     replay = subprocess.run([sys.executable, "-m", "portal_service.cli", "replay", result["recording"]],
                             capture_output=True, text=True, timeout=60)
     assert replay.returncode == 0 and "action #1" in replay.stdout
+
+
+def test_robot_restarted_mid_episode_resumes_without_repeating_or_skipping(tmp_path):
+    port = free_port()
+    proc = start_up(tmp_path, "rrest", "--workers", "1", "--time-per-action", "0.2", "--action-time", "0.2",
+                    "--hub-port", str(port), "--action-timeout", "2")
+    robot_pattern = "portal_service.cli robot .*--robot rrest"
+    first = wait_for(robot_pattern)[0]
+    argv = Path(f"/proc/{first}/cmdline").read_text().split("\0")[:-1]
+    wait_for("portal_service.cli coordinator .*--robot rrest")
+    time.sleep(4.0)
+    os.kill(first, signal.SIGKILL)
+    time.sleep(0.5)
+    restarted = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        out, err = proc.communicate(timeout=300)
+    finally:
+        if restarted.poll() is None:
+            restarted.send_signal(signal.SIGTERM)
+        restarted.communicate(timeout=30)
+    assert proc.returncode == 0, out + err
+    result = json.loads((tmp_path / "up.json").read_text())
+    assert result["reached_goal"]
+    journal = argv[argv.index("--journal") + 1]
+    executed = [json.loads(line) for line in Path(journal).read_text().splitlines()]
+    seqs = [e["seq"] for e in executed]
+    assert seqs == list(range(1, result["steps"] + 1)), "an action was executed twice or skipped"
+    assert [e["action"] for e in executed] == result["actions"]

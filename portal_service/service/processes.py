@@ -54,11 +54,12 @@ def run_worker(problem, robot: str, worker_id: str, options: ZenohOptions, confi
     return 0
 
 
-def run_robot(problem, robot: str, world: int, options: ZenohOptions, action_time: float) -> int:
+def run_robot(problem, robot: str, world: int, options: ZenohOptions, action_time: float,
+              journal: str | None = None) -> int:
     from portal_service.transport import keys
     from robot_sim.robot import Robot
 
-    bot = Robot(problem, world, robot, options, action_time)
+    bot = Robot(problem, world, robot, options, action_time, journal)
     stop = stop_on_signals()
     bot.serve(stop, ready=lambda: announce("robot"))
     report_sent({keys.observation_key(robot): bot.sent["observation"], keys.state_key(robot): bot.sent["state"]})
@@ -153,7 +154,8 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
             parts.append(Part(f"worker w{i + 1}", ["worker", "--robot", robot, "--id", f"w{i + 1}",
                                                   "--planner-config", worker_config, *problem_args, *member],
                               log_dir))
-        robot_argv = ["robot", "--robot", robot, "--action-time", str(action_time), *problem_args, *member]
+        robot_argv = ["robot", "--robot", robot, "--action-time", str(action_time), *problem_args, *member,
+                      "--journal", str(log_dir / f"robot-{robot}-{port}.journal")]
         if world is not None:
             robot_argv += ["--world", str(world)]
         parts.append(Part("robot", robot_argv, log_dir))
