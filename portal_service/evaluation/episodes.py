@@ -19,6 +19,7 @@ Reference values, for the variant ``seed`` of a setting (the variant episode ``s
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import os
 import signal
@@ -91,6 +92,8 @@ def run_cell_episode(cell: Cell, episode: int, grid: str) -> dict:
 
 def _exact_child(conn, setting: Setting, seed: int, world: int, time_limit: float) -> None:
     os.setsid()  # its own process group: killing it takes its Fast Downward searches along
+    # Out of the terminal's process group it would not see a Ctrl-C, so it also ends itself.
+    signal.alarm(int(math.ceil(time_limit + EXACT_GRACE)) + 1)
     try:
         from portal_service.model.simulator import Simulator
         from portal_service.solvers.bounds import exact_optimum

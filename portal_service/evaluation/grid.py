@@ -24,18 +24,21 @@ Every algorithm gets five times its budget for the first action (:class:`Budget`
 - *Planner calls per action.* A planning job here takes ~0.03 s on the translate-once fast path
   and ~0.27 s through the full ``fast-downward.py`` driver (translate + search), which is how a
   straightforward implementation calls the planner (``python bench/planning_job.py``, office
-  and elevator, N = 4). The paper's 4 s thus bought about 15 driver calls; 0.25 s buys about
-  8 fresh fast-path calls (cached plans cost next to nothing). Same order of planner calls per
-  action, about 2x fewer: the scaled grid under- rather than over-budgets POrTAL. A scale of
-  1/8 matches the planner calls more closely at twice the cost (``--budget-scale 0.125``).
+  and elevator, N = 4). The paper's 4 s thus allowed up to ~15 driver calls per action. At
+  0.25 s POrTAL ran 3.9 fresh Fast Downward searches per action (and ~5400 tree iterations,
+  the rest answered by the plan cache); at 0.5 s 6.0, at 0.125 s 3.4 (office, N = 4, high
+  variance, one episode each; the ``searches/action`` column of ``results.md`` reports it for
+  every cell). So the scaled grid is, if anything, stingier with planning than the paper was,
+  never more generous; ``--budget-scale 0.125`` or ``0.25`` moves closer at 2x or 4x the cost.
 - *Fairness between algorithms.* Every algorithm gets the same scaled wall clock, so the
   comparison at equal budget and the 1:4 and 1:2:4:8:16 ratios are those of the paper; the
   scale moves only the absolute level. POMCP, pure Python simulation, is slowed by the scale
   as much as POrTAL.
-- *Cost.* At 1/16 an episode takes about (5 + steps) x 0.25 s or x 1 s; one episode of every
-  cell is of the order of an hour or two on 2 cores (mostly POMCP's episodes, which run to the
-  step limit when it does not reach the goal), so 10 episodes per cell fit in about a day.
-  At the paper's own budgets the same run would take 16 times as long.
+- *Cost.* An episode takes about (5 + steps) x its budget: POrTAL ~10 s at 0.25 s and ~40 s
+  at 1 s, but an episode that runs to the 300-step limit takes 305 x the budget (76 s and
+  305 s; POMCP's episodes did, at the time of writing). One episode of every cell of the paper
+  grid is then 1-2 hours on 2 cores, so 10 episodes per cell take most of a day; at the
+  paper's own budgets it would be 16 times as long.
 - *No oversubscription.* One episode is one Python process plus, in turns, one Fast Downward
   search: it uses one core. With ``--jobs`` at most the number of cores, each episode gets the
   wall clock its budget says.

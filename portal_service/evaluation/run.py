@@ -215,6 +215,8 @@ def execute(plan: RunPlan, jobs: int, progress: Callable[[Progress], None] | Non
                     record = future.result()
                 except BrokenProcessPool as exc:
                     raise EvaluationError(f"a worker process died while running {task.label} ({exc})") from None
+                except Exception as exc:  # e.g. a result that could not be sent back
+                    record = {"error": f"{type(exc).__name__}: {' '.join(str(exc).split())}"}
                 error = record.get("error")
                 done += 1
                 summary.ran += 1

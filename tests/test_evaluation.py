@@ -1,0 +1,248 @@
+"""``portal bench``: the smoke grid end to end (files made and sane, not the numbers), resuming,
+paired worlds, and the grid definitions and statistics by hand."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+from portal_service.evaluation import grid as grids
+from portal_service.evaluation import report, store
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _lines(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory, portal_cli):
+    """One real smoke run through the command line: (output folder, completed process)."""
+    out = tmp_path_factory.mktemp("bench") / "smoke"
+    done = portal_cli("bench", "--grid", "smoke", "--jobs", "2", "--out", str(out), timeout=300)
+    assert done.returncode == 0, done.stderr
+    return out, done
+
+
+@pytest.fixture(scope="module")
+def smoke_grid():
+    return grids.make_grid("smoke")
+
+
+def test_smoke_writes_one_record_per_episode(smoke, smoke_grid):
+    out, _ = smoke
+    records = _lines(out / store.RESULTS)
+    assert len(records) == len(smoke_grid.cells) * smoke_grid.default_episodes
+    keys = {store.episode_key(r) for r in records}
+    assert keys == {f"{c.key}#{i}" for c in smoke_grid.cells for i in range(smoke_grid.default_episodes)}
+    for r in records:
+        assert r["grid"] == "smoke" and r["seed"] == r["episode"]
+        assert 0 < r["steps"] <= r["max_steps"] and isinstance(r["reached_goal"], bool)
+        assert len(r["actions"]) == r["steps"]
+        for field in ("domain", "locations", "variance", "algo", "budget_seconds", "budget_iterations", "world",
+                      "seconds", "planner_calls"):
+            assert field in r
+    assert {r["algo"] for r in records} >= {"portal", "ffreplan"}
+    # FF-Replan always reaches the goal of these small problems.
+    assert all(r["reached_goal"] for r in records if r["algo"] == "ffreplan")
+
+
+def test_smoke_writes_reference_values(smoke, smoke_grid):
+    out, _ = smoke
+    refs = _lines(out / store.BOUNDS)
+    assert len(refs) == len(smoke_grid.settings) * smoke_grid.default_episodes
+    for r in refs:
+        assert r["world_optimal"] > 0
+        assert r["clairvoyant"] is not None  # 2 and 8 worlds: the expectation is computed
+        assert r["exact_status"] in ("solved", "limit", "killed", "error")
+    teaser = [r for r in refs if r["domain"] == "teaser"]
+    # The teaser's optimum, worked out in portal_service/solvers/bounds.py: 23.8 expected steps.
+    assert all(r["exact_status"] == "solved" and r["exact_value"] == pytest.approx(23.8) for r in teaser)
+
+
+def test_smoke_plots_are_pngs_that_open(smoke):
+    out, done = smoke
+    import matplotlib.image
+
+    for name in (report.ALGORITHM_FIGURE, report.TIME_FIGURE):
+        path = out / name
+        assert str(path) in done.stdout
+        assert path.read_bytes()[:8] == PNG_SIGNATURE
+        pixels = matplotlib.image.imread(path)
+        assert pixels.ndim == 3 and pixels.shape[0] > 200 and pixels.shape[1] > 400
+        assert pixels.std() > 0.01  # not a blank canvas
+
+
+def test_smoke_table_has_every_cell(smoke, smoke_grid):
+    out, _ = smoke
+    text = (out / report.TABLE).read_text()
+    assert "## Algorithm Comparison" in text and "## Time Comparison" in text and "## Reference values" in text
+    assert "iteration budgets" in text  # the budgets are stated
+    every = text.split("## Every cell", 1)[1].split("## Reference values", 1)[0]
+    rows = [line for line in every.splitlines() if line.startswith("| ") and not line.startswith("| domain")]
+    assert len(rows) == len(smoke_grid.cells)
+    for row in rows:
+        cols = [c.strip() for c in row.strip("|").split("|")]
+        assert cols[6] == str(smoke_grid.default_episodes)  # episodes
+        assert cols[7].endswith("%") and "±" in cols[8]  # goal rate; mean ± s.e.
+
+
+def test_smoke_shows_progress_and_what_it_skipped(smoke, smoke_grid):
+    _, done = smoke
+    total = (len(smoke_grid.cells) + len(smoke_grid.settings)) * smoke_grid.default_episodes
+    assert f"[{total}/{total}]" in done.stderr
+    assert "elapsed" in done.stderr and "left" in done.stderr
+    for algo in smoke_grid.skipped:
+        assert f"skipping {algo}" in done.stderr
+
+
+def test_paired_worlds_same_episode_same_world_for_every_algorithm(smoke):
+    out, _ = smoke
+    worlds: dict[tuple, set] = defaultdict(set)
+    algos: dict[tuple, set] = defaultdict(set)
+    for r in _lines(out / store.RESULTS):
+        key = (r["setting"], r["episode"])
+        worlds[key].add((r["world"], r["problem_id"], tuple(r["world_facts"])))
+        algos[key].add(r["algo"])
+    assert worlds
+    for key, seen in worlds.items():
+        assert len(seen) == 1, f"{key}: episodes of one index met different worlds: {seen}"
+        assert len(algos[key]) >= 2
+    for r in _lines(out / store.BOUNDS):  # the references are of the same worlds
+        (world, problem_id, _facts), = worlds[(r["setting"], r["episode"])]
+        assert (r["world"], r["problem_id"]) == (world, problem_id)
+    # Different episode indices do draw different scenario variants (office N=2: seed picks locations).
+    assert len({next(iter(v))[1] for k, v in worlds.items() if k[0].startswith("office")}) > 1
+
+
+def test_rerun_of_a_finished_run_runs_nothing(smoke, portal_cli, tmp_path):
+    out = tmp_path / "smoke"
+    shutil.copytree(smoke[0], out)
+    before = (out / store.RESULTS).read_text(), (out / store.BOUNDS).read_text()
+    done = portal_cli("bench", "--grid", "smoke", "--out", str(out), timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert ((out / store.RESULTS).read_text(), (out / store.BOUNDS).read_text()) == before
+    assert " 0 to run" in done.stderr
+    assert _lines(out / store.RUNS)[-1]["ran"] == 0
+    assert (out / report.TABLE).exists()
+
+
+def test_interrupted_run_resumes_only_what_is_missing(smoke, portal_cli, tmp_path):
+    out = tmp_path / "smoke"
+    shutil.copytree(smoke[0], out)
+    lines = (out / store.RESULTS).read_text().splitlines()
+    # Drop two quick episodes, as if the run had been killed before they finished, and leave a
+    # torn last line, as if it had been killed while writing.
+    dropped = [i for i, line in enumerate(lines) if json.loads(line)["algo"] == "ffreplan"][:2]
+    missing = {store.episode_key(json.loads(lines[i])) for i in dropped}
+    kept = [line for i, line in enumerate(lines) if i not in dropped]
+    (out / store.RESULTS).write_text("\n".join(kept) + "\n" + kept[0][: len(kept[0]) // 2])
+    done = portal_cli("bench", "--grid", "smoke", "--out", str(out), timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert " 2 to run" in done.stderr and "ignored 1 unreadable line" in done.stderr
+    records = [json.loads(line) for line in (out / store.RESULTS).read_text().splitlines()
+               if line.startswith("{") and line.endswith("}")]
+    new = records[len(kept):]
+    assert {store.episode_key(r) for r in new} == missing
+    assert len({store.episode_key(r) for r in records}) == len(lines)
+
+
+def test_bench_refuses_bad_flags_in_one_line(portal_cli, tmp_path):
+    for args in (["--grid", "smoke", "--budget-scale", "0.5"], ["--grid", "smoke", "--episodes", "0"],
+                 ["--grid", "huge"], ["--grid", "paper", "--budget-scale", "-1"]):
+        done = portal_cli("bench", *args, "--out", str(tmp_path / "x"), timeout=60)
+        assert done.returncode == 2, (args, done.stderr)
+        assert len(done.stderr.strip().splitlines()) == 1 and done.stderr.startswith("error:"), done.stderr
+    assert not (tmp_path / "x").exists()
+
+
+# ---- the grids and the statistics, by hand ---------------------------------------------------
+
+ALL = ("portal", "pomcp", "ffreplan", "hindsight")
+
+
+def test_paper_grid_sizes_and_budgets():
+    g = grids.paper_grid(algorithms=ALL, skipped={})
+    # 2 domains x 5 N x 3 variances x (POrTAL x2, POMCP x2, FF-Replan, hindsight).
+    assert len(g.algorithm_comparison) == 2 * 5 * 3 * 6 == 180
+    # POrTAL at 5 budgets x N in {4, 8} x 2 domains; the 4 s and 16 s cells are shared.
+    assert len(g.time_comparison) == 20
+    assert len(g.cells) == 180 + 12
+    assert len(g.settings) == 30
+    portal = {c.budget_seconds for c in g.algorithm_comparison if c.algo == "portal"}
+    assert sorted(portal) == [0.25, 1.0]  # the paper's 4 s and 16 s at the default scale 1/16
+    assert sorted({c.budget_seconds for c in g.time_comparison}) == [0.125, 0.25, 0.5, 1.0, 2.0]
+    assert {c.paper_seconds for c in g.time_comparison} == {2.0, 4.0, 8.0, 16.0, 32.0}
+    assert all(c.variance == "high" and c.locations in (4, 8) for c in g.time_comparison)
+    assert all(c.budget().first_action_factor == 5 for c in g.cells)
+    ff = [c for c in g.cells if c.algo == "ffreplan"]
+    assert ff and all(c.budget_seconds is None and c.budget_iterations is None for c in ff)
+    assert len({c.key for c in g.cells}) == len(g.cells)
+    scaled = grids.paper_grid(0.125, algorithms=ALL, skipped={})
+    assert sorted({c.budget_seconds for c in scaled.algorithm_comparison if c.algo == "pomcp"}) == [0.5, 2.0]
+
+
+def test_grid_without_the_optional_solvers_says_what_it_skipped():
+    g = grids.paper_grid(algorithms=("portal", "ffreplan"), skipped={"pomcp": "x", "hindsight": "y"})
+    assert {c.algo for c in g.cells} == {"portal", "ffreplan"}
+    assert len(g.algorithm_comparison) == 2 * 5 * 3 * 3
+    assert g.skipped == {"pomcp": "x", "hindsight": "y"}
+    smoke = grids.smoke_grid(algorithms=("portal", "ffreplan"), skipped={})
+    assert all(c.budget_iterations is not None for c in smoke.cells if c.algo != "ffreplan")
+
+
+def test_available_algorithms_reports_an_unimportable_module(monkeypatch):
+    monkeypatch.setitem(grids._OPTIONAL, "hindsight", ("portal_service.no_such_module", "X"))
+    algorithms, skipped = grids.available_algorithms()
+    assert "hindsight" not in algorithms and "ModuleNotFoundError" in skipped["hindsight"]
+    assert algorithms[:1] == ("portal",) and "ffreplan" in algorithms
+
+
+def test_standard_error_by_hand():
+    s = report.Stat.of([1, 2, 3])
+    assert (s.n, s.mean) == (3, 2.0)
+    assert s.se == pytest.approx(1 / math.sqrt(3))  # s.d. 1, n 3
+    assert math.isnan(report.Stat.of([5]).se) and report.Stat.of([]).n == 0
+    assert report.Stat.of([1, 2, 3]).text() == "2.0 ± 0.6"
+
+
+def test_jsonl_store_first_record_wins_and_survives_a_torn_line(tmp_path):
+    path = tmp_path / "r.jsonl"
+    a = store.JsonLines(path, store.episode_key)
+    a.append({"cell": "c", "episode": 0, "steps": 3})
+    a.append({"cell": "c", "episode": 0, "steps": 4})  # a duplicate: ignored on reading
+    with open(path, "a") as f:
+        f.write('{"cell": "c", "epis')  # torn
+    b = store.JsonLines(path, store.episode_key)
+    assert len(b) == 1 and b.records["c#0"]["steps"] == 3 and b.bad_lines == 1
+    b.append({"cell": "c", "episode": 1, "steps": math.inf})  # starts on a fresh line; inf -> null
+    c = store.JsonLines(path, store.episode_key)
+    assert len(c) == 2 and c.records["c#1"]["steps"] is None and c.bad_lines == 1
+
+
+def test_exact_optimum_overrunning_its_limit_is_killed(monkeypatch):
+    """The exact search can overrun its own time limit by minutes; the hard limit ends it."""
+    from portal_service.evaluation import episodes
+
+    monkeypatch.setattr(episodes, "EXACT_GRACE", 0.0)
+    started = time.perf_counter()
+    out = episodes._exact_with_hard_limit(grids.Setting("office", 2, "low"), 0, 0, time_limit=0.3)
+    assert out["exact_status"] == "killed" and out["exact_time_limit"] == 0.3
+    assert time.perf_counter() - started < 10
+    assert not [pid for pid in os.listdir("/proc") if pid.isdigit() and _is_child_of(int(pid), os.getpid())]
+
+
+def _is_child_of(pid: int, parent: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return int(stat.rsplit(")", 1)[1].split()[1]) == parent and " Z " not in stat
