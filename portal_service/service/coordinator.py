@@ -98,11 +98,11 @@ class Coordinator:
                                     "workers": sorted(pool.roster.alive()) if pool else []})
             result = self._episode(solver, action_pub, akey, stats_pub, skey, stop)
             event("episode_end", {"steps": result["steps"], "reached_goal": result["reached_goal"]})
+            result["sent"] = dict(self.sent)
+            result["dropped"] = self.drops.total()
             if pool is not None:
                 result["pool"] = dict(pool.stats)
-                result["pool_drops"] = pool.drops.total() if callable(getattr(pool.drops, "total", None)) else 0
-            result["sent"] = dict(self.sent)
-            if pool is not None:
+                result["dropped"] += pool.drops.total()
                 for key, n in pool.sent.items():
                     result["sent"][key] = result["sent"].get(key, 0) + n
             for sub in subs:
