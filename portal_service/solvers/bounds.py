@@ -42,21 +42,39 @@ through the exits. Each level is solved by A* with
     h(b) = sum_{w in b} P(w) d*(s_w)      (the clairvoyant bound of b: admissible),
 
 which is consistent (one action changes each d*(s_w) by at most 1, so h(b) <= W(b) + h(b')).
-An exit enters the open list first with the lower bound W + sum_o h(b_ao) and is solved exactly
-(recursively, memoised by belief) only when that bound is the smallest on the list; it then
-re-enters with its exact cost. The first exact exit popped is optimal: every other entry's f is
-a lower bound on the cost through it. An action that returns the same belief is pruned (a loop
-of positive cost is never optimal). Exact up to floating-point rounding of the probabilities.
+An exit enters the open list with the lower bound W + sum_o h(b_ao). When it is the smallest
+entry its children are solved (recursively, memoised by belief), but only as far as the exit
+could still beat the next entry: a child's search stops once its f exceeds the slack left and
+returns that f as a raised lower bound, and the exit re-enters with it. An exit whose children
+are all solved re-enters with its exact cost; the first exact exit popped is optimal, since every
+other entry's f is a lower bound on the cost through it. A level searched with a bound B
+therefore returns either J(b) <= B, proven, or a lower bound L > B.
+
+Three more cuts, each exact: a belief with one world is solved by that world's shortest plan
+(J = P(w) d*(s_w)); an action that returns the same belief is pruned (a loop of positive cost
+is never optimal), and so is a move within the level to a belief in which every action does
+exactly what it does in the parent (sensing where all worlds agree that nothing is there, when
+every next action clears "sensed here" again); and heuristic values are computed lazily (see
+:class:`_ExactSearch`).
+
+Costs are computed in exact integer arithmetic (each prior, a float and so a dyadic rational,
+times a common power of two); only the final division to expected steps rounds.
 
 Limits: ``max_nodes`` counts A* expansions over all levels, ``time_limit`` is wall seconds;
 when either is hit :func:`exact_optimum` returns None (no unproven value is ever returned).
 
-Measured (this machine, 2 cores, fresh planner cache; see ``tests/test_bounds.py``):
+Measured on a 2-core machine, fresh caches, "optimal" = A* with LM-cut (``tests/test_bounds.py``;
+almost all of the time is planner searches):
 
-- teaser (2 worlds): 23.8 steps, well under a second;
-- office, 2 locations, low and high variance (8 worlds): MEASURED-OFFICE;
-- elevator, 2 locations, low and high variance (8 worlds): MEASURED-ELEVATOR;
-- 4 locations (64 worlds): MEASURED-FOUR.
+- teaser (2 worlds): 23.8 in 0.1 s (10 searches);
+- elevator, 2 locations (8 worlds): low variance 54.33 in 18-22 s (567 searches), high
+  variance 55.5 in 31 s (564 searches);
+- office, 2 locations (8 worlds): low variance 34.74 in 87 s (816 searches), high variance
+  38.0 in 200 s (1559 searches);
+- 4 locations (64 worlds): FOUR.
+
+With A* on h_max instead of LM-cut (2-3x faster searches on these domains, not a configuration
+of the planning layer at the time of writing) the 2-location cases took 12 s and 24 s.
 """
 
 from __future__ import annotations
@@ -68,6 +86,7 @@ import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 from portal_service.errors import PlannerError
 from portal_service.model.problem import Problem
@@ -80,6 +99,12 @@ INFINITY = math.inf
 DEFAULT_WORKERS = max(1, min(4, os.cpu_count() or 1))
 
 
+def is_optimal(planner: PlanFn) -> bool:
+    """Whether a planner promises shortest plans: a Fast Downward configuration named
+    ``optimal...`` (admissible A*), or a planner that declares no configuration."""
+    return str(getattr(planner, "config", "optimal")).startswith("optimal")
+
+
 def optimal_planner(problem: Problem, planner: PlanFn | None) -> PlanFn:
     """The given planner if it is optimal, else a new ``FastDownward(problem, "optimal")``.
 
@@ -88,19 +113,20 @@ def optimal_planner(problem: Problem, planner: PlanFn | None) -> PlanFn:
     """
     if planner is None:
         return FastDownward(problem, "optimal")
-    config = getattr(planner, "config", "optimal")
-    if config != "optimal":
-        raise ValueError(f"bounds need shortest plans: planner configuration is {config!r}, not 'optimal'")
+    if not is_optimal(planner):
+        raise ValueError(f"bounds need shortest plans: planner configuration is "
+                         f"{getattr(planner, 'config', None)!r}, not an optimal one")
     return planner
 
 
 class OptimalDistances:
     """d*(s), the length of a shortest plan from a fully known state s to the goal; cached.
 
-    Each search fills the cache for every state along its plan (d*(s_i) = d*(s) - i). An
-    unsolvable state has d* = inf. A planner timeout or error raises :class:`PlannerError`:
-    a distance that is not known cannot be bounded. :meth:`prefetch` runs the searches for a
-    batch of states on ``workers`` planners at once (threads; each search is a subprocess).
+    Distances are ints (``math.inf`` for an unsolvable state). Each search fills the cache for
+    every state along its plan (d*(s_i) = d*(s) - i). A planner timeout or error raises
+    :class:`PlannerError`: a distance that is not known cannot be bounded. :meth:`prefetch`
+    runs the searches of a batch of states on up to ``workers`` planners at once (threads; each
+    search is a subprocess, so the threads only wait).
     """
 
     def __init__(self, problem: Problem, planner: PlanFn | None = None, simulator: Simulator | None = None,
@@ -109,29 +135,41 @@ class OptimalDistances:
         self.planners: list[PlanFn] = [optimal_planner(problem, planner)]
         self.workers = max(1, workers)
         self.sim = simulator if simulator is not None else Simulator(problem)
-        self._d: dict[int, float] = {}
-        self.searches = 0  # planner searches actually run (not answered by any cache)
+        self._d: dict[int, int | float] = {}
+        self._first: dict[int, int] = {}  # first action of a shortest plan
+        self.searches = 0  # planner calls not answered by any cache
         self.lookups = 0
         self.hits = 0  # lookups answered by this cache or the planner's
 
-    def __call__(self, state: int) -> float:
+    def __call__(self, state: int) -> int | float:
         self.lookups += 1
         d = self._d.get(state)
         if d is not None:
             self.hits += 1
             return d
         if self.sim.is_goal(state):
-            self._d[state] = 0.0
-            return 0.0
+            self._d[state] = 0
+            return 0
         self._record(state, self.planners[0].plan(state))
         return self._d[state]
 
-    def known(self, state: int) -> float | None:
+    def known(self, state: int) -> int | float | None:
         """d*(state) if already cached, without searching."""
         return self._d.get(state)
 
+    def plan(self, state: int) -> tuple[int, ...]:
+        """A shortest plan from ``state`` (empty at a goal; raises if none exists)."""
+        if self(state) == INFINITY:
+            raise PlannerError("no plan exists from this state")
+        plan = []
+        while not self.sim.is_goal(state):
+            action = self._first[state]
+            plan.append(action)
+            state = self.sim.step(state, action).state
+        return tuple(plan)
+
     def prefetch(self, states) -> None:
-        """Make sure d* of every state is cached, searching in parallel when it pays."""
+        """Make sure d* of every state is cached, searching in parallel when there are several."""
         missing = list(dict.fromkeys(s for s in states if s not in self._d and not self.sim.is_goal(s)))
         if len(missing) < 2 or self.workers == 1:
             for s in missing:
@@ -139,7 +177,11 @@ class OptimalDistances:
                     self._record(s, self.planners[0].plan(s))
             return
         while len(self.planners) < min(self.workers, len(missing)):
-            self.planners.append(FastDownward(self.problem, "optimal"))
+            planner = FastDownward(self.problem, "optimal")
+            planner.template  # translate here: Fast Downward's translator is not thread-safe
+            self.planners.append(planner)
+        if isinstance(self.planners[0], FastDownward):
+            self.planners[0].template  # the caller's planner, too, translates in this thread
         lanes = [missing[i::len(self.planners)] for i in range(len(self.planners))]
         with ThreadPoolExecutor(max_workers=len(self.planners)) as pool:
             results = list(pool.map(lambda job: [job[0].plan(s) for s in job[1]], zip(self.planners, lanes)))
@@ -160,9 +202,11 @@ class OptimalDistances:
         n = len(result.plan)
         current = state
         for i, action in enumerate(result.plan):
-            self._d.setdefault(current, float(n - i))
+            if current not in self._d:
+                self._d[current] = n - i
+                self._first[current] = action
             current = self.sim.step(current, action).state
-        self._d.setdefault(current, 0.0)
+        self._d.setdefault(current, 0)
 
 
 def clairvoyant_bound(problem: Problem, planner: PlanFn | None = None) -> tuple[float, list[float]]:
@@ -185,7 +229,7 @@ class Segment:
     """What the optimal policy does in one belief: in-level actions, then the exit action."""
 
     actions: tuple[int, ...]  # the last one is the exit (splits the belief or finishes a world)
-    cost: float  # J of the belief (unnormalised)
+    cost: int | float  # J of the belief, in the search's integer weight units (inf: unsolvable)
 
 
 @dataclass
@@ -211,7 +255,12 @@ class ExactResult:
         state = problem.initial_state(world)
         steps = 0
         while not simulator.is_goal(state):
-            for action in self.policy[belief].actions:
+            segment = self.policy[belief]
+            if not segment.actions:
+                raise ValueError(f"world {world}: the goal is unreachable under the optimal policy")
+            for action in segment.actions:
+                if simulator.is_goal(state):
+                    break
                 step = simulator.step(state, action)
                 state = step.state
                 steps += 1
@@ -241,6 +290,16 @@ class _ExactSearch:
     (its children in turn get the slack that is left), and re-enters with its raised lower bound
     otherwise. Distances are cached, so re-running a level with a larger bound repeats only cheap
     Python work, never a planner search.
+
+    Heuristic values are computed lazily: a new belief enters the open list with the bound
+    d*(s'_w) >= d*(s_w) - 1 (its parent's distances, one action earlier) for each world whose
+    distance is not yet known, and its distances are searched, heaviest world first, only when
+    it reaches the top of the open list (it re-enters after each batch of searches). Each such
+    bound is a lower bound of the consistent h, so A* still closes every belief at its optimal g
+    (and beliefs that never reach the top cost no search).
+
+    A belief with a single world is solved outright: J = P(w) d*(s_w), by the world's shortest plan.
+    A move within a level to a belief that is :meth:`dominated` by its parent is pruned.
     """
 
     def __init__(self, problem: Problem, planner: PlanFn | None, max_nodes: int, time_limit: float,
@@ -248,16 +307,45 @@ class _ExactSearch:
         self.problem = problem
         self.sim = Simulator(problem)
         self.dist = OptimalDistances(problem, planner, self.sim, workers=workers)
-        self.prior = [p for _w, p, _s in problem.iter_worlds()]
+        self.workers = max(1, workers)
+        # Exact integer weights: each prior (a float, hence a dyadic rational) times a common
+        # power of two. Costs are then integers, compared without rounding, so every raised
+        # lower bound is strictly larger and the search terminates.
+        priors = [Fraction(p) for _w, p, _s in problem.iter_worlds()]
+        self.scale = max(p.denominator for p in priors)
+        self.prior = [int(p * self.scale) for p in priors]
         self.max_nodes = max_nodes
         self.deadline = time.perf_counter() + time_limit
         self.expansions = 0
         self.exact: dict[tuple[tuple[int, int], ...], Segment] = {}
-        self.lower: dict[tuple[tuple[int, int], ...], float] = {}
+        self.lower: dict[tuple[tuple[int, int], ...], int] = {}
         self._counter = itertools.count()
 
-    def h(self, weights: list[float], states: tuple[int, ...]) -> float:
+    # ---- heuristic ------------------------------------------------------------------------
+
+    def h(self, weights: list[int], states: tuple[int, ...]) -> int | float:
+        """sum_w P(w) d*(s_w), searching for any distance not yet known."""
         return sum(p * self.dist(s) for p, s in zip(weights, states))
+
+    def h_lazy(self, weights, states, parents) -> int | float:
+        """A lower bound of h without searching: d*(s_w), else d*(parent_w) - 1."""
+        known = self.dist.known
+        total = 0
+        for p, s, q in zip(weights, states, parents):
+            d = known(s)
+            total += p * (d if d is not None else max(0, known(q) - 1))
+        return total
+
+    def refine(self, weights, states) -> bool:
+        """Search the distances of the heaviest worlds still unknown; False if none were."""
+        known = self.dist.known
+        missing = sorted((i for i, s in enumerate(states) if known(s) is None), key=lambda i: -weights[i])
+        if not missing:
+            return False
+        self.dist.prefetch([states[i] for i in missing[:self.workers]])
+        return True
+
+    # ---- search ---------------------------------------------------------------------------
 
     def actions(self, states: tuple[int, ...]) -> tuple[int, ...]:
         first = self.sim.applicable_actions(states[0])
@@ -268,11 +356,11 @@ class _ExactSearch:
             merged.update(self.sim.applicable_actions(s))
         return tuple(sorted(merged))
 
-    def _expand(self, worlds: tuple[int, ...], states: tuple[int, ...]):
-        """Per action: ("level", next states) or ("exit", children beliefs), in action order."""
+    def outcomes(self, worlds: tuple[int, ...], states: tuple[int, ...]):
+        """Per action, in action order: (action, False, next states) for a move within the level,
+        (action, True, children beliefs) for an exit."""
         sim = self.sim
         out = []
-        wanted = []
         for action in self.actions(states):
             groups: dict[int, list[tuple[int, int]]] = {}
             finished = False
@@ -289,23 +377,45 @@ class _ExactSearch:
                 nxt = tuple(successors)
                 if nxt != states:  # same belief back: no progress, never optimal
                     out.append((action, False, nxt))
-                    wanted.extend(nxt)
             else:
-                children = tuple(tuple(group) for group in groups.values() if group)
-                out.append((action, True, children))
-                wanted.extend(s for child in children for _w, s in child)
-        self.dist.prefetch(wanted)
+                out.append((action, True, tuple(tuple(group) for group in groups.values() if group)))
         return out
 
-    def solve(self, belief: tuple[tuple[int, int], ...], bound: float) -> tuple[float, bool]:
+    def dominated(self, states: tuple[int, ...], nxt: tuple[int, ...]) -> bool:
+        """Whether every action at ``nxt`` does exactly what it does at ``states``.
+
+        Then ``nxt`` (reached from ``states`` by an action that kept the level, so it taught
+        nothing) offers nothing that ``states`` does not offer one step earlier, and no optimal
+        policy goes through it. Typical case: sensing where every world agrees there is nothing,
+        when every next action clears the "sensed here" flag again.
+        """
+        step = self.sim.step
+        for action in self.actions(nxt):
+            for s, t in zip(states, nxt):
+                if step(s, action) != step(t, action):
+                    return False
+        return True
+
+    def _solve_single(self, belief) -> tuple[int | float, bool]:
+        (w, s), = belief
+        d = self.dist(s)
+        plan = self.dist.plan(s) if d < INFINITY else ()
+        self.exact[belief] = Segment(plan, self.prior[w] * d)
+        return self.exact[belief].cost, True
+
+    def solve(self, belief: tuple[tuple[int, int], ...], bound: int | float) -> tuple[int | float, bool]:
         if not belief:
-            return 0.0, True
+            return 0, True
         done = self.exact.get(belief)
         if done is not None:
             return done.cost, True
-        known = self.lower.get(belief, 0.0)
+        if len(belief) == 1:
+            return self._solve_single(belief)
+        known = self.lower.get(belief, 0)
         if known > bound:
             return known, False
+        if time.perf_counter() > self.deadline:
+            raise _LimitReached
         worlds = tuple(w for w, _s in belief)
         weights = [self.prior[w] for w in worlds]
         total = sum(weights)
@@ -315,13 +425,15 @@ class _ExactSearch:
         if h0 == INFINITY:
             self.exact[belief] = Segment((), INFINITY)
             return INFINITY, True
-        # Open list entries: (f, tie, kind, states, g, payload). kind 0: a belief of this level
-        # (payload: parent states, action); kind 1: an exit with lower bounds of its children
-        # (payload: action, children, bounds); kind 2: an exit with its exact cost (payload: action).
-        open_list = [(max(h0, known), next(self._counter), 0, start, 0.0, (None, -1))]
+        # Open list entries: (f, -g, tie, kind, states, g, payload); among equal f the deeper
+        # entry first. kind 0: a belief of this level (payload: parent states, action);
+        # kind 1: an exit with lower bounds of its children (payload: action, children,
+        # bounds); kind 2: an exit with its exact cost (payload: action).
+        open_list = [(max(h0, known), 0, next(self._counter), 0, start, 0, (None, -1))]
         parent: dict[tuple[int, ...], tuple[tuple[int, ...] | None, int]] = {}
         while open_list:
-            f, _tie, kind, states, g, payload = heapq.heappop(open_list)
+            entry = heapq.heappop(open_list)
+            f, _deeper, _tie, kind, states, g, payload = entry
             if f > bound:
                 self.lower[belief] = max(known, f)
                 return self.lower[belief], False
@@ -350,30 +462,39 @@ class _ExactSearch:
                 exact = all(child in self.exact for child in children)
                 cost = g + total + sum(bounds)
                 if cost < INFINITY:
-                    entry = (2, states, g, action) if exact else (1, states, g, (action, children, tuple(bounds)))
-                    heapq.heappush(open_list, (cost, next(self._counter)) + entry)
+                    tail = (2, states, g, action) if exact else (1, states, g, (action, children, tuple(bounds)))
+                    heapq.heappush(open_list, (cost, -g, next(self._counter)) + tail)
                 continue
             if states in parent:
+                continue
+            prev_states = payload[0]
+            if prev_states is not None and self.refine(weights, states):
+                heapq.heappush(open_list, (g + self.h_lazy(weights, states, prev_states),) + entry[1:])
                 continue
             parent[states] = payload
             self.expansions += 1
             if self.expansions > self.max_nodes or time.perf_counter() > self.deadline:
                 raise _LimitReached
-            for action, is_exit, result in self._expand(worlds, states):
+            for action, is_exit, result in self.outcomes(worlds, states):
                 if not is_exit:
-                    if result in parent:
+                    if result in parent or self.dominated(states, result):
                         continue
-                    hn = self.h(weights, result)
-                    if hn < INFINITY:
-                        heapq.heappush(open_list, (g + total + hn, next(self._counter), 0, result, g + total,
-                                                   (states, action)))
+                    hn = self.h_lazy(weights, result, states)
+                    heapq.heappush(open_list, (g + total + hn, -g - total, next(self._counter), 0, result,
+                                               g + total, (states, action)))
                     continue
-                bounds = tuple(max(self.h([self.prior[w] for w, _s in child], tuple(s for _w, s in child)),
-                                   self.exact[child].cost if child in self.exact else self.lower.get(child, 0.0))
-                               for child in result)
+                bounds = []
+                for child in result:
+                    if child in self.exact:
+                        bounds.append(self.exact[child].cost)
+                        continue
+                    parents = [states[worlds.index(w)] for w, _s in child]
+                    lazy = self.h_lazy([self.prior[w] for w, _s in child], tuple(s for _w, s in child), parents)
+                    bounds.append(max(lazy, self.lower.get(child, 0)))
                 cost = g + total + sum(bounds)
                 if cost < INFINITY:
-                    heapq.heappush(open_list, (cost, next(self._counter), 1, states, g, (action, result, bounds)))
+                    heapq.heappush(open_list, (cost, -g, next(self._counter), 1, states, g,
+                                               (action, result, tuple(bounds))))
         self.exact[belief] = Segment((), INFINITY)
         return INFINITY, True
 
@@ -394,7 +515,8 @@ def exact_optimum(problem: Problem, planner: PlanFn | None = None, max_nodes: in
     except _LimitReached:
         return None
     assert solved
-    return ExactResult(value=value, clairvoyant=clairvoyant, expansions=search.expansions,
+    total = sum(search.prior)
+    return ExactResult(value=value / total, clairvoyant=clairvoyant / total, expansions=search.expansions,
                        beliefs_solved=len(search.exact), seconds=time.perf_counter() - started,
                        planner_searches=search.dist.searches, distance_lookups=search.dist.lookups,
                        policy=search.exact)
