@@ -1,0 +1,136 @@
+"""Hindsight optimization, FF-Hindsight style (Yoon et al. 2008): sample determinizations of the
+future from the posterior, solve each one optimally, and pick the action that is best on average.
+
+Here a determinization is a world w (the hidden entities' places); transitions are already
+deterministic. At each decision, with b the exact posterior over worlds given the real history
+(:class:`WorldFilter`), and s_w world w's current state,
+
+    w_1..w_K ~ b                                        (K = ``samples``, the solver's RNG)
+    Q(a) = -1 + (1/K) sum_k -d*(T(s_{w_k}, a))          for each applicable action a,
+    a* = argmax_a Q(a)                                   (ties by the RNG),
+
+where d*(s) is the length of a shortest plan from s (Fast Downward, A* with LM-cut) and
+T(s, a) = s when a is not applicable in s (the action fails: state unchanged, still -1). The
+candidate actions are those applicable in the sampled states (by the knowability rule all
+samples agree; the union is taken, in index order, if they do not). Hindsight values acting as
+if the world would be revealed after the first step, so it never pays for information: on the
+teaser it heads for the likely desk first (see ``tests/test_hindsight.py``).
+
+**Work per decision.** It is fixed: ``samples`` determinizations and at most one optimal plan per
+distinct successor state. The :class:`Budget` is accepted for the common interface and not
+consulted: hindsight is not anytime, its samples are a setting (a property of the estimator,
+like POMCP's c), and reading the budget's iterations as samples would make the first decision's
+5x startup factor change the estimator. The planner's own time limit bounds each search.
+
+**Fewer searches, same decision.** d*(T(s, a)) >= d*(s) - 1, with equality for the first action
+of a known shortest plan from s. The actions are evaluated in decreasing order of this upper
+bound on Q, one sampled world at a time; an action is abandoned as soon as its bound falls
+below the best Q found so far (strictly below, so every tie is still evaluated and broken by
+the RNG). The decision is exactly the one full evaluation would give. Distances are cached per
+state (with every state along each plan), across decisions.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+from portal_service.planning.fast_downward import FastDownward
+from portal_service.solvers.base import Budget, Context, argmax_random
+from portal_service.solvers.bounds import OptimalDistances, is_optimal
+
+STEP_COST = 1
+
+
+@dataclass(frozen=True)
+class HindsightSettings:
+    samples: int = 8
+    """Determinizations (worlds drawn from the exact posterior) per decision."""
+    config: str = "optimal"
+    """Fast Downward configuration for d* when the context brings no optimal planner."""
+
+    def __post_init__(self):
+        if self.samples < 1:
+            raise ValueError("samples must be at least 1")
+        if not self.config.startswith("optimal"):
+            raise ValueError(f"hindsight needs shortest plans: config {self.config!r} is not an optimal one")
+
+
+class Hindsight:
+    """The planner: owns the RNG (the context's), the world filter and the distance cache."""
+
+    name = "hindsight"
+
+    def __init__(self, settings: HindsightSettings, ctx: Context, budget: Budget):
+        self.settings = settings
+        self.ctx = ctx
+        self.budget = budget  # not consulted: see the module docstring
+        self.problem = ctx.problem
+        self.sim = ctx.simulator
+        self.rng = ctx.rng
+        self.filter = ctx.world_filter()
+        planner = ctx.planner
+        if planner is None or not is_optimal(planner):  # a satisficing planner gives no d*
+            planner = FastDownward(self.problem, settings.config)
+        self.dist = OptimalDistances(self.problem, planner, self.sim)
+
+    def act(self) -> tuple[int, dict]:
+        started = time.perf_counter()
+        searches0, lookups0, hits0 = self.dist.searches, self.dist.lookups, self.dist.hits
+        belief = self.filter.sample(self.settings.samples, self.rng)
+        states = list(belief.counts)  # distinct sampled states, in draw order
+        weights = [belief.counts[s] for s in states]
+        k = belief.total
+        sim = self.sim
+        actions = sim.applicable_actions(states[0])
+        if any(sim.applicable_actions(s) != actions for s in states[1:]):
+            merged: set[int] = set()
+            for s in states:
+                merged.update(sim.applicable_actions(s))
+            actions = tuple(sorted(merged))
+        here = [self.dist(s) for s in states]
+        known = self.dist.known
+
+        def successor(s: int, a: int) -> int:
+            return sim.step(s, a).state  # a failed action leaves the state unchanged
+
+        # Upper bound of Q(a) from what is known without searching: d* >= d*(s) - 1.
+        def optimistic(a: int) -> float:
+            total = 0.0
+            for s, d0, n in zip(states, here, weights):
+                d = known(successor(s, a))
+                total += n * (d if d is not None else max(0, d0 - STEP_COST))
+            return -STEP_COST - total / k
+
+        order = sorted(range(len(actions)), key=lambda i: (-optimistic(actions[i]), i))
+        q: dict[int, float] = {}
+        best = -math.inf
+        for i in order:
+            a = actions[i]
+            if optimistic(a) < best:
+                continue
+            exact = True
+            for j in sorted(range(len(states)), key=lambda j: -weights[j]):  # heaviest first
+                self.dist(successor(states[j], a))
+                if optimistic(a) < best:
+                    exact = False
+                    break
+            if exact:
+                q[a] = optimistic(a)  # every distance is known now: the exact Q
+                best = max(best, q[a])
+        candidates = [a for a in actions if a in q]
+        choice = candidates[argmax_random([q[a] for a in candidates], self.rng)]
+        info = {
+            "samples": k,
+            "distinct_states": len(states),
+            "q": q,
+            "planner_calls": self.dist.searches - searches0,
+            "cache_hits": self.dist.hits - hits0,
+            "distance_lookups": self.dist.lookups - lookups0,
+            "seconds": time.perf_counter() - started,
+        }
+        return choice, info
+
+    def update(self, action: int, observation: int) -> None:
+        self.filter.update(action, observation)

@@ -1,0 +1,118 @@
+"""Hindsight optimization with the real Fast Downward.
+
+Teaser, by hand (layout in ``tests/test_bounds.py``): hindsight scores an action by the mean
+optimal plan length after it, as if the world were then revealed. In the kitchen, with f the
+fraction of sampled worlds that have the cup on the ktable,
+
+    to the ktable:    -1 - (4 f + 24 (1 - f))      (4 = sense, grab, move, put; 24 via the desk)
+    to corridor1:     -1 - (6 f + 22 (1 - f)),
+
+so it turns to the ktable only if f > 1/2, and the same comparison holds at every corridor
+cell on the way to the desk (back towards the ktable: 2 cheaper there, 2 dearer at the desk).
+With the exact posterior (f = 0.2) it goes to the desk first: 0.8 * 25 + 0.2 * 28 = 25.6
+expected steps, 1.8 more than the optimum 23.8 (ktable first). With 200 samples f > 1/2 has
+probability about 1e-20 at each step, so the run is exactly that. With the default 8 samples
+a draw of f >= 1/2 (about 6% per step) can send it back a step, so only the bounds hold:
+between the optimum 23.8 and the 25.6 plus detours.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from portal_service import scenarios
+from portal_service.model.simulator import Simulator
+from portal_service.planning.fast_downward import FastDownward
+from portal_service.solvers.base import Budget, Context
+from portal_service.solvers.hindsight import Hindsight, HindsightSettings
+
+STEP_LIMIT = 200
+
+
+def run(problem, sim, planner, world, seed, settings=HindsightSettings()):
+    solver = Hindsight(settings, Context(problem, sim, planner, np.random.default_rng(seed)),
+                       Budget(iterations=1))
+    state = problem.initial_state(world)
+    actions, infos = [], []
+    while not sim.is_goal(state) and len(actions) < STEP_LIMIT:
+        a, info = solver.act()
+        step = sim.step(state, a)
+        solver.update(a, step.observation)
+        state = step.state
+        actions.append(a)
+        infos.append(info)
+    return sim.is_goal(state), actions, infos
+
+
+@pytest.fixture(scope="module")
+def teaser():
+    problem = scenarios.load("teaser")
+    return problem, Simulator(problem), FastDownward(problem, "optimal")
+
+
+def expected_steps(problem, sim, planner, seed, settings):
+    total = 0.0
+    for w in range(problem.n_worlds):
+        done, actions, _infos = run(problem, sim, planner, w, seed + w, settings)
+        assert done
+        total += problem.world_probability(w) * len(actions)
+    return total
+
+
+def test_teaser_exact_expectation_goes_to_the_desk_first(teaser):
+    problem, sim, planner = teaser
+    settings = HindsightSettings(samples=200)
+    assert expected_steps(problem, sim, planner, 0, settings) == pytest.approx(25.6)
+    _done, actions, _infos = run(problem, sim, planner, 0, 0, settings)
+    names = [problem.task.actions[a].name for a in actions]
+    assert names[:3] == ["(move start hall)", "(move hall kitchen)", "(move kitchen corridor1)"]
+
+
+def test_teaser_default_samples_within_bounds(teaser):
+    problem, sim, planner = teaser
+    for seed in range(3):
+        value = expected_steps(problem, sim, planner, 10 * seed, HindsightSettings())
+        assert 23.8 - 1e-9 <= value <= 25.6 + 10
+
+
+def test_same_seed_same_actions(teaser):
+    problem, sim, planner = teaser
+    first = run(problem, sim, planner, 1, 7)[1]
+    assert run(problem, sim, planner, 1, 7)[1] == first
+
+
+def test_info_reports_planner_work(teaser):
+    problem, sim, _planner = teaser
+    _done, _actions, infos = run(problem, sim, FastDownward(problem, "optimal"), 1, 3)
+    assert infos[0]["planner_calls"] > 0
+    assert sum(i["cache_hits"] for i in infos) > 0
+    assert {"samples", "q", "planner_calls", "cache_hits", "seconds"} <= set(infos[0])
+
+
+def test_satisficing_context_planner_is_replaced(teaser):
+    problem, sim, _planner = teaser
+    solver = Hindsight(HindsightSettings(), Context(problem, sim, FastDownward(problem, "satisficing"),
+                                                    np.random.default_rng(0)), Budget(seconds=1.0))
+    assert solver.dist.planners[0].config == "optimal"
+
+
+@pytest.mark.parametrize("name", ["office", "elevator"])
+def test_reaches_the_goal_in_every_world_two_locations(name):
+    problem = scenarios.load(name, 2, "low", 0)
+    sim, planner = Simulator(problem), FastDownward(problem, "optimal")
+    for w in range(problem.n_worlds):
+        done, actions, _infos = run(problem, sim, planner, w, w)
+        assert done, f"world {w}: no goal in {STEP_LIMIT} steps"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["office", "elevator"])
+@pytest.mark.parametrize("variance", ["low", "high"])
+def test_reaches_the_goal_in_sampled_worlds_four_locations(name, variance):
+    problem = scenarios.load(name, 4, variance, 0)
+    sim, planner = Simulator(problem), FastDownward(problem, "optimal")
+    rng = np.random.default_rng(0)
+    for w in sorted({problem.sample_world(rng) for _ in range(6)}):
+        done, _actions, _infos = run(problem, sim, planner, w, w)
+        assert done, f"world {w}: no goal in {STEP_LIMIT} steps"
