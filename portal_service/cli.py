@@ -444,7 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="the paper's evaluation grid (or a quick smoke grid): parallel episodes, "
                                      "resumable JSONL results, PNG plots and a markdown table")
-    p.add_argument("--grid", required=True, choices=("paper", "smoke"))
+    from portal_service.evaluation.grid import GRID_NAMES
+
+    p.add_argument("--grid", required=True, choices=GRID_NAMES)
     p.add_argument("--episodes", type=_positive_int, help="episodes per cell (default: paper 10, smoke 2)")
     p.add_argument("--jobs", type=_positive_int, help="parallel processes (default: the number of CPUs)")
     p.add_argument("--out", help="results folder (default bench/out/<grid>); a rerun resumes there")

@@ -246,3 +246,17 @@ def _is_child_of(pid: int, parent: int) -> bool:
     except OSError:
         return False
     return int(stat.rsplit(")", 1)[1].split()[1]) == parent and " Z " not in stat
+
+
+def test_planners_grid_is_the_issue_table():
+    """office and elevator x N in {2, 4} x low/high; POrTAL and POMCP at budgets 1:4."""
+    from portal_service.evaluation.grid import planners_grid
+
+    grid = planners_grid(("portal", "pomcp", "ffreplan", "hindsight"), {})
+    settings = {(c.domain, c.locations, c.variance) for c in grid.cells}
+    assert settings == {(d, n, v) for d in ("office", "elevator") for n in (2, 4) for v in ("low", "high")}
+    budgets = {}
+    for c in grid.cells:
+        budgets.setdefault(c.algo, set()).add(c.budget_iterations)
+    assert budgets["portal"] == {10, 40} and budgets["pomcp"] == {250, 1000}
+    assert len(grid.cells) == 8 * (1 + 2 + 1 + 2)

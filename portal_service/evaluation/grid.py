@@ -240,7 +240,33 @@ def smoke_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, str
                 dict(skipped or {}))
 
 
-GRID_NAMES = ("paper", "smoke")
+def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, str] | None = None) -> Grid:
+    """The planners issue's table: office and elevator, N in {2, 4}, low and high variance.
+
+    Iteration budgets in the ratio 1:4 stand for the paper's 4 s and 16 s: POrTAL 10 and 40
+    (its iterations are mostly plan-cache hits, so a Fast Downward search is the unit of cost),
+    POMCP 250 and 1000 (its iterations are cheap simulations). Iterations make the table
+    reproducible to the action on any machine. Cheap cells first, so a cut-short run still fills
+    most of the table.
+    """
+    if algorithms is None:
+        algorithms, skipped = available_algorithms()
+    settings = [(d, n, v) for d in PAPER_DOMAINS for n in (2, 4) for v in ("low", "high")]
+    comparison: list[Cell] = []
+    for d, n, v in settings:
+        comparison.append(Cell(d, n, v, "ffreplan"))
+    for d, n, v in settings:
+        comparison += [Cell(d, n, v, "portal", budget_iterations=b) for b in (10, 40)]
+    if "hindsight" in algorithms:
+        comparison += [Cell(d, n, v, "hindsight", budget_iterations=1) for d, n, v in settings]
+    if "pomcp" in algorithms:
+        for d, n, v in settings:
+            comparison += [Cell(d, n, v, "pomcp", budget_iterations=b) for b in (250, 1000)]
+    return Grid("planners", tuple(comparison), (), PAPER_EPISODES, None, PAPER_EXACT_TIME_LIMIT,
+                dict(skipped or {}))
+
+
+GRID_NAMES = ("paper", "smoke", "planners")
 
 
 def make_grid(name: str, budget_scale: float | None = None) -> Grid:
@@ -248,4 +274,6 @@ def make_grid(name: str, budget_scale: float | None = None) -> Grid:
         return paper_grid(DEFAULT_BUDGET_SCALE if budget_scale is None else budget_scale)
     if name == "smoke":
         return smoke_grid()
+    if name == "planners":
+        return planners_grid()
     raise ValueError(f"unknown grid {name!r} (choose from {', '.join(GRID_NAMES)})")
