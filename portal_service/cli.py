@@ -280,6 +280,19 @@ def cmd_bench(args) -> int:
         return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
 
     grid = evaluation.make_grid(args.grid, args.budget_scale)
+    if args.algos:
+        import dataclasses
+
+        from portal_service.runner import ALGORITHMS
+
+        keep = [a.strip() for a in args.algos.split(",") if a.strip()]
+        unknown = [a for a in keep if a not in ALGORITHMS]
+        if unknown:
+            raise UsageError(f"portal bench: --algos: unknown algorithm {unknown[0]!r} "
+                             f"(choose from {', '.join(ALGORITHMS)})")
+        grid = dataclasses.replace(
+            grid, algorithm_comparison=tuple(c for c in grid.algorithm_comparison if c.algo in keep),
+            time_comparison=tuple(c for c in grid.time_comparison if c.algo in keep))
     if args.budget_scale is not None and grid.budget_scale is None:
         raise UsageError(f"portal bench: --budget-scale scales time budgets; grid {grid.name} has iteration budgets")
     episodes = args.episodes or grid.default_episodes
@@ -448,6 +461,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p.add_argument("--grid", required=True, choices=GRID_NAMES)
     p.add_argument("--episodes", type=_positive_int, help="episodes per cell (default: paper 10, smoke 2)")
+    p.add_argument("--algos", help="only these algorithms, comma-separated (a later full run resumes from them)")
     p.add_argument("--jobs", type=_positive_int, help="parallel processes (default: the number of CPUs)")
     p.add_argument("--out", help="results folder (default bench/out/<grid>); a rerun resumes there")
     p.add_argument("--budget-scale", type=_positive_float, metavar="S",
