@@ -38,6 +38,12 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _nonnegative_float(text: str) -> float:
+    if text.strip() in ("0", "0.0"):
+        return 0.0
+    return _positive_float(text)
+
+
 def _int_at_least(minimum: int):
     def parse(text: str) -> int:
         try:
@@ -386,35 +392,31 @@ def build_parser() -> argparse.ArgumentParser:
     def robot_flag(p):
         p.add_argument("--robot", default="robot1", help="robot name: the key namespace portal/<robot>/...")
 
+    def coordinator_flags(p):
+        _add_problem_args(p, positional=False)
+        p.add_argument("--algo", default="portal", choices=ALGORITHMS)
+        _add_budget_args(p)
+        p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
+        p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
+        p.add_argument("--job-timeout", type=_positive_float, default=40.0,
+                       help="re-send a planning job not answered within this many seconds")
+        p.add_argument("--action-timeout", type=_positive_float, default=30.0,
+                       help="re-send an action (same seq) the robot has not answered within this many seconds")
+        p.add_argument("--json", metavar="PATH", help="write the episode's summary")
+
     p = sub.add_parser("up", help="coordinator, workers, robot and recorder as processes; one episode")
-    _add_problem_args(p, positional=False)
-    p.add_argument("--algo", default="portal", choices=ALGORITHMS)
-    _add_budget_args(p)
+    coordinator_flags(p)
     p.add_argument("--workers", type=_positive_int, default=2)
     p.add_argument("--world", type=_nonnegative_int, help="fix the true world")
-    p.add_argument("--action-time", type=float, default=0.0, help="seconds the robot takes per action")
-    p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
-    p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
-    p.add_argument("--job-timeout", type=_positive_float, default=40.0)
-    p.add_argument("--action-timeout", type=_positive_float, default=30.0,
-                   help="re-send an action (same seq) the robot has not answered within this many seconds")
+    p.add_argument("--action-time", type=_nonnegative_float, default=0.0, help="seconds the robot takes per action")
     p.add_argument("--out-dir", default="logs", help="where the MCAP recording goes")
-    p.add_argument("--json", metavar="PATH")
     p.add_argument("--hub-port", type=_positive_int, help="loopback port of the hub (default: a free one), "
                                                           "for parts started by hand to --connect to")
     robot_flag(p)
     p.set_defaults(func=cmd_up)
 
     p = sub.add_parser("coordinator", help="the coordinator alone (owns the tree; talks to robot and workers)")
-    _add_problem_args(p, positional=False)
-    p.add_argument("--algo", default="portal", choices=ALGORITHMS)
-    _add_budget_args(p)
-    p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
-    p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
-    p.add_argument("--job-timeout", type=_positive_float, default=40.0)
-    p.add_argument("--action-timeout", type=_positive_float, default=30.0,
-                   help="re-send an action (same seq) the robot has not answered within this many seconds")
-    p.add_argument("--json", metavar="PATH")
+    coordinator_flags(p)
     robot_flag(p)
     add_argparse_flags(p)
     p.set_defaults(func=cmd_coordinator)
@@ -430,7 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("robot", help="the simulated robot holding the true world")
     _add_problem_args(p, positional=False)
     p.add_argument("--world", type=_nonnegative_int, help="fix the true world (else drawn from --seed)")
-    p.add_argument("--action-time", type=float, default=0.0, help="seconds per action")
+    p.add_argument("--action-time", type=_nonnegative_float, default=0.0, help="seconds per action")
     p.add_argument("--journal", help="file of executed actions: a restarted robot resumes from it")
     robot_flag(p)
     add_argparse_flags(p)

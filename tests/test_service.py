@@ -92,16 +92,19 @@ def test_worker_killed_mid_job_loses_no_job(tmp_path):
     """SIGKILL one worker while jobs are in flight: they are re-sent and the episode ends."""
     out = tmp_path / "kill"
     proc = subprocess.Popen([sys.executable, "-m", "portal_service.cli", "up", *SCENARIO, "--algo", "portal",
+                             "--robot", "rsvckill",
                              "--workers", "2", "--time-per-action", "0.3", "--out-dir", str(out),
                              "--json", str(out / "up.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     victim = None
     deadline = time.time() + 60
     while time.time() < deadline and victim is None:
-        found = subprocess.run(["pgrep", "-f", "portal_service.cli worker .*--id w1"], capture_output=True, text=True)
+        # The robot name keeps other episodes on this machine out of the pattern.
+        found = subprocess.run(["pgrep", "-f", "portal_service.cli worker .*--robot rsvckill .*--id w1"],
+                               capture_output=True, text=True)
         pids = [int(p) for p in found.stdout.split()]
-        coordinator = subprocess.run(["pgrep", "-f", "portal_service.cli coordinator"], capture_output=True,
-                                     text=True).stdout.split()
+        coordinator = subprocess.run(["pgrep", "-f", "portal_service.cli coordinator .*--robot rsvckill"],
+                                     capture_output=True, text=True).stdout.split()
         if pids and coordinator:
             time.sleep(1.5)  # the episode is under way: jobs are in flight
             victim = pids[0]
