@@ -97,19 +97,20 @@ def test_worker_killed_mid_job_loses_no_job(tmp_path):
                              "--json", str(out / "up.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     victim = None
-    deadline = time.time() + 60
+    deadline = time.time() + 120
     while time.time() < deadline and victim is None:
-        # The robot name keeps other episodes on this machine out of the pattern.
+        # Kill w1 once the recording (flushed every second) shows it has answered a job: the
+        # episode is under way and w1 is in the coordinator's roster with work.
+        recordings = list(out.glob("*.mcap")) if out.exists() else []
+        answered = recordings and any(r.topic == "portal/rsvckill/worker/w1/result"
+                                      for r in Recording(recordings[0]).messages())
         found = subprocess.run(["pgrep", "-f", "portal_service.cli worker .*--robot rsvckill .*--id w1"],
                                capture_output=True, text=True)
         pids = [int(p) for p in found.stdout.split()]
-        coordinator = subprocess.run(["pgrep", "-f", "portal_service.cli coordinator .*--robot rsvckill"],
-                                     capture_output=True, text=True).stdout.split()
-        if pids and coordinator:
-            time.sleep(1.5)  # the episode is under way: jobs are in flight
+        if answered and pids:
             victim = pids[0]
             os.kill(victim, signal.SIGKILL)
-        time.sleep(0.1)
+        time.sleep(0.2)
     stdout, stderr = proc.communicate(timeout=300)
     assert victim is not None, "worker w1 never started"
     assert proc.returncode == 0, stdout + stderr
