@@ -1,0 +1,150 @@
+"""POMCP with the paper's settings (c = 0.1, gamma = 0.97, epsilon = 0.01, shaping on).
+
+Shaping on the teaser, by hand (its ``[shaping]``: subgoal (at cup kitchen) worth 1, finding
+the cup worth 1, each sense 0.1, every step -1):
+
+- a move: -1;
+- the first sense that sees the cup: -1 + 0.1 + 1 = 0.1; a later one: -1 + 0.1 = -0.9;
+- a sense that sees nothing: -0.9;
+- putting the cup down in the kitchen (the subgoal becomes true): -1 + 1 = 0.
+
+Goal reaching: POMCP reaches the goal on the teaser when the cup is on the kitchen table (world
+0, the goal is 7 steps away and random rollouts find it). When the cup is on the far desk
+(world 1) it does not within 200 steps, at any budget tried (1000, 2000 and 5000 iterations per
+step; also with c = 20): after the cup is found no shaped reward is left between it and the goal
+13 steps away, random rollouts never get there, and the +0.1 per sense draws it into
+sense-move loops. That sweep is the slow-marked test below, kept as a record, not a gate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from portal_service import scenarios
+from portal_service.model.simulator import FAILED, Simulator
+from portal_service.solvers.base import Budget, Context
+from portal_service.solvers.pomcp import POMCP, POMCPSettings
+
+STEP_LIMIT = 200
+
+
+@pytest.fixture(scope="module")
+def teaser():
+    problem = scenarios.load("teaser")
+    return problem, Simulator(problem)
+
+
+def make(problem, sim, seed, iterations, settings=POMCPSettings()):
+    return POMCP(settings, Context(problem, sim, None, np.random.default_rng(seed)), Budget(iterations=iterations))
+
+
+def run(problem, sim, world, seed, iterations, limit=STEP_LIMIT, settings=POMCPSettings()):
+    solver = make(problem, sim, seed, iterations, settings)
+    state = problem.initial_state(world)
+    actions, infos = [], []
+    while not sim.is_goal(state) and len(actions) < limit:
+        a, info = solver.act()
+        step = sim.step(state, a)
+        solver.update(a, step.observation)
+        state = step.state
+        actions.append(a)
+        infos.append(info)
+    return sim.is_goal(state), actions, infos
+
+
+def act(problem, name):
+    return problem.task.action_index[name]
+
+
+def test_paper_settings_and_horizon():
+    settings = POMCPSettings()
+    assert (settings.c, settings.gamma, settings.epsilon, settings.particles, settings.min_particles) == \
+        (0.1, 0.97, 0.01, 1000, 20)
+    assert settings.horizon == 152  # log(0.01) / log(0.97) = 151.2
+    with pytest.raises(ValueError):
+        POMCPSettings(gamma=1.0)
+
+
+def test_shaped_rewards_by_hand(teaser):
+    problem, sim = teaser
+    solver = make(problem, sim, 0, 1)
+    state = problem.initial_state(0)  # cup on the ktable
+    found = 0
+    expected = [("(move start hall)", -1.0), ("(move hall kitchen)", -1.0), ("(sense kitchen)", -0.9),
+                ("(move kitchen ktable)", -1.0), ("(sense ktable)", 0.1), ("(grab cup ktable)", -1.0),
+                ("(move ktable kitchen)", -1.0), ("(put cup kitchen)", 0.0)]
+    for name, reward in expected:
+        step = sim.step(state, act(problem, name))
+        assert step.observation != FAILED
+        r, found = solver.reward(state, act(problem, name), step.state, step.observation, found)
+        assert r == pytest.approx(reward), name
+        state = step.state
+    assert sim.is_goal(state)
+    # Seeing the cup again is no longer a find.
+    again = sim.step(problem.initial_state(0), act(problem, "(move start hall)")).state
+    r, _found = solver.reward(again, act(problem, "(sense hall)"), again, 0, found)
+    assert r == pytest.approx(-0.9)
+
+
+def test_no_shaping_is_minus_one_per_step(teaser):
+    problem, sim = teaser
+    solver = make(problem, sim, 0, 1, POMCPSettings(shaping=False))
+    state = problem.initial_state(0)
+    for name in ["(move start hall)", "(move hall kitchen)", "(move kitchen ktable)", "(sense ktable)"]:
+        step = sim.step(state, act(problem, name))
+        r, found = solver.reward(state, act(problem, name), step.state, step.observation, 0)
+        assert r == -1.0 and found == 0
+        state = step.state
+
+
+def test_same_seed_and_budget_same_actions(teaser):
+    problem, sim = teaser
+    first = run(problem, sim, 1, 5, 200, limit=15)[1]
+    assert run(problem, sim, 1, 5, 200, limit=15)[1] == first
+
+
+def test_info_and_tree_reuse(teaser):
+    problem, sim = teaser
+    solver = make(problem, sim, 0, 300)
+    state = problem.initial_state(1)
+    a, info = solver.act()
+    assert {"iterations", "tree_nodes", "root_visits", "max_depth", "seconds"} <= set(info)
+    assert info["iterations"] == 1500  # the first action gets 5x
+    assert info["root_visits"] == 1500 and info["root_particles"] == 1000
+    step = sim.step(state, a)
+    solver.update(a, step.observation)
+    a, info = solver.act()
+    # The child kept its subtree: its visits from the first search plus this search's 300.
+    assert info["iterations"] == 300
+    assert info["root_visits"] > 300
+    assert info["root_particles"] >= POMCPSettings().min_particles
+
+
+def test_refill_when_the_child_has_too_few_particles(teaser):
+    problem, sim = teaser
+    solver = POMCP(POMCPSettings(), Context(problem, sim, None, np.random.default_rng(0)),
+                   Budget(iterations=1, first_action_factor=1.0))
+    a, _info = solver.act()
+    solver.update(a, sim.step(problem.initial_state(0), a).observation)
+    _a, info = solver.act()
+    assert info["root_particles"] == 1000  # refilled from the exact posterior
+    assert info["root_visits"] == 1
+
+
+def test_teaser_reaches_the_goal_when_the_cup_is_near(teaser):
+    problem, sim = teaser
+    for seed in range(3):
+        done, actions, _infos = run(problem, sim, 0, seed, 500)
+        assert done, f"seed {seed}: no goal in {STEP_LIMIT} steps"
+        assert len(actions) >= 7
+
+
+@pytest.mark.slow
+def test_teaser_far_cup_record(teaser):
+    """Not a gate: records that the paper's POMCP does not reach the desk world's goal."""
+    problem, sim = teaser
+    done, actions, _infos = run(problem, sim, 1, 0, 2000)
+    if done:
+        pytest.skip(f"reached the goal in {len(actions)} steps; update the module docstring")
+    pytest.xfail("no shaped reward between finding the cup and the goal 13 steps away")
