@@ -71,7 +71,8 @@ almost all of the time is planner searches):
   variance 55.5 in 31 s (564 searches);
 - office, 2 locations (8 worlds): low variance 34.74 in 87 s (816 searches), high variance
   38.0 in 200 s (1559 searches);
-- 4 locations (64 worlds): FOUR.
+- 4 locations (64 worlds): out of reach; elevator, low variance, was not solved in 20 minutes
+  (the clairvoyant bound, 38.5, takes 7 s).
 
 With A* on h_max instead of LM-cut (2-3x faster searches on these domains, not a configuration
 of the planning layer at the time of writing) the 2-location cases took 12 s and 24 s.
@@ -177,7 +178,7 @@ class OptimalDistances:
                     self._record(s, self.planners[0].plan(s))
             return
         while len(self.planners) < min(self.workers, len(missing)):
-            planner = FastDownward(self.problem, "optimal")
+            planner = FastDownward(self.problem, getattr(self.planners[0], "config", "optimal"))
             planner.template  # translate here: Fast Downward's translator is not thread-safe
             self.planners.append(planner)
         if isinstance(self.planners[0], FastDownward):
@@ -503,7 +504,10 @@ def exact_optimum(problem: Problem, planner: PlanFn | None = None, max_nodes: in
                   time_limit: float = 600.0, workers: int = DEFAULT_WORKERS) -> ExactResult | None:
     """The expected number of steps of the best policy, proven optimal; None if a limit is hit.
 
-    See the module docstring for the recursion, the search and the measured instance sizes.
+    ``planner`` must be optimal (None: a new ``FastDownward(problem, "optimal")``); with
+    ``workers`` > 1, batches of distance searches also run on that many - 1 further planners of
+    the same configuration. The belief graph is exponential in the number of worlds: see the
+    module docstring for the recursion, the search and the instance sizes it solves.
     """
     started = time.perf_counter()
     search = _ExactSearch(problem, planner, max_nodes, time_limit, workers)
