@@ -212,7 +212,7 @@ def cmd_record(args) -> int:
 
 
 def cmd_coordinator(args) -> int:
-    from portal_service.service.coordinator import Coordinator
+    from portal_service.service.coordinator import Coordinator, EpisodeAborted
     from portal_service.service.processes import announce, report_sent, stop_on_signals
 
     problem = _load(args)
@@ -222,7 +222,11 @@ def cmd_coordinator(args) -> int:
                               job_timeout=args.job_timeout, action_timeout=args.action_timeout)
     stop = stop_on_signals()
     announce("coordinator")
-    result = coordinator.run(stop)
+    try:
+        result = coordinator.run(stop)
+    except EpisodeAborted as exc:
+        print(f"error: coordinator: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     report_sent(result.get("sent", {}))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -155,7 +155,8 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
                                                   "--planner-config", worker_config, *problem_args, *member],
                               log_dir))
         robot_argv = ["robot", "--robot", robot, "--action-time", str(action_time), *problem_args, *member,
-                      "--journal", str(log_dir / f"robot-{robot}-{port}.journal")]
+                      # One journal per `up` run: only a restart within this run may replay it.
+                      "--journal", str(log_dir / f"robot-{robot}-{port}-{time.time_ns()}.journal")]
         if world is not None:
             robot_argv += ["--world", str(world)]
         parts.append(Part("robot", robot_argv, log_dir))
