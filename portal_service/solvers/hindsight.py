@@ -14,7 +14,12 @@ T(s, a) = s when a is not applicable in s (the action fails: state unchanged, st
 candidate actions are those applicable in the sampled states (by the knowability rule all
 samples agree; the union is taken, in index order, if they do not). Hindsight values acting as
 if the world would be revealed after the first step, so it never pays for information: on the
-teaser it heads for the likely desk first (see ``tests/test_hindsight.py``).
+teaser it heads for the likely desk first (see ``tests/test_hindsight.py``). The same blind spot
+makes it dither when the posterior is split: in the elevator with 4 uniform locations, moving up,
+moving down and sensing in the shaft can all leave the mean distance unchanged; the tie goes to
+the RNG, the samples change every step, and the robot random-walks (one world of six sampled did
+not reach the goal in 200 steps). It reached the goal in every world of office and elevator with
+2 locations.
 
 **Work per decision.** It is fixed: ``samples`` determinizations and at most one optimal plan per
 distinct successor state. The :class:`Budget` is accepted for the common interface and not
@@ -28,6 +33,10 @@ bound on Q, one sampled world at a time; an action is abandoned as soon as its b
 below the best Q found so far (strictly below, so every tie is still evaluated and broken by
 the RNG). The decision is exactly the one full evaluation would give. Distances are cached per
 state (with every state along each plan), across decisions.
+
+Measured (2 cores, fresh cache, 2 locations, most likely world): office 25 decisions, 82 searches,
+first 1.3 s, median 0.05 s, mean 0.34 s, slowest 1.8 s; elevator 49 decisions, 155 searches,
+first 0.8 s, median 0.03 s, mean 0.13 s.
 """
 
 from __future__ import annotations
