@@ -38,3 +38,17 @@ def portal_cli() -> Callable[..., subprocess.CompletedProcess]:
                               capture_output=True, text=True, timeout=timeout)
 
     return run
+
+
+def play(solver, problem: Problem, sim, world: int, limit: int):
+    """Run a solver against the simulator in one world: (goal reached, action indices, infos)."""
+    state = problem.initial_state(world)
+    actions, infos = [], []
+    while not sim.is_goal(state) and len(actions) < limit:
+        a, info = solver.act()
+        step = sim.step(state, a)
+        solver.update(a, step.observation)
+        state = step.state
+        actions.append(a)
+        infos.append(info)
+    return sim.is_goal(state), actions, infos

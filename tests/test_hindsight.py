@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import play
 
 from portal_service import scenarios
 from portal_service.model.simulator import Simulator
@@ -33,16 +34,7 @@ STEP_LIMIT = 200
 def run(problem, sim, planner, world, seed, settings=HindsightSettings()):
     solver = Hindsight(settings, Context(problem, sim, planner, np.random.default_rng(seed)),
                        Budget(iterations=1))
-    state = problem.initial_state(world)
-    actions, infos = [], []
-    while not sim.is_goal(state) and len(actions) < STEP_LIMIT:
-        a, info = solver.act()
-        step = sim.step(state, a)
-        solver.update(a, step.observation)
-        state = step.state
-        actions.append(a)
-        infos.append(info)
-    return sim.is_goal(state), actions, infos
+    return play(solver, problem, sim, world, STEP_LIMIT)
 
 
 @pytest.fixture(scope="module")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import play
 
 from portal_service import scenarios
 from portal_service.model.simulator import FAILED, Simulator
@@ -41,16 +42,7 @@ def make(problem, sim, seed, iterations, settings=POMCPSettings()):
 
 def run(problem, sim, world, seed, iterations, limit=STEP_LIMIT, settings=POMCPSettings()):
     solver = make(problem, sim, seed, iterations, settings)
-    state = problem.initial_state(world)
-    actions, infos = [], []
-    while not sim.is_goal(state) and len(actions) < limit:
-        a, info = solver.act()
-        step = sim.step(state, a)
-        solver.update(a, step.observation)
-        state = step.state
-        actions.append(a)
-        infos.append(info)
-    return sim.is_goal(state), actions, infos
+    return play(solver, problem, sim, world, limit)
 
 
 def act(problem, name):
