@@ -101,6 +101,16 @@ def _check_keys(path: Path, where: str, table: dict, allowed: set[str]) -> None:
         raise ProblemError(path, f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})")
 
 
+def _tables(path: Path, data: dict, key: str, allowed: set[str]):
+    """(where, table) for each [[key]] array-of-tables entry, its keys checked."""
+    for i, table in enumerate(_string_list(path, key, data.get(key, []))):
+        where = f"{key} #{i + 1}"
+        if not isinstance(table, dict):
+            raise ProblemError(path, f"{where}: expected a table")
+        _check_keys(path, where, table, allowed)
+        yield where, table
+
+
 def parse_uncertainty(path: str | Path, text: str | None = None) -> Uncertainty:
     path = Path(path)
     if text is None:
@@ -115,11 +125,7 @@ def parse_uncertainty(path: str | Path, text: str | None = None) -> Uncertainty:
 
     entities: list[Entity] = []
     seen_names: set[str] = set()
-    for i, ent in enumerate(_string_list(path, "entity", data.get("entity", []))):
-        where = f"entity #{i + 1}"
-        if not isinstance(ent, dict):
-            raise ProblemError(path, f"{where}: expected a table")
-        _check_keys(path, where, ent, {"name", "candidates"})
+    for where, ent in _tables(path, data, "entity", {"name", "candidates"}):
         name = ent.get("name")
         if not isinstance(name, str) or not name:
             raise ProblemError(path, f"{where}: 'name' must be a non-empty string")
@@ -156,11 +162,7 @@ def parse_uncertainty(path: str | Path, text: str | None = None) -> Uncertainty:
         raise ProblemError(path, "no [[entity]]: nothing is uncertain")
 
     observe: list[ObserveRule] = []
-    for i, rule in enumerate(_string_list(path, "observe", data.get("observe", []))):
-        where = f"observe #{i + 1}"
-        if not isinstance(rule, dict):
-            raise ProblemError(path, f"{where}: expected a table")
-        _check_keys(path, where, rule, {"action", "reveals"})
+    for where, rule in _tables(path, data, "observe", {"action", "reveals"}):
         action = rule.get("action")
         if not isinstance(action, str) or not action:
             raise ProblemError(path, f"{where}: 'action' must name an action schema")
