@@ -16,6 +16,7 @@ import importlib.util
 import logging
 import os
 import resource
+import select
 import signal
 import subprocess
 import sys
@@ -45,6 +46,16 @@ DOWNWARD_ROOT = _downward_root()
 SEARCH_BINARY = DOWNWARD_ROOT / "builds" / "release" / "bin" / "downward"
 DRIVER = DOWNWARD_ROOT / "fast-downward.py"
 
+
+def _job_root() -> str | None:
+    # Job folders go to a RAM file system when there is one: removing a folder that held a 40 KB
+    # SAS+ task cost about 2 ms on this machine's ext4 (mounted with discard), a fifth of a job.
+    shm = "/dev/shm"
+    return shm if os.path.isdir(shm) and os.access(shm, os.W_OK | os.X_OK) else None
+
+
+JOB_ROOT = _job_root()
+
 # Search configurations, as data (like Fast Downward's aliases).
 # "satisficing" (A* with the inadmissible FF heuristic) is the default: on sampled worlds of
 # office and elevator its plans were as short as A*/LM-cut's, about 4x faster (bench/planning_job.py
@@ -62,6 +73,32 @@ DEFAULT_CONFIG = "satisficing"
 _EXIT_STATUS = {0: PlanStatus.PLAN, 10: PlanStatus.UNSOLVABLE, 11: PlanStatus.UNSOLVABLE,
                 12: PlanStatus.UNSOLVABLE, 23: PlanStatus.TIMEOUT, 24: PlanStatus.TIMEOUT,
                 21: PlanStatus.TIMEOUT}
+
+
+def wait_for_exit(proc: subprocess.Popen, timeout: float) -> bool:
+    """Wait until ``proc`` ends or ``timeout`` seconds pass; True if it ended (and is reaped).
+
+    ``Popen.wait(timeout)`` polls, sleeping 0.5, 1, 2, 4, 8, 16 ms...: a search that ends at
+    8 ms is noticed at 15.5 ms, which was about half of a fast job. A pidfd becomes readable the
+    moment the process ends, so the wait costs nothing past the search.
+    """
+    try:
+        pidfd = os.pidfd_open(proc.pid)
+    except (AttributeError, OSError):  # not Linux >= 5.3: the polling wait still works
+        try:
+            proc.wait(timeout=timeout)
+            return True
+        except subprocess.TimeoutExpired:
+            return False
+    try:
+        poller = select.poll()
+        poller.register(pidfd, select.POLLIN)
+        if not poller.poll(timeout * 1000):
+            return False
+    finally:
+        os.close(pidfd)
+    proc.wait()
+    return True
 
 
 class FastDownward:
@@ -126,7 +163,7 @@ class FastDownward:
 
     def plan_fast(self, state: int) -> PlanResult:
         sas = self.template.sas_text(state)
-        with tempfile.TemporaryDirectory(prefix="portal-fd-") as tmp:
+        with tempfile.TemporaryDirectory(prefix="portal-fd-", dir=JOB_ROOT) as tmp:
             plan_file = Path(tmp) / "sas_plan"
             cmd = [str(SEARCH_BINARY), *CONFIGS[self.config], "--internal-plan-file", str(plan_file)]
             result = self._run(cmd, tmp, sas, plan_file)
@@ -136,7 +173,7 @@ class FastDownward:
     # ---- the full driver: translate + search from a written PDDL problem ----------------
 
     def plan_driver(self, state: int) -> PlanResult:
-        with tempfile.TemporaryDirectory(prefix="portal-fd-") as tmp:
+        with tempfile.TemporaryDirectory(prefix="portal-fd-", dir=JOB_ROOT) as tmp:
             problem_file = Path(tmp) / "problem.pddl"
             problem_file.write_text(pddl_problem_text(self.problem, state))
             plan_file = Path(tmp) / "sas_plan"
@@ -172,9 +209,7 @@ class FastDownward:
                 resource.prlimit(proc.pid, resource.RLIMIT_AS, (limit, limit))
             except (ProcessLookupError, PermissionError, OSError):
                 pass  # it already ended, or the platform refuses: the time limit still holds
-            try:
-                proc.wait(timeout=self.time_limit)
-            except subprocess.TimeoutExpired:
+            if not wait_for_exit(proc, self.time_limit):
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
                 elapsed = time.perf_counter() - start
