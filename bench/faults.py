@@ -15,7 +15,11 @@ been outstanding for 10 ms ("mid-job"; the coordinator's `job_resent` events con
 - robot-restart: the robot SIGKILLed after 5 executed actions and restarted 0.5 s later with the
   same argv (read from /proc/<pid>/cmdline; it has --journal), the coordinator re-sending after 2 s;
 - coordinator-sigkill: the coordinator SIGKILLed after 5 executed actions (the robot taking 0.2 s
-  per action).
+  per action);
+- link-cut: a worker on "another host": started in its own network namespace (`unshare --net`,
+  no interface but a down loopback) in Zenoh client mode, reaching the hub only through a relay
+  from a Unix socket to the hub's port (tests/link_relay.py); the link is cut like a pulled cable
+  (nothing forwarded, no FIN) right after a PlanJob has been delivered to it (1 local worker).
 
 Per run: survived (goal reached with the fault's own checks; for the coordinator kill: the
 recording reads and `portal replay` prints it), messages lost (actions the robot executed, per
@@ -33,6 +37,7 @@ import argparse
 import json
 import os
 import queue
+import shutil
 import signal
 import statistics
 import subprocess
@@ -47,6 +52,9 @@ from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport.mcap_reader import Recording
 from portal_service.transport.session import ZenohOptions, close_session, open_session
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))  # the cuttable link lives with the tests
+from link_relay import LinkRelay  # noqa: E402
 
 SCENARIO = ["--scenario", "office", "--locations", "2", "--variance", "low", "--seed", "2"]
 PLANNING = ["--time-per-action", "0.2"]
@@ -154,7 +162,9 @@ class Run:
         raise RuntimeError(f"{self.fault}: no {role} of robot {self.robot} within {timeout:g} s")
 
     def journal(self) -> Path:
-        return self.out / f"robot-{self.robot}-{self.port}.journal"
+        # `portal up` names the journal robot-<robot>-<port>-<start ns>.journal (one per run).
+        found = sorted(self.out.glob(f"robot-{self.robot}-{self.port}-*.journal"))
+        return found[0] if found else self.out / "no-journal-yet"
 
     def executed(self) -> list[dict]:
         if not self.journal().exists():
@@ -357,6 +367,47 @@ def coordinator_sigkill(run: Run) -> tuple[int, dict, float, dict[str, bool]]:
     }
 
 
+def link_cut(run: Run) -> tuple[int, dict, float, dict[str, bool]]:
+    link_dir = tempfile.mkdtemp(prefix="portal-link-", dir="/tmp")  # Unix socket paths are short
+    relay = LinkRelay(os.path.join(link_dir, "hub.sock"), run.port, cut_after=b"\xa7PlanJob")
+    try:
+        run.start("--workers", "1")
+        run.wait_for("coordinator")
+        run.extra_procs.append(subprocess.Popen(
+            ["unshare", "--net", sys.executable, "-m", "portal_service.cli", "worker", *SCENARIO, "--robot", run.robot,
+             "--id", "remote", "--mode", "client", "--connect", f"unixsock-stream/{relay.path}"],
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True))
+
+        def note_the_cut():
+            if relay.cut_event.is_set() and run.fault_at is None:
+                run.fault_at = time.time()
+        rc, result, wall = run.finish(note_the_cut)
+        # Results the remote worker published into the dead link are what the fault destroys, not
+        # what the system lost: the jobs they answered are checked to be re-sent and answered.
+        run.notes["results_sent_into_the_cut_link"] = run.extra_sent.pop(keys.result_key(run.robot, "remote"), 0)
+    finally:
+        relay.close()
+        shutil.rmtree(link_dir, ignore_errors=True)
+    lost_jobs = set()
+    if result.get("recording"):
+        records = list(Recording(result["recording"]).messages())
+        to_remote = {r.message.job_id for r in records if isinstance(r.message, m.PlanJob)
+                     and r.topic == keys.job_key(run.robot, "remote")}
+        answered = {r.message.job_id for r in records if isinstance(r.message, m.PlanResult)
+                    and r.message.worker == "remote"}
+        lost_jobs = to_remote - answered
+        answered_by_anyone = {r.message.job_id for r in records if isinstance(r.message, m.PlanResult)}
+        run.notes["remote_jobs_sent"], run.notes["remote_jobs_answered"] = len(to_remote), len(to_remote & answered)
+        run.notes["lost_jobs_answered_by_another_worker"] = len(lost_jobs & answered_by_anyone)
+    return rc, result, wall, {
+        "goal_reached": rc == 0 and bool(result.get("reached_goal")),
+        "cut_mid_job": relay.cut_event.is_set() and bool(lost_jobs),
+        "worker_left_reported": ("worker_left", "remote") in event_kinds(result),
+        "every_job_answered": result.get("pool", {}).get("results", 0) + result.get("pool", {}).get("local_plans", 0)
+        == result.get("pool", {}).get("jobs", -1),
+    }
+
+
 FAULTS = {
     "worker-sigkill": worker_sigkill,
     "worker-sigstop": worker_sigstop,
@@ -364,6 +415,7 @@ FAULTS = {
     "worker-joins": worker_joins,
     "robot-restart": robot_restart,
     "coordinator-sigkill": coordinator_sigkill,
+    "link-cut": link_cut,
 }
 
 DESCRIPTIONS = {
@@ -373,6 +425,7 @@ DESCRIPTIONS = {
     "worker-joins": "worker joins mid-episode (1 worker + 1 started by hand)",
     "robot-restart": "robot SIGKILLed after 5 actions, restarted with the same argv",
     "coordinator-sigkill": "coordinator SIGKILLed after 5 actions",
+    "link-cut": "link to a worker in its own network namespace cut mid-job (1 local worker + 1 remote)",
 }
 
 

@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
+
+import pytest
+from link_relay import LinkRelay
 
 from portal_service.service.processes import free_port
 from portal_service.transport import messages as m
@@ -161,3 +166,62 @@ def test_robot_restarted_mid_episode_resumes_without_repeating_or_skipping(tmp_p
     seqs = [e["seq"] for e in executed]
     assert seqs == list(range(1, result["steps"] + 1)), "an action was executed twice or skipped"
     assert [e["action"] for e in executed] == result["actions"]
+
+
+def _can_make_network_namespace() -> str | None:
+    """None if ``unshare --net`` works here, else why not."""
+    if shutil.which("unshare") is None:
+        return "no unshare(1) on this machine"
+    probe = subprocess.run(["unshare", "--net", "true"], capture_output=True, text=True)
+    if probe.returncode != 0:
+        return f"cannot make a network namespace here (needs root or user namespaces): {probe.stderr.strip()}"
+    return None
+
+
+def test_a_worker_on_another_host_loses_its_link_mid_job(tmp_path):
+    """The remote worker runs in its own network namespace (no interface but a down loopback),
+    so the only way to it is a cuttable relay from a Unix socket to the hub's port: another host
+    without any address but 127.0.0.1 (the project's rule) on the way. The link is cut right
+    after a PlanJob has been delivered to it, so that job's answer can never come back."""
+    why_not = _can_make_network_namespace()
+    if why_not:
+        pytest.skip(why_not)
+    port = free_port()
+    link_dir = tempfile.mkdtemp(prefix="portal-link-", dir="/tmp")  # Unix socket paths are short
+    relay = LinkRelay(os.path.join(link_dir, "hub.sock"), port, cut_after=b"\xa7PlanJob")
+    proc = start_up(tmp_path, "rcut", "--workers", "1", "--time-per-action", "0.4", "--hub-port", str(port))
+    remote = None
+    try:
+        wait_for("portal_service.cli coordinator .*--robot rcut")
+        remote = subprocess.Popen(
+            ["unshare", "--net", sys.executable, "-m", "portal_service.cli", "worker", *SCENARIO, "--robot", "rcut",
+             "--id", "remote", "--mode", "client", "--connect", f"unixsock-stream/{relay.path}"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        out, err = proc.communicate(timeout=300)
+    finally:
+        relay.close()
+        if remote is not None:
+            remote.send_signal(signal.SIGTERM)
+            try:
+                remote.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                remote.kill()
+        shutil.rmtree(link_dir, ignore_errors=True)
+    assert relay.cut_event.is_set(), "the remote worker never got a job"
+    assert proc.returncode == 0, out + err
+    result = json.loads((tmp_path / "up.json").read_text())
+    result["robot"] = "rcut"
+    assert result["reached_goal"]
+    recs = list(Recording(result["recording"]).messages())
+    happened = [(e.kind, e.detail.get("worker")) for e in events(result["recording"])]
+    assert ("worker_joined", "remote") in happened and ("worker_left", "remote") in happened
+    to_remote = {r.message.job_id for r in recs if isinstance(r.message, m.PlanJob) and r.topic.endswith("/remote/job")}
+    answered = {r.message.job_id for r in recs if isinstance(r.message, m.PlanResult) and r.message.worker == "remote"}
+    lost = to_remote - answered
+    assert lost, "every job sent to the remote worker was answered: the cut was not mid-job"
+    resent = {e.detail.get("job_id") for e in events(result["recording"])
+              if e.kind == "job_resent" and e.detail.get("worker") == "remote"}
+    assert lost <= resent, "a job lost with the link was not re-sent"
+    answered_elsewhere = {r.message.job_id for r in recs if isinstance(r.message, m.PlanResult)}
+    assert lost <= answered_elsewhere, "a re-sent job was never answered"
+    executed_actions_recorded(result)
