@@ -4,19 +4,24 @@ Shaping on the teaser, by hand (its ``[shaping]``: subgoal (at cup kitchen) wort
 the cup worth 1, each sense 0.1, every step -1):
 
 - a move: -1;
-- the first sense that sees the cup: -1 + 0.1 + 1 = 0.1; a later one: -1 + 0.1 = -0.9;
-- a sense that sees nothing: -0.9;
+- the first sense that sees the cup: -1 + 0.1 + 1 = 0.1;
+- a sense of a cell not sensed before on the history that finds nothing new: -0.9;
+- sensing a cell again on the same history: -1 (the bonus is paid once per cell);
 - putting the cup down in the kitchen (the subgoal becomes true): -1 + 1 = 0.
 
 Goal reaching: POMCP reaches the goal on the teaser when the cup is on the kitchen table (world
 0, the goal is 7 steps away and random rollouts find it). When the cup is on the far desk
-(world 1) it does not within 200 steps, at any budget tried (1000, 2000 and 5000 iterations per
-step; also with c = 20): after the cup is found no shaped reward is left between it and the goal
-13 steps away, random rollouts never get there, and the +0.1 per sense draws it into
-sense-move loops. That sweep is the slow-marked test below, kept as a record, not a gate.
+(world 1) it needs the bonus for sensing paid once per cell (``sense_reward_repeats = false``,
+the shipped default): with the literal "0.1 per sense" it did not reach the goal within 200
+steps at 1000, 2000 or 5000 iterations per step (also with c = 20), because moving away and
+sensing again is the best return random rollouts see once the cup is found. Both, and the
+all-worlds check behind the README's budget, are slow-marked (minutes each).
 """
 
 from __future__ import annotations
+
+import copy
+import dataclasses
 
 import numpy as np
 import pytest
@@ -28,6 +33,7 @@ from portal_service.solvers.base import Budget, Context
 from portal_service.solvers.pomcp import POMCP, POMCPSettings
 
 STEP_LIMIT = 200
+POMCP_GOAL_ITERATIONS = 2000  # the budget the README states for "POMCP reaches the goal"
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +49,14 @@ def make(problem, sim, seed, iterations, settings=POMCPSettings()):
 def run(problem, sim, world, seed, iterations, limit=STEP_LIMIT, settings=POMCPSettings()):
     solver = make(problem, sim, seed, iterations, settings)
     return play(solver, problem, sim, world, limit)
+
+
+def replace_shaping(problem, **changes):
+    """The same problem with its [shaping] table changed (the model is otherwise shared)."""
+    clone = copy.copy(problem)
+    clone.uncertainty = dataclasses.replace(
+        problem.uncertainty, shaping=dataclasses.replace(problem.uncertainty.shaping, **changes))
+    return clone
 
 
 def act(problem, name):
@@ -62,20 +76,28 @@ def test_shaped_rewards_by_hand(teaser):
     problem, sim = teaser
     solver = make(problem, sim, 0, 1)
     state = problem.initial_state(0)  # cup on the ktable
-    found = 0
+    found = sensed = 0
     expected = [("(move start hall)", -1.0), ("(move hall kitchen)", -1.0), ("(sense kitchen)", -0.9),
                 ("(move kitchen ktable)", -1.0), ("(sense ktable)", 0.1), ("(grab cup ktable)", -1.0),
                 ("(move ktable kitchen)", -1.0), ("(put cup kitchen)", 0.0)]
     for name, reward in expected:
         step = sim.step(state, act(problem, name))
         assert step.observation != FAILED
-        r, found = solver.reward(state, act(problem, name), step.state, step.observation, found)
+        r, found, sensed = solver.reward(state, act(problem, name), step.state, step.observation, found, sensed)
         assert r == pytest.approx(reward), name
         state = step.state
     assert sim.is_goal(state)
     # Seeing the cup again is no longer a find.
     again = sim.step(problem.initial_state(0), act(problem, "(move start hall)")).state
-    r, _found = solver.reward(again, act(problem, "(sense hall)"), again, 0, found)
+    r, _found, _sensed = solver.reward(again, act(problem, "(sense hall)"), again, 0, found, sensed)
+    assert r == pytest.approx(-0.9)
+    # Sensing the kitchen a second time on the history earns no bonus (sense_reward_repeats =
+    # false): -1. The literal reading pays every sense: -0.9.
+    kitchen = act(problem, "(sense kitchen)")
+    r, _found, again_sensed = solver.reward(again, kitchen, again, 0, found, sensed)
+    assert r == pytest.approx(-1.0) and again_sensed == sensed
+    literal = make(replace_shaping(problem, sense_reward_repeats=True), sim, 0, 1)
+    r, _found, _sensed = literal.reward(again, kitchen, again, 0, found, sensed)
     assert r == pytest.approx(-0.9)
 
 
@@ -85,8 +107,8 @@ def test_no_shaping_is_minus_one_per_step(teaser):
     state = problem.initial_state(0)
     for name in ["(move start hall)", "(move hall kitchen)", "(move kitchen ktable)", "(sense ktable)"]:
         step = sim.step(state, act(problem, name))
-        r, found = solver.reward(state, act(problem, name), step.state, step.observation, 0)
-        assert r == -1.0 and found == 0
+        r, found, sensed = solver.reward(state, act(problem, name), step.state, step.observation, 0, 0)
+        assert r == -1.0 and found == 0 and sensed == 0
         state = step.state
 
 
@@ -133,10 +155,26 @@ def test_teaser_reaches_the_goal_when_the_cup_is_near(teaser):
 
 
 @pytest.mark.slow
-def test_teaser_far_cup_record(teaser):
-    """Not a gate: records that the paper's POMCP does not reach the desk world's goal."""
+def test_teaser_far_cup_reached_with_the_first_sense_bonus_only(teaser):
+    """The desk world: 2000 iterations per step reach the goal (105 steps with seed 0), where
+    the literal shaping (every sense earns 0.1) wanders in sense-move loops for 200 steps."""
     problem, sim = teaser
     done, actions, _infos = run(problem, sim, 1, 0, 2000)
-    if done:
-        pytest.skip(f"reached the goal in {len(actions)} steps; update the module docstring")
-    pytest.xfail("no shaped reward between finding the cup and the goal 13 steps away")
+    assert done, f"no goal in {STEP_LIMIT} steps"
+    literal = replace_shaping(problem, sense_reward_repeats=True)
+    done, actions, _infos = run(literal, sim, 1, 0, 2000)
+    assert not done, f"the literal shaping reached the goal in {len(actions)} steps: update the docs"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["office", "elevator"])
+def test_reaches_the_goal_in_every_world_with_two_locations(scenario):
+    """The budget the README states for POMCP: POMCP_GOAL_ITERATIONS per step, 300 steps."""
+    problem = scenarios.load(scenario, locations=2, variance="low", seed=0)
+    sim = Simulator(problem)
+    missed = []
+    for world in range(problem.n_worlds):
+        done, actions, _infos = run(problem, sim, world, world, POMCP_GOAL_ITERATIONS, limit=300)
+        if not done:
+            missed.append(world)
+    assert not missed, f"no goal within 300 steps in worlds {missed}"

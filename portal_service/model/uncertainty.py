@@ -19,6 +19,8 @@ Format (see the README for a worked example)::
     found_reward = 1.0
     sense_reward = 0.1
     sense_actions = ["sense"]
+    sense_reward_repeats = false     # true: every sense earns sense_reward; false: only the
+                                     # first of each ground sense action on a history
 
 This module checks the file on its own terms (types, probabilities, atom syntax); whether the
 atoms name real objects and predicates is checked against the domain in ``problem.py``.
@@ -63,6 +65,12 @@ class Shaping:
     found_reward: float = 1.0
     sense_reward: float = 0.1
     sense_actions: tuple[str, ...] = ("sense",)
+    sense_reward_repeats: bool = False
+    """The paper says "+0.1 for each sense action". Where sensing a cell again is possible
+    (domains that clear the sensed flag on every move), a bonus for every sense makes
+    sense-move loops the best return a random rollout sees, and POMCP never carries an item
+    to the goal. The default pays the bonus once per ground sense action (cell) on a history,
+    which keeps the encouragement to explore; ``true`` is the literal reading."""
 
 
 @dataclass(frozen=True)
@@ -86,6 +94,12 @@ def _atom(path: Path, where: str, text: Any) -> str:
 def _string_list(path: Path, where: str, value: Any) -> list[Any]:
     if not isinstance(value, list):
         raise ProblemError(path, f"{where}: expected a list, got {type(value).__name__}")
+    return value
+
+
+def _flag(path: Path, where: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ProblemError(path, f"{where}: expected true or false, got {value!r}")
     return value
 
 
@@ -178,7 +192,7 @@ def parse_uncertainty(path: str | Path, text: str | None = None) -> Uncertainty:
         if not isinstance(raw, dict):
             raise ProblemError(path, "shaping: expected a table")
         _check_keys(path, "shaping", raw, {"subgoals", "subgoal_reward", "found_reward",
-                                           "sense_reward", "sense_actions"})
+                                           "sense_reward", "sense_actions", "sense_reward_repeats"})
         defaults = Shaping()
         actions = raw.get("sense_actions", list(defaults.sense_actions))
         if not all(isinstance(a, str) for a in _string_list(path, "shaping.sense_actions", actions)):
@@ -190,5 +204,7 @@ def parse_uncertainty(path: str | Path, text: str | None = None) -> Uncertainty:
             found_reward=_number(path, "shaping.found_reward", raw.get("found_reward", defaults.found_reward)),
             sense_reward=_number(path, "shaping.sense_reward", raw.get("sense_reward", defaults.sense_reward)),
             sense_actions=tuple(a.lower() for a in actions),
+            sense_reward_repeats=_flag(path, "shaping.sense_reward_repeats",
+                                       raw.get("sense_reward_repeats", defaults.sense_reward_repeats)),
         )
     return Uncertainty(str(path), tuple(entities), tuple(observe), shaping)

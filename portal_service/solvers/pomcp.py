@@ -27,12 +27,16 @@ domain in code): for a step s -a-> s' with observation o,
 
     r = -1 + subgoal_reward * |subgoal atoms true in s' but not in s|
            + found_reward   * |uncertain entities whose candidate fact o reveals first|
-           + sense_reward   * [a is a sense action].
+           + sense_reward   * [a is a sense action done for the first time].
 
 "First" refers to the simulated history: each observation node keeps the set of entities found
-on its history (the root's comes from the real history), and rollouts carry it along. An
-uncertain entity is one with two or more candidates. With ``shaping=False`` (or no ``[shaping]``
-table) r = -1.
+and of ground sense actions done on its history (the root's come from the real history), and
+rollouts carry them along. An uncertain entity is one with two or more candidates. With
+``sense_reward_repeats = true`` in ``[shaping]`` every sense earns the bonus (the paper's literal
+words; in domains where a cell can be sensed again after any move it turns sense-move loops into
+the best return rollouts see: the teaser's far-desk world was not solved in 200 steps at 2000
+iterations with it, and in 64 without it). With ``shaping=False`` (or no ``[shaping]`` table)
+r = -1.
 
 **Tree reuse.** After the real (a, o) the node h0ao becomes the root with its subtree (the tree
 is compacted to it). If it is missing or holds fewer than ``min_particles`` particles, the root
@@ -49,11 +53,12 @@ computed once and cached, and uniform draws come from the RNG in blocks. With c 
 is nearly greedy and grows into a deep chain (to the horizon within a few thousand iterations),
 so an iteration costs 0.3-0.5 ms on the 2-location scenarios, mostly walking the tree.
 
-**Behaviour measured** (``tests/test_pomcp.py``): with these settings POMCP reaches the teaser's
-goal when the cup is near (world 0) but not when it is on the far desk, and on office and
-elevator with 2 locations it did not reach the goal within 200 steps at 500-1000 iterations per
-step: once the items are found nothing rewards the long carry to the goal, random rollouts do
-not get there, and the +0.1 per sense makes sense-move loops the best return it sees.
+**Behaviour measured** (``tests/test_pomcp.py``): POMCP reaches the teaser's goal when the cup
+is near (world 0). On the far desk (world 1) it reached it in 105 steps at 2000 iterations per
+step with the bonus for sensing paid once per cell, and not within 200 steps with the literal
+bonus for every sense: after the cup is found nothing rewards the long carry to the goal and
+random rollouts rarely get there, so the +0.1 of sensing a cell again after any move made
+sense-move loops the best return the search saw.
 """
 
 from __future__ import annotations
@@ -130,6 +135,7 @@ class POMCP:
         self._subgoal_reward = shaping.subgoal_reward if shaping else 0.0
         self._found_reward = shaping.found_reward if shaping else 0.0
         self._sense_reward = shaping.sense_reward if shaping else 0.0
+        self._sense_repeats = shaping.sense_reward_repeats if shaping else False
         # (entity bit, observation mask of its candidate facts) for the uncertain entities.
         self._entities: list[tuple[int, int]] = []
         for i, masks in enumerate(problem.candidate_masks):
@@ -139,9 +145,10 @@ class POMCP:
                     union |= m
                 self._entities.append((1 << i, union << 1))  # observations hold atoms << 1
         self._found = 0  # entities found on the real history
+        self._sensed = 0  # ground sense actions done on the real history (bit = action index)
 
         self._reset_tree()
-        self._root = self._new_hnode(self.filter.sample(settings.particles, self.rng), self._found)
+        self._root = self._new_hnode(self.filter.sample(settings.particles, self.rng), self._found, self._sensed)
 
     # ---- the tree ---------------------------------------------------------------------------
 
@@ -149,6 +156,7 @@ class POMCP:
         self._h_n: list[int] = []
         self._h_belief: list[ParticleBelief] = []
         self._h_found: list[int] = []
+        self._h_sensed: list[int] = []
         self._h_children: list[tuple[int, ...] | None] = []  # action node ids, None until expanded
         self._h_actions: list[tuple[int, ...] | None] = []  # their actions
         self._a_n: list[int] = []
@@ -156,11 +164,12 @@ class POMCP:
         self._a_action: list[int] = []
         self._a_children: list[dict[int, int] | None] = []  # observation -> observation node
 
-    def _new_hnode(self, belief: ParticleBelief, found: int) -> int:
+    def _new_hnode(self, belief: ParticleBelief, found: int, sensed: int) -> int:
         h = len(self._h_n)
         self._h_n.append(0)
         self._h_belief.append(belief)
         self._h_found.append(found)
+        self._h_sensed.append(sensed)
         self._h_children.append(None)
         self._h_actions.append(None)
         return h
@@ -182,11 +191,11 @@ class POMCP:
 
     def _compact(self, root: int) -> int:
         """Keep only the subtree under ``root``; returns its new id (0)."""
-        old = (self._h_n, self._h_belief, self._h_found, self._h_children, self._h_actions,
+        old = (self._h_n, self._h_belief, self._h_found, self._h_sensed, self._h_children, self._h_actions,
                self._a_n, self._a_q, self._a_action, self._a_children)
-        h_n, h_belief, h_found, h_children, h_actions, a_n, a_q, a_action, a_children = old
+        h_n, h_belief, h_found, h_sensed, h_children, h_actions, a_n, a_q, a_action, a_children = old
         self._reset_tree()
-        mapping = {root: self._new_hnode(h_belief[root], h_found[root])}
+        mapping = {root: self._new_hnode(h_belief[root], h_found[root], h_sensed[root])}
         queue = [root]
         while queue:
             h = queue.pop()
@@ -207,7 +216,8 @@ class POMCP:
                     continue
                 new_kids = {}
                 for obs, child in kids.items():
-                    new_kids[obs] = mapping[child] = self._new_hnode(h_belief[child], h_found[child])
+                    new_kids[obs] = mapping[child] = self._new_hnode(h_belief[child], h_found[child],
+                                                                     h_sensed[child])
                     queue.append(child)
                 self._a_children.append(new_kids)
             self._h_children[new_h] = tuple(ids)
@@ -226,13 +236,18 @@ class POMCP:
 
     # ---- the model with shaping -------------------------------------------------------------
 
-    def reward(self, state: int, action: int, nxt: int, observation: int, found: int) -> tuple[float, int]:
-        """Shaped reward of one step and the found-entity set after it (see the module doc)."""
+    def reward(self, state: int, action: int, nxt: int, observation: int, found: int,
+               sensed: int) -> tuple[float, int, int]:
+        """Shaped reward of one step and the found-entity and sensed sets after it (module doc)."""
         r = -1.0
         if not self._shaped:
-            return r, found
-        if self._sense_mask >> action & 1:
+            return r, found, sensed
+        bit = self._sense_bit(action)
+        if self._sense_repeats and bit:
             r += self._sense_reward
+        elif bit & ~sensed:
+            r += self._sense_reward
+            sensed |= bit
         gained = nxt & ~state & self._subgoal_mask
         if gained:
             r += self._subgoal_reward * gained.bit_count()
@@ -240,7 +255,11 @@ class POMCP:
         if revealed & ~found:
             r += self._found_reward * (revealed & ~found).bit_count()
             found |= revealed
-        return r, found
+        return r, found, sensed
+
+    def _sense_bit(self, action: int) -> int:
+        """The bit of ``action`` in a sensed set if it is a sense action, else 0."""
+        return 1 << action if self._sense_mask >> action & 1 else 0
 
     def _revealed(self, observation: int) -> int:
         """Bits of the uncertain entities whose candidate facts an observation reveals."""
@@ -251,23 +270,27 @@ class POMCP:
                     bits |= bit
         return bits
 
-    def _transitions(self, state: int) -> tuple[tuple[int, int, float, int, bool], ...]:
-        """Per applicable action, in order: (next state, observation, reward without the found
-        part, entities revealed, next state is a goal). Cached per state: the search revisits
-        the same states constantly."""
+    def _transitions(self, state: int) -> tuple[tuple[int, int, float, int, bool, int], ...]:
+        """Per applicable action, in order: (next state, observation, reward without the
+        history-dependent parts, entities revealed, next state is a goal, sense bit: nonzero if
+        the action earns the sense bonus the first time on a history). Cached per state: the
+        search revisits the same states constantly."""
         out = []
         for action in self.sim.applicable_actions(state):
             nxt, observation, _r = self.sim.step(state, action)
             r = -1.0
             revealed = 0
+            sense_bit = 0
             if self._shaped:
-                if self._sense_mask >> action & 1:
+                if self._sense_repeats and self._sense_bit(action):
                     r += self._sense_reward
+                else:
+                    sense_bit = self._sense_bit(action)
                 gained = nxt & ~state & self._subgoal_mask
                 if gained:
                     r += self._subgoal_reward * gained.bit_count()
                 revealed = self._revealed(observation)
-            out.append((nxt, observation, r, revealed, self.sim.is_goal(nxt)))
+            out.append((nxt, observation, r, revealed, self.sim.is_goal(nxt), sense_bit))
         entry = tuple(out)
         if len(self._transition_cache) >= _TRANSITION_CACHE_SIZE:
             self._transition_cache.clear()
@@ -278,12 +301,13 @@ class POMCP:
         k = self.horizon - depth
         return -(1.0 - self.settings.gamma ** k) / (1.0 - self.settings.gamma)
 
-    def _rollout(self, state: int, found: int, depth: int) -> float:
+    def _rollout(self, state: int, found: int, sensed: int, depth: int) -> float:
         """Discounted shaped return of a uniformly random walk from ``state`` at ``depth``."""
         if self.sim.is_goal(state):
             return 0.0
         gamma = self.settings.gamma
         found_reward = self._found_reward
+        sense_reward = self._sense_reward
         cache = self._transition_cache
         horizon = self.horizon
         uniforms, k = self._uniforms, self._next_uniform
@@ -297,11 +321,14 @@ class POMCP:
                 break
             if k >= len(uniforms):
                 uniforms, k = self.rng.random(_UNIFORM_BLOCK).tolist(), 0
-            state, _observation, r, revealed, goal = entry[int(uniforms[k] * len(entry))]
+            state, _observation, r, revealed, goal, sense_bit = entry[int(uniforms[k] * len(entry))]
             k += 1
             if revealed & ~found:
                 r += found_reward * (revealed & ~found).bit_count()
                 found |= revealed
+            if sense_bit & ~sensed:
+                r += sense_reward
+                sensed |= sense_bit
             total += discount * r
             if goal:
                 break
@@ -338,11 +365,13 @@ class POMCP:
         gamma = self.settings.gamma
         horizon = self.horizon
         found_reward = self._found_reward
+        sense_reward = self._sense_reward
         cache = self._transition_cache
         h_children, h_actions, h_belief = self._h_children, self._h_actions, self._h_belief
         a_children = self._a_children
         h = self._root
         found = self._h_found[h]
+        sensed = self._h_sensed[h]
         depth = 0
         path: list[tuple[int, int, float]] = []  # (observation node, action node, reward)
         tail = 0.0
@@ -360,14 +389,17 @@ class POMCP:
             if entry is None:
                 entry = self._transitions(state)
             if len(entry) == len(children) and sim.applicable_actions(state) == h_actions[h]:
-                nxt, observation, r, revealed, goal = entry[j]
+                nxt, observation, r, revealed, goal, sense_bit = entry[j]
                 if revealed & ~found:
                     r += found_reward * (revealed & ~found).bit_count()
                     found |= revealed
+                if sense_bit & ~sensed:
+                    r += sense_reward
+                    sensed |= sense_bit
             else:  # this particle disagrees with the node's actions (a domain breaking the rule)
                 action = self._a_action[an]
                 nxt, observation, _r = sim.step(state, action)
-                r, found = self.reward(state, action, nxt, observation, found)
+                r, found, sensed = self.reward(state, action, nxt, observation, found, sensed)
                 goal = sim.is_goal(nxt)
             path.append((h, an, r))
             depth += 1
@@ -378,8 +410,8 @@ class POMCP:
             if child is None:
                 belief = ParticleBelief()
                 belief.add(nxt)
-                kids[observation] = self._new_hnode(belief, found)
-                tail = 0.0 if goal else self._rollout(nxt, found, depth)
+                kids[observation] = self._new_hnode(belief, found, sensed)
+                tail = 0.0 if goal else self._rollout(nxt, found, sensed, depth)
                 break
             h_belief[child].add(nxt)
             h, state = child, nxt
@@ -438,6 +470,8 @@ class POMCP:
         """Advance the real history: reuse the subtree under (action, observation), or refill."""
         self.filter.update(action, observation)
         self._found |= self._revealed(observation)
+        if self._shaped:
+            self._sensed |= self._sense_bit(action)
         child = None
         for an in self._h_children[self._root] or ():
             if self._a_action[an] == action:
@@ -448,4 +482,5 @@ class POMCP:
             self._root = self._compact(child)
             return
         self._reset_tree()
-        self._root = self._new_hnode(self.filter.sample(self.settings.particles, self.rng), self._found)
+        self._root = self._new_hnode(self.filter.sample(self.settings.particles, self.rng), self._found,
+                                     self._sensed)
