@@ -290,19 +290,30 @@ def cmd_bench(args) -> int:
         return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
 
     grid = evaluation.make_grid(args.grid, args.budget_scale)
-    if args.algos:
-        import dataclasses
+    from portal_service.runner import ALGORITHMS
 
-        from portal_service.runner import ALGORITHMS
+    def listed(flag: str, text: str | None, choices, kind=str):
+        if text is None:
+            return None
+        items = [t.strip() for t in text.split(",") if t.strip()]
+        try:
+            values = [kind(t) for t in items]
+        except ValueError:
+            raise UsageError(f"portal bench: {flag}: expected a comma-separated list, got {text!r}") from None
+        bad = [v for v in values if v not in choices]
+        if bad or not values:
+            raise UsageError(f"portal bench: {flag}: unknown value {bad[0] if bad else text!r} "
+                             f"(choose from {', '.join(map(str, choices))})")
+        return tuple(values)
 
-        keep = [a.strip() for a in args.algos.split(",") if a.strip()]
-        unknown = [a for a in keep if a not in ALGORITHMS]
-        if unknown:
-            raise UsageError(f"portal bench: --algos: unknown algorithm {unknown[0]!r} "
-                             f"(choose from {', '.join(ALGORITHMS)})")
-        grid = dataclasses.replace(
-            grid, algorithm_comparison=tuple(c for c in grid.algorithm_comparison if c.algo in keep),
-            time_comparison=tuple(c for c in grid.time_comparison if c.algo in keep))
+    grid = grid.select(
+        algorithms=listed("--algos", args.algos, tuple(ALGORITHMS)),
+        domains=listed("--domains", args.domains, tuple(dict.fromkeys(c.domain for c in grid.cells))),
+        locations=listed("--locations", args.locations, tuple(dict.fromkeys(c.locations for c in grid.cells)), int),
+        variances=listed("--variances", args.variances, tuple(dict.fromkeys(c.variance for c in grid.cells))),
+        skip=tuple(args.skip))
+    if not grid.cells:
+        raise UsageError("portal bench: the filters leave no cell to run")
     if args.budget_scale is not None and grid.budget_scale is None:
         raise UsageError(f"portal bench: --budget-scale scales time budgets; grid {grid.name} has iteration budgets")
     episodes = args.episodes or grid.default_episodes
@@ -468,6 +479,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grid", required=True, choices=GRID_NAMES)
     p.add_argument("--episodes", type=_positive_int, help="episodes per cell (default: paper 10, smoke 2)")
     p.add_argument("--algos", help="only these algorithms, comma-separated (a later full run resumes from them)")
+    p.add_argument("--domains", help="only these domains, comma-separated")
+    p.add_argument("--locations", help="only these numbers of candidate locations N, comma-separated")
+    p.add_argument("--variances", help="only these variances, comma-separated")
+    p.add_argument("--skip", action="append", default=[], metavar="ALGO/BUDGET",
+                   help="leave out cells whose algo/budget label starts with this, e.g. pomcp/1s (repeatable)")
     p.add_argument("--jobs", type=_positive_int, help="parallel processes (default: the number of CPUs)")
     p.add_argument("--out", help="results folder (default bench/out/<grid>); a rerun resumes there")
     p.add_argument("--budget-scale", type=_positive_float, metavar="S",

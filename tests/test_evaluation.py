@@ -157,7 +157,9 @@ def test_interrupted_run_resumes_only_what_is_missing(smoke, portal_cli, tmp_pat
 
 def test_bench_refuses_bad_flags_in_one_line(portal_cli, tmp_path):
     for args in (["--grid", "smoke", "--budget-scale", "0.5"], ["--grid", "smoke", "--episodes", "0"],
-                 ["--grid", "huge"], ["--grid", "paper", "--budget-scale", "-1"]):
+                 ["--grid", "huge"], ["--grid", "paper", "--budget-scale", "-1"],
+                 ["--grid", "paper", "--locations", "3"], ["--grid", "paper", "--locations", "two"],
+                 ["--grid", "paper", "--variances", "extreme"], ["--grid", "smoke", "--algos", "portal", "--skip", "portal"]):
         done = portal_cli("bench", *args, "--out", str(tmp_path / "x"), timeout=60)
         assert done.returncode == 2, (args, done.stderr)
         assert len(done.stderr.strip().splitlines()) == 1 and done.stderr.startswith("error:"), done.stderr
@@ -188,6 +190,18 @@ def test_paper_grid_sizes_and_budgets():
     assert len({c.key for c in g.cells}) == len(g.cells)
     scaled = grids.paper_grid(0.125, algorithms=ALL, skipped={})
     assert sorted({c.budget_seconds for c in scaled.algorithm_comparison if c.algo == "pomcp"}) == [0.5, 2.0]
+
+
+def test_select_keeps_only_the_asked_part_of_the_grid():
+    g = grids.paper_grid(algorithms=ALL, skipped={})
+    part = g.select(algorithms=("portal", "pomcp"), locations=(2, 8), variances=("high",), skip=("pomcp/1s",))
+    assert part.cells and all(c.algo in ("portal", "pomcp") and c.locations in (2, 8) and c.variance == "high"
+                              for c in part.cells)
+    assert not any(c.algo == "pomcp" and c.budget_seconds == 1.0 for c in part.cells)
+    assert any(c.algo == "portal" and c.budget_seconds == 1.0 for c in part.cells)  # "pomcp/1s" only
+    # 2 domains x 2 N x (POrTAL 0.25 s and 1 s, POMCP 0.25 s), plus POrTAL's N = 8 time budgets 0.125, 0.5, 2 s.
+    assert len(part.cells) == 2 * 2 * 3 + 2 * 3
+    assert {c.key for c in part.cells} <= {c.key for c in g.cells}  # same keys: a full run resumes from it
 
 
 def test_grid_without_the_optional_solvers_says_what_it_skipped():

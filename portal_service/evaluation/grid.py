@@ -54,6 +54,7 @@ POMCP and hindsight optimization are included only if their modules import
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 from dataclasses import dataclass, field
 
@@ -190,6 +191,20 @@ class Grid:
     @property
     def settings(self) -> tuple[Setting, ...]:
         return tuple(dict.fromkeys(c.setting for c in self.cells))
+
+    def select(self, algorithms=None, domains=None, locations=None, variances=None,
+               skip: tuple[str, ...] = ()) -> "Grid":
+        """The part of the grid a shorter run covers: cells whose algorithm, domain, N and
+        variance are among those given (None: all), minus cells whose ``algo/budget`` label
+        (e.g. ``pomcp/1s``) starts with one of ``skip``. Results stay keyed by cell, so a later
+        run of the whole grid resumes from them."""
+        def keep(c: Cell) -> bool:
+            return ((algorithms is None or c.algo in algorithms) and (domains is None or c.domain in domains)
+                    and (locations is None or c.locations in locations)
+                    and (variances is None or c.variance in variances)
+                    and not any(f"{c.algo}/{c.budget_label}".startswith(p) for p in skip))
+        return dataclasses.replace(self, algorithm_comparison=tuple(filter(keep, self.algorithm_comparison)),
+                                   time_comparison=tuple(filter(keep, self.time_comparison)))
 
 
 def _scaled(paper_seconds: float, scale: float) -> float:
