@@ -5,15 +5,22 @@ state so the load of this shared machine hits every contender alike, median per 
 
 - ``driver``: ``FastDownward.plan_driver``, the full fast-downward.py driver (translate + search)
   on a written PDDL problem: what a job costs without the translate-once template;
-- ``fast``: ``FastDownward.plan_fast``, search only on the swapped SAS+ task (no plan cache);
-- ``fast_before``: the same as the code was before this benchmark's changes (``Popen.wait(timeout)``
-  instead of the pidfd wait, job folders on the disk instead of ``/dev/shm``), side by side;
+- ``fast``: ``FastDownward.plan_fast``, search only on the swapped SAS+ task (no plan cache), its
+  ``downward`` process started after the previous job and waiting for its task (the default);
+- ``fast_fresh``: the same with ``standby=False``: the process is started inside the job;
+- ``fast_before``: ``fast_fresh`` with what the first speed change removed put back
+  (``Popen.wait(timeout)``'s polling instead of the pidfd wait, job folders on the disk instead
+  of ``/dev/shm``); it reads its task from a pipe, where the old code wrote a file;
 - ``floor_search``: the ``downward`` binary started by hand on the same SAS+ file, blocking
   wait, nothing else: the least any job that starts a search process can cost;
 - ``floor_start``: ``downward < /dev/null`` (it starts, fails to read a task and exits): the
   cost of starting and ending the process alone;
 - ``downward_total``: the "Total time" Fast Downward itself reports in the floor run;
 - ``shell_loop``: ``downward < task.sas`` in a bash loop, per run (bash's fork included).
+
+Then ``back_to_back``: ``fast`` and ``fast_fresh`` each planning every state in a tight loop
+(twice, alternating), jobs per second: a saturated worker, where a started-ahead process has
+no idle time to start in.
 
 Every time is the wall time of the whole call (temporary folder, writing the task, parsing the
 plan included). The judged ratio is ``driver / fast`` (target >= 20). ``driver / floor_search`` says how far any
@@ -27,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import resource
 import statistics
 import subprocess
 import tempfile
@@ -49,6 +57,12 @@ def timed(fn) -> float:
     return time.perf_counter() - t0
 
 
+def cpu_seconds() -> float:
+    """CPU time of this process and of its reaped children (the planner processes)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def polling_wait(proc: subprocess.Popen, timeout: float) -> bool:
     try:
         proc.wait(timeout=timeout)
@@ -57,23 +71,23 @@ def polling_wait(proc: subprocess.Popen, timeout: float) -> bool:
         return False
 
 
-def fast_before(planner: FastDownward, state: int) -> float:
+def fast_before(planner: FastDownward, state: int) -> None:
     saved = fast_downward.wait_for_exit, fast_downward.JOB_ROOT
     fast_downward.wait_for_exit, fast_downward.JOB_ROOT = polling_wait, None
     try:
-        return timed(lambda: planner.plan_fast(state))
+        planner.plan_fast(state)
     finally:
         fast_downward.wait_for_exit, fast_downward.JOB_ROOT = saved
 
 
-def floor_search(sas: Path, cmd: list[str], log: Path) -> float:
+def floor_search(sas: Path, cmd: list[str], log: Path) -> None:
     with open(sas, "rb") as inp, open(log, "wb") as out:
-        return timed(lambda: subprocess.run(cmd, stdin=inp, stdout=out, stderr=subprocess.STDOUT))
+        subprocess.run(cmd, stdin=inp, stdout=out, stderr=subprocess.STDOUT)
 
 
-def floor_start() -> float:
-    return timed(lambda: subprocess.run([str(SEARCH_BINARY)], stdin=subprocess.DEVNULL,
-                                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+def floor_start() -> None:
+    subprocess.run([str(SEARCH_BINARY)], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL)
 
 
 def shell_loop(sas: Path, cmd: list[str], runs: int) -> float:
@@ -91,6 +105,7 @@ def cache_episode(config: str) -> dict:
     problem = scenarios.load("office", 4, "low", 1)
     planner = FastDownward(problem, config)
     result = run_episode(problem, "portal", Budget(iterations=20), seed=1, planner=planner)
+    planner.close()
     calls = sum(t.info["planner_calls"] for t in result.trace)
     hits = sum(t.info["cache_hits"] for t in result.trace)
     return {"episode": "office[locations=4,variance=low,seed=1] portal --iterations 20",
@@ -106,7 +121,7 @@ def main() -> None:
     ap.add_argument("--scenario", default="office")
     ap.add_argument("--locations", type=int, default=4)
     ap.add_argument("--variance", default="high")
-    ap.add_argument("--jobs", type=int, default=20)
+    ap.add_argument("--jobs", type=int, default=30)
     ap.add_argument("--config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
     ap.add_argument("--no-episode", action="store_true", help="skip the cache hit-rate episode")
     ap.add_argument("--json", metavar="PATH", help="where to write the result (default bench/results/)")
@@ -115,38 +130,52 @@ def main() -> None:
     problem = scenarios.load(args.scenario, args.locations, args.variance, 0)
     planner = FastDownward(problem, args.config)
     planner.template  # translation happens once per problem, not per job
+    fresh = FastDownward(problem, args.config, standby=False)
+    fresh._template = planner.template
     rng = np.random.default_rng(0)
     states = [problem.initial_state(problem.sample_world(rng)) for _ in range(args.jobs)]
-    times: dict[str, list[float]] = {k: [] for k in ("driver", "fast", "fast_before", "floor_search",
-                                                     "floor_start", "downward_total")}
-    same = 0
+    wall: dict[str, list[float]] = {}
+    cpu: dict[str, list[float]] = {}
+    downward_total: list[float] = []
+    costs: dict[str, list[int]] = {"driver": [], "fast": [], "fast_fresh": []}
     with tempfile.TemporaryDirectory(prefix="bench-fd-", dir=fast_downward.JOB_ROOT) as tmp:
         sas, log = Path(tmp) / "task.sas", Path(tmp) / "log"
         cmd = [str(SEARCH_BINARY), *CONFIGS[args.config], "--internal-plan-file", str(Path(tmp) / "plan")]
-        for state in states:
+        contenders = {
+            "driver": lambda s: costs["driver"].append(planner.plan_driver(s).cost),
+            "fast": lambda s: costs["fast"].append(planner.plan_fast(s).cost),
+            "fast_fresh": lambda s: costs["fast_fresh"].append(fresh.plan_fast(s).cost),
+            "fast_before": lambda s: fast_before(fresh, s),
+            "floor_search": lambda s: floor_search(sas, cmd, log),
+            "floor_start": lambda s: floor_start(),
+        }
+        names = list(contenders)
+        for i, state in enumerate(states):
             sas.write_text(planner.template.sas_text(state))
-            t0 = time.perf_counter()
-            a = planner.plan_driver(state)
-            t1 = time.perf_counter()
-            b = planner.plan_fast(state)
-            times["driver"].append(t1 - t0)
-            times["fast"].append(time.perf_counter() - t1)
-            times["fast_before"].append(fast_before(planner, state))
-            times["floor_search"].append(floor_search(sas, cmd, log))
-            times["floor_start"].append(floor_start())
-            total = re.search(r"Total time: ([0-9.]+)s", log.read_text())
-            times["downward_total"].append(float(total.group(1)) if total else float("nan"))
-            same += a.cost == b.cost
+            # A rotating order, so no contender always runs right after the same other one.
+            for name in names[i % len(names):] + names[:i % len(names)]:
+                c0, t0 = cpu_seconds(), time.perf_counter()
+                contenders[name](state)
+                wall.setdefault(name, []).append(time.perf_counter() - t0)
+                cpu.setdefault(name, []).append(cpu_seconds() - c0)
+                if name == "floor_search":
+                    total = re.search(r"Total time: ([0-9.]+)s", log.read_text())
+                    downward_total.append(float(total.group(1)) if total else float("nan"))
         shell = shell_loop(sas, cmd, args.jobs)
-    med = {k: ms(v) for k, v in times.items()}
+    loop = {"fast": 0.0, "fast_fresh": 0.0}
+    for _ in range(2):
+        loop["fast"] += timed(lambda: [planner.plan_fast(s) for s in states])
+        loop["fast_fresh"] += timed(lambda: [fresh.plan_fast(s) for s in states])
+    planner.close()
+    med = {k: ms(v) for k, v in wall.items()}
     result = {"scenario": problem.files.label, "config": args.config, "jobs": args.jobs,
-              "median_ms": {**med, "shell_loop": round(1000 * shell, 2)},
-              "python_overhead_ms": round(med["fast"] - med["floor_search"], 2),
-              "ratio_driver_over_fast": round(med["driver"] / med["fast"], 2),
-              "ratio_driver_over_fast_polling_wait": round(med["driver"] / med["fast_before"], 2),
-              "ratio_driver_over_floor_search": round(med["driver"] / med["floor_search"], 2),
+              "median_ms": {**med, "downward_total": ms(downward_total), "shell_loop": round(1000 * shell, 2)},
+              "median_cpu_ms": {k: ms(v) for k, v in cpu.items()},
+              "back_to_back_jobs_per_s": {k: round(2 * len(states) / v, 1) for k, v in loop.items()},
+              "ratio_driver_over": {k: round(med["driver"] / med[k], 2) for k in med if k != "driver"},
+              "ratio_driver_over_back_to_back_fast": round(med["driver"] / 1000 / (loop["fast"] / (2 * len(states))), 2),
               "target": ">= 20x driver/fast", "target_met": med["driver"] / med["fast"] >= 20,
-              "same_cost": same}
+              "same_cost": sum(a == b == c for a, b, c in zip(*costs.values()))}
     if not args.no_episode:
         result["plan_cache"] = cache_episode(args.config)
     report.write(f"planning_job-{args.scenario}", result, started, args.json)

@@ -2,10 +2,12 @@
 
 A planning job is cheap because the task is translated to SAS+ once per problem
 (:class:`~portal_service.planning.determinize.SasTemplate`); each job swaps in the particle's
-initial state and runs only the compiled ``downward`` search, in its own temporary folder, with
-a time and memory limit. Plans are cached by determinized state. When the fast path cannot
-serve (the state does not fit the template, or its plan does not check out in the simulator),
-the job falls back to the full ``fast-downward.py`` driver on a written PDDL problem.
+initial state and runs only the compiled ``downward`` search, in its own process with its own
+(anonymous) log and plan files, with a time and memory limit. That process is started after the
+previous job and waits for its task on a pipe, so its start-up is not part of the job. Plans are cached by determinized state. When
+the fast path cannot serve (the state does not fit the template, or its plan does not check out
+in the simulator), the job falls back to the full ``fast-downward.py`` driver on a written PDDL
+problem.
 
 "No plan exists" is a :class:`PlanStatus`, not an exception.
 """
@@ -22,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import weakref
 from pathlib import Path
 
 from portal_service.errors import PlannerError
@@ -48,7 +51,7 @@ DRIVER = DOWNWARD_ROOT / "fast-downward.py"
 
 
 def _job_root() -> str | None:
-    # Job folders go to a RAM file system when there is one: removing a folder that held a 40 KB
+    # Job files go to a RAM file system when there is one: removing a folder that held a 40 KB
     # SAS+ task cost about 2 ms on this machine's ext4 (mounted with discard), a fifth of a job.
     shm = "/dev/shm"
     return shm if os.path.isdir(shm) and os.access(shm, os.W_OK | os.X_OK) else None
@@ -73,6 +76,74 @@ DEFAULT_CONFIG = "satisficing"
 _EXIT_STATUS = {0: PlanStatus.PLAN, 10: PlanStatus.UNSOLVABLE, 11: PlanStatus.UNSOLVABLE,
                 12: PlanStatus.UNSOLVABLE, 23: PlanStatus.TIMEOUT, 24: PlanStatus.TIMEOUT,
                 21: PlanStatus.TIMEOUT}
+
+
+class _SearchProcess:
+    """One fast job's ``downward`` process, which can be started before its task is known.
+
+    It reads the task from a pipe, so it can be started right after the previous job and wait:
+    starting the binary (exec, loading, set-up; 2-3 ms here) then overlaps the caller's own
+    work instead of being part of the next job. Its log and plan go to anonymous files (the
+    plan through ``/dev/fd/N``), so there is no folder to remove and none is left behind when
+    the owner dies: the pipe closes then, and the process, reading end of file, exits.
+    """
+
+    def __init__(self, cmd: list[str], spawn):
+        self.owner = os.getpid()  # a forked child must not feed or end its parent's process
+        self.log = tempfile.TemporaryFile(dir=JOB_ROOT)
+        self.plan = tempfile.TemporaryFile(dir=JOB_ROOT)
+        try:
+            fd = self.plan.fileno()
+            self.proc: subprocess.Popen = spawn([*cmd, "--internal-plan-file", f"/dev/fd/{fd}"],
+                                                subprocess.PIPE, self.log, (fd,),
+                                                JOB_ROOT or tempfile.gettempdir())
+        except BaseException:
+            self.log.close()
+            self.plan.close()
+            raise
+
+    def waiting(self) -> bool:
+        return self.owner == os.getpid() and self.proc.poll() is None
+
+    def feed(self, sas: bytes) -> bool:
+        """Give it its task; False if it is gone."""
+        try:
+            self.proc.stdin.write(sas)
+            self.proc.stdin.close()
+            return True
+        except (BrokenPipeError, ValueError):
+            return False
+
+    @staticmethod
+    def _text(file) -> str:
+        file.seek(0)
+        return file.read().decode(errors="replace")
+
+    def log_text(self) -> str:
+        return self._text(self.log)
+
+    def plan_text(self) -> str | None:
+        return self._text(self.plan)
+
+    def end(self) -> None:
+        if self.owner != os.getpid():
+            return
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self.proc.wait()
+        for file in (self.proc.stdin, self.log, self.plan):
+            try:
+                file.close()
+            except OSError:  # a pipe whose reader is gone
+                pass
+
+
+def _end_all(processes: list[_SearchProcess]) -> None:
+    while processes:
+        processes.pop().end()
 
 
 def wait_for_exit(proc: subprocess.Popen, timeout: float) -> bool:
@@ -105,7 +176,8 @@ class FastDownward:
     """Plans for determinized particles of one problem. Not thread-safe: one per thread/process."""
 
     def __init__(self, problem: Problem, config: str = DEFAULT_CONFIG, time_limit: float = 30.0,
-                 memory_limit_mb: int = 2048, cache_size: int = 200_000, fast_path: bool = True):
+                 memory_limit_mb: int = 2048, cache_size: int = 200_000, fast_path: bool = True,
+                 standby: bool = True):
         if config not in CONFIGS:
             raise ValueError(f"unknown planner configuration {config!r} (choose from {', '.join(CONFIGS)})")
         if not SEARCH_BINARY.is_file():
@@ -116,6 +188,11 @@ class FastDownward:
         self.time_limit = time_limit
         self.memory_limit_mb = memory_limit_mb
         self.fast_path = fast_path
+        self.standby = standby
+        # The search process started for the next fast job (see _SearchProcess); a list, so the
+        # finalizer that ends it holds no reference to the planner.
+        self._next: list[_SearchProcess] = []
+        weakref.finalize(self, _end_all, self._next)
         self._template: SasTemplate | None = None
         self.cache = PlanCache(self.sim, cache_size)
         self.stats = {"calls": 0, "cache_hits": 0, "fast": 0, "driver": 0, "fallbacks": 0,
@@ -162,13 +239,41 @@ class FastDownward:
     # ---- the fast path: search only, on the swapped SAS+ task ---------------------------
 
     def plan_fast(self, state: int) -> PlanResult:
-        sas = self.template.sas_text(state)
-        with tempfile.TemporaryDirectory(prefix="portal-fd-", dir=JOB_ROOT) as tmp:
-            plan_file = Path(tmp) / "sas_plan"
-            cmd = [str(SEARCH_BINARY), *CONFIGS[self.config], "--internal-plan-file", str(plan_file)]
-            result = self._run(cmd, tmp, sas, plan_file)
+        sas = self.template.sas_text(state).encode()
+        job = self._search_process()
+        try:
+            start = time.perf_counter()
+            if not job.feed(sas):
+                # It died while waiting (killed from outside): this job starts its own.
+                job.end()
+                job = self._start_search()
+                start = time.perf_counter()
+                if not job.feed(sas):
+                    raise PlannerError(f"{SEARCH_BINARY.name} exited before reading its task: "
+                                       f"{job.log_text().strip()[-300:]}")
+            result = self._finish(job.proc, start, job.log_text, job.plan_text)
+        finally:
+            job.end()
+        if self.standby:
+            self._next.append(self._start_search())
         self.stats["fast"] += 1
         return PlanResult(result.status, result.plan, result.search_time, False, "fast", result.detail)
+
+    def _start_search(self) -> "_SearchProcess":
+        return _SearchProcess([str(SEARCH_BINARY), *CONFIGS[self.config]], self._spawn)
+
+    def _search_process(self) -> "_SearchProcess":
+        """The process started after the previous job, if it is still waiting; else a new one."""
+        while self._next:
+            job = self._next.pop()
+            if job.waiting():
+                return job
+            job.end()
+        return self._start_search()
+
+    def close(self) -> None:
+        """End the search process kept waiting for the next job (also done when collected)."""
+        _end_all(self._next)
 
     # ---- the full driver: translate + search from a written PDDL problem ----------------
 
@@ -180,51 +285,68 @@ class FastDownward:
             cmd = [sys.executable, str(DRIVER), "--plan-file", str(plan_file),
                    "--sas-file", str(Path(tmp) / "output.sas"),
                    str(Path(self.problem.files.domain).resolve()), str(problem_file), *CONFIGS[self.config]]
-            result = self._run(cmd, tmp, None, plan_file)
+            result = self._run(cmd, tmp, plan_file)
         self.stats["driver"] += 1
         return PlanResult(result.status, result.plan, result.search_time, False, "driver", result.detail)
 
-    def _run(self, cmd: list[str], cwd: str, stdin: str | None, plan_file: Path) -> PlanResult:
-        """Run one planner process in ``cwd`` with the time and memory limits.
-
-        The input is a file and the output goes to a file (no pipes to pump), and the memory
-        limit is applied with prlimit after the spawn rather than in a preexec function, which
-        would force Python's slow fork path: together about a third of a fast job's time.
-        """
-        log.debug("running %s", " ".join(cmd))
+    def _run(self, cmd: list[str], cwd: str, plan_file: Path) -> PlanResult:
+        """Run the driver in the job folder ``cwd``, no input, with the limits."""
         start = time.perf_counter()
         job = Path(cwd)
-        if stdin is not None:
-            (job / "task.sas").write_text(stdin)
-        with open(job / "task.sas" if stdin is not None else os.devnull, "rb") as inp, \
-                open(job / "planner.log", "wb") as out:
-            try:
-                # Its own session, so a timeout kills the driver's translate/search children too.
-                proc = subprocess.Popen(cmd, cwd=cwd, stdin=inp, stdout=out, stderr=subprocess.STDOUT,
-                                        start_new_session=True)
-            except OSError as exc:
-                raise PlannerError(f"could not run {cmd[0]}: {exc}") from exc
-            limit = self.memory_limit_mb * 1024 * 1024
-            try:
-                resource.prlimit(proc.pid, resource.RLIMIT_AS, (limit, limit))
-            except (ProcessLookupError, PermissionError, OSError):
-                pass  # it already ended, or the platform refuses: the time limit still holds
-            if not wait_for_exit(proc, self.time_limit):
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
-                elapsed = time.perf_counter() - start
-                self.stats["search_seconds"] += elapsed
-                return PlanResult(PlanStatus.TIMEOUT, (), elapsed, detail=f"over {self.time_limit}s")
+
+        def plan_text() -> str | None:
+            for path in (plan_file, Path(str(plan_file) + ".1")):
+                if path.exists():
+                    return path.read_text()
+            return None
+
+        with open(job / "planner.log", "wb") as out:
+            proc = self._spawn(cmd, subprocess.DEVNULL, out, (), cwd)
+        return self._finish(proc, start, lambda: (job / "planner.log").read_text(errors="replace"), plan_text)
+
+    def _spawn(self, cmd: list[str], stdin, out, pass_fds: tuple[int, ...], cwd: str | None = None
+               ) -> subprocess.Popen:
+        """Start a planner process, its output to ``out``, with the memory limit.
+
+        The output goes to a file (no pipe to pump), and the memory limit is applied with
+        prlimit after the spawn rather than in a preexec function, which would force Python's
+        slow fork path: together about a third of a fast job's time.
+        """
+        log.debug("running %s", " ".join(cmd))
+        try:
+            # Its own session, so a timeout kills the driver's translate/search children too.
+            proc = subprocess.Popen(cmd, cwd=cwd, stdin=stdin, stdout=out, stderr=subprocess.STDOUT,
+                                    pass_fds=pass_fds, start_new_session=True)
+        except OSError as exc:
+            raise PlannerError(f"could not run {cmd[0]}: {exc}") from exc
+        limit = self.memory_limit_mb * 1024 * 1024
+        try:
+            resource.prlimit(proc.pid, resource.RLIMIT_AS, (limit, limit))
+        except (ProcessLookupError, PermissionError, OSError):
+            pass  # it already ended, or the platform refuses: the time limit still holds
+        return proc
+
+    def _finish(self, proc: subprocess.Popen, start: float, log_text, plan_text) -> PlanResult:
+        """Wait for a started job within the time limit; its status and plan.
+
+        ``log_text()`` gives the planner's output, ``plan_text()`` its plan file (None if none).
+        """
+        if not wait_for_exit(proc, max(0.0, self.time_limit - (time.perf_counter() - start))):
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            elapsed = time.perf_counter() - start
+            self.stats["search_seconds"] += elapsed
+            return PlanResult(PlanStatus.TIMEOUT, (), elapsed, detail=f"over {self.time_limit}s")
         elapsed = time.perf_counter() - start
         self.stats["search_seconds"] += elapsed
         status = _EXIT_STATUS.get(proc.returncode, PlanStatus.ERROR)
         if status is not PlanStatus.PLAN:
-            lines = (job / "planner.log").read_text(errors="replace").strip().splitlines() or [""]
+            lines = log_text().strip().splitlines() or [""]
             return PlanResult(status, (), elapsed, detail=f"exit code {proc.returncode}: {lines[-1]}"[:300])
-        plan_path = plan_file if plan_file.exists() else Path(str(plan_file) + ".1")
-        if not plan_path.exists():
+        text = plan_text()
+        if not text:
             return PlanResult(PlanStatus.ERROR, (), elapsed, detail="planner wrote no plan file")
-        return PlanResult(PlanStatus.PLAN, self.parse_plan(plan_path.read_text()), elapsed)
+        return PlanResult(PlanStatus.PLAN, self.parse_plan(text), elapsed)
 
     def parse_plan(self, text: str) -> tuple[int, ...]:
         index = self.problem.task.action_index
