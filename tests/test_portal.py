@@ -61,7 +61,7 @@ def _portal(problem: Problem, seed: int = 0, **settings) -> Portal:
 
 
 def test_traverse_and_rollout_match_hand_computed_values(tiny):
-    portal = _portal(tiny)
+    portal = _portal(tiny, approx="siblings")
     task = tiny.task
     s1, s2 = tiny.initial_state(0), tiny.initial_state(1)  # cup at t1, cup at t2
     root = ObservationNode(None, None, 0, meaningful=True)
@@ -101,6 +101,29 @@ def test_traverse_and_rollout_match_hand_computed_values(tiny):
     assert ha1.value == pytest.approx(-3.5)
     assert ha0.value == pytest.approx(-4.5)
     assert root.value == pytest.approx(-4.5)
+
+
+def test_approx_plan_values_the_leaf_where_the_plan_failed_by_a_plan_from_it(tiny):
+    portal = _portal(tiny)  # the default, approx="plan"
+    assert portal.settings.approx == "plan"
+    s1, s2 = tiny.initial_state(0), tiny.initial_state(1)
+    root = ObservationNode(None, None, 0, meaningful=True)
+    root.belief.add(s1)
+    root.belief.add(s2)
+    portal.root = root
+    # Iteration 1, particle s1, as in the test above, but the "nothing" leaf after sense t1 is
+    # valued by a plan from its particle (the cup is at t2): move t1 s, move s t2, sense t2,
+    # grab = 4 steps, so V(nothing) = -4 at once, not the plan's own -1.
+    # V(sense) = -1 + 1/2 (-1) + 1/2 (-4) = -3.5; V(move) = -4.5, already the exact value.
+    portal.traverse(s1, root)
+    ha0 = root.children[tiny.task.action_index["(move s t1)"]]
+    ha1 = ha0.children[0].children[tiny.task.action_index["(sense t1)"]]
+    empty = ha1.children[0]
+    assert empty.value == pytest.approx(-4.0) and empty.meaningful and not empty.children
+    assert not empty.valued  # a guess: Expand will still plan from it
+    assert ha1.value == pytest.approx(-3.5)
+    assert ha0.value == pytest.approx(-4.5) and root.value == pytest.approx(-4.5)
+    assert portal.stats["approx_plans"] == 1
 
 
 def test_approx_zero_leaves_new_leaves_at_zero(tiny):

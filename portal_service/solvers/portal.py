@@ -20,10 +20,19 @@ when o_alt != o, the plan's own observation), and V(ha_k) += r_alt / |B(h)|. The
 
 Where the paper leaves a choice open, the choice is a setting (see :class:`PortalSettings`):
 
-- ``approx``: Approx(hao) for a new leaf is the mean value of its *neighbours*, the sibling
+- ``approx``: with ``"siblings"``, Approx(hao) for a new leaf is the mean value of its *neighbours*, the sibling
   observation nodes under the same action node that have a value of their own (children, or
   terminal); it is computed once the plan's own branch has been inserted (before that no
   sibling has a value), and is 0 where there is none. ``"zero"`` uses 0 throughout.
+  ``"plan"`` (the default) values each new leaf off the plan's branch by a determinized plan from its most
+  frequent particle (-cost, discounted; ``dead_end_value`` if there is none), without inserting
+  that plan: the siblings' mean is the value of worlds where the plan's observation came true,
+  while the leaf is the world where it did not. (With a pool under a time budget only plans
+  already in the cache are used; the rest fall back to the siblings' mean.) Measured with
+  ``python bench/approx.py`` (5 paired episodes, 200 iterations per action): "plan" took
+  2.2, 6.8, 2.0 and 11.0 fewer steps than "siblings" on office N=8 low, elevator N=4 low,
+  office N=4 high and elevator N=4 high, in about the same time; "siblings" made a sense
+  whose likely outcome is "nothing here" look as good as finding the item.
 - Every new child's Approx value is counted in V(ha) when the child is created, so V(ha) is the
   belief-weighted expectation E[r] + g sum_o |B(hao)|/|B(h)| V(hao) at all times. The paper's
   replace-around-the-call updates assume this (they subtract a child's old share); as printed,
@@ -46,6 +55,7 @@ import time
 from dataclasses import dataclass
 
 from portal_service.model.belief import ParticleBelief, WorldFilter
+from portal_service.model.simulator import STEP_REWARD
 from portal_service.planning.fast_downward import PlanStatus
 from portal_service.solvers.base import Budget, Context, argmax_random
 
@@ -63,13 +73,13 @@ class PortalSettings:
     alpha: float = 1.0  # (paper: alpha = 1)
     particles: int = 1000  # particles at the root
     min_particles: int = 20  # refill a new root holding fewer
-    approx: str = "siblings"  # "siblings" (mean of valued neighbours) or "zero"
+    approx: str = "plan"  # "plan" (a plan from the leaf), "siblings" (mean of valued neighbours) or "zero"
     leaf: str = "plan"  # at a non-expandable leaf: "plan" from it, or "stop"
     dead_end_value: float = -1000.0  # value of a leaf no plan leaves
 
     def __post_init__(self):
-        if self.approx not in ("siblings", "zero"):
-            raise ValueError("approx must be 'siblings' or 'zero'")
+        if self.approx not in ("siblings", "plan", "zero"):
+            raise ValueError("approx must be 'siblings', 'plan' or 'zero'")
         if self.leaf not in ("plan", "stop"):
             raise ValueError("leaf must be 'plan' or 'stop'")
         if self.particles < 1 or self.min_particles < 0:
@@ -120,7 +130,7 @@ class Portal:
         self.budget = budget
         self.filter: WorldFilter = ctx.world_filter()
         self.steps_taken = 0
-        self.stats = {"planner_calls": 0, "plans_inserted": 0, "dead_ends": 0, "refills": 0}
+        self.stats = {"planner_calls": 0, "plans_inserted": 0, "dead_ends": 0, "refills": 0, "approx_plans": 0}
         self._waiting: dict[int, list[ObservationNode]] = {}  # state -> nodes awaiting its plan
         self.root = self._new_root()
 
@@ -333,41 +343,82 @@ class Portal:
         ha = h.children.get(a)
         new = ha is None
         if new:
-            ha = ActionNode(h, a)
-            h.children[a] = ha
-            total = h.belief.total
-            for s_alt, count in h.belief.items():
-                alt = self.sim.step(s_alt, a)
-                child = ha.children.get(alt.observation)
-                if child is None:
-                    child = ObservationNode(ha, alt.observation, h.depth + 1,
-                                            meaningful=alt.observation != step.observation)
-                    ha.children[alt.observation] = child
-                child.belief.add(alt.state, count)
-                ha.value += count * alt.reward / total
-            for child in ha.children.values():
-                self._mark_terminal(child)  # new children start at value 0 (Approx comes below)
+            ha = self._expand(h, a, step.observation)
         o_child = ha.children.get(step.observation)
         if o_child is None:
             return  # s was not among B(h)'s particles (see traverse)
         old = o_child.value
         self.rollout(step.state, o_child, plan, k + 1)
         ha.value += self._share(h, o_child) * (o_child.value - old)
-        if new and self.settings.approx == "siblings":
-            self._approx_siblings(h, ha)
+        if new and self.settings.approx != "zero":
+            by_plan = self._approx_plans(h, ha, step.observation) if self.settings.approx == "plan" else ()
+            self._approx_siblings(h, ha, skip=by_plan)
         h.value = self._best_value(h)
         h.valued = True
 
-    def _approx_siblings(self, h: ObservationNode, ha: ActionNode) -> None:
+    def _expand(self, h: ObservationNode, a: int, planned: int) -> ActionNode:
+        """The new action node ha: every particle of B(h) simulated under a joins B(hao).
+
+        A child is meaningful when its observation is not ``planned`` (the plan's own); V(ha)
+        gets each particle's reward share. The particles go through the simulator's one-call
+        loop, in belief order (about 3x faster than step() per particle in bench/rollout.py;
+        its bit-sliced path wins only with slices kept over steps, and each child needs ints).
+        Every step costs STEP_REWARD, as step() says.
+        """
+        ha = ActionNode(h, a)
+        h.children[a] = ha
+        total = h.belief.total
+        counts = h.belief.counts
+        successors, observations = self.sim.step_all(list(counts), a)
+        for s_alt, o_alt, count in zip(successors, observations, counts.values()):
+            child = ha.children.get(o_alt)
+            if child is None:
+                child = ObservationNode(ha, o_alt, h.depth + 1, meaningful=o_alt != planned)
+                ha.children[o_alt] = child
+            child.belief.add(s_alt, count)
+            ha.value += count * STEP_REWARD / total
+        for child in ha.children.values():
+            self._mark_terminal(child)  # new children start at value 0 (Approx comes below)
+        return ha
+
+    def _approx_siblings(self, h: ObservationNode, ha: ActionNode, skip=()) -> None:
         """Give each still-unvalued new leaf the mean value of its valued neighbours."""
         valued = [c.value for c in ha.children.values() if c.valued]
         if not valued:
             return
         mean = sum(valued) / len(valued)
         for child in ha.children.values():
-            if not child.valued and not child.children:
+            if not child.valued and not child.children and child.observation not in skip:
                 ha.value += self._share(h, child) * (mean - child.value)
                 child.value = mean
+
+    def _approx_plans(self, h: ObservationNode, ha: ActionNode, planned: int) -> set[int]:
+        """approx="plan": value each new leaf off the plan's branch by a plan from its most
+        frequent particle (ties: the first added, so runs repeat); returns their observations."""
+        planner = self.ctx.planner
+        done: set[int] = set()
+        for observation, child in ha.children.items():
+            if observation == planned or child.valued or child.children:
+                continue
+            s = max(child.belief.items(), key=lambda item: item[1])[0]
+            if self._pipelined():
+                result = planner.cached(s)
+                if result is None:
+                    continue
+            else:
+                result = planner.plan(s)
+                self.stats["approx_plans"] += 1
+            if result.status is PlanStatus.PLAN:
+                g = self.settings.gamma
+                value = -float(len(result.plan)) if g == 1.0 else -(1 - g ** len(result.plan)) / (1 - g)
+            elif result.status is PlanStatus.UNSOLVABLE:
+                value = self.settings.dead_end_value
+            else:
+                continue
+            ha.value += self._share(h, child) * (value - child.value)
+            child.value = value
+            done.add(observation)
+        return done
 
     # ---- the real step ---------------------------------------------------------------------
 
