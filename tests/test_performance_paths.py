@@ -122,3 +122,149 @@ def test_wait_for_exit_returns_at_the_timeout_and_at_the_exit():
         proc.kill()
     assert wait_for_exit(proc, 30) is True
     assert proc.returncode == -signal.SIGKILL
+
+
+# ---- simulation: every particle under one action --------------------------------------------
+
+@pytest.fixture(scope="module", params=[("office", 2), ("office", 10), ("elevator", 2), ("elevator", 10)],
+                ids=lambda p: f"{p[0]}-{p[1]}")
+def model(request):
+    from portal_service.model.simulator import Simulator
+    problem = scenarios.load(request.param[0], request.param[1], "high", 0)
+    return problem, Simulator(problem)
+
+
+def random_states(problem, sim, n, seed):
+    """States of random walks from sampled worlds: hidden facts found, items held, robot moved."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        state = problem.initial_state(problem.sample_world(rng))
+        for _ in range(int(rng.integers(0, 40))):
+            actions = sim.applicable_actions(state)
+            state = sim.step(state, actions[int(rng.integers(len(actions)))]).state
+        out.append(state)
+    return out
+
+
+def some_actions(problem, sim, states, rng, n):
+    """Actions applicable in some of the states and not in others, and some applicable in none."""
+    pool = sorted({a for s in states[:20] for a in sim.applicable_actions(s)})
+    picks = [pool[int(i)] for i in rng.integers(len(pool), size=n // 2)]
+    return picks + [int(a) for a in rng.integers(len(problem.task.actions), size=n - len(picks))]
+
+
+def test_step_all_is_step_particle_by_particle(model):
+    problem, sim = model
+    rng = np.random.default_rng(1)
+    states = random_states(problem, sim, 300, 1)
+    for a in some_actions(problem, sim, states, rng, 60):
+        steps = [sim.step(s, a) for s in states]
+        assert sim.step_all(states, a) == ([t.state for t in steps], [t.observation for t in steps])
+
+
+def test_slicing_round_trips(model):
+    problem, sim = model
+    states = random_states(problem, sim, 77, 2)
+    columns = sim.slices(states)
+    assert len(columns) == problem.task.n_atoms
+    assert sim.unslice(columns, len(states)) == states
+    members = int("".join(np.random.default_rng(2).choice(["0", "1"], size=77)), 2)
+    assert sim.unslice(columns, 77, members) == [s for i, s in enumerate(states) if members >> i & 1]
+
+
+def test_step_slices_is_step_particle_by_particle(model):
+    problem, sim = model
+    rng = np.random.default_rng(3)
+    states = random_states(problem, sim, 200, 3)
+    n = len(states)
+    columns = sim.slices(states)
+    active = int.from_bytes(rng.bytes((n + 7) // 8), "little") & ((1 << n) - 1)  # about half of them
+    for a in some_actions(problem, sim, states, rng, 60):
+        nxt, observations = sim.step_slices(columns, active, a)
+        after = sim.unslice(nxt, n)
+        seen = {}
+        for observation, mask in observations.items():
+            assert mask and not mask & ~active
+            for i in range(n):
+                if mask >> i & 1:
+                    assert i not in seen
+                    seen[i] = observation
+        for i, s in enumerate(states):
+            if active >> i & 1:
+                step = sim.step(s, a)
+                assert (after[i], seen[i]) == (step.state, step.observation)
+            else:
+                assert after[i] == s and i not in seen  # carried along unchanged
+    # kept over several steps, as along a plan: the same as stepping the ints each time
+    plan = some_actions(problem, sim, states, rng, 12)
+    kept, ints = columns, list(states)
+    for a in plan:
+        kept, _ = sim.step_slices(kept, (1 << n) - 1, a)
+        ints = [sim.step(s, a).state for s in ints]
+    assert sim.unslice(kept, n) == ints
+
+
+# ---- POrTAL's Rollout: the one-call expansion against the per-particle loop it replaced -------
+
+def plain_expand(self, h, a, planned):
+    """Portal._expand as Rollout did it, with step() per particle: the reference."""
+    from portal_service.solvers.portal import ActionNode, ObservationNode
+    ha = ActionNode(h, a)
+    h.children[a] = ha
+    total = h.belief.total
+    for s_alt, count in h.belief.items():
+        alt = self.sim.step(s_alt, a)
+        child = ha.children.get(alt.observation)
+        if child is None:
+            child = ObservationNode(ha, alt.observation, h.depth + 1, meaningful=alt.observation != planned)
+            ha.children[alt.observation] = child
+        child.belief.add(alt.state, count)
+        ha.value += count * alt.reward / total
+    for child in ha.children.values():
+        self._mark_terminal(child)
+    return ha
+
+
+def tree_signature(node):
+    """Every node's observation/action, visits, value (exactly) and belief, depth first in order."""
+    out = [(node.observation, node.n, node.value, tuple(node.belief.items()))]
+    for a, act in node.children.items():
+        out.append((a, act.n, act.value))
+        for child in act.children.values():
+            out.extend(tree_signature(child))
+    return out
+
+
+@needs_fd
+@pytest.mark.parametrize("name,locations", [("office", 2), ("office", 10), ("elevator", 4)])
+def test_portal_with_the_one_call_expansion_chooses_and_values_as_before(name, locations):
+    from portal_service.model.simulator import Simulator
+    from portal_service.solvers.base import Budget, Context
+    from portal_service.solvers.portal import Portal, PortalSettings
+
+    class PlainPortal(Portal):
+        _expand = plain_expand
+
+    problem = scenarios.load(name, locations, "high", 1)
+    planner = FastDownward(problem)  # one plan cache for both: the same plans, searched once
+    runs = []
+    try:
+        for cls in (Portal, PlainPortal):
+            sim = Simulator(problem)
+            solver = cls(PortalSettings(), Context(problem, sim, planner, np.random.default_rng(5)),
+                         Budget(iterations=8))
+            state = problem.initial_state(problem.sample_world(np.random.default_rng(9)))
+            trace = []
+            for _ in range(6):
+                action, info = solver.act()
+                trace.append((action, info["value"], info["tree_nodes"], tree_signature(solver.root)))
+                step = sim.step(state, action)
+                solver.update(action, step.observation)
+                state = step.state
+                if sim.is_goal(state):
+                    break
+            runs.append(trace)
+    finally:
+        planner.close()
+    assert runs[0] == runs[1]

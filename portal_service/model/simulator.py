@@ -15,7 +15,9 @@ cheaply, and two observations are equal exactly when they reveal the same atoms.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
+
+import numpy as np
 
 from portal_service.model.problem import Problem
 
@@ -27,6 +29,15 @@ class Step(NamedTuple):
     state: int
     observation: int
     reward: float
+
+
+def _bits(mask: int) -> tuple[int, ...]:
+    out = []
+    while mask:
+        low = mask & -mask
+        out.append(low.bit_length() - 1)
+        mask ^= low
+    return tuple(out)
 
 
 class Simulator:
@@ -59,6 +70,7 @@ class Simulator:
             else:
                 self._unanchored.append(a.index)
         self._applicable_cache: dict[int, tuple[int, ...]] = {}
+        self._atom_lists: dict[int, tuple] = {}  # action -> its atoms, for step_slices
 
     def step(self, state: int, action: int, rng=None) -> Step:
         """``rng`` is accepted for the generative-model protocol; this model is deterministic."""
@@ -66,6 +78,100 @@ class Simulator:
             nxt = (state & self._keep[action]) | self._add[action]
             return Step(nxt, (nxt & self._obs[action]) << 1, STEP_REWARD)
         return Step(state, FAILED, STEP_REWARD)
+
+    # ---- many particles under one action --------------------------------------------------
+    #
+    # POrTAL's Rollout simulates every particle of a node under the plan's next action. Three
+    # ways, all giving what ``step`` gives particle by particle (tests check it):
+    #
+    # - ``step`` in a loop: the reference;
+    # - ``step_all``: the same loop over ints in one call, without a Step per particle: what a
+    #   caller whose particles are ints (a belief) uses;
+    # - ``step_slices``: the particles bit-sliced (column i is an int whose bit p says particle p
+    #   holds atom i), so one big-int operation per atom the action reads or writes steps every
+    #   particle at once. Slicing and unslicing cost about as much as a loop step per particle,
+    #   so it pays when the slices are kept over several steps (bench/rollout.py).
+
+    def step_all(self, states: Sequence[int], action: int) -> tuple[list[int], list[int]]:
+        """Every state under ``action``: (next states, observations), in order, as ``step`` gives them."""
+        pre, neg, keep, add, obs = (self._pre[action], self._pre_neg[action], self._keep[action],
+                                    self._add[action], self._obs[action])
+        nxt: list[int] = []
+        out: list[int] = []
+        for state in states:
+            if state & pre == pre and not state & neg:
+                following = (state & keep) | add
+                nxt.append(following)
+                out.append((following & obs) << 1)
+            else:
+                nxt.append(state)
+                out.append(FAILED)
+        return nxt, out
+
+    def slices(self, states: Sequence[int]) -> list[int]:
+        """The states bit-sliced: one int per atom, bit p for ``states[p]``."""
+        n, size = len(states), (self.problem.task.n_atoms + 7) // 8
+        rows = np.frombuffer(b"".join(s.to_bytes(size, "little") for s in states), dtype=np.uint8)
+        bits = np.unpackbits(rows.reshape(n, size), axis=1, bitorder="little")[:, :self.problem.task.n_atoms]
+        # packbits on a transposed view is several times slower than on a contiguous copy
+        data = np.packbits(np.ascontiguousarray(bits.T), axis=1, bitorder="little").tobytes()
+        width = (n + 7) // 8
+        return [int.from_bytes(data[i:i + width], "little") for i in range(0, len(data), width)]
+
+    def unslice(self, columns: Sequence[int], n: int, members: int | None = None) -> list[int]:
+        """The states of bit-sliced ``columns`` (``n`` particles), in order; only ``members`` (a mask) if given."""
+        atoms, width = len(columns), (n + 7) // 8
+        data = np.frombuffer(b"".join(c.to_bytes(width, "little") for c in columns), dtype=np.uint8)
+        bits = np.unpackbits(data.reshape(atoms, width), axis=1, bitorder="little", count=n).T
+        if members is not None:
+            keep = np.unpackbits(np.frombuffer(members.to_bytes(width, "little"), dtype=np.uint8),
+                                 bitorder="little", count=n)
+            bits = bits[keep.astype(bool)]
+        rows = np.packbits(np.ascontiguousarray(bits), axis=1, bitorder="little").tobytes()
+        size = (atoms + 7) // 8
+        return [int.from_bytes(rows[i:i + size], "little") for i in range(0, len(rows), size)]
+
+    def _atoms_of(self, action: int) -> tuple:
+        lists = self._atom_lists.get(action)
+        if lists is None:
+            act = self.actions[action]
+            lists = (_bits(act.pre), _bits(act.pre_neg), _bits(act.delete & ~act.add), _bits(act.add),
+                     _bits(self._obs[action]))
+            self._atom_lists[action] = lists
+        return lists
+
+    def step_slices(self, columns: Sequence[int], active: int, action: int) -> tuple[list[int], dict[int, int]]:
+        """``step`` for every particle of ``active`` (a mask over the slices' bits) at once.
+
+        Returns the next slices (particles outside ``active`` are carried along unchanged) and
+        the observations: observation -> mask of the particles that see it. A particle's next
+        state is its bit in the next slices; its observation, the key whose mask holds its bit.
+        """
+        pre, neg, delete, add, reveal = self._atoms_of(action)
+        ok = active
+        for i in pre:
+            ok &= columns[i]
+        for i in neg:
+            ok &= ~columns[i]
+        nxt = list(columns)
+        for i in delete:
+            nxt[i] &= ~ok
+        for i in add:
+            nxt[i] |= ok
+        groups = {0: ok} if ok else {}
+        for i in reveal:  # split each group by whether its particles hold the revealed atom
+            split: dict[int, int] = {}
+            for seen, mask in groups.items():
+                holds, lacks = mask & nxt[i], mask & ~nxt[i]
+                if holds:
+                    split[seen | 1 << i] = holds
+                if lacks:
+                    split[seen] = lacks
+            groups = split
+        observations = {seen << 1: mask for seen, mask in groups.items()}
+        if active & ~ok:
+            observations[FAILED] = active & ~ok
+        return nxt, observations
 
     def is_applicable(self, state: int, action: int) -> bool:
         return state & self._pre[action] == self._pre[action] and not state & self._pre_neg[action]
