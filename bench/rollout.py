@@ -16,6 +16,11 @@ order), in particles x steps per second:
   plan's observation group goes on), unsliced at the end: the vectorised path with no ints in
   between.
 
+And POrTAL's whole Rollout of that plan from a fresh root holding those 1000 particles
+(``approx="siblings"``, so no planner call is timed): ``portal_rollout`` (``Portal._expand``
+through ``step_all``) against ``portal_rollout_plain`` (the per-particle ``step`` loop it
+replaced), with the two trees checked equal.
+
 Every contender's next states and observations are checked equal to the loop's first. Target:
 >= 10x over the loop at realistic particle counts (up to 8 distinct at 2 locations, up to 1000
 at 10).
@@ -35,6 +40,8 @@ from portal_service import scenarios
 from portal_service.model.belief import WorldFilter
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
+from portal_service.solvers.base import Budget, Context
+from portal_service.solvers.portal import ActionNode, ObservationNode, Portal, PortalSettings
 
 
 def plan_steps(problem, sim: Simulator, seed: int) -> tuple[list[tuple[list[int], int]], int]:
@@ -55,6 +62,72 @@ def plan_steps(problem, sim: Simulator, seed: int) -> tuple[list[tuple[list[int]
         particles = list(dict.fromkeys(n for n, o in zip(nxt, obs) if o == mine.observation))
         s = mine.state
     return steps, len(belief.counts)
+
+
+def plain_expand(self, h, a, planned):
+    """Portal._expand as it was: step() per particle."""
+    ha = ActionNode(h, a)
+    h.children[a] = ha
+    total = h.belief.total
+    for s_alt, count in h.belief.items():
+        alt = self.sim.step(s_alt, a)
+        child = ha.children.get(alt.observation)
+        if child is None:
+            child = ObservationNode(ha, alt.observation, h.depth + 1, meaningful=alt.observation != planned)
+            ha.children[alt.observation] = child
+        child.belief.add(alt.state, count)
+        ha.value += count * alt.reward / total
+    for child in ha.children.values():
+        self._mark_terminal(child)
+    return ha
+
+
+class PlainPortal(Portal):
+    _expand = plain_expand
+
+
+def tree(node) -> list:
+    out = [(node.observation, node.value, tuple(node.belief.items()))]
+    for a, act in node.children.items():
+        out.append((a, act.value))
+        for child in act.children.values():
+            out.extend(tree(child))
+    return out
+
+
+def portal_rollouts(problem, sim, seed: int, repeat: int) -> dict:
+    """Seconds of POrTAL's Rollout of one plan from a fresh 1000-particle root, new and plain."""
+    planner = FastDownward(problem)  # Portal wants one; Rollout itself never calls it
+    solvers = {}
+    for name, cls in (("portal_rollout", Portal), ("portal_rollout_plain", PlainPortal)):
+        solvers[name] = cls(PortalSettings(approx="siblings"),
+                            Context(problem, sim, planner, np.random.default_rng(seed)), Budget(iterations=1))
+    belief = solvers["portal_rollout"].root.belief
+    s = next(iter(belief.counts))
+    plan = planner.plan(s).plan
+    planner.close()
+
+    def fresh(solver):
+        root = ObservationNode(None, None, 0, meaningful=True)
+        root.belief.counts, root.belief.total = dict(belief.counts), belief.total
+        solver.root = root
+        return root
+
+    trees = []
+    for solver in solvers.values():
+        root = fresh(solver)
+        solver.rollout(s, root, plan, 0)
+        trees.append(tree(root))
+    assert trees[0] == trees[1], "POrTAL's Rollout differs from the per-particle loop"
+    seconds = {k: 0.0 for k in solvers}
+    names = list(solvers)
+    for r in range(repeat):
+        for name in names[r % 2:] + names[:r % 2]:
+            root = fresh(solvers[name])
+            t0 = time.perf_counter()
+            solvers[name].rollout(s, root, plan, 0)
+            seconds[name] += time.perf_counter() - t0
+    return seconds
 
 
 def run_loop(sim, steps):
@@ -129,11 +202,14 @@ def one(name: str, locations: int, repeat: int, seed: int) -> dict:
             contenders[k]()
             seconds[k] += time.perf_counter() - t0
     rate = {k: particle_steps * repeat / v for k, v in seconds.items()}
+    portal = portal_rollouts(problem, sim, seed, repeat)
     return {"scenario": problem.files.label, "root_particles": 1000, "root_distinct": distinct_root,
             "plan_steps": len(steps), "particle_steps": particle_steps,
             "distinct_per_step": [len(states) for states, _a in steps],
             "particle_steps_per_s": {k: round(v) for k, v in rate.items()},
             "ratio_over_loop": {k: round(v / rate["loop"], 2) for k, v in rate.items() if k != "loop"},
+            "portal_rollout_ms": {k: round(1000 * v / repeat, 3) for k, v in portal.items()},
+            "portal_rollout_ratio": round(portal["portal_rollout_plain"] / portal["portal_rollout"], 2),
             "target": ">= 10x sliced_kept over loop", "target_met": rate["sliced_kept"] / rate["loop"] >= 10}
 
 
