@@ -106,14 +106,14 @@ def cache_episode(config: str) -> dict:
     planner = FastDownward(problem, config)
     result = run_episode(problem, "portal", Budget(iterations=20), seed=1, planner=planner)
     planner.close()
-    calls = sum(t.info["planner_calls"] for t in result.trace)
-    hits = sum(t.info["cache_hits"] for t in result.trace)
+    # The planner's own counters: every plan() call (Rollout's and Approx's), and those the cache answered.
+    calls, hits = planner.stats["calls"], planner.stats["cache_hits"]
     return {"episode": "office[locations=4,variance=low,seed=1] portal --iterations 20",
             "steps": result.steps, "reached_goal": result.reached_goal,
-            "planner_calls": calls, "cache_hits": hits, "hit_rate": round(hits / calls, 4),
+            "plan_calls": calls, "cache_hits": hits, "hit_rate": round(hits / calls, 4),
             "searches": planner.stats["fast"] + planner.stats["driver"],
-            "first_step_calls": result.trace[0].info["planner_calls"],
-            "first_step_hits": result.trace[0].info["cache_hits"]}
+            "portal_planner_calls": sum(t.info["planner_calls"] for t in result.trace),
+            "first_step_cache_hits": result.trace[0].info["cache_hits"]}
 
 
 def main() -> None:
