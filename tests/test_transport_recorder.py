@@ -4,25 +4,21 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import os
-import queue
 import shutil
 import signal
-import socket
-import subprocess
 import sys
-import textwrap
-import threading
 import time
 from pathlib import Path
 
 import pytest
+from child_process import Child
 from mcap.reader import make_reader
 from mcap.records import Message as McapMessage
 from mcap.stream_reader import breakup_chunk
 from mcap.records import Chunk
 from mcap.data_stream import ReadDataStream
 
+from portal_service.service.processes import free_port
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport import session as s
@@ -36,45 +32,7 @@ try:
 except ImportError:  # pragma: no cover - tests imported as a package
     from tests.test_transport_messages import validate_json
 
-REPO = Path(__file__).resolve().parents[1]
 ROBOT = "r1"
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-class Child:
-    def __init__(self, code: str, *args: str) -> None:
-        env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(code), *args],
-                                     cwd=REPO, env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True)
-        self.lines: queue.Queue[str] = queue.Queue()
-        self.stderr: list[str] = []
-        threading.Thread(target=lambda: [self.lines.put(x.rstrip("\n")) for x in self.proc.stdout],
-                         daemon=True).start()
-        threading.Thread(target=lambda: [self.stderr.append(x) for x in self.proc.stderr],
-                         daemon=True).start()
-
-    def expect(self, prefix: str, timeout: float = 10.0) -> str:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            try:
-                line = self.lines.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            if line.startswith(prefix):
-                return line
-        raise AssertionError(f"no {prefix!r} from child; rc={self.proc.poll()} "
-                             f"stderr={''.join(self.stderr[-20:])}")
-
-    def kill(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-        self.proc.wait(timeout=10)
 
 
 @pytest.fixture
