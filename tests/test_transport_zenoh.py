@@ -10,8 +10,8 @@ import threading
 import time
 
 import pytest
-from child_process import Child
 import zenoh
+from child_process import Child
 
 from portal_service.service.processes import free_port
 from portal_service.transport import keys
@@ -19,7 +19,6 @@ from portal_service.transport import messages as m
 from portal_service.transport import session as s
 from portal_service.transport.errors import MessageError, SessionError, ZenohConfigError
 from portal_service.transport.pubsub import MessagePublisher, MessageSubscriber
-
 
 
 def loopback(port: int) -> str:
