@@ -19,7 +19,7 @@ state so the load of this shared machine hits every contender alike, median per 
 - ``shell_loop``: ``downward < task.sas`` in a bash loop, per run (bash's fork included).
 
 Then ``back_to_back``: ``fast`` and ``fast_fresh`` each planning every state in a tight loop
-(twice, alternating), jobs per second: a saturated worker, where a started-ahead process has
+(four rounds, alternating which goes first; median jobs per second): a saturated worker, where a started-ahead process has
 no idle time to start in.
 
 Every time is the wall time of the whole call (temporary folder, writing the task, parsing the
@@ -162,18 +162,20 @@ def main() -> None:
                     total = re.search(r"Total time: ([0-9.]+)s", log.read_text())
                     downward_total.append(float(total.group(1)) if total else float("nan"))
         shell = shell_loop(sas, cmd, args.jobs)
-    loop = {"fast": 0.0, "fast_fresh": 0.0}
-    for _ in range(2):
-        loop["fast"] += timed(lambda: [planner.plan_fast(s) for s in states])
-        loop["fast_fresh"] += timed(lambda: [fresh.plan_fast(s) for s in states])
+    loop: dict[str, list[float]] = {"fast": [], "fast_fresh": []}
+    for r in range(4):  # alternating which goes first: the load drifts between blocks
+        for name in (("fast", "fast_fresh") if r % 2 == 0 else ("fast_fresh", "fast")):
+            who = planner if name == "fast" else fresh
+            loop[name].append(len(states) / timed(lambda: [who.plan_fast(s) for s in states]))
     planner.close()
     med = {k: ms(v) for k, v in wall.items()}
     result = {"scenario": problem.files.label, "config": args.config, "jobs": args.jobs,
               "median_ms": {**med, "downward_total": ms(downward_total), "shell_loop": round(1000 * shell, 2)},
               "median_cpu_ms": {k: ms(v) for k, v in cpu.items()},
-              "back_to_back_jobs_per_s": {k: round(2 * len(states) / v, 1) for k, v in loop.items()},
+              "back_to_back_jobs_per_s": {k: round(statistics.median(v), 1) for k, v in loop.items()},
+              "back_to_back_rounds": {k: [round(x, 1) for x in v] for k, v in loop.items()},
               "ratio_driver_over": {k: round(med["driver"] / med[k], 2) for k in med if k != "driver"},
-              "ratio_driver_over_back_to_back_fast": round(med["driver"] / 1000 / (loop["fast"] / (2 * len(states))), 2),
+              "ratio_driver_over_back_to_back_fast": round(med["driver"] / 1000 * statistics.median(loop["fast"]), 2),
               "target": ">= 20x driver/fast", "target_met": med["driver"] / med["fast"] >= 20,
               "same_cost": sum(a == b == c for a, b, c in zip(*costs.values()))}
     if not args.no_episode:
