@@ -44,6 +44,9 @@ from portal_service.solvers.base import Budget, Context
 from portal_service.solvers.portal import ActionNode, ObservationNode, Portal, PortalSettings
 
 
+MIN_SECONDS = 0.3
+
+
 def plan_steps(problem, sim: Simulator, seed: int) -> tuple[list[tuple[list[int], int]], int]:
     """(distinct particles, action) at each plan step, and the particles at the root."""
     rng = np.random.default_rng(seed)
@@ -194,6 +197,11 @@ def one(name: str, locations: int, repeat: int, seed: int) -> dict:
     contenders = {"loop": lambda: run_loop(sim, steps), "step_all": lambda: run_step_all(sim, steps),
                   "sliced_each": lambda: run_sliced_each(sim, steps),
                   "sliced_kept": lambda: run_sliced_kept(sim, steps, plan_observations)}
+    # Small workloads (8 particles) take a fraction of a millisecond: repeat them until each
+    # contender has run for about MIN_SECONDS in all, or timer noise decides.
+    t0 = time.perf_counter()
+    run_loop(sim, steps)
+    repeat = max(repeat, int(MIN_SECONDS / max(time.perf_counter() - t0, 1e-6)))
     seconds = {k: 0.0 for k in contenders}
     names = list(contenders)
     for r in range(repeat):
@@ -203,7 +211,7 @@ def one(name: str, locations: int, repeat: int, seed: int) -> dict:
             seconds[k] += time.perf_counter() - t0
     rate = {k: particle_steps * repeat / v for k, v in seconds.items()}
     portal = portal_rollouts(problem, sim, seed, repeat)
-    return {"scenario": problem.files.label, "root_particles": 1000, "root_distinct": distinct_root,
+    return {"scenario": problem.files.label, "repeat": repeat, "root_particles": 1000, "root_distinct": distinct_root,
             "plan_steps": len(steps), "particle_steps": particle_steps,
             "distinct_per_step": [len(states) for states, _a in steps],
             "particle_steps_per_s": {k: round(v) for k, v in rate.items()},
