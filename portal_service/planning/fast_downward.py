@@ -122,7 +122,7 @@ class _SearchProcess:
     def log_text(self) -> str:
         return self._text(self.log)
 
-    def plan_text(self) -> str | None:
+    def plan_text(self) -> str:
         return self._text(self.plan)
 
     def end(self) -> None:
