@@ -171,6 +171,7 @@ def test_slicing_round_trips(model):
     assert sim.unslice(columns, len(states)) == states
     members = int("".join(np.random.default_rng(2).choice(["0", "1"], size=77)), 2)
     assert sim.unslice(columns, 77, members) == [s for i, s in enumerate(states) if members >> i & 1]
+    assert sim.unslice(sim.slices([]), 0) == []
 
 
 def test_step_slices_is_step_particle_by_particle(model):

@@ -111,6 +111,8 @@ class Simulator:
     def slices(self, states: Sequence[int]) -> list[int]:
         """The states bit-sliced: one int per atom, bit p for ``states[p]``."""
         n, size = len(states), (self.problem.task.n_atoms + 7) // 8
+        if not n:
+            return [0] * self.problem.task.n_atoms
         rows = np.frombuffer(b"".join(s.to_bytes(size, "little") for s in states), dtype=np.uint8)
         bits = np.unpackbits(rows.reshape(n, size), axis=1, bitorder="little")[:, :self.problem.task.n_atoms]
         # packbits on a transposed view is several times slower than on a contiguous copy
