@@ -1,0 +1,107 @@
+"""The paper's four claims, checked on a `portal bench` results folder with paired episodes.
+
+Episode i of a setting meets the same true world under every algorithm, so each comparison is
+the mean of per-episode differences (steps of A minus steps of B) with its standard error,
+over the episodes both cells have. An episode that hit the step limit counts with the steps it
+took (the limit), which favours the algorithm that failed; the goal-reached rate says how often.
+
+    python bench/claims.py bench/out/paper [--markdown]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+
+
+def load(folder: Path) -> dict[str, dict[int, dict]]:
+    """cell label ("office/N2/low/portal/0.25s") -> episode -> record (first record wins)."""
+    cells: dict[str, dict[int, dict]] = defaultdict(dict)
+    for line in (folder / "results.jsonl").read_text().splitlines():
+        try:
+            r = json.loads(line)
+        except ValueError:
+            continue
+        if "cell" not in r or "steps" not in r:
+            continue
+        label = r["cell"].rsplit("/max", 1)[0]
+        cells[label].setdefault(r["episode"], r)
+    return cells
+
+
+def mean_se(xs: list[float]) -> tuple[float, float]:
+    n = len(xs)
+    m = sum(xs) / n
+    if n < 2:
+        return m, math.nan
+    return m, math.sqrt(sum((x - m) ** 2 for x in xs) / (n - 1) / n)
+
+
+def paired(cells, a: str, b: str) -> tuple[float, float, int] | None:
+    ea, eb = cells.get(a, {}), cells.get(b, {})
+    common = sorted(set(ea) & set(eb))
+    if not common:
+        return None
+    m, se = mean_se([ea[i]["steps"] - eb[i]["steps"] for i in common])
+    return m, se, len(common)
+
+
+def reversals(actions: list[str]) -> int:
+    """Moves straight back where the robot came from: (move a b) then (move b a)."""
+    count = 0
+    for first, second in zip(actions, actions[1:]):
+        f, g = first.strip("()").split(), second.strip("()").split()
+        if f[0] == g[0] == "move" and f[1:] == g[1:][::-1]:
+            count += 1
+    return count
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("folder", type=Path)
+    args = ap.parse_args()
+    cells = load(args.folder)
+    settings = sorted({label.rsplit("/", 2)[0] for label in cells},
+                      key=lambda s: (s.split("/")[0], int(s.split("/")[1][1:]), s.split("/")[2]))
+    print("| setting | cell | episodes | mean steps ± SE | goal reached | move reversals per episode |")
+    print("|---|---|---|---|---|---|")
+    for s in settings:
+        for label in sorted(c for c in cells if c.startswith(s + "/")):
+            recs = list(cells[label].values())
+            m, se = mean_se([r["steps"] for r in recs])
+            goal = sum(1 for r in recs if r["reached_goal"])
+            rev = sum(reversals(r.get("actions", [])) for r in recs) / len(recs)
+            print(f"| {s} | {label[len(s) + 1:]} | {len(recs)} | {m:.1f} ± {se:.1f} | {goal}/{len(recs)} | {rev:.1f} |")
+    print()
+    print("| setting | comparison (A - B, paired) | mean difference ± SE | episodes |")
+    print("|---|---|---|---|")
+    pairs = [("portal/0.25s", "ffreplan/-"), ("portal/1s", "ffreplan/-"), ("portal/0.25s", "pomcp/0.25s"),
+             ("portal/0.25s", "pomcp/1s"), ("portal/1s", "portal/0.25s")]
+    for s in settings:
+        for a, b in pairs:
+            got = paired(cells, f"{s}/{a}", f"{s}/{b}")
+            if got is not None:
+                print(f"| {s} | {a} - {b} | {got[0]:+.1f} ± {got[1]:.1f} | {got[2]} |")
+    budgets = ["0.125s", "0.25s", "0.5s", "1s", "2s"]
+    rows = [(s, [cells.get(f"{s}/portal/{b}") for b in budgets]) for s in settings]
+    rows = [(s, got) for s, got in rows if sum(1 for g in got if g) >= 3]
+    if rows:
+        print()
+        print("| setting | " + " | ".join(f"POrTAL {b}" for b in budgets) + " |")
+        print("|---|" + "---|" * len(budgets))
+        for s, got in rows:
+            cols = []
+            for g in got:
+                if not g:
+                    cols.append("-")
+                    continue
+                m, se = mean_se([r["steps"] for r in g.values()])
+                cols.append(f"{m:.1f} ± {se:.1f} ({len(g)})")
+            print(f"| {s} | " + " | ".join(cols) + " |")
+
+
+if __name__ == "__main__":
+    main()
