@@ -141,13 +141,16 @@ def cmd_run(args) -> int:
     if args.world is not None and not 0 <= args.world < problem.n_worlds:
         raise UsageError(f"portal run: --world {args.world} is out of range 0..{problem.n_worlds - 1}")
     budget = _budget(args)
+    if args.no_shaping and args.algo != "pomcp":
+        raise UsageError("portal run: --no-shaping is a POMCP setting (use it with --algo pomcp)")
 
     def show(rec):
         info = " ".join(f"{k}={v}" for k, v in rec.info.items())
         print(f"{rec.step:3d}  {rec.action:32s} -> {rec.observation:40s} {info}", flush=True)
 
     result = run_episode(problem, args.algo, budget, args.seed, world=args.world, max_steps=args.max_steps,
-                         planner_config=args.planner_config, on_step=None if args.quiet else show)
+                         planner_config=args.planner_config, on_step=None if args.quiet else show,
+                         settings={"shaping": False} if args.no_shaping else None)
     outcome = "reached the goal" if result.reached_goal else "did NOT reach the goal"
     print(f"{args.algo}: {outcome} in {result.steps} steps ({result.seconds:.1f} s); "
           f"world {result.world}: {' '.join(result.world_facts)}")
@@ -395,6 +398,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
     p.add_argument("--json", metavar="PATH", help="write a summary (steps, reached_goal, actions, ...)")
     p.add_argument("--quiet", action="store_true", help="print only the outcome")
+    p.add_argument("--no-shaping", action="store_true", help="POMCP: reward -1 per step only, no [shaping]")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("bounds", help="clairvoyant bound and, where feasible, the exact optimum")

@@ -71,6 +71,7 @@ BAD_FLAGS = [  # (arguments, substrings the one-line error must contain)
     (["run", "--time-per-action", "-1"], ["--time-per-action", "-1"]),
     (["run", "--time-per-action", "nan"], ["--time-per-action", "nan"]),
     (["run", "--iterations", "5", "--time-per-action", "1"], ["--time-per-action", "--iterations"]),
+    (["run", "--scenario", "teaser", "--algo", "portal", "--iterations", "1", "--no-shaping"], ["--no-shaping", "pomcp"]),
     (["run", "--seed", "-3"], ["--seed", "-3"]),
     (["run", "--scenario", "teaser", "--world", "99"], ["--world 99", "0..1"]),
     (["run", "--scenario", "no-such-scenario"], ["no-such-scenario"]),

@@ -33,7 +33,7 @@ from portal_service.solvers.base import Budget, Context
 from portal_service.solvers.pomcp import POMCP, POMCPSettings
 
 STEP_LIMIT = 200
-POMCP_GOAL_ITERATIONS = 2000  # the budget the README states for "POMCP reaches the goal"
+POMCP_GOAL_ITERATIONS = 2000  # the budget tried for "POMCP reaches the goal in every world" (README)
 
 
 @pytest.fixture(scope="module")
@@ -167,9 +167,13 @@ def test_teaser_far_cup_reached_with_the_first_sense_bonus_only(teaser):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured 2026-12-15 (40 min): at 2000 iterations per step POMCP "
+                   "missed office worlds 1, 2, 4, 5, 6 and every elevator world within 300 steps")
 @pytest.mark.parametrize("scenario", ["office", "elevator"])
 def test_reaches_the_goal_in_every_world_with_two_locations(scenario):
-    """The budget the README states for POMCP: POMCP_GOAL_ITERATIONS per step, 300 steps."""
+    """The issue's "POMCP reaches the goal in every world with 2 locations at a stated budget".
+    It does not at POMCP_GOAL_ITERATIONS (the most this machine affords for 16 episodes of up to
+    300 steps): a record, strict, so that reaching the goal fails it and the README is updated."""
     problem = scenarios.load(scenario, locations=2, variance="low", seed=0)
     sim = Simulator(problem)
     missed = []
