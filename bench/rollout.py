@@ -33,6 +33,9 @@ from __future__ import annotations
 import argparse
 import time
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import report
 
@@ -41,7 +44,10 @@ from portal_service.model.belief import WorldFilter
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.solvers.base import Budget, Context
-from portal_service.solvers.portal import ActionNode, ObservationNode, Portal, PortalSettings
+from portal_service.solvers.portal import ObservationNode, Portal, PortalSettings
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))  # the reference lives with its test
+from test_performance_paths import plain_expand  # noqa: E402
 
 
 MIN_SECONDS = 0.3
@@ -65,24 +71,6 @@ def plan_steps(problem, sim: Simulator, seed: int) -> tuple[list[tuple[list[int]
         particles = list(dict.fromkeys(n for n, o in zip(nxt, obs) if o == mine.observation))
         s = mine.state
     return steps, len(belief.counts)
-
-
-def plain_expand(self, h, a, planned):
-    """Portal._expand as it was: step() per particle."""
-    ha = ActionNode(h, a)
-    h.children[a] = ha
-    total = h.belief.total
-    for s_alt, count in h.belief.items():
-        alt = self.sim.step(s_alt, a)
-        child = ha.children.get(alt.observation)
-        if child is None:
-            child = ObservationNode(ha, alt.observation, h.depth + 1, meaningful=alt.observation != planned)
-            ha.children[alt.observation] = child
-        child.belief.add(alt.state, count)
-        ha.value += count * alt.reward / total
-    for child in ha.children.values():
-        self._mark_terminal(child)
-    return ha
 
 
 class PlainPortal(Portal):

@@ -7,8 +7,8 @@
 
 from __future__ import annotations
 
+import json
 import os
-import pickle
 import signal
 import subprocess
 import sys
@@ -99,12 +99,12 @@ def test_a_forked_child_plans_without_touching_its_parents_process(problem):
         pid = os.fork()
         if pid == 0:  # the child: plan with the inherited planner, report, leave at once
             try:
-                os.write(write, pickle.dumps(planner.plan_fast(state).plan))
+                os.write(write, json.dumps(list(planner.plan_fast(state).plan)).encode())
             finally:
                 os._exit(0)
         os.close(write)
         with os.fdopen(read, "rb") as got:
-            child_plan = pickle.loads(got.read())
+            child_plan = tuple(json.loads(got.read()))
         os.waitpid(pid, 0)
         assert child_plan == expected
         assert parents.poll() is None and planner._next[0].proc is parents  # still the parent's, waiting

@@ -60,6 +60,15 @@ def _portal(problem: Problem, seed: int = 0, **settings) -> Portal:
     return Portal(PortalSettings(**settings), ctx, Budget(iterations=1))
 
 
+def _two_worlds_root(portal: Portal, problem: Problem) -> tuple[int, ObservationNode]:
+    """A root holding one particle of each world (cup at t1, cup at t2); returns (s1, root)."""
+    root = ObservationNode(None, None, 0, meaningful=True)
+    root.belief.add(problem.initial_state(0))
+    root.belief.add(problem.initial_state(1))
+    portal.root = root
+    return problem.initial_state(0), root
+
+
 def test_traverse_and_rollout_match_hand_computed_values(tiny):
     portal = _portal(tiny, approx="siblings")
     task = tiny.task
@@ -106,11 +115,7 @@ def test_traverse_and_rollout_match_hand_computed_values(tiny):
 def test_approx_plan_values_the_leaf_where_the_plan_failed_by_a_plan_from_it(tiny):
     portal = _portal(tiny)  # the default, approx="plan"
     assert portal.settings.approx == "plan"
-    s1, s2 = tiny.initial_state(0), tiny.initial_state(1)
-    root = ObservationNode(None, None, 0, meaningful=True)
-    root.belief.add(s1)
-    root.belief.add(s2)
-    portal.root = root
+    s1, root = _two_worlds_root(portal, tiny)
     # Iteration 1, particle s1, as in the test above, but the "nothing" leaf after sense t1 is
     # valued by a plan from its particle (the cup is at t2): move t1 s, move s t2, sense t2,
     # grab = 4 steps, so V(nothing) = -4 at once, not the plan's own -1.
@@ -128,11 +133,7 @@ def test_approx_plan_values_the_leaf_where_the_plan_failed_by_a_plan_from_it(tin
 
 def test_approx_zero_leaves_new_leaves_at_zero(tiny):
     portal = _portal(tiny, approx="zero")
-    s1, s2 = tiny.initial_state(0), tiny.initial_state(1)
-    root = ObservationNode(None, None, 0, meaningful=True)
-    root.belief.add(s1)
-    root.belief.add(s2)
-    portal.root = root
+    s1, root = _two_worlds_root(portal, tiny)
     portal.traverse(s1, root)
     ha1 = root.children[tiny.task.action_index["(move s t1)"]].children[0].children[
         tiny.task.action_index["(sense t1)"]]
