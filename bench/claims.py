@@ -32,6 +32,22 @@ def load(folder: Path) -> dict[str, dict[int, dict]]:
     return cells
 
 
+def load_references(folder: Path) -> dict[str, dict[int, dict]]:
+    """setting -> episode -> reference record (clairvoyant bound, exact optimum), first wins."""
+    out: dict[str, dict[int, dict]] = defaultdict(dict)
+    path = folder / "bounds.jsonl"
+    if not path.exists():
+        return out
+    for line in path.read_text().splitlines():
+        try:
+            r = json.loads(line)
+        except ValueError:
+            continue
+        if "setting" in r and "episode" in r:
+            out[r["setting"]].setdefault(r["episode"], r)
+    return out
+
+
 def mean_se(xs: list[float]) -> tuple[float, float]:
     n = len(xs)
     m = sum(xs) / n
@@ -85,6 +101,26 @@ def main() -> None:
             got = paired(cells, f"{s}/{a}", f"{s}/{b}")
             if got is not None:
                 print(f"| {s} | {a} - {b} | {got[0]:+.1f} ± {got[1]:.1f} | {got[2]} |")
+    refs = load_references(args.folder)
+    if refs:
+        print()
+        print("| setting | optimal plan in the true world (clairvoyant, same worlds) | clairvoyant expectation "
+              "over all worlds | exact optimum: expected steps | exact policy's steps in the true world | solved |")
+        print("|---|---|---|---|---|---|")
+        for s in settings:
+            rs = list(refs.get(s, {}).values())
+            if not rs:
+                continue
+            def col(key, only_solved=False):
+                xs = [r[key] for r in rs if r.get(key) is not None and (not only_solved or r.get("exact_status") == "solved")]
+                if not xs:
+                    return "-"
+                m, se = mean_se(xs)
+                return f"{m:.1f} ± {se:.1f}" if len(xs) > 1 else f"{m:.1f}"
+            solved = sum(1 for r in rs if r.get("exact_status") == "solved")
+            tried = sum(1 for r in rs if r.get("exact_status") not in (None, "not attempted"))
+            print(f"| {s} | {col('world_optimal')} | {col('clairvoyant')} | {col('exact_value', True)} | "
+                  f"{col('exact_policy_steps', True)} | {solved}/{tried} |")
     budgets = ["0.125s", "0.25s", "0.5s", "1s", "2s"]
     rows = [(s, [cells.get(f"{s}/portal/{b}") for b in budgets]) for s in settings]
     rows = [(s, got) for s, got in rows if sum(1 for g in got if g) >= 3]
