@@ -75,6 +75,11 @@ def reversals(actions: list[str]) -> int:
     return count
 
 
+def elevator_rides(actions: list[str]) -> int:
+    """Rides from one floor to the other in the elevator domain (its shaft is the cells e0..e9)."""
+    return sum(1 for a in actions if a in ("(move e8 e9)", "(move e1 e0)"))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("folder", type=Path)
@@ -82,15 +87,38 @@ def main() -> None:
     cells = load(args.folder)
     settings = sorted({label.rsplit("/", 2)[0] for label in cells},
                       key=lambda s: (s.split("/")[0], int(s.split("/")[1][1:]), s.split("/")[2]))
-    print("| setting | cell | episodes | mean steps ± SE | goal reached | move reversals per episode |")
-    print("|---|---|---|---|---|---|")
+    # Wide: a row per setting, a column per algorithm and budget (mean ± SE, goal rate if < 100%).
+    labels = sorted({c.split("/", 3)[3] for c in cells}, key=lambda x: (x.split("/")[0], x))
+    print("| setting | " + " | ".join(labels) + " |")
+    print("|---|" + "---|" * len(labels))
+    for s in settings:
+        row = []
+        for lab in labels:
+            recs = list(cells.get(f"{s}/{lab}", {}).values())
+            if not recs:
+                row.append("-")
+                continue
+            m, se = mean_se([r["steps"] for r in recs])
+            goal = sum(1 for r in recs if r["reached_goal"])
+            text = f"{m:.1f} ± {se:.1f}" if len(recs) > 1 else f"{m:.1f}"
+            if goal < len(recs):
+                text += f" (goal {goal}/{len(recs)})"
+            row.append(text)
+        print(f"| {s} | " + " | ".join(row) + " |")
+    print()
+    print("| setting | cell | episodes | mean steps ± SE | goal reached | move reversals per episode "
+          "| elevator rides per episode |")
+    print("|---|---|---|---|---|---|---|")
     for s in settings:
         for label in sorted(c for c in cells if c.startswith(s + "/")):
             recs = list(cells[label].values())
             m, se = mean_se([r["steps"] for r in recs])
             goal = sum(1 for r in recs if r["reached_goal"])
             rev = sum(reversals(r.get("actions", [])) for r in recs) / len(recs)
-            print(f"| {s} | {label[len(s) + 1:]} | {len(recs)} | {m:.1f} ± {se:.1f} | {goal}/{len(recs)} | {rev:.1f} |")
+            rides = (f"{sum(elevator_rides(r.get('actions', [])) for r in recs) / len(recs):.1f}"
+                     if s.startswith("elevator/") else "-")
+            print(f"| {s} | {label[len(s) + 1:]} | {len(recs)} | {m:.1f} ± {se:.1f} | {goal}/{len(recs)} | {rev:.1f} "
+                  f"| {rides} |")
     print()
     print("| setting | comparison (A - B, paired) | mean difference ± SE | episodes |")
     print("|---|---|---|---|")
