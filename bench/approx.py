@@ -10,18 +10,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 
 from portal_service import scenarios
+from portal_service.evaluation.report import Stat
 from portal_service.runner import run_episode
 from portal_service.solvers.base import Budget
 
 
 def mean_se(xs):
-    m = sum(xs) / len(xs)
-    se = math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1) / len(xs)) if len(xs) > 1 else math.nan
-    return m, se
+    stat = Stat.of(xs)
+    return stat.mean, stat.se
 
 
 def main() -> None:

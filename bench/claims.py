@@ -11,49 +11,33 @@ took (the limit), which favours the algorithm that failed; the goal-reached rate
 from __future__ import annotations
 
 import argparse
-import json
-import math
 from collections import defaultdict
 from pathlib import Path
 
+from portal_service.evaluation import store
+from portal_service.evaluation.report import Stat
+
 
 def load(folder: Path) -> dict[str, dict[int, dict]]:
-    """cell label ("office/N2/low/portal/0.25s") -> episode -> record (first record wins)."""
+    """cell label ("office/N2/low/portal/0.25s") -> episode -> record (the store's first record wins)."""
     cells: dict[str, dict[int, dict]] = defaultdict(dict)
-    for line in (folder / "results.jsonl").read_text().splitlines():
-        try:
-            r = json.loads(line)
-        except ValueError:
-            continue
-        if "cell" not in r or "steps" not in r:
-            continue
-        label = r["cell"].rsplit("/max", 1)[0]
-        cells[label].setdefault(r["episode"], r)
+    for r in store.results_file(folder).values():
+        if "steps" in r:
+            cells[r["cell"].rsplit("/max", 1)[0]][r["episode"]] = r
     return cells
 
 
 def load_references(folder: Path) -> dict[str, dict[int, dict]]:
-    """setting -> episode -> reference record (clairvoyant bound, exact optimum), first wins."""
+    """setting -> episode -> reference record (clairvoyant bound, exact optimum)."""
     out: dict[str, dict[int, dict]] = defaultdict(dict)
-    path = folder / "bounds.jsonl"
-    if not path.exists():
-        return out
-    for line in path.read_text().splitlines():
-        try:
-            r = json.loads(line)
-        except ValueError:
-            continue
-        if "setting" in r and "episode" in r:
-            out[r["setting"]].setdefault(r["episode"], r)
+    for r in store.bounds_file(folder).values():
+        out[r["setting"]][r["episode"]] = r
     return out
 
 
 def mean_se(xs: list[float]) -> tuple[float, float]:
-    n = len(xs)
-    m = sum(xs) / n
-    if n < 2:
-        return m, math.nan
-    return m, math.sqrt(sum((x - m) ** 2 for x in xs) / (n - 1) / n)
+    stat = Stat.of(xs)
+    return stat.mean, stat.se
 
 
 def paired(cells, a: str, b: str) -> tuple[float, float, int] | None:
