@@ -35,7 +35,7 @@ rollouts carry them along. An uncertain entity is one with two or more candidate
 ``sense_reward_repeats = true`` in ``[shaping]`` every sense earns the bonus (the paper's literal
 words; in domains where a cell can be sensed again after any move it turns sense-move loops into
 the best return rollouts see: the teaser's far-desk world was not solved in 200 steps at 2000
-iterations with it, and in 64 without it). With ``shaping=False`` (or no ``[shaping]`` table)
+iterations with it, and in 105 steps with the bonus once per cell, seed 0). With ``shaping=False`` (or no ``[shaping]`` table)
 r = -1.
 
 **Tree reuse.** After the real (a, o) the node h0ao becomes the root with its subtree (the tree
@@ -239,23 +239,31 @@ class POMCP:
     def reward(self, state: int, action: int, nxt: int, observation: int, found: int,
                sensed: int) -> tuple[float, int, int]:
         """Shaped reward of one step and the found-entity and sensed sets after it (module doc)."""
-        r = -1.0
-        if not self._shaped:
-            return r, found, sensed
-        bit = self._sense_bit(action)
-        if self._sense_repeats and bit:
-            r += self._sense_reward
-        elif bit & ~sensed:
-            r += self._sense_reward
-            sensed |= bit
-        gained = nxt & ~state & self._subgoal_mask
-        if gained:
-            r += self._subgoal_reward * gained.bit_count()
-        revealed = self._revealed(observation)
+        r, revealed, sense_bit = self._step_reward(state, action, nxt, observation)
         if revealed & ~found:
             r += self._found_reward * (revealed & ~found).bit_count()
             found |= revealed
+        if sense_bit & ~sensed:
+            r += self._sense_reward
+            sensed |= sense_bit
         return r, found, sensed
+
+    def _step_reward(self, state: int, action: int, nxt: int, observation: int) -> tuple[float, int, int]:
+        """The part of a step's shaped reward that does not depend on the history, with what
+        the history-dependent part needs: (reward, entities revealed, sense bit). The sense bit
+        is nonzero if the action earns the sense bonus when it is the first on its history;
+        with ``sense_reward_repeats`` the bonus is in the reward and the bit is 0."""
+        if not self._shaped:
+            return -1.0, 0, 0
+        r = -1.0
+        sense_bit = self._sense_bit(action)
+        if self._sense_repeats and sense_bit:
+            r += self._sense_reward
+            sense_bit = 0
+        gained = nxt & ~state & self._subgoal_mask
+        if gained:
+            r += self._subgoal_reward * gained.bit_count()
+        return r, self._revealed(observation), sense_bit
 
     def _sense_bit(self, action: int) -> int:
         """The bit of ``action`` in a sensed set if it is a sense action, else 0."""
@@ -278,18 +286,7 @@ class POMCP:
         out = []
         for action in self.sim.applicable_actions(state):
             nxt, observation, _r = self.sim.step(state, action)
-            r = -1.0
-            revealed = 0
-            sense_bit = 0
-            if self._shaped:
-                if self._sense_repeats and self._sense_bit(action):
-                    r += self._sense_reward
-                else:
-                    sense_bit = self._sense_bit(action)
-                gained = nxt & ~state & self._subgoal_mask
-                if gained:
-                    r += self._subgoal_reward * gained.bit_count()
-                revealed = self._revealed(observation)
+            r, revealed, sense_bit = self._step_reward(state, action, nxt, observation)
             out.append((nxt, observation, r, revealed, self.sim.is_goal(nxt), sense_bit))
         entry = tuple(out)
         if len(self._transition_cache) >= _TRANSITION_CACHE_SIZE:
