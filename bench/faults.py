@@ -54,7 +54,7 @@ from portal_service.transport.mcap_reader import Recording
 from portal_service.transport.session import ZenohOptions, close_session, open_session
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))  # the cuttable link lives with the tests
-from link_relay import LinkRelay  # noqa: E402
+from link_relay import LinkRelay, isolated_worker_argv  # noqa: E402
 
 SCENARIO = ["--scenario", "office", "--locations", "2", "--variance", "low", "--seed", "2"]
 PLANNING = ["--time-per-action", "0.2"]
@@ -373,10 +373,8 @@ def link_cut(run: Run) -> tuple[int, dict, float, dict[str, bool]]:
     try:
         run.start("--workers", "1")
         run.wait_for("coordinator")
-        run.extra_procs.append(subprocess.Popen(
-            ["unshare", "--net", sys.executable, "-m", "portal_service.cli", "worker", *SCENARIO, "--robot", run.robot,
-             "--id", "remote", "--mode", "client", "--connect", f"unixsock-stream/{relay.path}"],
-            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True))
+        run.extra_procs.append(subprocess.Popen(isolated_worker_argv(SCENARIO, run.robot, "remote", relay.path),
+                                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True))
 
         def note_the_cut():
             if relay.cut_event.is_set() and run.fault_at is None:

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from link_relay import LinkRelay
+from link_relay import LinkRelay, isolated_worker_argv
 
 from portal_service.service.processes import free_port
 from portal_service.transport import messages as m
@@ -193,10 +193,8 @@ def test_a_worker_on_another_host_loses_its_link_mid_job(tmp_path):
     remote = None
     try:
         wait_for("portal_service.cli coordinator .*--robot rcut")
-        remote = subprocess.Popen(
-            ["unshare", "--net", sys.executable, "-m", "portal_service.cli", "worker", *SCENARIO, "--robot", "rcut",
-             "--id", "remote", "--mode", "client", "--connect", f"unixsock-stream/{relay.path}"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        remote = subprocess.Popen(isolated_worker_argv(SCENARIO, "rcut", "remote", relay.path),
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         out, err = proc.communicate(timeout=300)
     finally:
         relay.close()
