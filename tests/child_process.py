@@ -1,10 +1,11 @@
-"""A Python child process for tests that need a second real process (a Zenoh peer, a recorder):
-it runs a code string, and its stdout lines can be awaited with a timeout."""
+"""A Python child process for tests that need a second real process (a Zenoh peer, a router, a
+recorder): its stdout lines can be awaited with a timeout."""
 
 from __future__ import annotations
 
 import os
 import queue
+import re
 import subprocess
 import sys
 import textwrap
@@ -13,41 +14,69 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
 class Child:
-    """A Python child process running ``code``; its stdout lines are readable with a timeout."""
+    """``python ARGV...`` in the repository; stdout lines are readable with a timeout."""
 
-    def __init__(self, code: str, *args: str) -> None:
-        env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen(
-            [sys.executable, "-c", textwrap.dedent(code), *args], cwd=REPO, env=env,
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    expect_timeout = 10.0  # default for expect()
+
+    def __init__(self, argv: list[str], **env: str) -> None:
+        env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1", **env)
+        self.proc = subprocess.Popen([sys.executable, *argv], cwd=REPO, env=env, text=True,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         self.lines: queue.Queue[str] = queue.Queue()
+        self.stdout: list[str] = []  # every stdout line, ANSI colours removed
         self.stderr: list[str] = []
-        threading.Thread(target=self._pump, args=(self.proc.stdout, self.lines.put), daemon=True).start()
-        threading.Thread(target=self._pump, args=(self.proc.stderr, self.stderr.append), daemon=True).start()
+        self._readers = [threading.Thread(target=self._pump, args=(stream, sink), daemon=True)
+                         for stream, sink in ((self.proc.stdout, self._stdout_line),
+                                              (self.proc.stderr, self.stderr.append))]
+        for reader in self._readers:
+            reader.start()
+
+    @classmethod
+    def python(cls, code: str, *args: str) -> "Child":
+        """The child running a code string (``python -c CODE ARGS...``)."""
+        return cls(["-c", textwrap.dedent(code), *args])
+
+    def _stdout_line(self, line: str) -> None:
+        self.stdout.append(ANSI.sub("", line))
+        self.lines.put(line)
 
     @staticmethod
     def _pump(stream, sink) -> None:
         for line in stream:
             sink(line.rstrip("\n"))
 
-    def expect(self, prefix: str, timeout: float = 10.0) -> str:
-        deadline = time.monotonic() + timeout
-        while True:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                raise AssertionError(f"no {prefix!r} line from child within {timeout} s; "
-                                     f"rc={self.proc.poll()} stderr={self.stderr[-20:]}")
+    def expect(self, prefix: str, timeout: float | None = None) -> str:
+        """The next stdout line starting with ``prefix``; fails after the timeout, or as soon as
+        the child's stdout has closed with no such line left."""
+        limit = self.expect_timeout if timeout is None else timeout
+        deadline = time.monotonic() + limit
+        while time.monotonic() < deadline:
             try:
-                line = self.lines.get(timeout=min(remaining, 0.2))
+                line = self.lines.get(timeout=0.1)
             except queue.Empty:
+                if not self._readers[0].is_alive() and self.lines.empty():
+                    break  # its stdout is closed and every line of it has been read
                 continue
             if line.startswith(prefix):
                 return line
+        raise AssertionError(f"no {prefix!r} line from child within {limit} s; rc={self.proc.poll()} "
+                             f"stderr={self.stderr[-20:]}")
 
     def kill(self) -> None:
         if self.proc.poll() is None:
             self.proc.kill()
         self.proc.wait(timeout=10)
+
+    def stop(self) -> int:
+        """SIGTERM (SIGKILL after 10 s); the exit code."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+        return self.proc.wait(timeout=10)

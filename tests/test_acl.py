@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import json
 import os
-import queue
-import re
 import socket
 import stat
 import subprocess
@@ -28,6 +26,7 @@ import threading
 import time
 from pathlib import Path
 
+import child_process
 import pytest
 import zenoh
 
@@ -40,7 +39,6 @@ ROBOT = "r1"
 USERS = {"coordinator": "coordinator", "robot": "robot", "worker": "worker",
          "worker-w2": "worker:w2", "recorder": "recorder"}
 GUEST = "guest"  # in the dictionary, so it can connect, but without a role
-ANSI = re.compile(r"\x1b\[[0-9;]*m")
 # The router logs each ACL decision at TRACE level (zenoh writes its log to stdout).
 ACL_TRACE = {"RUST_LOG": "zenoh::net::routing::interceptor::access_control=trace"}
 
@@ -80,50 +78,8 @@ class Inbox:
         return payload in self.payloads()
 
 
-class Child:
-    """A Python child process; its stdout lines are readable with a timeout."""
-
-    def __init__(self, argv: list[str], **env: str) -> None:
-        env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1", **env)
-        self.proc = subprocess.Popen([sys.executable, *argv], cwd=REPO, env=env, text=True,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-        self.lines: queue.Queue[str] = queue.Queue()
-        self.stdout: list[str] = []  # every stdout line, ANSI colours removed
-        self.stderr: list[str] = []
-        for stream, sink in ((self.proc.stdout, self._stdout_line), (self.proc.stderr, self.stderr.append)):
-            threading.Thread(target=self._pump, args=(stream, sink), daemon=True).start()
-
-    def _stdout_line(self, line: str) -> None:
-        self.stdout.append(ANSI.sub("", line))
-        self.lines.put(line)
-
-    @staticmethod
-    def _pump(stream, sink) -> None:
-        for line in stream:
-            sink(line.rstrip("\n"))
-
-    def expect(self, prefix: str, timeout: float = 15.0) -> str:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            try:
-                line = self.lines.get(timeout=0.1)
-            except queue.Empty:
-                if self.proc.poll() is not None and self.lines.empty():
-                    break
-                continue
-            if line.startswith(prefix):
-                return line
-        raise AssertionError(f"no {prefix!r} line from child; rc={self.proc.poll()} "
-                             f"stderr={self.stderr[-20:]}")
-
-    def stop(self) -> int:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-        return self.proc.wait(timeout=10)
+class Child(child_process.Child):
+    expect_timeout = 15.0  # a router with access-control tracing on starts slower
 
 
 # ------------------------------------------------------------ the deployment

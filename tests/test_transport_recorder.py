@@ -40,7 +40,7 @@ def children():
     started: list[Child] = []
 
     def start(code: str, *args: str) -> Child:
-        started.append(Child(code, *args))
+        started.append(Child.python(code, *args))
         return started[-1]
 
     yield start

@@ -30,7 +30,7 @@ def children():
     started: list[Child] = []
 
     def start(code: str, *args: str) -> Child:
-        child = Child(code, *args)
+        child = Child.python(code, *args)
         started.append(child)
         return child
 
