@@ -263,7 +263,7 @@ def _is_child_of(pid: int, parent: int) -> bool:
 
 
 def test_planners_grid_is_the_issue_table():
-    """office and elevator x N in {2, 4} x low/high; POrTAL and POMCP at budgets 1:4."""
+    """office and elevator x N in {2, 4} x low/high; POrTAL, POMCP and hindsight at 1:4."""
     from portal_service.evaluation.grid import planners_grid
 
     grid = planners_grid(("portal", "pomcp", "ffreplan", "hindsight"), {})
@@ -271,6 +271,21 @@ def test_planners_grid_is_the_issue_table():
     assert settings == {(d, n, v) for d in ("office", "elevator") for n in (2, 4) for v in ("low", "high")}
     budgets = {}
     for c in grid.cells:
-        budgets.setdefault(c.algo, set()).add(c.budget_iterations)
-    assert budgets["portal"] == {10, 40} and budgets["pomcp"] == {250, 1000}
-    assert len(grid.cells) == 8 * (1 + 2 + 1 + 2)
+        budgets.setdefault(c.algo, set()).add(c.budget_label)
+    assert budgets["portal"] == {"25it", "100it"} and budgets["pomcp"] == {"250it", "1000it"}
+    assert budgets["hindsight"] == {"samples=4", "samples=16"} and budgets["ffreplan"] == {"-"}
+    assert len(grid.cells) == 8 * (1 + 2 + 2 + 2)
+    assert len({c.key for c in grid.cells}) == len(grid.cells)
+
+
+def test_a_cells_settings_reach_its_solver_and_its_record():
+    """Hindsight's two planners-grid cells differ by ``samples``: the solver must get it."""
+    from portal_service.evaluation.episodes import run_cell_episode
+    from portal_service.evaluation.grid import Cell
+
+    cell = Cell("teaser", 2, "fixed", "hindsight", settings=(("samples", 3),), max_steps=60)
+    record = run_cell_episode(cell, 0, "test")
+    assert record["cell"] == "teaser/N2/fixed/hindsight/samples=3/max60"
+    assert record["settings"] == {"samples": 3}
+    assert record["first_action"]["samples"] == 3
+    assert record["info_totals"]["samples"] == 3 * record["steps"]

@@ -43,7 +43,8 @@ def run_cell_episode(cell: Cell, episode: int, grid: str) -> dict:
     seed = episode
     problem = scenarios.load(cell.domain, cell.locations, cell.variance, seed)
     world = draw_world(problem, seed)
-    result = run_episode(problem, cell.algo, cell.budget(), seed, world=world, max_steps=cell.max_steps)
+    result = run_episode(problem, cell.algo, cell.budget(), seed, world=world, max_steps=cell.max_steps,
+                         settings=dict(cell.settings) or None)
     totals: dict[str, float] = {}
     for rec in result.trace:
         for k, v in rec.info.items():
@@ -66,6 +67,7 @@ def run_cell_episode(cell: Cell, episode: int, grid: str) -> dict:
         "paper_seconds": cell.paper_seconds,
         "first_action_factor": cell.budget().first_action_factor,
         "max_steps": cell.max_steps,
+        "settings": dict(cell.settings),
         "episode": episode,
         "seed": seed,
         "scenario": problem.files.label,

@@ -72,6 +72,9 @@ PAPER_TIME_VARIANCE = "high"
 DEFAULT_BUDGET_SCALE = 1.0 / 16.0
 PAPER_EPISODES = 10
 SMOKE_EPISODES = 2
+PLANNERS_PORTAL_ITERATIONS = (25, 100)  # the planners grid's budgets (see planners_grid)
+PLANNERS_POMCP_ITERATIONS = (250, 1000)
+PLANNERS_HINDSIGHT_SAMPLES = (4, 16)
 SMOKE_MAX_STEPS = 100
 
 # Reference values, per scenario variant (domain, N, variance, seed):
@@ -131,6 +134,9 @@ class Cell:
     budget_iterations: int | None = None
     paper_seconds: float | None = None
     max_steps: int = DEFAULT_MAX_STEPS
+    settings: tuple[tuple[str, int | float | str | bool], ...] = ()
+    """Solver settings other than the defaults, as (name, value) pairs: how a cell varies the work
+    of a solver that is not anytime (hindsight's ``samples``)."""
 
     def __post_init__(self):
         if self.budget_seconds is not None and self.budget_iterations is not None:
@@ -142,11 +148,19 @@ class Cell:
 
     @property
     def budget_label(self) -> str:
+        """The budget and any settings (``0.25s``, ``40it``, ``samples=4``; ``-``: none)."""
+        parts = []
         if self.budget_seconds is not None:
-            return f"{_fmt(self.budget_seconds)}s"
-        if self.budget_iterations is not None:
-            return f"{self.budget_iterations}it"
-        return "-"
+            parts.append(f"{_fmt(self.budget_seconds)}s")
+        elif self.budget_iterations is not None:
+            parts.append(f"{self.budget_iterations}it")
+        parts += [f"{k}={v}" for k, v in self.settings]
+        return ",".join(parts) or "-"
+
+    @property
+    def effort(self) -> float:
+        """What orders a solver's cells from least to most work: the budget, else ``samples``."""
+        return float(self.budget_seconds or self.budget_iterations or dict(self.settings).get("samples", 0))
 
     @property
     def key(self) -> str:
@@ -162,6 +176,8 @@ class Cell:
             return f"{name} {_fmt(self.budget_seconds)} s{paper}"
         if self.budget_iterations is not None:
             return f"{name} {self.budget_iterations} it"
+        if self.settings:
+            return f"{name} {' '.join(f'{k}={v}' for k, v in self.settings)}"
         return name
 
     def budget(self) -> Budget:
@@ -258,11 +274,15 @@ def smoke_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, str
 def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, str] | None = None) -> Grid:
     """The planners issue's table: office and elevator, N in {2, 4}, low and high variance.
 
-    Iteration budgets in the ratio 1:4 stand for the paper's 4 s and 16 s: POrTAL 10 and 40
-    (its iterations are mostly plan-cache hits, so a Fast Downward search is the unit of cost),
-    POMCP 250 and 1000 (its iterations are cheap simulations). Iterations make the table
-    reproducible to the action on any machine. Cheap cells first, so a cut-short run still fills
-    most of the table.
+    Iteration budgets in the ratio 1:4 stand for the paper's 4 s and 16 s, so the table is
+    reproducible to the action on any machine and is not bent by the load of a shared machine.
+    They are chosen to be about equal time per action for POrTAL and POMCP at the large budget:
+    POrTAL 25 and 100 iterations (~0.06 and ~0.25 s per action at the 411 iterations/s that
+    ``bench/search.py`` measured on office N = 4; most of its iterations are plan-cache hits),
+    POMCP 250 and 1000 (~0.06 and ~0.25 s at its ~4,000 iterations/s): the paper's budgets at
+    about 1/64. Hindsight is not anytime (its budget is not consulted); its work per decision is
+    its number of sampled determinizations, so its two cells are ``samples`` 4 and 16 (1:4).
+    Cheap cells first, so a cut-short run still fills most of the table.
     """
     if algorithms is None:
         algorithms, skipped = available_algorithms()
@@ -271,12 +291,13 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
     for d, n, v in settings:
         comparison.append(Cell(d, n, v, "ffreplan"))
     for d, n, v in settings:
-        comparison += [Cell(d, n, v, "portal", budget_iterations=b) for b in (10, 40)]
+        comparison += [Cell(d, n, v, "portal", budget_iterations=b) for b in PLANNERS_PORTAL_ITERATIONS]
     if "hindsight" in algorithms:
-        comparison += [Cell(d, n, v, "hindsight", budget_iterations=1) for d, n, v in settings]
+        for d, n, v in settings:
+            comparison += [Cell(d, n, v, "hindsight", settings=(("samples", k),)) for k in PLANNERS_HINDSIGHT_SAMPLES]
     if "pomcp" in algorithms:
         for d, n, v in settings:
-            comparison += [Cell(d, n, v, "pomcp", budget_iterations=b) for b in (250, 1000)]
+            comparison += [Cell(d, n, v, "pomcp", budget_iterations=b) for b in PLANNERS_POMCP_ITERATIONS]
     return Grid("planners", tuple(comparison), (), PAPER_EPISODES, None, PAPER_EXACT_TIME_LIMIT,
                 dict(skipped or {}))
 

@@ -138,12 +138,12 @@ def _pyplot():
 
 
 def _line_key(cell: Cell) -> tuple:
-    return (cell.algo, cell.budget_seconds, cell.budget_iterations, cell.paper_seconds)
+    return (cell.algo, cell.budget_seconds, cell.budget_iterations, cell.paper_seconds, cell.settings)
 
 
 def _style(cell: Cell, budgets: list) -> dict:
     light, dark = _COLOURS.get(cell.algo, ("#777777", "#333333"))
-    big = len(budgets) > 1 and (cell.budget_seconds or cell.budget_iterations or 0) == max(budgets)
+    big = len(budgets) > 1 and cell.effort == max(budgets)
     return {"color": dark if big else light, "marker": "s" if big else "o", "linewidth": 1.8 if big else 1.4}
 
 
@@ -172,8 +172,7 @@ def plot_algorithm_comparison(grid: Grid, cells: dict[str, CellResult], refs: di
                 lines.setdefault(_line_key(c), []).append(c)
             for group in lines.values():
                 group.sort(key=lambda c: c.locations)
-                budgets = sorted({(c.budget_seconds or c.budget_iterations or 0) for c in panel
-                                  if c.algo == group[0].algo})
+                budgets = sorted({c.effort for c in panel if c.algo == group[0].algo})
                 xs = [c.locations for c in group]
                 stats = [cells[c.key].steps for c in group]
                 ys = [s.mean for s in stats]
@@ -272,6 +271,8 @@ def _budget_text(cell: Cell) -> str:
         return f"{cell.budget_seconds:g} s"
     if cell.budget_iterations is not None:
         return f"{cell.budget_iterations} it"
+    if cell.settings:
+        return " ".join(f"{k}={v}" for k, v in cell.settings)
     return "-"
 
 
