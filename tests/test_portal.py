@@ -131,6 +131,62 @@ def test_approx_plan_values_the_leaf_where_the_plan_failed_by_a_plan_from_it(tin
     assert portal.stats["approx_plans"] == 1
 
 
+class _JobQueue:
+    """A planner that answers jobs only when collected (the worker pool's interface, minus the
+    network), so the test decides when each plan comes back. The plans are Fast Downward's."""
+
+    def __init__(self, problem: Problem):
+        self.fd = FastDownward(problem)
+        self.pending: list[int] = []
+        self.done: dict[int, object] = {}
+        self.stats: dict[str, int] = {}
+
+    def cached(self, state):
+        return self.done.get(state)
+
+    def submit(self, state):
+        self.pending.append(state)
+
+    def in_flight(self):
+        return len(self.pending)
+
+    def capacity(self):
+        return 2
+
+    def collect(self, timeout=0.0):
+        out = [(s, self.fd.plan(s)) for s in self.pending]
+        self.pending = []
+        self.done.update(out)
+        return out
+
+
+def test_approx_plan_with_a_pool_revalues_the_leaf_when_its_plan_returns(tiny):
+    """Pipelined (a pool, a time budget): the leaf holds the siblings' mean until its plan is
+    back, then gets the same value the synchronous search gives it at once."""
+    queue = _JobQueue(tiny)
+    ctx = Context(tiny, Simulator(tiny), queue, np.random.default_rng(0))
+    portal = Portal(PortalSettings(), ctx, Budget(seconds=1.0))
+    assert portal._pipelined()
+    s1, root = _two_worlds_root(portal, tiny)
+    portal.traverse(s1, root)
+    assert queue.pending == [s1] and not root.children  # the root's plan is out
+
+    portal._collect(queue.collect())  # the plan is rolled out; the failed-sense leaf's job goes out
+    ha0 = root.children[tiny.task.action_index["(move s t1)"]]
+    ha1 = ha0.children[0].children[tiny.task.action_index["(sense t1)"]]
+    empty = ha1.children[0]
+    assert queue.pending == [max(empty.belief.items(), key=lambda item: item[1])[0]]
+    # Meanwhile Approx is the siblings' mean (-1): V(sense) = -2, V(move) = -3, as with "siblings".
+    assert empty.value == pytest.approx(-1.0) and ha1.value == pytest.approx(-2.0)
+    assert root.value == pytest.approx(-3.0) and portal.stats["approx_plans"] == 0
+
+    portal._collect(queue.collect())  # the leaf's plan: 4 steps from t1 to the cup at t2
+    assert empty.value == pytest.approx(-4.0) and not empty.valued and not empty.children
+    assert ha1.value == pytest.approx(-3.5)
+    assert ha0.value == pytest.approx(-4.5) and root.value == pytest.approx(-4.5)
+    assert portal.stats["approx_plans"] == 1 and queue.pending == []
+
+
 def test_approx_zero_leaves_new_leaves_at_zero(tiny):
     portal = _portal(tiny, approx="zero")
     s1, root = _two_worlds_root(portal, tiny)

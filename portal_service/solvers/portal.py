@@ -27,8 +27,9 @@ Where the paper leaves a choice open, the choice is a setting (see :class:`Porta
   ``"plan"`` (the default) values each new leaf off the plan's branch by a determinized plan from its most
   frequent particle (-cost, discounted; ``dead_end_value`` if there is none), without inserting
   that plan: the siblings' mean is the value of worlds where the plan's observation came true,
-  while the leaf is the world where it did not. (With a pool under a time budget only plans
-  already in the cache are used; the rest fall back to the siblings' mean.) Measured with
+  while the leaf is the world where it did not. (With a pool under a time budget a plan not yet
+  cached is sent to the pool like any other job; the leaf holds the siblings' mean until it
+  comes back, and then gets the plan's value, carried up to the root.) Measured with
   ``python bench/approx.py`` (5 paired episodes, 200 iterations per action): "plan" took
   2.2, 6.8, 2.0 and 11.0 fewer steps than "siblings" on office N=8 low, elevator N=4 low,
   office N=4 high and elevator N=4 high, in about the same time; "siblings" made a sense
@@ -132,6 +133,7 @@ class Portal:
         self.steps_taken = 0
         self.stats = {"planner_calls": 0, "plans_inserted": 0, "dead_ends": 0, "refills": 0, "approx_plans": 0}
         self._waiting: dict[int, list[ObservationNode]] = {}  # state -> nodes awaiting its plan
+        self._approx_waiting: dict[int, list[ObservationNode]] = {}  # state -> leaves awaiting its plan's cost
         self.root = self._new_root()
 
     # ---- tree bookkeeping ------------------------------------------------------------------
@@ -256,6 +258,18 @@ class Portal:
                     old = node.value
                     self._apply_plan(state, node, result)
                     self._propagate(node, old)
+            # After the rollouts: a leaf that has meanwhile grown children has a value of its own.
+            for node in self._approx_waiting.pop(state, []):
+                value = self._plan_value(result)
+                if value is not None and not node.valued and not node.children and self._in_tree(node):
+                    old, node.value = node.value, value
+                    self.stats["approx_plans"] += 1
+                    self._propagate(node, old)
+
+    def _submit(self, state: int) -> None:
+        """Send a job for ``state`` unless one is out already (for a rollout or an Approx)."""
+        if state not in self._waiting and state not in self._approx_waiting:
+            self.ctx.planner.submit(state)
 
     def _in_tree(self, node: ObservationNode) -> bool:
         while node.parent is not None:
@@ -315,8 +329,7 @@ class Portal:
         if self._pipelined():
             result = planner.cached(s)
             if result is None:
-                if s not in self._waiting:
-                    planner.submit(s)
+                self._submit(s)
                 self._waiting.setdefault(s, []).append(h)
                 return
         else:
@@ -394,7 +407,9 @@ class Portal:
 
     def _approx_plans(self, h: ObservationNode, ha: ActionNode, planned: int) -> set[int]:
         """approx="plan": value each new leaf off the plan's branch by a plan from its most
-        frequent particle (ties: the first added, so runs repeat); returns their observations."""
+        frequent particle (ties: the first added, so runs repeat); returns their observations.
+        Pipelined, a plan not in the cache is submitted and the leaf is left to the siblings'
+        mean until it returns (see ``_collect``)."""
         planner = self.ctx.planner
         done: set[int] = set()
         for observation, child in ha.children.items():
@@ -404,21 +419,29 @@ class Portal:
             if self._pipelined():
                 result = planner.cached(s)
                 if result is None:
+                    self._submit(s)
+                    self._approx_waiting.setdefault(s, []).append(child)
                     continue
             else:
                 result = planner.plan(s)
-                self.stats["approx_plans"] += 1
-            if result.status is PlanStatus.PLAN:
-                g = self.settings.gamma
-                value = -float(len(result.plan)) if g == 1.0 else -(1 - g ** len(result.plan)) / (1 - g)
-            elif result.status is PlanStatus.UNSOLVABLE:
-                value = self.settings.dead_end_value
-            else:
+            value = self._plan_value(result)
+            if value is None:
                 continue
+            self.stats["approx_plans"] += 1
             ha.value += self._share(h, child) * (value - child.value)
             child.value = value
             done.add(observation)
         return done
+
+    def _plan_value(self, result) -> float | None:
+        """The return of following a plan: -cost (discounted), ``dead_end_value`` if there is
+        none, None if the search said nothing (timeout, error)."""
+        if result.status is PlanStatus.PLAN:
+            g = self.settings.gamma
+            return -float(len(result.plan)) if g == 1.0 else -(1 - g ** len(result.plan)) / (1 - g)
+        if result.status is PlanStatus.UNSOLVABLE:
+            return self.settings.dead_end_value
+        return None
 
     # ---- the real step ---------------------------------------------------------------------
 
