@@ -143,6 +143,9 @@ def cmd_run(args) -> int:
     budget = _budget(args)
     if args.no_shaping and args.algo != "pomcp":
         raise UsageError("portal run: --no-shaping is a POMCP setting (use it with --algo pomcp)")
+    settings = _settings(args, "run")
+    if args.no_shaping:
+        settings["shaping"] = False
 
     def show(rec):
         info = " ".join(f"{k}={v}" for k, v in rec.info.items())
@@ -150,17 +153,28 @@ def cmd_run(args) -> int:
 
     result = run_episode(problem, args.algo, budget, args.seed, world=args.world, max_steps=args.max_steps,
                          planner_config=args.planner_config, on_step=None if args.quiet else show,
-                         settings={"shaping": False} if args.no_shaping else None)
+                         settings=settings)
     outcome = "reached the goal" if result.reached_goal else "did NOT reach the goal"
     print(f"{args.algo}: {outcome} in {result.steps} steps ({result.seconds:.1f} s); "
           f"world {result.world}: {' '.join(result.world_facts)}")
     if args.json:
         summary = result.summary()
         summary.update({"scenario": problem.files.label, "budget": {"seconds": budget.seconds,
-                                                                   "iterations": budget.iterations}})
+                                                                   "iterations": budget.iterations},
+                        "settings": settings})
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(summary, indent=2))
     return EXIT_OK if result.reached_goal else EXIT_FAILED
+
+
+def _settings(args, command: str) -> dict:
+    """The solver settings of ``--setting NAME=VALUE`` (repeatable), checked against --algo's."""
+    from portal_service.runner import parse_settings
+
+    try:
+        return parse_settings(args.algo, args.setting or [])
+    except ValueError as exc:
+        raise UsageError(f"portal {command}: --setting: {exc}") from None
 
 
 def cmd_bounds(args) -> int:
@@ -222,7 +236,8 @@ def cmd_coordinator(args) -> int:
     spec = {"problem": args.problem, "locations": args.locations, "variance": args.variance}
     coordinator = Coordinator(problem, args.robot, _zenoh(args), args.algo, _budget(args), args.seed, spec,
                               planner_config=args.planner_config, max_steps=args.max_steps,
-                              job_timeout=args.job_timeout, action_timeout=args.action_timeout)
+                              job_timeout=args.job_timeout, action_timeout=args.action_timeout,
+                              settings=_settings(args, "coordinator"))
     stop = stop_on_signals()
     announce("coordinator")
     try:
@@ -242,9 +257,12 @@ def cmd_coordinator(args) -> int:
 def cmd_up(args) -> int:
     from portal_service.service.processes import up
 
+    _settings(args, "up")  # refused here, before any process starts
     coordinator_args = ["--algo", args.algo, "--planner-config", args.planner_config,
                         "--max-steps", str(args.max_steps), "--job-timeout", str(args.job_timeout),
                         "--action-timeout", str(args.action_timeout)]
+    for text in args.setting or []:
+        coordinator_args += ["--setting", text]
     if args.iterations is not None:
         coordinator_args += ["--iterations", str(args.iterations)]
     else:
@@ -399,6 +417,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write a summary (steps, reached_goal, actions, ...)")
     p.add_argument("--quiet", action="store_true", help="print only the outcome")
     p.add_argument("--no-shaping", action="store_true", help="POMCP: reward -1 per step only, no [shaping]")
+    p.add_argument("--setting", action="append", metavar="NAME=VALUE",
+                   help="a solver setting, e.g. choose=value (repeatable; see README, Solver settings)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("bounds", help="clairvoyant bound and, where feasible, the exact optimum")
@@ -422,6 +442,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--action-timeout", type=_positive_float, default=30.0,
                        help="re-send an action (same seq) the robot has not answered within this many seconds")
         p.add_argument("--json", metavar="PATH", help="write the episode's summary")
+        p.add_argument("--setting", action="append", metavar="NAME=VALUE",
+                       help="a solver setting, e.g. choose=value (repeatable; see README, Solver settings)")
 
     p = sub.add_parser("up", help="coordinator, workers, robot and recorder as processes; one episode")
     coordinator_flags(p)

@@ -8,9 +8,11 @@ algorithm: every algorithm meets the same worlds (common random numbers).
 
 from __future__ import annotations
 
+import dataclasses
+import importlib
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -35,22 +37,63 @@ def draw_world(problem: Problem, seed: int) -> int:
     return problem.sample_world(world_rng(seed))
 
 
+_SOLVERS = {  # algorithm -> (module, solver class, settings class)
+    "portal": ("portal_service.solvers.portal", "Portal", "PortalSettings"),
+    "ffreplan": ("portal_service.solvers.ffreplan", "FFReplan", "FFReplanSettings"),
+    "pomcp": ("portal_service.solvers.pomcp", "POMCP", "POMCPSettings"),
+    "hindsight": ("portal_service.solvers.hindsight", "Hindsight", "HindsightSettings"),
+}
+
+
+def _solver_classes(algo: str):
+    if algo not in _SOLVERS:
+        raise ValueError(f"unknown algorithm {algo!r} (choose from {', '.join(ALGORITHMS)})")
+    module, solver, settings = _SOLVERS[algo]
+    mod = importlib.import_module(module)
+    return getattr(mod, solver), getattr(mod, settings)
+
+
 def make_solver(algo: str, ctx: Context, budget: Budget, settings: dict | None = None):
     """Build a solver by name with its default settings, overridden by ``settings``."""
-    settings = settings or {}
-    if algo == "portal":
-        from portal_service.solvers.portal import Portal, PortalSettings
-        return Portal(PortalSettings(**settings), ctx, budget)
-    if algo == "ffreplan":
-        from portal_service.solvers.ffreplan import FFReplan, FFReplanSettings
-        return FFReplan(FFReplanSettings(**settings), ctx, budget)
-    if algo == "pomcp":
-        from portal_service.solvers.pomcp import POMCP, POMCPSettings
-        return POMCP(POMCPSettings(**settings), ctx, budget)
-    if algo == "hindsight":
-        from portal_service.solvers.hindsight import Hindsight, HindsightSettings
-        return Hindsight(HindsightSettings(**settings), ctx, budget)
-    raise ValueError(f"unknown algorithm {algo!r} (choose from {', '.join(ALGORITHMS)})")
+    solver, settings_class = _solver_classes(algo)
+    return solver(settings_class(**(settings or {})), ctx, budget)
+
+
+def parse_settings(algo: str, texts: Sequence[str]) -> dict:
+    """``NAME=VALUE`` texts (the command line's ``--setting``) as typed settings of ``algo``'s
+    solver, checked by building them; ValueError says which one is wrong and why."""
+    _solver, settings_class = _solver_classes(algo)
+    defaults = {f.name: f.default for f in dataclasses.fields(settings_class)}
+    out: dict = {}
+    for text in texts:
+        name, eq, value = text.partition("=")
+        name = name.strip()
+        if not eq or not name:
+            raise ValueError(f"setting {text!r} is not NAME=VALUE")
+        if name not in defaults:
+            known = ", ".join(defaults) or "none"
+            raise ValueError(f"{algo} has no setting {name!r} (its settings: {known})")
+        kind = type(defaults[name])
+        value = value.strip()
+        try:
+            if kind is bool:
+                if value.lower() not in ("true", "false"):
+                    raise ValueError
+                out[name] = value.lower() == "true"
+            else:
+                out[name] = kind(value)
+        except ValueError:
+            raise ValueError(f"setting {name}={value!r}: not {'an' if kind is int else 'a'} {kind.__name__}") from None
+    try:
+        settings_class(**out)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{algo} settings {', '.join(texts)}: {exc}") from None
+    return out
+
+
+def settings_texts(settings: dict) -> list[str]:
+    """The inverse of :func:`parse_settings` (for a recording's episode_start event)."""
+    return [f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in settings.items()]
 
 
 @dataclass

@@ -187,6 +187,26 @@ def test_approx_plan_with_a_pool_revalues_the_leaf_when_its_plan_returns(tiny):
     assert portal.stats["approx_plans"] == 1 and queue.pending == []
 
 
+def test_choose_takes_the_best_value_or_the_most_visited_action(tiny):
+    from portal_service.solvers.portal import ActionNode
+
+    def root_with(portal):
+        root = ObservationNode(None, None, 0, meaningful=True)
+        for action, (n, value) in {0: (3, -10.0), 1: (9, -12.0), 2: (9, -11.0), 3: (0, -5.0)}.items():
+            root.children[action] = ActionNode(root, action)
+            root.children[action].n, root.children[action].value = n, value
+        portal.root = root
+
+    by_value, by_visits = _portal(tiny, choose="value"), _portal(tiny)
+    assert by_visits.settings.choose == "visits"  # the default
+    root_with(by_value)
+    root_with(by_visits)
+    assert by_value._choose() == 3  # never tried by UCT, valued only by a plan: the paper picks it
+    assert by_visits._choose() == 2  # 9 visits, and -11 beats the other 9-visit action's -12
+    with pytest.raises(ValueError, match="choose"):
+        PortalSettings(choose="first")
+
+
 def test_approx_zero_leaves_new_leaves_at_zero(tiny):
     portal = _portal(tiny, approx="zero")
     s1, root = _two_worlds_root(portal, tiny)
@@ -237,3 +257,23 @@ def test_reaches_the_goal_in_every_world_with_two_locations(name, algo, budget):
     for world, _p, _s in problem.iter_worlds():
         result = run_episode(problem, algo, budget, seed=world, world=world)
         assert result.reached_goal, (name, algo, world, result.actions)
+
+
+def test_command_line_settings_are_typed_and_checked_by_the_solvers_settings():
+    from portal_service.runner import parse_settings, settings_texts
+
+    got = parse_settings("portal", ["choose=value", "c=5", "particles=10", "approx=siblings"])
+    assert got == {"choose": "value", "c": 5.0, "particles": 10, "approx": "siblings"}
+    assert isinstance(got["c"], float) and isinstance(got["particles"], int)
+    assert parse_settings("pomcp", ["shaping=FALSE"]) == {"shaping": False}
+    assert parse_settings("portal", settings_texts(got)) == got
+    assert parse_settings("pomcp", settings_texts({"shaping": False})) == {"shaping": False}
+    for algo, texts, words in [("portal", ["choose=first"], ["choose must be"]),
+                               ("portal", ["nope=1"], ["no setting 'nope'", "choose"]),
+                               ("portal", ["particles=1.5"], ["not an int"]),
+                               ("pomcp", ["shaping=yes"], ["not a bool"]),
+                               ("portal", ["c"], ["NAME=VALUE"]),
+                               ("ffreplan", ["c=1"], ["its settings: none"])]:
+        with pytest.raises(ValueError) as err:
+            parse_settings(algo, texts)
+        assert all(w in str(err.value) for w in words), str(err.value)

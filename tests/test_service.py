@@ -24,10 +24,15 @@ def portal(*args, timeout=300):
                           timeout=timeout)
 
 
+# Algorithm 1 as printed (not the defaults): the coordinator must pass them to its solver, record
+# them, and replay --verify must re-run with them.
+NON_DEFAULT = ("--setting", "choose=value", "--setting", "approx=siblings")
+
+
 @pytest.fixture(scope="module")
 def episode(tmp_path_factory):
     out = tmp_path_factory.mktemp("up")
-    proc = portal("up", *SCENARIO, "--algo", "portal", "--workers", "2", "--iterations", "10",
+    proc = portal("up", *SCENARIO, "--algo", "portal", "--workers", "2", "--iterations", "10", *NON_DEFAULT,
                   "--out-dir", str(out), "--json", str(out / "up.json"))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return json.loads((out / "up.json").read_text()), out
@@ -46,11 +51,14 @@ def test_up_reaches_the_goal_and_records_every_message_sent(episode):
     assert {k: n for k, n in result["sent"].items() if n} == counts
     assert counts["portal/robot1/robot/action"] == result["steps"]
     assert counts["portal/robot1/robot/observation"] == result["steps"]
+    start = next(r.message for r in recording.messages() if r.topic == "portal/robot1/coordinator/event"
+                 and r.message.kind == "episode_start")
+    assert list(start.detail["settings"]) == ["choose=value", "approx=siblings"]
 
 
 def test_distributed_and_in_process_choose_the_same_actions(episode, tmp_path):
     result, _out = episode
-    proc = portal("run", *SCENARIO, "--algo", "portal", "--iterations", "10", "--quiet",
+    proc = portal("run", *SCENARIO, "--algo", "portal", "--iterations", "10", *NON_DEFAULT, "--quiet",
                   "--json", str(tmp_path / "run.json"))
     assert proc.returncode == 0, proc.stderr
     assert json.loads((tmp_path / "run.json").read_text())["actions"] == result["actions"]

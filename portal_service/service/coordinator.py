@@ -19,7 +19,7 @@ import uuid
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG
-from portal_service.runner import make_solver, solver_rng
+from portal_service.runner import make_solver, settings_texts, solver_rng
 from portal_service.service.worker_pool import WorkerPool
 from portal_service.solvers.base import Budget, Context
 from portal_service.transport import keys
@@ -42,12 +42,13 @@ class Coordinator:
     def __init__(self, problem: Problem, robot: str, zenoh_options: ZenohOptions, algo: str, budget: Budget,
                  seed: int, spec: dict, planner_config: str = DEFAULT_CONFIG, max_steps: int = 300,
                  job_timeout: float = 40.0, action_timeout: float = 30.0, robot_wait: float = 60.0,
-                 episode: str | None = None):
+                 episode: str | None = None, settings: dict | None = None):
         self.problem = problem
         self.sim = Simulator(problem)
         self.robot = keys.validate_robot(robot)
         self.options = zenoh_options
         self.algo = algo
+        self.settings = dict(settings or {})  # the solver's, over its defaults
         self.budget = budget
         self.seed = seed
         self.spec = spec
@@ -90,11 +91,12 @@ class Coordinator:
                 pool.roster.wait_for(lambda alive: len(alive) > 0, timeout=10.0)
                 planner = pool
             ctx = Context(self.problem, self.sim, planner, solver_rng(self.seed))
-            solver = make_solver(self.algo, ctx, self.budget)
+            solver = make_solver(self.algo, ctx, self.budget, self.settings)
             event("episode_start", {**self.spec, "algo": self.algo, "seed": self.seed,
                                     "iterations": self.budget.iterations or 0,
                                     "seconds": float(self.budget.seconds or 0.0),
                                     "planner_config": self.planner_config, "problem_id": self.problem.problem_id,
+                                    "settings": settings_texts(self.settings),
                                     "workers": sorted(pool.roster.alive()) if pool else []})
             result = self._episode(solver, action_pub, akey, stats_pub, skey, stop)
             event("episode_end", {"steps": result["steps"], "reached_goal": result["reached_goal"]})

@@ -53,7 +53,7 @@ def verify(records) -> tuple[bool, str]:
     from portal_service import scenarios
     from portal_service.model.simulator import Simulator
     from portal_service.planning.fast_downward import FastDownward
-    from portal_service.runner import make_solver, solver_rng
+    from portal_service.runner import make_solver, parse_settings, solver_rng
     from portal_service.solvers.base import Budget, Context
 
     start = next((r.message for r in records if isinstance(r.message, m.Event) and r.message.kind == "episode_start"),
@@ -71,7 +71,12 @@ def verify(records) -> tuple[bool, str]:
     sim = Simulator(problem)
     planner = None if d["algo"] == "pomcp" else FastDownward(problem, str(d["planner_config"]))
     ctx = Context(problem, sim, planner, solver_rng(int(d["seed"])))
-    solver = make_solver(str(d["algo"]), ctx, Budget(iterations=int(d["iterations"])))
+    recorded = d.get("settings", [])
+    try:
+        settings = parse_settings(str(d["algo"]), list(recorded) if isinstance(recorded, (list, tuple)) else [str(recorded)])
+    except ValueError as exc:
+        return False, f"the recorded solver settings are not usable: {exc}"
+    solver = make_solver(str(d["algo"]), ctx, Budget(iterations=int(d["iterations"])), settings)
     for seq in sorted(actions):
         if seq not in observations:
             return True, f"verified {seq - 1} actions (the recording ends before observation #{seq})"

@@ -5,7 +5,7 @@ nodes (ha). Values are expected returns with reward -1 per action and no discoun
 -V(h) estimates the expected number of steps to the goal.
 
 ``Search(h)``: while budget remains, sample s ~ B(h) and ``Traverse(s, h)``; return
-argmax_b V(hb).
+argmax_b V(hb) (the paper's; by default here the most visited b, see ``choose`` below).
 
 ``Traverse(s, h)``: N(h) += 1. If h is meaningful and Expand(N(h), N_sim(h)), i.e.
 N_sim(h) < k * N(h)^alpha, then N_sim(h) += 1, plan for s with Fast Downward and ``Rollout``
@@ -30,7 +30,7 @@ Where the paper leaves a choice open, the choice is a setting (see :class:`Porta
   while the leaf is the world where it did not. (With a pool under a time budget a plan not yet
   cached is sent to the pool like any other job; the leaf holds the siblings' mean until it
   comes back, and then gets the plan's value, carried up to the root.) Measured with
-  ``python bench/approx.py`` (5 paired episodes, 200 iterations per action): "plan" took
+  ``python bench/portal_variants.py`` (5 paired episodes, 200 iterations per action): "plan" took
   2.2, 6.8, 2.0 and 11.0 fewer steps than "siblings" on office N=8 low, elevator N=4 low,
   office N=4 high and elevator N=4 high, in about the same time; "siblings" made a sense
   whose likely outcome is "nothing here" look as good as finding the item.
@@ -46,6 +46,18 @@ Where the paper leaves a choice open, the choice is a setting (see :class:`Porta
   consistent with the history (its old subtree is dropped: it was built on other particles).
 - A planner call that finds no plan (a dead end for that particle) gives the leaf the value
   ``dead_end_value`` if it has no children.
+- ``choose``: the action executed. ``"value"`` is Algorithm 1's argmax_b V(hb). It picked,
+  about once an episode, a root action UCT had never tried (N(hb) = 0), valued only by the last
+  plan inserted, and the robot then walked back: values near the root differ by a step or two,
+  and a branch valued by one determinized plan looks better than one explored further.
+  ``"visits"`` (the default) takes the most visited action, ties by value: the usual final
+  choice of MCTS, since the visits are what UCT concluded over all iterations. Measured with
+  ``python bench/portal_variants.py --iterations 100 --episodes 6 --variants choose=value
+  choose=visits --settings elevator:4:high office:4:high elevator:8:high office:8:low``:
+  move reversals per episode fell from 2.3, 2.2, 4.5, 1.8 to 0, 0, 1.0, 0, and "visits" took
+  6.3 ± 5.0, 3.3 ± 2.1, 8.5 ± 27.2 and 2.2 ± 1.8 fewer steps (paired; 24 episodes pooled:
+  5.1 ± 6.5 fewer, 13 better, 8 worse). ``approx="siblings", choose="value"`` is Algorithm 1
+  as printed (:data:`PAPER_SETTINGS`).
 """
 
 from __future__ import annotations
@@ -77,14 +89,21 @@ class PortalSettings:
     approx: str = "plan"  # "plan" (a plan from the leaf), "siblings" (mean of valued neighbours) or "zero"
     leaf: str = "plan"  # at a non-expandable leaf: "plan" from it, or "stop"
     dead_end_value: float = -1000.0  # value of a leaf no plan leaves
+    choose: str = "visits"  # the real action: "visits" (most N(hb)) or "value" (argmax V(hb), the paper's)
 
     def __post_init__(self):
         if self.approx not in ("siblings", "plan", "zero"):
             raise ValueError("approx must be 'siblings', 'plan' or 'zero'")
         if self.leaf not in ("plan", "stop"):
             raise ValueError("leaf must be 'plan' or 'stop'")
+        if self.choose not in ("value", "visits"):
+            raise ValueError("choose must be 'value' or 'visits'")
         if self.particles < 1 or self.min_particles < 0:
             raise ValueError("particles must be >= 1 and min_particles >= 0")
+
+
+# Algorithm 1 as the paper prints it, where the defaults above differ (see the module docstring).
+PAPER_SETTINGS = {"approx": "siblings", "choose": "value"}
 
 
 class ObservationNode:
@@ -199,8 +218,7 @@ class Portal:
                 self._collect(self.ctx.planner.collect(timeout=0.05))
         if not self.root.children:
             raise RuntimeError("POrTAL has no action at the root (no plan found from any particle)")
-        actions = list(self.root.children)
-        best = actions[argmax_random([self.root.children[a].value for a in actions], self.rng)]
+        best = self._choose()
         info = {
             "iterations": clock.done,
             "seconds": round(time.perf_counter() - start, 4),
@@ -214,6 +232,17 @@ class Portal:
         return best, info
 
     act = search
+
+    def _choose(self) -> int:
+        """The action to execute: argmax V(hb) (ties by the RNG), or with ``choose="visits"``
+        the most visited, ties by value then by the RNG."""
+        actions = list(self.root.children)
+        nodes = [self.root.children[a] for a in actions]
+        if self.settings.choose == "visits":
+            most = max(n.n for n in nodes)
+            actions = [a for a, n in zip(actions, nodes) if n.n == most]
+            nodes = [self.root.children[a] for a in actions]
+        return actions[argmax_random([n.value for n in nodes], self.rng)]
 
     # ---- pipelined planning: several jobs in flight (a worker pool) ----------------------
     #
