@@ -272,9 +272,11 @@ def test_planners_grid_is_the_issue_table():
     budgets = {}
     for c in grid.cells:
         budgets.setdefault(c.algo, set()).add(c.budget_label)
-    assert budgets["portal"] == {"25it", "100it"} and budgets["pomcp"] == {"250it", "1000it"}
+    assert budgets["portal"] == {"25it", "100it", "25it,approx=siblings,choose=value",
+                                 "100it,approx=siblings,choose=value"}
+    assert budgets["pomcp"] == {"250it", "1000it"}
     assert budgets["hindsight"] == {"samples=4", "samples=16"} and budgets["ffreplan"] == {"-"}
-    assert len(grid.cells) == 8 * (1 + 2 + 2 + 2)
+    assert len(grid.cells) == 8 * (1 + 4 + 2 + 2)
     assert len({c.key for c in grid.cells}) == len(grid.cells)
 
 

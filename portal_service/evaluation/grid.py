@@ -60,6 +60,7 @@ from dataclasses import dataclass, field
 
 from portal_service.runner import DEFAULT_MAX_STEPS
 from portal_service.solvers.base import Budget
+from portal_service.solvers.portal import PAPER_SETTINGS
 
 PAPER_LOCATIONS = (2, 4, 6, 8, 10)
 PAPER_VARIANCES = ("low", "medium", "high")
@@ -280,7 +281,8 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
     POrTAL 25 and 100 iterations (~0.06 and ~0.25 s per action at the 411 iterations/s that
     ``bench/search.py`` measured on office N = 4; most of its iterations are plan-cache hits),
     POMCP 250 and 1000 (~0.06 and ~0.25 s at its ~4,000 iterations/s): the paper's budgets at
-    about 1/64. Hindsight is not anytime (its budget is not consulted); its work per decision is
+    about 1/64. POrTAL runs twice: with its defaults and as Algorithm 1 prints it
+    (:data:`~portal_service.solvers.portal.PAPER_SETTINGS`). Hindsight is not anytime (its budget is not consulted); its work per decision is
     its number of sampled determinizations, so its two cells are ``samples`` 4 and 16 (1:4).
     Cheap cells first, so a cut-short run still fills most of the table.
     """
@@ -290,8 +292,10 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
     comparison: list[Cell] = []
     for d, n, v in settings:
         comparison.append(Cell(d, n, v, "ffreplan"))
+    paper = tuple(PAPER_SETTINGS.items())
     for d, n, v in settings:
         comparison += [Cell(d, n, v, "portal", budget_iterations=b) for b in PLANNERS_PORTAL_ITERATIONS]
+        comparison += [Cell(d, n, v, "portal", budget_iterations=b, settings=paper) for b in PLANNERS_PORTAL_ITERATIONS]
     if "hindsight" in algorithms:
         for d, n, v in settings:
             comparison += [Cell(d, n, v, "hindsight", settings=(("samples", k),)) for k in PLANNERS_HINDSIGHT_SAMPLES]
