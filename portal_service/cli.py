@@ -509,7 +509,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--locations", help="only these numbers of candidate locations N, comma-separated")
     p.add_argument("--variances", help="only these variances, comma-separated")
     p.add_argument("--skip", action="append", default=[], metavar="ALGO/BUDGET",
-                   help="leave out cells whose algo/budget label starts with this, e.g. pomcp/1s (repeatable)")
+                   help="leave out cells whose algo/budget label starts with this, e.g. pomcp/1s, or "
+                        "'references' for the bounds (repeatable)")
     p.add_argument("--jobs", type=_positive_int, help="parallel processes (default: the number of CPUs)")
     p.add_argument("--out", help="results folder (default bench/out/<grid>); a rerun resumes there")
     p.add_argument("--budget-scale", type=_positive_float, metavar="S",

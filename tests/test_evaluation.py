@@ -202,6 +202,11 @@ def test_select_keeps_only_the_asked_part_of_the_grid():
     # 2 domains x 2 N x (POrTAL 0.25 s and 1 s, POMCP 0.25 s), plus POrTAL's N = 8 time budgets 0.125, 0.5, 2 s.
     assert len(part.cells) == 2 * 2 * 3 + 2 * 3
     assert {c.key for c in part.cells} <= {c.key for c in g.cells}  # same keys: a full run resumes from it
+    from portal_service.evaluation.run import tasks_for
+    assert part.references and {t.kind for t in tasks_for(part, 2)} == {"episode", "references"}
+    alone = g.select(algorithms=("portal",), skip=("references",))
+    assert not alone.references and {t.kind for t in tasks_for(alone, 2)} == {"episode"}
+    assert len(tasks_for(alone, 2)) == 2 * len(alone.cells)
 
 
 def test_grid_without_the_optional_solvers_says_what_it_skipped():

@@ -199,6 +199,7 @@ class Grid:
     skipped: dict[str, str] = field(default_factory=dict)
     clairvoyant_max_worlds: int = CLAIRVOYANT_MAX_WORLDS
     exact_max_locations: int = EXACT_MAX_LOCATIONS
+    references: bool = True  # compute each setting's bounds (a run sharing them with another may skip)
 
     @property
     def cells(self) -> tuple[Cell, ...]:
@@ -213,15 +214,16 @@ class Grid:
                skip: tuple[str, ...] = ()) -> "Grid":
         """The part of the grid a shorter run covers: cells whose algorithm, domain, N and
         variance are among those given (None: all), minus cells whose ``algo/budget`` label
-        (e.g. ``pomcp/1s``) starts with one of ``skip``. Results stay keyed by cell, so a later
-        run of the whole grid resumes from them."""
+        (e.g. ``pomcp/1s``) starts with one of ``skip``; ``references`` in ``skip`` leaves out the
+        bounds. Results stay keyed by cell, so a later run of the whole grid resumes from them."""
         def keep(c: Cell) -> bool:
             return ((algorithms is None or c.algo in algorithms) and (domains is None or c.domain in domains)
                     and (locations is None or c.locations in locations)
                     and (variances is None or c.variance in variances)
                     and not any(f"{c.algo}/{c.budget_label}".startswith(p) for p in skip))
         return dataclasses.replace(self, algorithm_comparison=tuple(filter(keep, self.algorithm_comparison)),
-                                   time_comparison=tuple(filter(keep, self.time_comparison)))
+                                   time_comparison=tuple(filter(keep, self.time_comparison)),
+                                   references=self.references and "references" not in skip)
 
 
 def _scaled(paper_seconds: float, scale: float) -> float:

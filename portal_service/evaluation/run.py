@@ -83,7 +83,8 @@ def tasks_for(grid: Grid, episodes: int) -> list[Task]:
     out = []
     for i in range(episodes):
         out += [Task("episode", cell.setting, i, cell) for cell in grid.cells]
-        out += [Task("references", setting, i) for setting in grid.settings]
+        if grid.references:
+            out += [Task("references", setting, i) for setting in grid.settings]
     return out
 
 
