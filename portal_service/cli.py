@@ -350,8 +350,10 @@ def cmd_bench(args) -> int:
     except evaluation.EvaluationError as exc:
         raise UsageError(f"portal bench: {exc}") from None
     scale = "iteration budgets" if grid.budget_scale is None else f"budget scale {grid.budget_scale:g}"
-    print(f"bench: grid {grid.name} ({scale}): {len(grid.cells)} cells x {episodes} episodes and the references "
-          f"of {len(grid.settings)} settings: {plan.total} tasks, {plan.already} already done, {len(plan.todo)} "
+    refs = (f"the references of {len(grid.settings)} settings" if grid.references
+            else "no references (skipped)")
+    print(f"bench: grid {grid.name} ({scale}): {len(grid.cells)} cells x {episodes} episodes and {refs}: "
+          f"{plan.total} tasks, {plan.already} already done, {len(plan.todo)} "
           f"to run on {jobs} processes; results in {out}", file=sys.stderr)
     if plan.bad_lines:
         print(f"bench: ignored {plan.bad_lines} unreadable lines in {out}/*.jsonl", file=sys.stderr)
