@@ -5,7 +5,10 @@ the mean of per-episode differences (steps of A minus steps of B) with its stand
 over the episodes both cells have. An episode that hit the step limit counts with the steps it
 took (the limit), which favours the algorithm that failed; the goal-reached rate says how often.
 
-    python bench/claims.py bench/out/paper [--markdown]
+    python bench/claims.py bench/out/paper [--pair portal/100it,ffreplan/- ...]
+
+``--pair A,B`` (repeatable) chooses the paired comparisons, cells named algo/budget as in the
+results; the default is the paper grid's.
 """
 
 from __future__ import annotations
@@ -16,6 +19,10 @@ from pathlib import Path
 
 from portal_service.evaluation import store
 from portal_service.evaluation.report import Stat
+
+
+PAPER_PAIRS = [("portal/0.25s", "ffreplan/-"), ("portal/1s", "ffreplan/-"), ("portal/0.25s", "pomcp/0.25s"),
+               ("portal/0.25s", "pomcp/1s"), ("portal/1s", "portal/0.25s")]
 
 
 def load(folder: Path) -> dict[str, dict[int, dict]]:
@@ -67,6 +74,8 @@ def elevator_rides(actions: list[str]) -> int:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("folder", type=Path)
+    ap.add_argument("--pair", action="append", metavar="A,B",
+                    help="a paired comparison A - B of two algo/budget cells (repeatable)")
     args = ap.parse_args()
     cells = load(args.folder)
     settings = sorted({label.rsplit("/", 2)[0] for label in cells},
@@ -106,8 +115,7 @@ def main() -> None:
     print()
     print("| setting | comparison (A - B, paired) | mean difference ± SE | episodes |")
     print("|---|---|---|---|")
-    pairs = [("portal/0.25s", "ffreplan/-"), ("portal/1s", "ffreplan/-"), ("portal/0.25s", "pomcp/0.25s"),
-             ("portal/0.25s", "pomcp/1s"), ("portal/1s", "portal/0.25s")]
+    pairs = [tuple(p.split(",", 1)) for p in args.pair] if args.pair else PAPER_PAIRS
     for s in settings:
         for a, b in pairs:
             got = paired(cells, f"{s}/{a}", f"{s}/{b}")
