@@ -21,6 +21,14 @@ the RNG, the samples change every step, and the robot random-walks (one world of
 not reach the goal in 200 steps). It reached the goal in every world of office and elevator with
 2 locations.
 
+**Tried and not kept: samples kept across decisions.** Keeping each sampled world while the
+real observations agree with it (topped up from the posterior), with ties broken toward a
+shortest plan of the heaviest sample, took 300 (the limit), 300 and 40 steps on office N=2 high
+(16 samples, seeds 0-2) against 57, 59 and 60 with fresh samples. With fixed samples the mean
+distance has a fixed minimum between the candidate places and the robot oscillates there for
+good; fresh samples at least random-walk out of it. Nothing else can pull it out: in every
+sampled world the robot already knows where things are, so a sense is never worth its step.
+
 **Work per decision.** It is fixed: ``samples`` determinizations and at most one optimal plan per
 distinct successor state. The :class:`Budget` is accepted for the common interface and not
 consulted: hindsight is not anytime, its samples are a setting (a property of the estimator,
