@@ -43,6 +43,35 @@ def wait_for(pattern: str, timeout: float = 60.0) -> list[int]:
     raise AssertionError(f"no process matches {pattern!r}")
 
 
+def wait_until_acting(port: int, robot: str, workers: int, timeout: float = 90.0) -> None:
+    """Until ``workers`` workers hold their liveliness tokens on up's hub and the coordinator has
+    sent an action, so it has planned with them. A fixed sleep was not enough under load: the
+    coordinator was still starting when the workers were killed, never saw them, and so reported
+    no worker_left."""
+    import threading
+
+    from portal_service.transport import keys
+    from portal_service.transport.session import ZenohOptions, open_session
+
+    acted = threading.Event()
+    session = open_session(ZenohOptions(connect=(f"tcp/127.0.0.1:{port}",)))
+    try:
+        sub = session.declare_subscriber(keys.action_key(robot), lambda _sample: acted.set())
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            alive = {str(r.ok.key_expr) for r in session.liveliness().get(keys.alive_pattern(robot), timeout=2.0)
+                     if r.ok is not None}
+            if len(alive) >= workers:
+                break
+            time.sleep(0.2)
+        else:
+            raise AssertionError(f"{workers} workers of {robot} did not come up in {timeout} s")
+        assert acted.wait(max(0.0, deadline - time.time())), f"the coordinator of {robot} sent no action"
+        sub.undeclare()
+    finally:
+        session.close()
+
+
 def events(recording: str) -> list[m.Event]:
     return [r.message for r in Recording(recording).messages() if isinstance(r.message, m.Event)]
 
@@ -58,9 +87,10 @@ def executed_actions_recorded(result: dict) -> None:
 
 
 def test_all_workers_gone_the_coordinator_plans_in_process(tmp_path):
-    proc = start_up(tmp_path, "rgone", "--workers", "2", "--time-per-action", "0.3")
+    port = free_port()
+    proc = start_up(tmp_path, "rgone", "--workers", "2", "--time-per-action", "0.3", "--hub-port", str(port))
     wait_for("portal_service.cli coordinator .*--robot rgone")
-    time.sleep(1.5)
+    wait_until_acting(port, "rgone", 2)
     for pid in pids("portal_service.cli worker .*--robot rgone"):
         os.kill(pid, signal.SIGKILL)
     out, err = proc.communicate(timeout=300)
@@ -76,9 +106,10 @@ def test_all_workers_gone_the_coordinator_plans_in_process(tmp_path):
 
 
 def test_a_hung_worker_is_dropped_and_its_jobs_resent(tmp_path):
-    proc = start_up(tmp_path, "rhang", "--workers", "2", "--time-per-action", "0.3")
+    port = free_port()
+    proc = start_up(tmp_path, "rhang", "--workers", "2", "--time-per-action", "0.3", "--hub-port", str(port))
     wait_for("portal_service.cli coordinator .*--robot rhang")
-    time.sleep(1.0)
+    wait_until_acting(port, "rhang", 2)
     victim = wait_for("portal_service.cli worker .*--robot rhang .*--id w1")[0]
     os.kill(victim, signal.SIGSTOP)  # hangs: its sockets stay open, only its lease can expire
     try:
@@ -120,9 +151,12 @@ def test_a_worker_joining_mid_episode_gets_work(tmp_path):
 
 
 def test_coordinator_killed_the_recording_holds_every_executed_action(tmp_path):
-    proc = start_up(tmp_path, "rkill", "--workers", "1", "--time-per-action", "0.3", "--action-time", "0.2")
+    port = free_port()
+    proc = start_up(tmp_path, "rkill", "--workers", "1", "--time-per-action", "0.3", "--action-time", "0.2",
+                    "--hub-port", str(port))
     wait_for("portal_service.cli coordinator .*--robot rkill")
-    time.sleep(4.0)
+    wait_until_acting(port, "rkill", 1)
+    time.sleep(1.5)  # a few actions more
     for pid in pids("portal_service.cli coordinator .*--robot rkill"):
         os.kill(pid, signal.SIGKILL)
     out, err = proc.communicate(timeout=120)
