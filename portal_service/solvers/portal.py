@@ -57,9 +57,9 @@ Where the paper leaves a choice open, the choice is a setting (see :class:`Porta
   move reversals per episode fell from 2.3, 2.2, 4.5, 1.8 to 0, 0, 1.0, 0, and "visits" took
   6.3 ± 5.0, 3.3 ± 2.1, 8.5 ± 27.2 and 2.2 ± 1.8 fewer steps (paired; 24 episodes pooled:
   5.1 ± 6.5 fewer, 13 better, 8 worse). In the planners grid (``docs/planners-table.md``; 8
-  settings x 10 paired episodes, 64 with both variants so far) "visits" took 0.3 ± 1.5 and
-  1.8 ± 0.7 fewer steps than "value" at 25 and 100 iterations, with reversals per episode
-  1.55 and 1.22 down to 0.04 and 0.01. ``approx="siblings", choose="value"`` is Algorithm 1
+  settings x 10 paired episodes = 80 per budget) "visits" took 1.0 ± 1.3 and 1.6 ± 0.6 fewer
+  steps than "value" at 25 and 100 iterations, with reversals per episode 1.54 and 1.15 down
+  to 0.04 and 0.01. ``approx="siblings", choose="value"`` is Algorithm 1
   as printed (:data:`PAPER_SETTINGS`); the defaults beat it by 4.6 ± 1.2 and 5.1 ± 1.4 steps
   there (80 paired episodes each).
 """
