@@ -8,7 +8,7 @@ took (the limit), which favours the algorithm that failed; the goal-reached rate
     python bench/claims.py bench/out/paper [--pair portal/100it,ffreplan/- ...]
 
 ``--pair A,B`` (repeatable) chooses the paired comparisons, cells named algo/budget as in the
-results; the default is the paper grid's.
+results; the default is the paper grid's. ``--columns`` picks and orders the wide table's.
 """
 
 from __future__ import annotations
@@ -76,12 +76,16 @@ def main() -> None:
     ap.add_argument("folder", type=Path)
     ap.add_argument("--pair", action="append", metavar="A,B",
                     help="a paired comparison A - B of two algo/budget cells (repeatable)")
+    ap.add_argument("--columns", metavar="A;B;...",
+                    help="the wide table's columns, in this order, separated by ';' (default: every cell)")
     args = ap.parse_args()
     cells = load(args.folder)
     settings = sorted({label.rsplit("/", 2)[0] for label in cells},
                       key=lambda s: (s.split("/")[0], int(s.split("/")[1][1:]), s.split("/")[2]))
     # Wide: a row per setting, a column per algorithm and budget (mean ± SE, goal rate if < 100%).
     labels = sorted({c.split("/", 3)[3] for c in cells}, key=lambda x: (x.split("/")[0], x))
+    if args.columns:
+        labels = args.columns.split(";")
     print("| setting | " + " | ".join(labels) + " |")
     print("|---|" + "---|" * len(labels))
     for s in settings:
