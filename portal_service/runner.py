@@ -37,7 +37,7 @@ def draw_world(problem: Problem, seed: int) -> int:
     return problem.sample_world(world_rng(seed))
 
 
-_SOLVERS = {  # algorithm -> (module, solver class, settings class)
+SOLVERS = {  # algorithm -> (module, solver class, settings class); imported when first used
     "portal": ("portal_service.solvers.portal", "Portal", "PortalSettings"),
     "ffreplan": ("portal_service.solvers.ffreplan", "FFReplan", "FFReplanSettings"),
     "pomcp": ("portal_service.solvers.pomcp", "POMCP", "POMCPSettings"),
@@ -45,24 +45,25 @@ _SOLVERS = {  # algorithm -> (module, solver class, settings class)
 }
 
 
-def _solver_classes(algo: str):
-    if algo not in _SOLVERS:
+def solver_classes(algo: str):
+    """(solver class, settings class) of ``algo``; its module's import errors propagate."""
+    if algo not in SOLVERS:
         raise ValueError(f"unknown algorithm {algo!r} (choose from {', '.join(ALGORITHMS)})")
-    module, solver, settings = _SOLVERS[algo]
+    module, solver, settings = SOLVERS[algo]
     mod = importlib.import_module(module)
     return getattr(mod, solver), getattr(mod, settings)
 
 
 def make_solver(algo: str, ctx: Context, budget: Budget, settings: dict | None = None):
     """Build a solver by name with its default settings, overridden by ``settings``."""
-    solver, settings_class = _solver_classes(algo)
+    solver, settings_class = solver_classes(algo)
     return solver(settings_class(**(settings or {})), ctx, budget)
 
 
 def parse_settings(algo: str, texts: Sequence[str]) -> dict:
     """``NAME=VALUE`` texts (the command line's ``--setting``) as typed settings of ``algo``'s
     solver, checked by building them; ValueError says which one is wrong and why."""
-    _solver, settings_class = _solver_classes(algo)
+    _solver, settings_class = solver_classes(algo)
     defaults = {f.name: f.default for f in dataclasses.fields(settings_class)}
     out: dict = {}
     for text in texts:

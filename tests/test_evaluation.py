@@ -219,7 +219,9 @@ def test_grid_without_the_optional_solvers_says_what_it_skipped():
 
 
 def test_available_algorithms_reports_an_unimportable_module(monkeypatch):
-    monkeypatch.setitem(grids._OPTIONAL, "hindsight", ("portal_service.no_such_module", "X"))
+    from portal_service import runner
+
+    monkeypatch.setitem(runner.SOLVERS, "hindsight", ("portal_service.no_such_module", "X", "XSettings"))
     algorithms, skipped = grids.available_algorithms()
     assert "hindsight" not in algorithms and "ModuleNotFoundError" in skipped["hindsight"]
     assert algorithms[:1] == ("portal",) and "ffreplan" in algorithms

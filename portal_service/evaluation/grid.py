@@ -55,10 +55,9 @@ POMCP and hindsight optimization are included only if their modules import
 from __future__ import annotations
 
 import dataclasses
-import importlib
 from dataclasses import dataclass, field
 
-from portal_service.runner import DEFAULT_MAX_STEPS
+from portal_service.runner import DEFAULT_MAX_STEPS, SOLVERS, solver_classes
 from portal_service.solvers.base import Budget
 from portal_service.solvers.portal import PAPER_SETTINGS
 
@@ -85,21 +84,18 @@ PAPER_EXACT_TIME_LIMIT = 120.0  # ... and at most this many seconds (killed afte
 SMOKE_EXACT_TIME_LIMIT = 10.0
 
 ALGORITHM_NAMES = {"portal": "POrTAL", "pomcp": "POMCP", "ffreplan": "FF-Replan", "hindsight": "Hindsight"}
-_OPTIONAL = {"pomcp": ("portal_service.solvers.pomcp", "POMCP", "POMCPSettings"),
-             "hindsight": ("portal_service.solvers.hindsight", "Hindsight", "HindsightSettings")}
+OPTIONAL_ALGORITHMS = ("pomcp", "hindsight")
 
 
 def available_algorithms() -> tuple[tuple[str, ...], dict[str, str]]:
     """(algorithms that can run, {skipped algorithm: why}); POMCP and hindsight are optional."""
     available = ["portal", "ffreplan"]
     skipped: dict[str, str] = {}
-    for algo, (module, *names) in _OPTIONAL.items():
+    for algo in OPTIONAL_ALGORITHMS:
         try:
-            mod = importlib.import_module(module)
-            for name in names:
-                getattr(mod, name)
+            solver_classes(algo)
         except Exception as exc:  # a module being written may fail in any way; say how
-            skipped[algo] = f"{module} does not import: {type(exc).__name__}: {' '.join(str(exc).split())}"
+            skipped[algo] = f"{SOLVERS[algo][0]} does not import: {type(exc).__name__}: {' '.join(str(exc).split())}"
         else:
             available.append(algo)
     order = ("portal", "pomcp", "ffreplan", "hindsight")
