@@ -285,6 +285,8 @@ def test_planners_grid_is_the_issue_table():
     assert budgets["hindsight"] == {"samples=4", "samples=16"} and budgets["ffreplan"] == {"-"}
     assert len(grid.cells) == 8 * (1 + 4 + 2 + 2)
     assert len({c.key for c in grid.cells}) == len(grid.cells)
+    # Each cell has its own legend line: a plot would merge cells that shared one.
+    assert len({c.line for c in grid.cells if c.setting == grid.cells[0].setting}) == 1 + 4 + 2 + 2
 
 
 def test_a_cells_settings_reach_its_solver_and_its_record():

@@ -165,17 +165,22 @@ class Cell:
         return f"{self.setting.key}/{self.algo}/{self.budget_label}/max{self.max_steps}"
 
     @property
+    def settings_text(self) -> str:
+        """The settings as the tables and legends show them (``approx=siblings choose=value``)."""
+        return " ".join(f"{k}={v}" for k, v in self.settings)
+
+    @property
     def line(self) -> str:
-        """The algorithm and budget, as a plot legend says it."""
-        name = ALGORITHM_NAMES.get(self.algo, self.algo)
+        """The algorithm, budget and settings, as a plot legend says it."""
+        parts = [ALGORITHM_NAMES.get(self.algo, self.algo)]
         if self.budget_seconds is not None:
             paper = f" (paper {_fmt(self.paper_seconds)} s)" if self.paper_seconds is not None else ""
-            return f"{name} {_fmt(self.budget_seconds)} s{paper}"
-        if self.budget_iterations is not None:
-            return f"{name} {self.budget_iterations} it"
+            parts.append(f"{_fmt(self.budget_seconds)} s{paper}")
+        elif self.budget_iterations is not None:
+            parts.append(f"{self.budget_iterations} it")
         if self.settings:
-            return f"{name} {' '.join(f'{k}={v}' for k, v in self.settings)}"
-        return name
+            parts.append(self.settings_text)
+        return " ".join(parts)
 
     def budget(self) -> Budget:
         if self.budget_seconds is not None:

@@ -267,13 +267,14 @@ def _num(x, digits: int = 1) -> str:
 
 
 def _budget_text(cell: Cell) -> str:
+    parts = []
     if cell.budget_seconds is not None:
-        return f"{cell.budget_seconds:g} s"
-    if cell.budget_iterations is not None:
-        return f"{cell.budget_iterations} it"
+        parts.append(f"{cell.budget_seconds:g} s")
+    elif cell.budget_iterations is not None:
+        parts.append(f"{cell.budget_iterations} it")
     if cell.settings:
-        return " ".join(f"{k}={v}" for k, v in cell.settings)
-    return "-"
+        parts.append(cell.settings_text)
+    return " ".join(parts) or "-"
 
 
 def _scale_text(grid: Grid) -> str:
