@@ -4,8 +4,9 @@ solver seed i) under each variant of its settings, with FF-Replan on the same wo
     python bench/portal_variants.py [--iterations 200] [--episodes 5]
         [--variants approx=siblings approx=plan ...] [--settings office:8:low elevator:4:low ...]
 
-A variant is comma-separated ``name=value`` pairs of :class:`PortalSettings` (values read as
-JSON where they parse, else as strings); the first is the one the others are compared with.
+A variant is comma-separated ``name=value`` pairs of :class:`PortalSettings`, typed and checked
+as ``--setting`` is (:func:`portal_service.runner.parse_settings`); the first is the one the
+others are compared with.
 Prints mean steps, move reversals per episode (``(move a b)`` then ``(move b a)``) and the paired
 difference of each variant against the first and against FF-Replan.
 """
@@ -17,27 +18,16 @@ import json
 import time
 
 from portal_service import scenarios
-from portal_service.evaluation.report import Stat
-from portal_service.runner import run_episode
+from portal_service.runner import parse_settings, run_episode
 from portal_service.solvers.base import Budget
 
-from claims import reversals
+from claims import mean_se, reversals
 
 
-def parse_variant(text: str) -> dict:
-    out = {}
-    for pair in filter(None, text.split(",")):
-        name, _, value = pair.partition("=")
-        try:
-            out[name] = json.loads(value)
-        except json.JSONDecodeError:
-            out[name] = value
-    return out
-
-
-def mean_se(xs) -> str:
-    stat = Stat.of(xs)
-    return f"{stat.mean:+.1f} ± {stat.se:.1f}"
+def difference(xs: list[int], ys: list[int]) -> str:
+    """Paired: mean ± SE of x - y, episode by episode."""
+    m, se = mean_se([x - y for x, y in zip(xs, ys)])
+    return f"{m:+.1f} ± {se:.1f}"
 
 
 def main() -> None:
@@ -49,7 +39,10 @@ def main() -> None:
                                                        "elevator:4:high"])
     ap.add_argument("--json", help="write every episode here")
     args = ap.parse_args()
-    variants = {v: parse_variant(v) for v in args.variants}
+    try:
+        variants = {v: parse_settings("portal", [p for p in v.split(",") if p]) for v in args.variants}
+    except ValueError as exc:
+        ap.error(f"--variants: {exc}")
     base = args.variants[0]
     rows = []
     for spec in args.settings:
@@ -69,13 +62,12 @@ def main() -> None:
                              "seconds": round(time.perf_counter() - t, 2)})
         print(f"{spec} ({args.episodes} episodes, {args.iterations} iterations per action)")
         for label, xs in steps.items():
-            stat = Stat.of(xs)
-            print(f"  {label:24s} {stat.mean:6.1f} ± {stat.se:4.1f}  reversals {sum(revs[label]) / len(xs):5.1f}"
-                  f"   {xs}")
+            m, se = mean_se(xs)
+            print(f"  {label:24s} {m:6.1f} ± {se:4.1f}  reversals {sum(revs[label]) / len(xs):5.1f}   {xs}")
         for label in variants:
             if label != base:
-                print(f"  {label} - {base}: {mean_se([a - b for a, b in zip(steps[label], steps[base])])}")
-            print(f"  {label} - ffreplan: {mean_se([a - b for a, b in zip(steps[label], steps['ffreplan'])])}")
+                print(f"  {label} - {base}: {difference(steps[label], steps[base])}")
+            print(f"  {label} - ffreplan: {difference(steps[label], steps['ffreplan'])}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)
