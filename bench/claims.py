@@ -47,6 +47,12 @@ def mean_se(xs: list[float]) -> tuple[float, float]:
     return stat.mean, stat.se
 
 
+def stat_text(xs: list[float]) -> str:
+    """``mean ± SE``, or the mean alone for one value (no SE)."""
+    m, se = mean_se(xs)
+    return f"{m:.1f} ± {se:.1f}" if len(xs) > 1 else f"{m:.1f}"
+
+
 def paired(cells, a: str, b: str) -> tuple[float, float, int] | None:
     ea, eb = cells.get(a, {}), cells.get(b, {})
     common = sorted(set(ea) & set(eb))
@@ -95,9 +101,8 @@ def main() -> None:
             if not recs:
                 row.append("-")
                 continue
-            m, se = mean_se([r["steps"] for r in recs])
             goal = sum(1 for r in recs if r["reached_goal"])
-            text = f"{m:.1f} ± {se:.1f}" if len(recs) > 1 else f"{m:.1f}"
+            text = stat_text([r["steps"] for r in recs])
             if goal < len(recs):
                 text += f" (goal {goal}/{len(recs)})"
             row.append(text)
@@ -139,8 +144,7 @@ def main() -> None:
                 xs = [r[key] for r in rs if r.get(key) is not None and (not only_solved or r.get("exact_status") == "solved")]
                 if not xs:
                     return "-"
-                m, se = mean_se(xs)
-                return f"{m:.1f} ± {se:.1f}" if len(xs) > 1 else f"{m:.1f}"
+                return stat_text(xs)
             solved = sum(1 for r in rs if r.get("exact_status") == "solved")
             tried = sum(1 for r in rs if r.get("exact_status") not in (None, "not attempted"))
             print(f"| {s} | {col('world_optimal')} | {col('clairvoyant')} | {col('exact_value', True)} | "
