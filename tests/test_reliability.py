@@ -44,29 +44,25 @@ def wait_for(pattern: str, timeout: float = 60.0) -> list[int]:
 
 
 def wait_until_acting(port: int, robot: str, workers: int, timeout: float = 90.0) -> None:
-    """Until ``workers`` workers hold their liveliness tokens on up's hub and the coordinator has
-    sent an action, so it has planned with them. A fixed sleep was not enough under load: the
-    coordinator was still starting when the workers were killed, never saw them, and so reported
-    no worker_left."""
+    """Until ``workers`` workers hold their liveliness tokens on up's hub (seen through the
+    coordinator's own roster class) and the coordinator has sent an action, so it has planned
+    with them. A fixed sleep was not enough under load: the coordinator was still starting when
+    the workers were killed, never saw them, and so reported no worker_left."""
     import threading
 
     from portal_service.transport import keys
-    from portal_service.transport.session import ZenohOptions, open_session
+    from portal_service.transport.session import ZenohOptions, open_session, worker_roster
 
     acted = threading.Event()
     session = open_session(ZenohOptions(connect=(f"tcp/127.0.0.1:{port}",)))
     try:
         sub = session.declare_subscriber(keys.action_key(robot), lambda _sample: acted.set())
+        roster = worker_roster(session, robot)  # with history: tokens already there count too
         deadline = time.time() + timeout
-        while time.time() < deadline:
-            alive = {str(r.ok.key_expr) for r in session.liveliness().get(keys.alive_pattern(robot), timeout=2.0)
-                     if r.ok is not None}
-            if len(alive) >= workers:
-                break
-            time.sleep(0.2)
-        else:
-            raise AssertionError(f"{workers} workers of {robot} did not come up in {timeout} s")
+        assert roster.wait_for(lambda alive: len(alive) >= workers, timeout), \
+            f"{workers} workers of {robot} did not come up in {timeout} s"
         assert acted.wait(max(0.0, deadline - time.time())), f"the coordinator of {robot} sent no action"
+        roster.close()
         sub.undeclare()
     finally:
         session.close()
