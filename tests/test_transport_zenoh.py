@@ -376,12 +376,18 @@ def test_subscriber_drops_and_counts_garbage(sessions):
     sub = MessageSubscriber(b, keys.action_key("r1"), m.Action, drops=drops)
     pub = MessagePublisher(a, keys.action_key("r1"), m.Action)
     assert pub.wait_for_subscribers(5.0)
-    a.put(keys.action_key("r1"), b"\x93garbage")
-    a.put(keys.action_key("r1"), m.Observation(0, "e", "a", False, [], False, 0.0).encode())
-    a.put(keys.action_key("r1"), b"x" * (m.DEFAULT_MAX_PAYLOAD + 1))
+    # A plain put uses congestion control DROP, and Zenoh may drop the fragmented
+    # oversized payload under load (CI saw 2 of 3); BLOCK makes all three arrive.
+    block = zenoh.CongestionControl.BLOCK
+    a.put(keys.action_key("r1"), b"\x93garbage", congestion_control=block)
+    a.put(keys.action_key("r1"), m.Observation(0, "e", "a", False, [], False, 0.0).encode(),
+          congestion_control=block)
+    a.put(keys.action_key("r1"), b"x" * (m.DEFAULT_MAX_PAYLOAD + 1), congestion_control=block)
     pub.publish(m.Action(0, "e", "move a b", 1.0))
     got = sub.recv(timeout=5)
     assert got is not None and got.message == m.Action(0, "e", "move a b", 1.0)
+    # Nothing valid follows; draining counts any garbage still in flight.
+    assert wait_until(lambda: sub.recv(timeout=0.05) is None and drops.total() >= 3, 5)
     assert drops.counts() == {(keys.action_key("r1"), "malformed"): 3}
     with pytest.raises(MessageError):
         pub.publish(m.Observation(0, "e", "a", False, [], False, 0.0))  # type: ignore[arg-type]
