@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -94,6 +95,21 @@ def test_verify_reports_the_first_divergence_of_an_altered_recording(episode):
     assert "step" in text
     ok, _text = verify(records)
     assert ok
+
+
+def test_verify_of_a_recording_without_settings_says_it_used_the_defaults(episode):
+    """Recordings from before settings were recorded: the episode ran NON_DEFAULT settings,
+    so today's defaults diverge, and the verdict must say which settings it re-ran with."""
+    result, _out = episode
+    stripped = []
+    for rec in Recording(result["recording"]).messages():
+        msg = rec.message
+        if isinstance(msg, m.Event) and msg.kind == "episode_start":
+            msg = dataclasses.replace(msg, detail={k: v for k, v in msg.detail.items() if k != "settings"})
+        stripped.append(rec._replace(message=msg))
+    ok, text = verify(stripped)
+    assert "names no solver settings" in text
+    assert not ok, text
 
 
 def test_worker_killed_mid_job_loses_no_job(tmp_path):

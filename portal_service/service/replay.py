@@ -52,9 +52,6 @@ def timeline(records) -> list[str]:
 def verify(records) -> tuple[bool, str]:
     from portal_service import scenarios
     from portal_service.model.simulator import Simulator
-    from portal_service.planning.fast_downward import FastDownward
-    from portal_service.runner import make_solver, parse_settings, solver_rng
-    from portal_service.solvers.base import Budget, Context
 
     start = next((r.message for r in records if isinstance(r.message, m.Event) and r.message.kind == "episode_start"),
                  None)
@@ -64,14 +61,29 @@ def verify(records) -> tuple[bool, str]:
     if not d.get("iterations"):
         return False, "the episode ran on a time budget; only iteration budgets can be verified"
     problem = scenarios.load(str(d["problem"]), int(d["locations"]), str(d["variance"]), int(d["seed"]))
+    sim = Simulator(problem)
+    # Recordings made before the settings were recorded re-run with today's defaults, which
+    # have changed since; a divergence there may be that, so every verdict says it.
+    caveat = "" if "settings" in d else " (the recording names no solver settings; today's defaults were used)"
+    ok, text = _replay_actions(problem, sim, records, start)
+    return ok, text + caveat
+
+
+def _replay_actions(problem, sim, records, start: m.Event) -> tuple[bool, str]:
+    """Re-run the recorded solver on the recorded observations; (ok, verdict)."""
+    from portal_service.planning.fast_downward import FastDownward
+    from portal_service.runner import make_solver, parse_settings, solver_rng
+    from portal_service.solvers.base import Budget, Context
+
+    d = start.detail
+    recorded = d.get("settings", [])
+
     actions = {r.message.seq: r.message for r in records if isinstance(r.message, m.Action)
                and r.message.episode == start.episode}
     observations = {r.message.seq: r.message for r in records if isinstance(r.message, m.Observation)
                     and r.message.episode == start.episode}
-    sim = Simulator(problem)
     planner = None if d["algo"] == "pomcp" else FastDownward(problem, str(d["planner_config"]))
     ctx = Context(problem, sim, planner, solver_rng(int(d["seed"])))
-    recorded = d.get("settings", [])
     try:
         settings = parse_settings(str(d["algo"]), list(recorded) if isinstance(recorded, (list, tuple)) else [str(recorded)])
     except ValueError as exc:
