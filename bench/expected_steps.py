@@ -1,0 +1,158 @@
+"""Expected steps over every world: each planner run in all worlds of a scenario variant, weighted
+by the prior, so that which world the draw picked stops being the noise of the comparison.
+
+A sampled episode measures a planner in one world; at 2 locations the eight worlds' steps differ
+by 20 or more, so 10 sampled episodes leave an SE of 2 steps that is mostly the world draw.
+Here variant i (scenario seed i) is run in each of its worlds w, with solver seed i, and scored
+
+    E_i = sum_w P(w) * steps_i(w)
+
+(the quantity the exact optimum minimises, so it is the one to set beside it). The table gives
+the mean ± SE of E_i over the variants, the paired difference of each planner against the
+first, and, with ``--exact-seconds``, the exact optimum's expected steps where it is solved in
+time (the difference to it is paired over the solved variants only).
+
+    python bench/expected_steps.py [--settings office:2:low elevator:2:high ...] [--variants 10]
+        [--algos ffreplan portal:25 portal:100 'portal:25:approx=siblings,choose=value' ...]
+        [--max-steps 300] [--exact-seconds 120 | --exact-from OUT/bounds.jsonl] [--json PATH]
+
+An algorithm is ``ALGO[:ITERATIONS[:NAME=VALUE,...]]``; the settings are typed and checked as
+``--setting`` is. One Fast Downward planner serves every run on a variant: its plans depend on
+the state alone, so sharing the plan cache changes no action under an iteration budget.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import dataclass
+
+import report
+
+from claims import mean_se
+from portal_service import scenarios
+from portal_service.planning.fast_downward import FastDownward
+from portal_service.runner import parse_settings, run_episode
+from portal_service.solvers.base import Budget
+
+
+@dataclass(frozen=True)
+class Contender:
+    label: str
+    algo: str
+    iterations: int | None
+    settings: dict
+
+
+def parse_contender(text: str) -> Contender:
+    algo, _, rest = text.partition(":")
+    iterations, _, settings = rest.partition(":")
+    return Contender(text, algo, int(iterations) if iterations else None,
+                     parse_settings(algo, [s for s in settings.split(",") if s]))
+
+
+def expected_steps(problem, contender: Contender, seed: int, planner, max_steps: int) -> dict:
+    expected, goals, worlds = 0.0, 0, 0
+    for world, p, _state in problem.iter_worlds():
+        budget = Budget(iterations=contender.iterations or 1)
+        r = run_episode(problem, contender.algo, budget, seed, world=world, max_steps=max_steps,
+                        settings=contender.settings, planner=None if contender.algo == "pomcp" else planner)
+        expected += p * r.steps
+        goals += r.reached_goal
+        worlds += 1
+    return {"expected": expected, "goals": goals, "worlds": worlds}
+
+
+def exact_value(problem, seconds: float) -> float | None:
+    from portal_service.solvers.bounds import exact_optimum
+
+    result = exact_optimum(problem, time_limit=seconds, workers=1)
+    return None if result is None else result.value
+
+
+def pm(xs: list[float], sign: bool = False) -> str:
+    """mean ± SE to 2 decimals (the mean alone for one value)."""
+    m, se = mean_se(xs)
+    mean = f"{m:+.2f}" if sign else f"{m:.2f}"
+    return f"{mean} ± {se:.2f}" if len(xs) > 1 else mean
+
+
+def known_exact(path: str) -> dict[tuple[str, int], float]:
+    """(setting as domain:N:variance, seed) -> exact expected steps, from a grid's bounds.jsonl."""
+    out = {}
+    with open(path) as f:
+        for line in f:
+            row = json.loads(line)
+            if row.get("exact_value") is not None:
+                out[(f"{row['domain']}:{row['locations']}:{row['variance']}", int(row["seed"]))] = row["exact_value"]
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--settings", nargs="+", default=["office:2:low", "office:2:high", "elevator:2:low",
+                                                       "elevator:2:high"])
+    ap.add_argument("--variants", type=int, default=10)
+    ap.add_argument("--algos", nargs="+", default=["ffreplan", "portal:25", "portal:100"])
+    ap.add_argument("--max-steps", type=int, default=300)
+    ap.add_argument("--max-worlds", type=int, default=64, help="skip variants with more worlds than this")
+    ap.add_argument("--exact-seconds", type=float, default=0.0, help="also the exact optimum, this long each")
+    ap.add_argument("--exact-from", metavar="BOUNDS_JSONL", help="exact optima a grid run already found")
+    ap.add_argument("--json", metavar="PATH")
+    args = ap.parse_args()
+    found = known_exact(args.exact_from) if args.exact_from else {}
+    try:
+        contenders = [parse_contender(a) for a in args.algos]
+    except ValueError as exc:
+        ap.error(f"--algos: {exc}")
+    started = report.machine()
+    rows, table = [], []
+    for spec in args.settings:
+        domain, n, variance = spec.split(":")
+        scores: dict[str, list[float]] = {c.label: [] for c in contenders}
+        exact: dict[int, float] = {}
+        for seed in range(args.variants):
+            problem = scenarios.load(domain, int(n), variance, seed)
+            if problem.n_worlds > args.max_worlds:
+                ap.error(f"{spec} has {problem.n_worlds} worlds, more than --max-worlds {args.max_worlds}")
+            planner = FastDownward(problem)
+            for c in contenders:
+                t = time.perf_counter()
+                got = expected_steps(problem, c, seed, planner, args.max_steps)
+                scores[c.label].append(got["expected"])
+                rows.append({"setting": spec, "variant": seed, "algo": c.label, **got,
+                             "seconds": round(time.perf_counter() - t, 2)})
+                print(f"{spec} variant {seed} {c.label}: E = {got['expected']:.2f} "
+                      f"(goal in {got['goals']}/{got['worlds']} worlds)", flush=True)
+            planner.close()
+            if (spec, seed) in found:
+                exact[seed] = found[(spec, seed)]
+            elif args.exact_seconds > 0:
+                value = exact_value(problem, args.exact_seconds)
+                if value is not None:
+                    exact[seed] = value
+                    rows.append({"setting": spec, "variant": seed, "algo": "exact", "expected": value})
+                print(f"{spec} variant {seed} exact: {'limit' if value is None else f'{value:.2f}'}", flush=True)
+        base = contenders[0].label
+        line = {"setting": spec}
+        for c in contenders:
+            line[c.label] = pm(scores[c.label])
+            if c.label != base:
+                line[f"{c.label} - {base}"] = pm([x - y for x, y in zip(scores[c.label], scores[base])], True)
+            if exact:
+                line[f"{c.label} - exact"] = (pm([scores[c.label][s] - v for s, v in exact.items()], True)
+                                              + f" ({len(exact)} solved)")
+        table.append(line)
+    print()
+    columns = list(dict.fromkeys(k for line in table for k in line))
+    print("| " + " | ".join(columns) + " |")
+    print("|" + "---|" * len(columns))
+    for line in table:
+        print("| " + " | ".join(line.get(k, "") for k in columns) + " |")
+    report.write("expected_steps", {"variants": args.variants, "max_steps": args.max_steps,
+                                    "table": table, "rows": rows}, started, args.json)
+
+
+if __name__ == "__main__":
+    main()
