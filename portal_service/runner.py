@@ -54,6 +54,14 @@ def solver_classes(algo: str):
     return getattr(mod, solver), getattr(mod, settings)
 
 
+def needs_planner(algo: str, settings: dict | None = None) -> bool:
+    """Whether ``algo`` with these settings calls Fast Downward (a solver class says so with a
+    ``uses_planner(settings)`` static method; one without it always plans)."""
+    solver, settings_class = solver_classes(algo)
+    check = getattr(solver, "uses_planner", None)
+    return True if check is None else bool(check(settings_class(**(settings or {}))))
+
+
 def make_solver(algo: str, ctx: Context, budget: Budget, settings: dict | None = None):
     """Build a solver by name with its default settings, overridden by ``settings``."""
     solver, settings_class = solver_classes(algo)
@@ -129,7 +137,7 @@ def run_episode(problem: Problem, algo: str, budget: Budget, seed: int, world: i
                 settings: dict | None = None, planner=None,
                 on_step: Callable[[StepRecord], None] | None = None) -> EpisodeResult:
     sim = Simulator(problem)
-    if planner is None and algo != "pomcp":
+    if planner is None and needs_planner(algo, settings):
         planner = FastDownward(problem, planner_config)
     ctx = Context(problem, sim, planner, solver_rng(seed))
     solver = make_solver(algo, ctx, budget, settings)

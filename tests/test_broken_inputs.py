@@ -75,6 +75,7 @@ BAD_FLAGS = [  # (arguments, substrings the one-line error must contain)
     (["run", "--scenario", "teaser", "--setting", "chose=value"], ["--setting", "'chose'", "choose"]),
     (["run", "--scenario", "teaser", "--setting", "particles=many"], ["--setting", "particles", "int"]),
     (["up", "--scenario", "teaser", "--setting", "choose=first"], ["--setting", "choose", "visits"]),
+    (["run", "--scenario", "teaser", "--algo", "pomcp", "--setting", "rollout=smart"], ["--setting", "rollout", "plan"]),
     (["run", "--seed", "-3"], ["--seed", "-3"]),
     (["run", "--scenario", "teaser", "--world", "99"], ["--world 99", "0..1"]),
     (["run", "--scenario", "no-such-scenario"], ["no-such-scenario"]),

@@ -29,6 +29,7 @@ from conftest import play
 
 from portal_service import scenarios
 from portal_service.model.simulator import FAILED, Simulator
+from portal_service.planning.fast_downward import FastDownward, planner_available
 from portal_service.solvers.base import Budget, Context
 from portal_service.solvers.pomcp import POMCP, POMCPSettings
 
@@ -181,4 +182,80 @@ def test_reaches_the_goal_in_every_world_with_two_locations(scenario):
         done, actions, _infos = run(problem, sim, world, world, POMCP_GOAL_ITERATIONS, limit=300)
         if not done:
             missed.append(world)
+    assert not missed, f"no goal within 300 steps in worlds {missed}"
+
+
+# ---- rollout="plan": a new node valued by its particle's plan (not the paper's baseline)
+
+PLAN_ROLLOUT_ITERATIONS = 100  # the budget the README states for the every-world check below
+
+needs_fd = pytest.mark.skipif(not planner_available(), reason="Fast Downward is not installed")
+
+
+def make_planned(problem, sim, planner, seed, iterations, **changes):
+    settings = POMCPSettings(rollout="plan", **changes)
+    return POMCP(settings, Context(problem, sim, planner, np.random.default_rng(seed)), Budget(iterations=iterations))
+
+
+@needs_fd
+def test_plan_rollout_is_the_discounted_return_of_the_particles_plan(teaser):
+    """Without shaping every step is -1, so a plan of L steps from depth d is worth
+    -(1 + gamma + ... + gamma^(m-1)) with m = min(L, horizon - d): the plan is cut at the horizon."""
+    problem, sim = teaser
+    planner = FastDownward(problem)
+    solver = make_planned(problem, sim, planner, 0, 1, shaping=False)
+    gamma, horizon = solver.settings.gamma, solver.horizon
+    for world in range(problem.n_worlds):
+        state = problem.initial_state(world)
+        length = len(planner.plan(state).plan)
+        assert length >= 5
+        assert solver._plan_rollout(state, 0, 0, 0) == pytest.approx(-(1 - gamma ** length) / (1 - gamma))
+        assert solver._plan_rollout(state, 0, 0, horizon - 2) == pytest.approx(-(1 + gamma))
+    goal_state = problem.initial_state(0)
+    for action in planner.plan(goal_state).plan:
+        goal_state = sim.step(goal_state, action).state
+    assert sim.is_goal(goal_state) and solver._plan_rollout(goal_state, 0, 0, 0) == 0.0
+    planner.close()
+
+
+@needs_fd
+def test_plan_rollout_with_shaping_adds_the_bonuses_along_the_plan(teaser):
+    """World 0 (cup on the kitchen table), by hand with the teaser's shaping (module docstring):
+    three moves -1 each, the sense that finds the cup +0.1, the grab and a move -1 each, putting
+    the cup down in the kitchen 0."""
+    problem, sim = teaser
+    planner = FastDownward(problem)
+    solver = make_planned(problem, sim, planner, 0, 1)
+    state = problem.initial_state(0)
+    plan = [problem.task.actions[a].name for a in planner.plan(state).plan]
+    assert plan == ["(move start hall)", "(move hall kitchen)", "(move kitchen ktable)", "(sense ktable)",
+                    "(grab cup ktable)", "(move ktable kitchen)", "(put cup kitchen)"]
+    g = solver.settings.gamma
+    by_hand = -1 - g - g ** 2 + 0.1 * g ** 3 - g ** 4 - g ** 5 + 0 * g ** 6
+    assert solver._plan_rollout(state, 0, 0, 0) == pytest.approx(by_hand)
+    planner.close()
+
+
+def test_plan_rollout_needs_a_planner(teaser):
+    problem, sim = teaser
+    with pytest.raises(ValueError, match="needs a planner"):
+        make_planned(problem, sim, None, 0, 1)
+
+
+@needs_fd
+@pytest.mark.parametrize("scenario", ["office", "elevator"])
+def test_plan_rollout_reaches_the_goal_in_every_world_with_two_locations(scenario):
+    """The issue's "POMCP reaches the goal in every 2-location world at a stated budget", met
+    with rollout="plan" at PLAN_ROLLOUT_ITERATIONS per step (the paper's random rollouts do not:
+    the strict xfail above). Measured 2026-12-15: 25 to 70 steps, about 20 s per scenario."""
+    problem = scenarios.load(scenario, locations=2, variance="low", seed=0)
+    sim = Simulator(problem)
+    planner = FastDownward(problem)
+    missed = []
+    for world in range(problem.n_worlds):
+        solver = make_planned(problem, sim, planner, world, PLAN_ROLLOUT_ITERATIONS)
+        done, actions, _infos = play(solver, problem, sim, world, 300)
+        if not done:
+            missed.append(world)
+    planner.close()
     assert not missed, f"no goal within 300 steps in worlds {missed}"

@@ -74,6 +74,9 @@ PAPER_EPISODES = 10
 SMOKE_EPISODES = 2
 PLANNERS_PORTAL_ITERATIONS = (25, 100)  # the planners grid's budgets (see planners_grid)
 PLANNERS_POMCP_ITERATIONS = (250, 1000)
+# POMCP valuing new nodes by the particle's plan (not the paper's): a plan per new node, as POrTAL's budgets.
+PLANNERS_POMCP_PLAN_ITERATIONS = (25, 100)
+POMCP_PLAN_ROLLOUT = (("rollout", "plan"),)
 PLANNERS_HINDSIGHT_SAMPLES = (4, 16)
 SMOKE_MAX_STEPS = 100
 
@@ -284,7 +287,9 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
     POrTAL 25 and 100 iterations (~0.06 and ~0.25 s per action at the 411 iterations/s that
     ``bench/search.py`` measured on office N = 4; most of its iterations are plan-cache hits),
     POMCP 250 and 1000 (~0.06 and ~0.25 s at its ~4,000 iterations/s): the paper's budgets at
-    about 1/64. POrTAL runs twice: with its defaults and as Algorithm 1 prints it
+    about 1/64. POMCP also runs with ``rollout=plan`` (a new node valued by its particle's plan,
+    not the paper's random rollout) at POrTAL's budgets, 25 and 100, since each of its
+    iterations may cost a plan as POrTAL's do. POrTAL runs twice: with its defaults and as Algorithm 1 prints it
     (:data:`~portal_service.solvers.portal.PAPER_SETTINGS`). Hindsight is not anytime (its budget is not consulted); its work per decision is
     its number of sampled determinizations, so its two cells are ``samples`` 4 and 16 (1:4).
     Cheap cells first, so a cut-short run still fills most of the table.
@@ -305,6 +310,9 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
     if "pomcp" in algorithms:
         for d, n, v in settings:
             comparison += [Cell(d, n, v, "pomcp", budget_iterations=b) for b in PLANNERS_POMCP_ITERATIONS]
+        for d, n, v in settings:
+            comparison += [Cell(d, n, v, "pomcp", budget_iterations=b, settings=POMCP_PLAN_ROLLOUT)
+                           for b in PLANNERS_POMCP_PLAN_ITERATIONS]
     return Grid("planners", tuple(comparison), (), PAPER_EPISODES, None, PAPER_EXACT_TIME_LIMIT,
                 dict(skipped or {}))
 

@@ -19,7 +19,7 @@ import uuid
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG
-from portal_service.runner import make_solver, settings_texts, solver_rng
+from portal_service.runner import make_solver, needs_planner, settings_texts, solver_rng
 from portal_service.service.worker_pool import WorkerPool
 from portal_service.solvers.base import Budget, Context
 from portal_service.transport import keys
@@ -85,7 +85,7 @@ class Coordinator:
                     for k in (keys.observation_key(self.robot), keys.state_key(self.robot))]
             self._wait_for_robot(stop)
             planner = None
-            if self.algo != "pomcp":
+            if needs_planner(self.algo, self.settings):
                 pool = WorkerPool(session, self.robot, self.problem, self.episode, self.planner_config,
                                   job_timeout=self.job_timeout, on_event=event)
                 pool.roster.wait_for(lambda alive: len(alive) > 0, timeout=10.0)

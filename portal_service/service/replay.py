@@ -72,7 +72,7 @@ def verify(records) -> tuple[bool, str]:
 def _replay_actions(problem, sim, records, start: m.Event) -> tuple[bool, str]:
     """Re-run the recorded solver on the recorded observations; (ok, verdict)."""
     from portal_service.planning.fast_downward import FastDownward
-    from portal_service.runner import make_solver, parse_settings, solver_rng
+    from portal_service.runner import make_solver, needs_planner, parse_settings, solver_rng
     from portal_service.solvers.base import Budget, Context
 
     d = start.detail
@@ -82,12 +82,12 @@ def _replay_actions(problem, sim, records, start: m.Event) -> tuple[bool, str]:
                and r.message.episode == start.episode}
     observations = {r.message.seq: r.message for r in records if isinstance(r.message, m.Observation)
                     and r.message.episode == start.episode}
-    planner = None if d["algo"] == "pomcp" else FastDownward(problem, str(d["planner_config"]))
-    ctx = Context(problem, sim, planner, solver_rng(int(d["seed"])))
     try:
         settings = parse_settings(str(d["algo"]), list(recorded) if isinstance(recorded, (list, tuple)) else [str(recorded)])
     except ValueError as exc:
         return False, f"the recorded solver settings are not usable: {exc}"
+    planner = FastDownward(problem, str(d["planner_config"])) if needs_planner(str(d["algo"]), settings) else None
+    ctx = Context(problem, sim, planner, solver_rng(int(d["seed"])))
     solver = make_solver(str(d["algo"]), ctx, Budget(iterations=int(d["iterations"])), settings)
     for seq in sorted(actions):
         if seq not in observations:

@@ -38,6 +38,13 @@ the best return rollouts see: the teaser's far-desk world was not solved in 200 
 iterations with it, and in 105 steps with the bonus once per cell, seed 0). With ``shaping=False`` (or no ``[shaping]`` table)
 r = -1.
 
+**Plan rollouts** (``rollout="plan"``, not the paper's baseline, off by default). A new node is
+valued by Fast Downward's plan for its particle instead: the plan is walked on the particle with
+the same shaped, discounted rewards, cut at the horizon (no plan: a dead end). The particle is a
+whole world, so this is the value were the world known, and sensing is worth only its bonus.
+With it POMCP reaches the goal in every 2-location office and elevator world at 100 iterations
+per step, where the random walk does not at 2000 (``tests/test_pomcp.py``).
+
 **Tree reuse.** After the real (a, o) the node h0ao becomes the root with its subtree (the tree
 is compacted to it). If it is missing or holds fewer than ``min_particles`` particles, the root
 is refilled with ``particles`` particles from the exact :class:`WorldFilter` posterior.
@@ -69,12 +76,14 @@ from dataclasses import dataclass
 
 from portal_service.model.belief import ParticleBelief
 from portal_service.model.simulator import FAILED
+from portal_service.planning.result import PlanStatus
 from portal_service.solvers.base import Budget, Context, argmax_random
 
 # Uniform draws are taken from the solver's RNG in blocks (same sequence, far fewer calls).
 _UNIFORM_BLOCK = 4096
 # States whose transitions the rollouts keep cached (cleared when full).
 _TRANSITION_CACHE_SIZE = 200_000
+ROLLOUTS = ("random", "plan")
 
 
 @dataclass(frozen=True)
@@ -91,6 +100,10 @@ class POMCPSettings:
     """Use the scenario's reward shaping (subgoals, found entities, sensing); else -1 per step."""
     min_particles: int = 20
     """A reused root with fewer particles than this is refilled from the posterior."""
+    rollout: str = "random"
+    """How a new node's value is estimated: "random" (the paper's uniform random walk) or "plan":
+    Fast Downward's plan for the particle (the world fully known), walked with the shaped,
+    discounted rewards. "plan" is not the paper's baseline (see the module docstring)."""
 
     def __post_init__(self):
         if not 0.0 < self.gamma < 1.0:
@@ -101,6 +114,8 @@ class POMCPSettings:
             raise ValueError("c must be non-negative")
         if self.particles < 1 or self.min_particles < 1:
             raise ValueError("particles and min_particles must be at least 1")
+        if self.rollout not in ROLLOUTS:
+            raise ValueError(f"rollout must be one of {', '.join(ROLLOUTS)}")
 
     @property
     def horizon(self) -> int:
@@ -113,7 +128,14 @@ class POMCP:
 
     name = "pomcp"
 
+    @staticmethod
+    def uses_planner(settings: POMCPSettings) -> bool:
+        """Only plan rollouts call Fast Downward; the paper's POMCP needs no planner."""
+        return settings.rollout == "plan"
+
     def __init__(self, settings: POMCPSettings, ctx: Context, budget: Budget):
+        if self.uses_planner(settings) and ctx.planner is None:
+            raise ValueError("POMCP with rollout=plan needs a planner")
         self.settings = settings
         self.ctx = ctx
         self.budget = budget
@@ -147,6 +169,7 @@ class POMCP:
         self._found = 0  # entities found on the real history
         self._sensed = 0  # ground sense actions done on the real history (bit = action index)
 
+        self._rollout = self._plan_rollout if settings.rollout == "plan" else self._random_rollout
         self._reset_tree()
         self._root = self._new_hnode(self.filter.sample(settings.particles, self.rng), self._found, self._sensed)
 
@@ -298,7 +321,28 @@ class POMCP:
         k = self.horizon - depth
         return -(1.0 - self.settings.gamma ** k) / (1.0 - self.settings.gamma)
 
-    def _rollout(self, state: int, found: int, sensed: int, depth: int) -> float:
+    def _plan_rollout(self, state: int, found: int, sensed: int, depth: int) -> float:
+        """Discounted shaped return of the particle's own plan from ``state`` at ``depth``: the
+        value of ``state`` were the world known, so sensing is worth only its shaping bonus."""
+        if self.sim.is_goal(state):
+            return 0.0
+        result = self.ctx.planner.plan(state)
+        if result.status is not PlanStatus.PLAN:
+            return self._dead_end(depth)
+        gamma = self.settings.gamma
+        total, discount = 0.0, 1.0
+        for action in result.plan:
+            if depth >= self.horizon:
+                break
+            nxt, observation, _r = self.sim.step(state, action)
+            r, found, sensed = self.reward(state, action, nxt, observation, found, sensed)
+            total += discount * r
+            state = nxt
+            discount *= gamma
+            depth += 1
+        return total
+
+    def _random_rollout(self, state: int, found: int, sensed: int, depth: int) -> float:
         """Discounted shaped return of a uniformly random walk from ``state`` at ``depth``."""
         if self.sim.is_goal(state):
             return 0.0
