@@ -112,6 +112,20 @@ def test_verify_of_a_recording_without_settings_says_it_used_the_defaults(episod
     assert not ok, text
 
 
+def test_pomcp_with_plan_rollouts_plans_on_the_workers_and_verifies(tmp_path):
+    """rollout=plan is the one POMCP that needs Fast Downward: up must give it the worker pool,
+    and replay --verify must re-run it with a planner."""
+    out = tmp_path / "pomcp"
+    proc = portal("up", "--scenario", "teaser", "--algo", "pomcp", "--setting", "rollout=plan", "--iterations", "30",
+                  "--workers", "1", "--robot", "rsvcpomcp", "--out-dir", str(out), "--json", str(out / "up.json"))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    result = json.loads((out / "up.json").read_text())
+    assert result["reached_goal"]
+    assert result["pool"]["jobs"] > 0, result["pool"]
+    proc = portal("replay", result["recording"], "--verify")
+    assert proc.returncode == 0 and "verified: all" in proc.stdout, proc.stdout + proc.stderr
+
+
 def test_worker_killed_mid_job_loses_no_job(tmp_path):
     """SIGKILL one worker while jobs are in flight: they are re-sent and the episode ends."""
     out = tmp_path / "kill"
