@@ -289,9 +289,10 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
     POMCP 250 and 1000 (~0.06 and ~0.25 s at its ~4,000 iterations/s): the paper's budgets at
     about 1/64. POMCP also runs with ``rollout=plan`` (a new node valued by its particle's plan,
     not the paper's random rollout) at POrTAL's budgets, 25 and 100, since each of its
-    iterations may cost a plan as POrTAL's do. POrTAL runs twice: with its defaults and as Algorithm 1 prints it
-    (:data:`~portal_service.solvers.portal.PAPER_SETTINGS`). Hindsight is not anytime (its budget is not consulted); its work per decision is
-    its number of sampled determinizations, so its two cells are ``samples`` 4 and 16 (1:4).
+    iterations may cost a plan as POrTAL's do. POrTAL runs twice: with its defaults and as
+    Algorithm 1 prints it (:data:`~portal_service.solvers.portal.PAPER_SETTINGS`). Hindsight is
+    not anytime (its budget is not consulted); its work per decision is its number of sampled
+    determinizations, so its two cells are ``samples`` 4 and 16 (1:4).
     Cheap cells first, so a cut-short run still fills most of the table.
     """
     if algorithms is None:

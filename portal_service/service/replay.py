@@ -82,8 +82,9 @@ def _replay_actions(problem, sim, records, start: m.Event) -> tuple[bool, str]:
                and r.message.episode == start.episode}
     observations = {r.message.seq: r.message for r in records if isinstance(r.message, m.Observation)
                     and r.message.episode == start.episode}
+    texts = list(recorded) if isinstance(recorded, (list, tuple)) else [str(recorded)]
     try:
-        settings = parse_settings(str(d["algo"]), list(recorded) if isinstance(recorded, (list, tuple)) else [str(recorded)])
+        settings = parse_settings(str(d["algo"]), texts)
     except ValueError as exc:
         return False, f"the recorded solver settings are not usable: {exc}"
     planner = FastDownward(problem, str(d["planner_config"])) if needs_planner(str(d["algo"]), settings) else None
