@@ -14,7 +14,7 @@ time (the difference to it is paired over the solved variants only).
 
     python bench/expected_steps.py [--settings office:2:low elevator:2:high ...] [--variants 10]
         [--algos ffreplan portal:25 portal:100 'portal:25:approx=siblings,choose=value' ...]
-        [--max-steps 300] [--exact-seconds 120 | --exact-from OUT/bounds.jsonl] [--json PATH]
+        [--max-steps 300] [--exact-seconds 120] [--references OUT/bounds.jsonl] [--json PATH]
 
 An algorithm is ``ALGO[:ITERATIONS[:NAME=VALUE,...]]``; the settings are typed and checked as
 ``--setting`` is. One Fast Downward planner serves every run on a variant: its plans depend on
@@ -78,14 +78,18 @@ def pm(xs: list[float], sign: bool = False) -> str:
     return f"{mean} ± {se:.2f}" if len(xs) > 1 else mean
 
 
-def known_exact(path: str) -> dict[tuple[str, int], float]:
-    """(setting as domain:N:variance, seed) -> exact expected steps, from a grid's bounds.jsonl."""
-    out = {}
+def known_references(path: str) -> dict[tuple[str, int], dict]:
+    """(setting as domain:N:variance, seed) -> {"exact": expected steps or None, "clairvoyant":
+    the clairvoyant bound's expectation over all worlds or None}, from a grid's bounds.jsonl."""
+    out: dict[tuple[str, int], dict] = {}
     with open(path) as f:
         for line in f:
             row = json.loads(line)
-            if row.get("exact_value") is not None:
-                out[(f"{row['domain']}:{row['locations']}:{row['variance']}", int(row["seed"]))] = row["exact_value"]
+            key = (f"{row['domain']}:{row['locations']}:{row['variance']}", int(row["seed"]))
+            ref = out.setdefault(key, {"exact": None, "clairvoyant": None})
+            for name, field in (("exact", "exact_value"), ("clairvoyant", "clairvoyant")):
+                if row.get(field) is not None:
+                    ref[name] = row[field]
     return out
 
 
@@ -98,10 +102,11 @@ def main() -> None:
     ap.add_argument("--max-steps", type=int, default=300)
     ap.add_argument("--max-worlds", type=int, default=64, help="skip variants with more worlds than this")
     ap.add_argument("--exact-seconds", type=float, default=0.0, help="also the exact optimum, this long each")
-    ap.add_argument("--exact-from", metavar="BOUNDS_JSONL", help="exact optima a grid run already found")
+    ap.add_argument("--references", metavar="BOUNDS_JSONL",
+                    help="the exact optima and clairvoyant bounds a grid run already found")
     ap.add_argument("--json", metavar="PATH")
     args = ap.parse_args()
-    found = known_exact(args.exact_from) if args.exact_from else {}
+    found = known_references(args.references) if args.references else {}
     try:
         contenders = [parse_contender(a) for a in args.algos]
     except ValueError as exc:
@@ -112,6 +117,7 @@ def main() -> None:
         domain, n, variance = spec.split(":")
         scores: dict[str, list[float]] = {c.label: [] for c in contenders}
         exact: dict[int, float] = {}
+        clairvoyant: list[float] = []
         for seed in range(args.variants):
             problem = scenarios.load(domain, int(n), variance, seed)
             if problem.n_worlds > args.max_worlds:
@@ -126,8 +132,11 @@ def main() -> None:
                 print(f"{spec} variant {seed} {c.label}: E = {got['expected']:.2f} "
                       f"(goal in {got['goals']}/{got['worlds']} worlds)", flush=True)
             planner.close()
-            if (spec, seed) in found:
-                exact[seed] = found[(spec, seed)]
+            ref = found.get((spec, seed), {})
+            if ref.get("clairvoyant") is not None:
+                clairvoyant.append(ref["clairvoyant"])
+            if ref.get("exact") is not None:
+                exact[seed] = ref["exact"]
             elif args.exact_seconds > 0:
                 value = exact_value(problem, args.exact_seconds)
                 if value is not None:
@@ -136,6 +145,8 @@ def main() -> None:
                 print(f"{spec} variant {seed} exact: {'limit' if value is None else f'{value:.2f}'}", flush=True)
         base = contenders[0].label
         line = {"setting": spec}
+        if len(clairvoyant) == args.variants:
+            line["clairvoyant"] = pm(clairvoyant)
         for c in contenders:
             line[c.label] = pm(scores[c.label])
             if c.label != base:
