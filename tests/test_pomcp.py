@@ -172,9 +172,11 @@ def test_teaser_far_cup_reached_with_the_first_sense_bonus_only(teaser):
                    "missed office worlds 1, 2, 4, 5, 6 and every elevator world within 300 steps")
 @pytest.mark.parametrize("scenario", ["office", "elevator"])
 def test_reaches_the_goal_in_every_world_with_two_locations(scenario):
-    """The issue's "POMCP reaches the goal in every world with 2 locations at a stated budget".
-    It does not at POMCP_GOAL_ITERATIONS (the most this machine affords for 16 episodes of up to
-    300 steps): a record, strict, so that reaching the goal fails it and the README is updated."""
+    """The issue's "POMCP reaches the goal in every world with 2 locations at a stated budget",
+    with the paper's random rollouts. It does not at POMCP_GOAL_ITERATIONS (the most this machine
+    affords for 16 episodes of up to 300 steps; office world 1 at 20000 made the same first 14
+    moves): a record, strict, so that reaching the goal fails it and the README is updated. With
+    rollout="plan" it does (test_plan_rollout_reaches_the_goal_in_every_world_with_two_locations)."""
     problem = scenarios.load(scenario, locations=2, variance="low", seed=0)
     sim = Simulator(problem)
     missed = []
