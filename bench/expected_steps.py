@@ -33,7 +33,7 @@ import report
 from claims import mean_se
 from portal_service import scenarios
 from portal_service.planning.fast_downward import FastDownward
-from portal_service.runner import parse_settings, run_episode
+from portal_service.runner import needs_planner, parse_settings, run_episode
 from portal_service.solvers.base import Budget
 
 
@@ -54,10 +54,12 @@ def parse_contender(text: str) -> Contender:
 
 def expected_steps(problem, contender: Contender, seed: int, planner, max_steps: int) -> dict:
     expected, goals, worlds = 0.0, 0, 0
+    # FF-Replan and hindsight do not consult their budget; any iteration count will do for them.
+    budget = Budget(iterations=contender.iterations or 1)
+    shared = planner if needs_planner(contender.algo, contender.settings) else None
     for world, p, _state in problem.iter_worlds():
-        budget = Budget(iterations=contender.iterations or 1)
         r = run_episode(problem, contender.algo, budget, seed, world=world, max_steps=max_steps,
-                        settings=contender.settings, planner=None if contender.algo == "pomcp" else planner)
+                        settings=contender.settings, planner=shared)
         expected += p * r.steps
         goals += r.reached_goal
         worlds += 1
