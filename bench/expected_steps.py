@@ -48,6 +48,8 @@ class Contender:
 def parse_contender(text: str) -> Contender:
     algo, _, rest = text.partition(":")
     iterations, _, settings = rest.partition(":")
+    if iterations and not iterations.isdigit():
+        raise ValueError(f"{text!r}: the iterations after {algo}: must be a whole number")
     return Contender(text, algo, int(iterations) if iterations else None,
                      parse_settings(algo, [s for s in settings.split(",") if s]))
 
