@@ -47,10 +47,12 @@ def mean_se(xs: list[float]) -> tuple[float, float]:
     return stat.mean, stat.se
 
 
-def stat_text(xs: list[float]) -> str:
-    """``mean ± SE``, or the mean alone for one value (no SE)."""
+def stat_text(xs: list[float], digits: int = 1, sign: bool = False) -> str:
+    """``mean ± SE`` to ``digits`` decimals (the mean with its sign if ``sign``, as for a
+    difference), or the mean alone for one value (no SE)."""
     m, se = mean_se(xs)
-    return f"{m:.1f} ± {se:.1f}" if len(xs) > 1 else f"{m:.1f}"
+    mean = f"{m:+.{digits}f}" if sign else f"{m:.{digits}f}"
+    return f"{mean} ± {se:.{digits}f}" if len(xs) > 1 else mean
 
 
 def paired(cells, a: str, b: str) -> tuple[float, float, int] | None:

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import report
 
-from claims import mean_se
+from claims import stat_text
 from portal_service import scenarios
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.runner import needs_planner, parse_settings, run_episode
@@ -73,13 +73,6 @@ def exact_value(problem, seconds: float) -> float | None:
 
     result = exact_optimum(problem, time_limit=seconds, workers=1)
     return None if result is None else result.value
-
-
-def pm(xs: list[float], sign: bool = False) -> str:
-    """mean ± SE to 2 decimals (the mean alone for one value)."""
-    m, se = mean_se(xs)
-    mean = f"{m:+.2f}" if sign else f"{m:.2f}"
-    return f"{mean} ± {se:.2f}" if len(xs) > 1 else mean
 
 
 def known_references(path: str) -> dict[tuple[str, int], dict]:
@@ -150,14 +143,15 @@ def main() -> None:
         base = contenders[0].label
         line = {"setting": spec}
         if len(clairvoyant) == args.variants:
-            line["clairvoyant"] = pm(clairvoyant)
+            line["clairvoyant"] = stat_text(clairvoyant, 2)
         for c in contenders:
-            line[c.label] = pm(scores[c.label])
+            mine = scores[c.label]
+            line[c.label] = stat_text(mine, 2)
             if c.label != base:
-                line[f"{c.label} - {base}"] = pm([x - y for x, y in zip(scores[c.label], scores[base])], True)
+                line[f"{c.label} - {base}"] = stat_text([x - y for x, y in zip(mine, scores[base])], 2, sign=True)
             if exact:
-                line[f"{c.label} - exact"] = (pm([scores[c.label][s] - v for s, v in exact.items()], True)
-                                              + f" ({len(exact)} solved)")
+                gap = [mine[s] - v for s, v in exact.items()]
+                line[f"{c.label} - exact"] = stat_text(gap, 2, sign=True) + f" ({len(exact)} solved)"
         table.append(line)
     print()
     columns = list(dict.fromkeys(k for line in table for k in line))
