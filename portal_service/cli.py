@@ -179,7 +179,7 @@ def _settings(args, command: str) -> dict:
 
 def cmd_bounds(args) -> int:
     from portal_service.planning.fast_downward import FastDownward
-    from portal_service.solvers import bounds
+    from portal_service.limit import bounds
 
     problem = _load(args)
     planner = FastDownward(problem, "optimal")

@@ -27,7 +27,7 @@ import pytest
 from portal_service import scenarios
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
-from portal_service.solvers.bounds import OptimalDistances, clairvoyant_bound, exact_optimum
+from portal_service.limit.bounds import OptimalDistances, clairvoyant_bound, exact_optimum
 
 
 @pytest.fixture(scope="module")

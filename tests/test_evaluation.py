@@ -64,7 +64,7 @@ def test_smoke_writes_reference_values(smoke, smoke_grid):
         assert r["clairvoyant"] is not None  # 2 and 8 worlds: the expectation is computed
         assert r["exact_status"] in ("solved", "limit", "killed", "error")
     teaser = [r for r in refs if r["domain"] == "teaser"]
-    # The teaser's optimum, worked out in portal_service/solvers/bounds.py: 23.8 expected steps.
+    # The teaser's optimum, worked out in portal_service/limit/bounds.py: 23.8 expected steps.
     assert all(r["exact_status"] == "solved" and r["exact_value"] == pytest.approx(23.8) for r in teaser)
 
 

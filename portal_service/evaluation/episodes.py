@@ -98,7 +98,7 @@ def _exact_child(conn, setting: Setting, seed: int, world: int, time_limit: floa
     signal.alarm(int(math.ceil(time_limit + EXACT_GRACE)) + 1)
     try:
         from portal_service.model.simulator import Simulator
-        from portal_service.solvers.bounds import exact_optimum
+        from portal_service.limit.bounds import exact_optimum
 
         problem = scenarios.load(setting.domain, setting.locations, setting.variance, seed)
         result = exact_optimum(problem, time_limit=time_limit, workers=1)
@@ -140,7 +140,7 @@ def compute_references(setting: Setting, seed: int, clairvoyant_max_worlds: int,
                        exact_time_limit: float) -> dict:
     """Reference values of the variant ``seed`` of ``setting`` (see the module docstring)."""
     from portal_service.planning.fast_downward import FastDownward
-    from portal_service.solvers.bounds import OptimalDistances, clairvoyant_bound
+    from portal_service.limit.bounds import OptimalDistances, clairvoyant_bound
 
     started = time.perf_counter()
     problem = scenarios.load(setting.domain, setting.locations, setting.variance, seed)

@@ -55,7 +55,7 @@ from dataclasses import dataclass
 
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.solvers.base import Budget, Context, argmax_random
-from portal_service.solvers.bounds import OptimalDistances, is_optimal
+from portal_service.limit.bounds import OptimalDistances, is_optimal
 
 STEP_COST = 1
 
