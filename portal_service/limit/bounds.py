@@ -200,12 +200,14 @@ class OptimalDistances:
             return
         if result.status is not PlanStatus.PLAN:
             raise PlannerError(f"optimal planner gave no answer ({result.status.value}: {result.detail})")
-        n = len(result.plan)
+        costs = [int(getattr(self.sim.actions[a], "cost", 1)) for a in result.plan]
+        left = sum(costs)
         current = state
-        for i, action in enumerate(result.plan):
+        for action, cost in zip(result.plan, costs):
             if current not in self._d:
-                self._d[current] = n - i
+                self._d[current] = left
                 self._first[current] = action
+            left -= cost
             current = self.sim.step(current, action).state
         self._d.setdefault(current, 0)
 

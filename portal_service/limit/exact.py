@@ -1,0 +1,360 @@
+"""The exact POMDP optimum, and an interval [lower, upper] around it when a limit stops the search.
+
+Costs are action costs (1 each where the domain gives none: then cost = steps), undiscounted.
+Transitions are deterministic and the hidden part is the world, so a belief is the set of
+(world, current state) pairs consistent with the history; a world whose state satisfies the goal
+has finished and leaves the belief. With unnormalised weights P(w),
+
+    J(b) = 0                                                     if b is empty,
+    J(b) = min_a [ W(b) c(a) + sum_o J(b_ao) ],    W(b) = sum_{w in b} P(w),
+
+over the actions applicable in b (an action some state cannot apply fails there: state
+unchanged, observation FAILED). The expected cost of the best policy is J(b0) / W(b0).
+
+An action either keeps every world of b together with none finished (a move *within the level*
+of b's world set, an OR edge of cost W(b) c(a)), or splits b by observation or finishes a world
+(an *exit*: every child has strictly fewer worlds). Levels are ordered by their world sets, so
+the recursion between levels is acyclic, and within a level J is a shortest-path problem to a
+virtual target reached through the exits. Each level is solved by A* under
+
+    h(b) = sum_{w in b} P(w) d*(s_w)      (the clairvoyant bound of b: admissible, consistent),
+
+d* being the cost of a cheapest plan of the fully known state (:mod:`.statespace`, or Fast
+Downward where the state space is too large). An exit enters the open list with the lower bound
+W c + sum_o h(b_ao); when it is the smallest entry its children are solved (recursively,
+memoised by belief) only as far as the exit could still beat the next entry: a child's search
+stops once its f exceeds the slack left and returns that f as a raised lower bound, and the exit
+re-enters with it. The first exit popped with all children exact is optimal.
+
+Exact cuts: a belief with one world is solved by that world's cheapest plan; an action that
+returns the same belief is pruned (a loop of positive cost is never optimal), and so is a move
+within the level to a belief in which every action does exactly what it does in the parent.
+Heuristic values are lazy: a new belief enters with d*(parent) - c(a) for each world whose d*
+is not known yet, and its distances are computed only when it reaches the top of the open list.
+Weights are exact integers (each prior, a float and so a dyadic rational, times a common power
+of two); only the final division rounds.
+
+**Limits.** ``max_nodes`` (A* expansions over all levels), ``time_limit`` (wall seconds) and
+``memory_limit`` (MB of peak resident memory) each stop the search. Then the result is an
+interval: the lower bound is the largest f the root's open list had reached (never below the
+clairvoyant bound), and the upper bound is the exact value, over every world, of the policy that
+follows the search's solved beliefs where it has them and otherwise the cheapest plan of the most
+likely world until the worlds' observations part (:func:`policy.complete_policy`).
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import resource
+import time
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+from portal_service.limit.policy import Belief, PolicyTree, Segment, complete_policy
+from portal_service.limit.statespace import DEFAULT_MAX_STATES, StateSpaceDistances, action_costs
+from portal_service.model.problem import Problem
+from portal_service.model.simulator import Simulator
+
+INFINITY = math.inf
+
+# The flag of `portal bounds` that raises each limit (a stopped search names it).
+LIMIT_FLAGS = {"time": "--time-limit", "nodes": "--max-nodes", "memory": "--memory-limit"}
+
+
+@dataclass
+class LimitResult:
+    """What the search proved: ``lower <= optimum <= upper`` (equal when ``solved``), in expected
+    cost from the start; ``stopped_by`` names the limit that ended an unsolved search."""
+
+    solved: bool
+    lower: float
+    upper: float
+    clairvoyant: float
+    stopped_by: str | None
+    expansions: int
+    beliefs_solved: int
+    seconds: float
+    distances: dict
+    policy: PolicyTree = field(repr=False)
+
+    @property
+    def value(self) -> float | None:
+        return self.lower if self.solved else None
+
+    @property
+    def flag(self) -> str | None:
+        return LIMIT_FLAGS.get(self.stopped_by)
+
+    def first_segment(self, problem: Problem) -> Segment:
+        return self.policy.segments[self.policy.root]
+
+    def steps_in_world(self, problem: Problem, simulator: Simulator, world: int) -> int:
+        """Steps (actions) the policy takes in ``world`` until its goal."""
+        return len(self.policy.run(simulator, problem, world))
+
+
+class _LimitReached(Exception):
+    def __init__(self, which: str):
+        super().__init__(which)
+        self.which = which
+
+
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+class _ExactSearch:
+    """One run of the search: solved beliefs, lower bounds of unsolved ones, distances, limits.
+
+    ``solve(b, bound)`` returns ``(J(b), True)`` when J(b) <= bound, else ``(L, False)`` with a
+    lower bound ``bound < L <= J(b)``.
+    """
+
+    def __init__(self, problem: Problem, dist, max_nodes: int, time_limit: float, memory_limit: float):
+        self.problem = problem
+        self.sim = dist.sim
+        self.dist = dist
+        self.cost = action_costs(problem)
+        priors = [Fraction(p) for _w, p, _s in problem.iter_worlds()]
+        self.scale = max(p.denominator for p in priors)
+        self.prior = [int(p * self.scale) for p in priors]
+        self.max_nodes = max_nodes
+        self.deadline = time.perf_counter() + time_limit
+        self.memory_limit = memory_limit
+        self.expansions = 0
+        self.exact: dict[Belief, Segment] = {}
+        self.lower: dict[Belief, int] = {}
+        self.root: Belief = tuple((w, s) for w, _p, s in problem.iter_worlds())
+        self.root_lower = 0
+        self._counter = itertools.count()
+
+    def _check(self) -> None:
+        if self.expansions > self.max_nodes:
+            raise _LimitReached("nodes")
+        if time.perf_counter() > self.deadline:
+            raise _LimitReached("time")
+        if self.expansions % 512 == 0 and _peak_mb() > self.memory_limit:
+            raise _LimitReached("memory")
+
+    def h(self, weights, states):
+        return sum(p * self.dist(s) for p, s in zip(weights, states))
+
+    def h_lazy(self, weights, states, parents, cost: int):
+        """A lower bound of h without computing: d*(s_w), else d*(parent_w) - c(a)."""
+        known = self.dist.known
+        total = 0
+        for p, s, q in zip(weights, states, parents):
+            d = known(s)
+            if d is None:
+                dq = known(q)
+                d = 0 if dq is None else max(0, dq - cost)
+            total += p * d
+        return total
+
+    def refine(self, weights, states) -> bool:
+        """Compute the distance of the heaviest world still unknown; False if none was."""
+        known = self.dist.known
+        missing = [i for i, s in enumerate(states) if known(s) is None]
+        if not missing:
+            return False
+        self.dist(states[max(missing, key=lambda i: weights[i])])
+        return True
+
+    def actions(self, states):
+        first = self.sim.applicable_actions(states[0])
+        if all(self.sim.applicable_actions(s) == first for s in states[1:]):
+            return first
+        merged: set[int] = set()
+        for s in states:
+            merged.update(self.sim.applicable_actions(s))
+        return tuple(sorted(merged))
+
+    def outcomes(self, worlds, states):
+        """Per action, in action order: (action, False, next states) for a move within the
+        level, (action, True, children beliefs) for an exit."""
+        sim = self.sim
+        out = []
+        for action in self.actions(states):
+            groups: dict[int, list[tuple[int, int]]] = {}
+            finished = False
+            successors = []
+            for w, s in zip(worlds, states):
+                step = sim.step(s, action)
+                successors.append(step.state)
+                if sim.is_goal(step.state):
+                    finished = True
+                    groups.setdefault(step.observation, [])
+                else:
+                    groups.setdefault(step.observation, []).append((w, step.state))
+            if len(groups) == 1 and not finished:
+                nxt = tuple(successors)
+                if nxt != states:
+                    out.append((action, False, nxt))
+            else:
+                out.append((action, True, tuple(tuple(g) for g in groups.values() if g)))
+        return out
+
+    def dominated(self, states, nxt) -> bool:
+        """Whether every action at ``nxt`` does exactly what it does at ``states`` (then ``nxt``,
+        reached by a move that taught nothing, offers nothing ``states`` does not offer earlier)."""
+        step = self.sim.step
+        for action in self.actions(nxt):
+            for s, t in zip(states, nxt):
+                if step(s, action) != step(t, action):
+                    return False
+        return True
+
+    def _solve_single(self, belief):
+        (w, s), = belief
+        d = self.dist(s)
+        plan = self.dist.plan(s) if d < INFINITY else ()
+        self.exact[belief] = Segment(plan, self.prior[w] * d)
+        return self.exact[belief].cost, True
+
+    def solve(self, belief: Belief, bound):
+        if not belief:
+            return 0, True
+        done = self.exact.get(belief)
+        if done is not None:
+            return done.cost, True
+        if len(belief) == 1:
+            return self._solve_single(belief)
+        known = self.lower.get(belief, 0)
+        if known > bound:
+            return known, False
+        self._check()
+        is_root = belief == self.root
+        worlds = tuple(w for w, _s in belief)
+        weights = [self.prior[w] for w in worlds]
+        total = sum(weights)
+        start = tuple(s for _w, s in belief)
+        self.dist.prefetch(start)
+        h0 = self.h(weights, start)
+        if h0 == INFINITY:
+            self.exact[belief] = Segment((), INFINITY)
+            return INFINITY, True
+        cost = self.cost
+        # Entries: (f, -g, tie, kind, states, g, payload); among equal f the deeper first.
+        # kind 0: a belief of this level (payload: parent states, action); kind 1: an exit with
+        # lower bounds of its children (payload: action, children, bounds); kind 2: an exit with
+        # its exact cost (payload: action).
+        open_list = [(max(h0, known), 0, next(self._counter), 0, start, 0, (None, -1))]
+        parent: dict[tuple[int, ...], tuple] = {}
+        while open_list:
+            entry = heapq.heappop(open_list)
+            f, _deeper, _tie, kind, states, g, payload = entry
+            if is_root and f > self.root_lower:
+                self.root_lower = f
+            if f > bound:
+                self.lower[belief] = max(known, f)
+                return self.lower[belief], False
+            if kind == 2:
+                path = [payload]
+                node = states
+                while True:
+                    prev, action = parent[node]
+                    if prev is None:
+                        break
+                    path.append(action)
+                    node = prev
+                self.exact[belief] = Segment(tuple(reversed(path)), f)
+                self.lower.pop(belief, None)
+                return f, True
+            if kind == 1:
+                action, children, bounds = payload
+                next_f = min(open_list[0][0] if open_list else INFINITY, bound)
+                slack = next_f - g - total * cost[action]
+                bounds = list(bounds)
+                for i, child in enumerate(children):
+                    value, solved = self.solve(child, slack - (sum(bounds) - bounds[i]))
+                    bounds[i] = value
+                    if not solved or sum(bounds) > slack:
+                        break  # this exit cannot win now; it re-enters with raised bounds
+                exact = all(child in self.exact for child in children)
+                through = g + total * cost[action] + sum(bounds)
+                if through < INFINITY:
+                    tail = (2, states, g, action) if exact else (1, states, g, (action, children, tuple(bounds)))
+                    heapq.heappush(open_list, (through, -g, next(self._counter)) + tail)
+                continue
+            if states in parent:
+                continue
+            prev_states, via = payload
+            if prev_states is not None and self.refine(weights, states):
+                heapq.heappush(open_list, (g + self.h_lazy(weights, states, prev_states, cost[via]),) + entry[1:])
+                continue
+            parent[states] = payload
+            self.expansions += 1
+            self._check()
+            for action, is_exit, result in self.outcomes(worlds, states):
+                step = total * cost[action]
+                if not is_exit:
+                    if result in parent or self.dominated(states, result):
+                        continue
+                    hn = self.h_lazy(weights, result, states, cost[action])
+                    heapq.heappush(open_list, (g + step + hn, -g - step, next(self._counter), 0, result,
+                                               g + step, (states, action)))
+                    continue
+                bounds = []
+                for child in result:
+                    if child in self.exact:
+                        bounds.append(self.exact[child].cost)
+                        continue
+                    parents = [states[worlds.index(w)] for w, _s in child]
+                    lazy = self.h_lazy([self.prior[w] for w, _s in child], tuple(s for _w, s in child), parents,
+                                       cost[action])
+                    bounds.append(max(lazy, self.lower.get(child, 0)))
+                through = g + step + sum(bounds)
+                if through < INFINITY:
+                    heapq.heappush(open_list, (through, -g, next(self._counter), 1, states, g,
+                                               (action, result, tuple(bounds))))
+        self.exact[belief] = Segment((), INFINITY)
+        return INFINITY, True
+
+
+def make_distances(problem: Problem, simulator: Simulator | None = None, planner=None,
+                   max_states: int = DEFAULT_MAX_STATES) -> StateSpaceDistances:
+    return StateSpaceDistances(problem, simulator, planner, max_states)
+
+
+def optimum(problem: Problem, max_nodes: int = 1_000_000, time_limit: float = 600.0,
+            memory_limit: float = 4096.0, planner=None, max_states: int = DEFAULT_MAX_STATES,
+            distances: StateSpaceDistances | None = None) -> LimitResult:
+    """The exact optimum with its policy, or, when a limit stops the search, an interval around
+    it with the best policy found (see the module docstring). ``planner`` (optimal) serves the
+    distances where the state space is too large for :mod:`.statespace`."""
+    started = time.perf_counter()
+    sim = Simulator(problem) if distances is None else distances.sim
+    dist = distances if distances is not None else make_distances(problem, sim, planner, max_states)
+    search = _ExactSearch(problem, dist, max_nodes, time_limit, memory_limit)
+    total = sum(search.prior)
+    root_states = tuple(s for _w, s in search.root)
+    clairvoyant = search.h(search.prior, root_states)
+    stopped_by = None
+    try:
+        value, solved = search.solve(search.root, INFINITY)
+        assert solved
+    except _LimitReached as stop:
+        stopped_by = stop.which
+    tree = complete_policy(problem, sim, dist, search.exact, search.prior, search.cost, search.scale)
+    upper = tree.value / total
+    if stopped_by is None:
+        lower = upper = value / total
+    else:
+        lower = max(clairvoyant, search.root_lower, search.lower.get(search.root, 0)) / total
+    return LimitResult(solved=stopped_by is None, lower=lower, upper=upper, clairvoyant=clairvoyant / total,
+                       stopped_by=stopped_by, expansions=search.expansions, beliefs_solved=len(search.exact),
+                       seconds=time.perf_counter() - started,
+                       distances={"method": dist.method, "enumerations": dist.searches,
+                                  "states": dist.enumerated, "planner_searches": dist.planner_searches,
+                                  "lookups": dist.lookups},
+                       policy=tree)
+
+
+def exact_optimum(problem: Problem, planner=None, max_nodes: int = 1_000_000, time_limit: float = 600.0,
+                  **kwargs) -> LimitResult | None:
+    """The proven optimum (a :class:`LimitResult` with ``solved``), or None if a limit stopped it."""
+    kwargs.pop("workers", None)  # the planner-parallel workers of the earlier search
+    result = optimum(problem, max_nodes=max_nodes, time_limit=time_limit, planner=planner, **kwargs)
+    return result if result.solved else None
