@@ -69,7 +69,7 @@ def expected_steps(problem, contender: Contender, seed: int, planner, max_steps:
 
 
 def exact_value(problem, seconds: float) -> float | None:
-    from portal_service.limit.bounds import exact_optimum
+    from portal_service.limit.exact import exact_optimum
 
     result = exact_optimum(problem, time_limit=seconds, workers=1)
     return None if result is None else result.value

@@ -146,6 +146,10 @@ def cmd_run(args) -> int:
     settings = _settings(args, "run")
     if args.no_shaping:
         settings["shaping"] = False
+    if args.policy:
+        if args.algo != "optimal":
+            raise UsageError("portal run: --policy is the optimal solver's (use it with --algo optimal)")
+        settings["policy"] = args.policy
 
     def show(rec):
         info = " ".join(f"{k}={v}" for k, v in rec.info.items())
@@ -178,19 +182,27 @@ def _settings(args, command: str) -> dict:
 
 
 def cmd_bounds(args) -> int:
-    from portal_service.planning.fast_downward import FastDownward
-    from portal_service.limit import bounds
+    from portal_service.limit.exact import optimum
 
     problem = _load(args)
-    planner = FastDownward(problem, "optimal")
-    mean, _per_world = bounds.clairvoyant_bound(problem, planner)
-    print(f"clairvoyant bound (expected optimal steps knowing the world): {mean:.4f}")
-    result = bounds.exact_optimum(problem, planner, time_limit=args.time_limit)
-    if result is None or not getattr(result, "solved", True):
-        print(f"exact optimum: not found within {args.time_limit:g} s")
+    result = optimum(problem, max_nodes=args.max_nodes, time_limit=args.time_limit,
+                     memory_limit=args.memory_limit, max_states=args.max_states)
+    print(f"clairvoyant bound (expected optimal cost knowing the world): {result.clairvoyant:.4f}")
+    how = (f"{result.seconds:.2f} s, {result.expansions} expansions, distances by "
+           f"{result.distances['method']}")
+    if result.solved:
+        print(f"exact optimum (expected cost of the best policy): {result.upper:.4f} ({how})")
     else:
-        value = getattr(result, "value", result)
-        print(f"exact optimum (expected steps of the best policy): {float(value):.4f}")
+        limit = {"time": f"the time limit of {args.time_limit:g} s", "nodes": f"the limit of {args.max_nodes} "
+                 "expansions", "memory": f"the memory limit of {args.memory_limit:g} MB"}[result.stopped_by]
+        print(f"exact optimum: in [{result.lower:.4f}, {result.upper:.4f}] (stopped by {limit}; raise it with "
+              f"{result.flag}; {how}); the upper end is the best policy found, evaluated over every world")
+    if args.policy:
+        from portal_service.model.simulator import Simulator
+
+        result.policy.write(args.policy, problem, Simulator(problem), lower=result.lower)
+        print(f"wrote the {'optimal' if result.solved else 'best-found'} policy to {args.policy} "
+              f"({len(result.policy.nodes)} nodes)")
     return EXIT_OK
 
 
@@ -419,6 +431,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write a summary (steps, reached_goal, actions, ...)")
     p.add_argument("--quiet", action="store_true", help="print only the outcome")
     p.add_argument("--no-shaping", action="store_true", help="POMCP: reward -1 per step only, no [shaping]")
+    p.add_argument("--policy", metavar="FILE",
+                   help="--algo optimal: execute this policy file of 'portal bounds --policy' (without it, "
+                        "the policy is computed first)")
     p.add_argument("--setting", action="append", metavar="NAME=VALUE",
                    help="a solver setting, e.g. choose=value (repeatable; see README, Solver settings)")
     p.set_defaults(func=cmd_run)
@@ -426,6 +441,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bounds", help="clairvoyant bound and, where feasible, the exact optimum")
     _add_problem_args(p, positional=False)
     p.add_argument("--time-limit", type=_positive_float, default=120.0, help="seconds for the exact optimum")
+    p.add_argument("--max-nodes", type=_positive_int, default=1_000_000,
+                   help="A* expansions for the exact optimum (default 1000000)")
+    p.add_argument("--memory-limit", type=_positive_float, default=4096.0,
+                   help="peak resident memory in MB for the exact optimum (default 4096)")
+    p.add_argument("--max-states", type=_positive_int, default=150_000,
+                   help="enumerate a known world's state space up to this many states for its distances; "
+                        "beyond, Fast Downward computes them (default 150000)")
+    p.add_argument("--policy", metavar="FILE", help="write the optimal (or best-found) policy tree as JSON")
     p.set_defaults(func=cmd_bounds)
 
     from portal_service.transport.session import add_argparse_flags

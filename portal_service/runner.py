@@ -21,7 +21,7 @@ from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward
 from portal_service.solvers.base import Budget, Context
 
-ALGORITHMS = ("portal", "pomcp", "ffreplan", "hindsight")
+ALGORITHMS = ("portal", "pomcp", "ffreplan", "hindsight", "optimal")
 DEFAULT_MAX_STEPS = 300
 
 
@@ -42,6 +42,7 @@ SOLVERS = {  # algorithm -> (module, solver class, settings class); imported whe
     "ffreplan": ("portal_service.solvers.ffreplan", "FFReplan", "FFReplanSettings"),
     "pomcp": ("portal_service.solvers.pomcp", "POMCP", "POMCPSettings"),
     "hindsight": ("portal_service.solvers.hindsight", "Hindsight", "HindsightSettings"),
+    "optimal": ("portal_service.solvers.optimal", "Optimal", "OptimalSettings"),
 }
 
 

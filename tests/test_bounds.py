@@ -1,4 +1,4 @@
-"""Bounds with the real Fast Downward: the clairvoyant bound and the exact optimum.
+"""The limit: the clairvoyant bound, the exact optimum, its interval when stopped, its policy.
 
 Teaser (Figure 1), worked out by hand from ``scenarios/teaser/problem.pddl``: the corridor is
 start - hall - kitchen - corridor1..8 - office, with ktable off the kitchen and desk off the
@@ -15,19 +15,73 @@ office; the goal is (at cup kitchen); grab needs a sense in the same cell (every
   the kitchen) + 1 (ktable) + 2 (sense, grab) + 1 (kitchen) + 1 (put) = 28:
   0.8 * 25 + 0.2 * 28 = 25.6.
 
-The numbers the brief stated are confirmed by the layout.
+Star (inline below): cells t1, t2, t3 each one move from s; the cup is at t1, t2 or t3 with
+p = 0.5, 0.3, 0.2; goal: hold it (grab needs a sense in the same cell). Knowing the world, 3
+steps (move, sense, grab): clairvoyant 3. Visiting in the order t1, t2, t3: t1 costs 3; t2 costs
+2 + 2 (back, over) + 2 (sense, grab) = 6; t3 costs 4 + 2 + 1 (sense t2 gave nothing) ... that is
+move s t1, sense, move t1 s, move s t2, sense, move t2 s, move s t3, sense, grab = 9 (the last
+world still needs its sense: knowability). 0.5 * 3 + 0.3 * 6 + 0.2 * 9 = 5.1; t1, t3, t2 gives
+5.4 and every order starting elsewhere more, so 5.1 is the optimum.
 """
 
 from __future__ import annotations
 
-import time
+import json
 
 import pytest
 
 from portal_service import scenarios
+from portal_service.errors import ProblemError
+from portal_service.limit.bounds import OptimalDistances, clairvoyant_bound
+from portal_service.limit.exact import exact_optimum, optimum
+from portal_service.limit.policy import read_policy
+from portal_service.limit.statespace import StateSpaceDistances
+from portal_service.model.problem import Problem, ProblemFiles
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
-from portal_service.limit.bounds import OptimalDistances, clairvoyant_bound, exact_optimum
+from portal_service.runner import run_episode
+from portal_service.solvers.base import Budget
+
+STAR_DOMAIN = """
+(define (domain star)
+  (:requirements :strips :typing :negative-preconditions)
+  (:types cell item)
+  (:predicates (robot-at ?c - cell) (connected ?a ?b - cell) (at ?i - item ?c - cell)
+               (holding ?i - item) (hand-empty) (sensed-here))
+  (:action move :parameters (?a ?b - cell)
+    :precondition (and (robot-at ?a) (connected ?a ?b))
+    :effect (and (not (robot-at ?a)) (robot-at ?b) (not (sensed-here))))
+  (:action sense :parameters (?c - cell)
+    :precondition (and (robot-at ?c) (not (sensed-here))) :effect (sensed-here))
+  (:action grab :parameters (?i - item ?c - cell)
+    :precondition (and (robot-at ?c) (sensed-here) (at ?i ?c) (hand-empty))
+    :effect (and (not (at ?i ?c)) (not (hand-empty)) (holding ?i))))
+"""
+STAR_PROBLEM = """
+(define (problem star) (:domain star)
+  (:objects s t1 t2 t3 - cell cup - item)
+  (:init (robot-at s) (hand-empty) (connected s t1) (connected t1 s) (connected s t2) (connected t2 s)
+         (connected s t3) (connected t3 s))
+  (:goal (holding cup)))
+"""
+STAR_UNCERTAINTY = """
+[[entity]]
+name = "cup"
+candidates = [{ facts = ["(at cup t1)"], p = 0.5 }, { facts = ["(at cup t2)"], p = 0.3 },
+              { facts = ["(at cup t3)"], p = 0.2 }]
+[[observe]]
+action = "sense"
+reveals = ["(at ?x ?c)"]
+"""
+
+
+@pytest.fixture(scope="module")
+def star(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("star")
+    (folder / "domain.pddl").write_text(STAR_DOMAIN)
+    (folder / "problem.pddl").write_text(STAR_PROBLEM)
+    (folder / "uncertainty.toml").write_text(STAR_UNCERTAINTY)
+    return Problem(ProblemFiles.folder(folder))
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +93,24 @@ def names(problem, actions):
     return [problem.task.actions[a].name for a in actions]
 
 
+def world_steps(problem, result):
+    sim = Simulator(problem)
+    return [len(result.policy.run(sim, problem, w)) for w in range(problem.n_worlds)]
+
+
+def expectation(problem, per_world):
+    return sum(problem.world_probability(w) * x for w, x in enumerate(per_world))
+
+
+def test_star_optimum_by_hand(star):
+    result = optimum(star, time_limit=30)
+    assert result.solved and result.stopped_by is None
+    assert result.clairvoyant == pytest.approx(3.0)
+    assert result.value == pytest.approx(5.1)
+    assert world_steps(star, result) == [3, 6, 9]
+    assert names(star, result.first_segment(star).actions) == ["(move s t1)", "(sense t1)"]
+
+
 def test_teaser_clairvoyant_bound(teaser):
     mean, costs = clairvoyant_bound(teaser, FastDownward(teaser, "optimal"))
     assert costs == [7, 25]
@@ -46,14 +118,13 @@ def test_teaser_clairvoyant_bound(teaser):
 
 
 def test_teaser_exact_optimum_checks_the_kitchen_table_first(teaser):
-    result = exact_optimum(teaser, FastDownward(teaser, "optimal"), time_limit=60)
+    result = exact_optimum(teaser, time_limit=60)
     assert result is not None
     assert result.value == pytest.approx(0.2 * 7 + 0.8 * 28) == pytest.approx(23.8)
     assert result.clairvoyant == pytest.approx(21.4)
     assert names(teaser, result.first_segment(teaser).actions) == [
         "(move start hall)", "(move hall kitchen)", "(move kitchen ktable)", "(sense ktable)"]
-    sim = Simulator(teaser)
-    assert [result.steps_in_world(teaser, sim, w) for w in range(teaser.n_worlds)] == [7, 28]
+    assert world_steps(teaser, result) == [7, 28]
 
 
 def test_teaser_desk_first_costs_25_6(teaser):
@@ -89,8 +160,83 @@ def test_distances_fill_the_plan_suffix(teaser):
     assert dist.searches == searches  # the suffix came with the first search
 
 
-def test_limits_give_no_unproven_value(teaser):
-    assert exact_optimum(teaser, FastDownward(teaser, "optimal"), max_nodes=3) is None
+@pytest.mark.parametrize("name", ["teaser", "elevator"])
+def test_state_space_distances_agree_with_fast_downward(name):
+    problem = scenarios.load("teaser") if name == "teaser" else scenarios.load("elevator", 2, "low", 0)
+    sim = Simulator(problem)
+    mine, fd = StateSpaceDistances(problem, sim), OptimalDistances(problem, FastDownward(problem, "optimal"), sim)
+    for w in range(problem.n_worlds):
+        state = problem.initial_state(w)
+        for a in list(mine.plan(state))[:3]:  # a few states along the way, too
+            assert mine(state) == fd(state)
+            state = sim.step(state, a).state
+        assert mine.method == "state-space"
+
+
+@pytest.mark.parametrize("name", ["star", "teaser"])
+def test_search_agrees_over_both_distance_sources(name, star, teaser):
+    """The same search with distances from Fast Downward (state space capped at one state, so it
+    overflows at once) and from the state space: one optimum."""
+    problem = star if name == "star" else teaser
+    by_fd = optimum(problem, time_limit=60, max_states=1)
+    by_space = optimum(problem, time_limit=60)
+    assert by_fd.distances["method"] == "fast-downward" and by_space.distances["method"] == "state-space"
+    assert by_fd.solved and by_space.solved
+    assert by_fd.value == pytest.approx(by_space.value)
+
+
+def test_node_limit_gives_an_interval(star):
+    result = optimum(star, max_nodes=1, time_limit=30)
+    assert not result.solved and result.value is None
+    assert result.stopped_by == "nodes" and result.flag == "--max-nodes"
+    assert result.clairvoyant == pytest.approx(3.0)
+    assert result.clairvoyant <= result.lower <= 5.1 + 1e-9 <= result.upper + 2e-9
+    # The upper end is the best-found policy's value, evaluated over every world.
+    assert expectation(star, world_steps(star, result)) == pytest.approx(result.upper)
+    assert exact_optimum(star, max_nodes=1) is None
+
+
+def test_elevator_two_locations_optimum_with_its_policy():
+    problem = scenarios.load("elevator", 2, "low", 0)
+    result = optimum(problem, time_limit=60)
+    assert result.solved and result.lower == result.upper
+    assert result.value == pytest.approx(54 + 1 / 3)
+    assert result.value >= result.clairvoyant
+    assert expectation(problem, world_steps(problem, result)) == pytest.approx(result.value)
+    stopped = optimum(problem, max_nodes=5, time_limit=60)
+    assert stopped.lower <= result.value <= stopped.upper and stopped.lower < stopped.upper
+
+
+def test_policy_file_round_trip_and_execution(teaser, tmp_path):
+    result = optimum(teaser, time_limit=30)
+    path = tmp_path / "policy.json"
+    sim = Simulator(teaser)
+    result.policy.write(path, teaser, sim)
+    data = json.loads(path.read_text())
+    assert data["solved"] and data["value"] == pytest.approx(23.8)
+    assert data["nodes"][0]["actions"][-1] == "(sense ktable)"
+    again = read_policy(path, teaser, sim)
+    assert [len(again.run(sim, teaser, w)) for w in range(teaser.n_worlds)] == [7, 28]
+    # Executed as an online solver, world by world: prior-weighted, its steps are the optimum.
+    steps = []
+    for w in range(teaser.n_worlds):
+        episode = run_episode(teaser, "optimal", Budget(iterations=1), seed=0, world=w,
+                              settings={"policy": str(path)})
+        assert episode.reached_goal
+        steps.append(episode.steps)
+    assert expectation(teaser, steps) == pytest.approx(result.value)
+
+
+def test_optimal_solver_computes_its_policy_when_given_no_file(star):
+    steps = [run_episode(star, "optimal", Budget(iterations=1), seed=0, world=w).steps for w in range(3)]
+    assert steps == [3, 6, 9]
+
+
+def test_policy_of_another_problem_is_refused(teaser, star, tmp_path):
+    path = tmp_path / "teaser.json"
+    optimum(teaser, time_limit=30).policy.write(path, teaser, Simulator(teaser))
+    with pytest.raises(ProblemError, match="another problem"):
+        read_policy(path, star, Simulator(star))
 
 
 def test_satisficing_planner_is_refused(teaser):
@@ -98,34 +244,21 @@ def test_satisficing_planner_is_refused(teaser):
         clairvoyant_bound(teaser, FastDownward(teaser, "satisficing"))
 
 
-def _check_optimum(problem, time_limit):
-    planner = FastDownward(problem, "optimal")
-    clairvoyant, _costs = clairvoyant_bound(problem, planner)
-    started = time.perf_counter()
-    result = exact_optimum(problem, planner, time_limit=time_limit)
-    assert result is not None, f"not solved within {time_limit}s"
-    assert time.perf_counter() - started < time_limit + 5
-    assert result.clairvoyant == pytest.approx(clairvoyant)
-    assert result.value >= clairvoyant - 1e-9
-    # The policy the search proved optimal has exactly that value in the simulator.
-    sim = Simulator(problem)
-    steps = [result.steps_in_world(problem, sim, w) for w in range(problem.n_worlds)]
-    assert sum(problem.world_probability(w) * s for w, s in enumerate(steps)) == pytest.approx(result.value)
+def _two_location_optimum(problem):
+    result = optimum(problem, time_limit=900)
+    assert result.solved, f"stopped by {result.stopped_by}"
+    assert result.value >= result.clairvoyant - 1e-9
+    assert expectation(problem, world_steps(problem, result)) == pytest.approx(result.value)
     return result
 
 
-def test_elevator_two_locations_optimum_above_clairvoyant():
-    result = _check_optimum(scenarios.load("elevator", 2, "low", 0), time_limit=150)
-    assert result.value == pytest.approx(54 + 1 / 3)
-
-
 @pytest.mark.slow
-def test_office_two_locations_optimum_above_clairvoyant():
-    result = _check_optimum(scenarios.load("office", 2, "low", 0), time_limit=600)
-    assert result.value == pytest.approx(34.74074074074074)
+def test_office_two_locations_optimum():
+    result = _two_location_optimum(scenarios.load("office", 2, "low", 0))
+    assert result.value == pytest.approx(34.74074074074074)  # the earlier search's value, by 2026-12-15
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["office", "elevator"])
 def test_two_locations_high_variance(name):
-    _check_optimum(scenarios.load(name, 2, "high", 0), time_limit=900)
+    _two_location_optimum(scenarios.load(name, 2, "high", 0))

@@ -98,7 +98,7 @@ def _exact_child(conn, setting: Setting, seed: int, world: int, time_limit: floa
     signal.alarm(int(math.ceil(time_limit + EXACT_GRACE)) + 1)
     try:
         from portal_service.model.simulator import Simulator
-        from portal_service.limit.bounds import exact_optimum
+        from portal_service.limit.exact import exact_optimum
 
         problem = scenarios.load(setting.domain, setting.locations, setting.variance, seed)
         result = exact_optimum(problem, time_limit=time_limit, workers=1)
