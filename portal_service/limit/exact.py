@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
+import logging
 import math
 import resource
 import time
@@ -54,10 +55,12 @@ from fractions import Fraction
 
 from portal_service.limit.policy import Belief, PolicyTree, Segment, complete_policy
 from portal_service.limit.statespace import DEFAULT_MAX_STATES, StateSpaceDistances, action_costs
+from portal_service.limit.tabular import DEFAULT_MAX_CELLS, TableUnavailable, TabularDistances
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 
 INFINITY = math.inf
+log = logging.getLogger(__name__)
 
 # The flag of `portal bounds` that raises each limit (a stopped search names it).
 LIMIT_FLAGS = {"time": "--time-limit", "nodes": "--max-nodes", "memory": "--memory-limit"}
@@ -314,19 +317,27 @@ class _ExactSearch:
 
 
 def make_distances(problem: Problem, simulator: Simulator | None = None, planner=None,
-                   max_states: int = DEFAULT_MAX_STATES) -> StateSpaceDistances:
-    return StateSpaceDistances(problem, simulator, planner, max_states)
+                   max_states: int = DEFAULT_MAX_STATES, max_cells: int = DEFAULT_MAX_CELLS):
+    """The fastest exact d* that fits the problem: the table over the translator's variables
+    (:mod:`.tabular`), else Dijkstra in each world's state space, which falls back to Fast
+    Downward where that space is too large (:mod:`.statespace`)."""
+    sim = simulator if simulator is not None else Simulator(problem)
+    try:
+        return TabularDistances(problem, sim, max_cells)
+    except TableUnavailable as why:
+        log.info("distances by state space, not a table: %s", why)
+        return StateSpaceDistances(problem, sim, planner, max_states)
 
 
 def optimum(problem: Problem, max_nodes: int = 1_000_000, time_limit: float = 600.0,
             memory_limit: float = 4096.0, planner=None, max_states: int = DEFAULT_MAX_STATES,
-            distances: StateSpaceDistances | None = None) -> LimitResult:
+            max_cells: int = DEFAULT_MAX_CELLS, distances=None) -> LimitResult:
     """The exact optimum with its policy, or, when a limit stops the search, an interval around
     it with the best policy found (see the module docstring). ``planner`` (optimal) serves the
     distances where the state space is too large for :mod:`.statespace`."""
     started = time.perf_counter()
     sim = Simulator(problem) if distances is None else distances.sim
-    dist = distances if distances is not None else make_distances(problem, sim, planner, max_states)
+    dist = distances if distances is not None else make_distances(problem, sim, planner, max_states, max_cells)
     search = _ExactSearch(problem, dist, max_nodes, time_limit, memory_limit)
     total = sum(search.prior)
     root_states = tuple(s for _w, s in search.root)
