@@ -34,6 +34,7 @@ from portal_service.model.simulator import Simulator
 
 DEFAULT_MAX_CELLS = 40_000_000
 UNREACHED = np.iinfo(np.int32).max // 2
+UNREACHED_SMALL = np.iinfo(np.int16).max // 2
 
 
 class TableUnavailable(Exception):
@@ -114,6 +115,10 @@ class TabularDistances:
         unmapped = [task.atoms[i] for i in range(task.n_atoms) if read >> i & 1 and i not in self._var_of]
         if unmapped:
             raise TableUnavailable(f"{unmapped[0]} is read but in no SAS+ variable (static in the translated world)")
+        # Per variable: the mask of its atoms, the value of each single atom, its 'none' value.
+        self._lookup = [(sum(1 << bit for bit, _v in atoms), {1 << bit: value for bit, value in atoms}, none)
+                        for atoms, none, _size in groups]
+        self._memo: dict[int, int | float] = {}
         self.cost = action_costs(problem)
         self._ops = [op for a in task.actions for op in self._slices(a)]
         for _w, _p, s in problem.iter_worlds():
@@ -196,33 +201,33 @@ class TabularDistances:
                 for c in self._conditions(task.goal_pos, task.goal_neg)]
 
     def _solve(self, goals) -> np.ndarray:
-        table = np.full(self.shape, UNREACHED, dtype=np.int32)
+        # int16 halves the memory traffic while the costs leave room above UNREACHED; values only
+        # decrease, so an unchanged sum says the sweep changed nothing.
+        small = max(self.cost, default=1) < np.iinfo(np.int16).max - UNREACHED_SMALL
+        unreached = UNREACHED_SMALL if small else UNREACHED
+        table = np.full(self.shape, unreached, dtype=np.int16 if small else np.int32)
         for g in goals:
             table[g] = 0
+        total = int(table.sum(dtype=np.int64))
         while True:
-            before = table.copy()
             for src, dst, cost, _a in self._ops:
                 region = table[src]
                 np.minimum(region, table[dst] + cost, out=region)
-            if np.array_equal(before, table):
+            now = int(table.sum(dtype=np.int64))
+            if now == total:
+                self.unreached = unreached
                 return table
+            total = now
 
     # ---- queries --------------------------------------------------------------------------
 
     def index(self, state: int) -> tuple[int, ...]:
         out = []
-        for v, atoms in enumerate(self._bits):
-            chosen = None
-            for bit, value in atoms:
-                if state >> bit & 1:
-                    if chosen is not None:
-                        raise TableUnavailable("a state holds two values of one SAS+ variable")
-                    chosen = value
-            if chosen is None:
-                chosen = self._none[v]
-                if chosen is None:
-                    raise TableUnavailable("a state holds no value of a SAS+ variable")
-            out.append(chosen)
+        for mask, values, none in self._lookup:
+            value = values.get(state & mask, none) if state & mask else none
+            if value is None:
+                raise TableUnavailable("a state holds two values, or none, of one SAS+ variable")
+            out.append(value)
         return tuple(out)
 
     def known(self, state: int):
@@ -230,8 +235,11 @@ class TabularDistances:
 
     def __call__(self, state: int):
         self.lookups += 1
-        d = int(self.table[self.index(state)])
-        return math.inf if d >= UNREACHED else d
+        d = self._memo.get(state)
+        if d is None:
+            d = int(self.table[self.index(state)])
+            d = self._memo[state] = math.inf if d >= self.unreached else d
+        return d
 
     def prefetch(self, states) -> None:
         pass
