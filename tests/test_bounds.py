@@ -36,6 +36,7 @@ from portal_service.limit.bounds import OptimalDistances, clairvoyant_bound
 from portal_service.limit.exact import exact_optimum, optimum
 from portal_service.limit.policy import read_policy
 from portal_service.limit.statespace import StateSpaceDistances
+from portal_service.limit.tabular import TableUnavailable, TabularDistances
 from portal_service.model.problem import Problem, ProblemFiles
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
@@ -174,15 +175,40 @@ def test_state_space_distances_agree_with_fast_downward(name):
 
 
 @pytest.mark.parametrize("name", ["star", "teaser"])
-def test_search_agrees_over_both_distance_sources(name, star, teaser):
-    """The same search with distances from Fast Downward (state space capped at one state, so it
-    overflows at once) and from the state space: one optimum."""
+def test_search_agrees_over_every_distance_source(name, star, teaser):
+    """The same search with distances from the table, from Dijkstra in the state space, and from
+    Fast Downward (the state space capped at one state, so it overflows at once): one optimum."""
     problem = star if name == "star" else teaser
-    by_fd = optimum(problem, time_limit=60, max_states=1)
-    by_space = optimum(problem, time_limit=60)
-    assert by_fd.distances["method"] == "fast-downward" and by_space.distances["method"] == "state-space"
-    assert by_fd.solved and by_space.solved
-    assert by_fd.value == pytest.approx(by_space.value)
+    sim = Simulator(problem)
+    sources = [("state-space", StateSpaceDistances(problem, sim)),
+               ("fast-downward", StateSpaceDistances(problem, sim, max_states=1))]
+    if name == "teaser":  # in the star the cup is never put down: its place is static, no table
+        sources.append(("table", TabularDistances(problem, sim)))
+    results = {}
+    for label, dist in sources:
+        result = optimum(problem, time_limit=60, distances=dist)
+        assert result.solved and result.distances["method"] == label
+        results[label] = result.value
+    assert len(set(round(v, 9) for v in results.values())) == 1, results
+
+
+def test_table_distances_agree_with_fast_downward():
+    problem = scenarios.load("office", 2, "low", 1)
+    sim = Simulator(problem)
+    table, fd = TabularDistances(problem, sim), OptimalDistances(problem, FastDownward(problem, "optimal"), sim)
+    for w in (0, 5):
+        state = problem.initial_state(w)
+        plan = table.plan(state)
+        assert len(plan) == table(state) == fd(state)
+        for a in plan[:4]:
+            state = sim.step(state, a).state
+            assert table(state) == fd(state)
+
+
+def test_table_declines_hidden_facts_no_action_changes():
+    """The elevator's recipient never moves: in one world's translation its place is static."""
+    with pytest.raises(TableUnavailable, match="static"):
+        TabularDistances(scenarios.load("elevator", 2, "low", 0))
 
 
 def test_node_limit_gives_an_interval(star):
