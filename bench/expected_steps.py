@@ -10,7 +10,8 @@ Here variant i (scenario seed i) is run in each of its worlds w, with solver see
 (the quantity the exact optimum minimises, so it is the one to set beside it). The table gives
 the mean ± SE of E_i over the variants, the paired difference of each planner against the
 first, and, with ``--exact-seconds``, the exact optimum's expected steps where it is solved in
-time (the difference to it is paired over the solved variants only).
+time (the difference to it is paired over the solved variants only; a stopped search's interval
+is in the JSON rows).
 
     python bench/expected_steps.py [--settings office:2:low elevator:2:high ...] [--variants 10]
         [--algos ffreplan portal:25 portal:100 'portal:25:approx=siblings,choose=value' ...]
@@ -68,11 +69,15 @@ def expected_steps(problem, contender: Contender, seed: int, planner, max_steps:
     return {"expected": expected, "goals": goals, "worlds": worlds}
 
 
-def exact_value(problem, seconds: float) -> float | None:
-    from portal_service.limit.exact import exact_optimum
+def exact_value(problem, seconds: float) -> dict:
+    """The exact optimum's expected steps (``value``, None if the search was stopped) and its
+    interval [lower, upper] (equal when solved), by ``limit.exact.optimum`` within ``seconds``."""
+    from portal_service.limit.exact import optimum
 
-    result = exact_optimum(problem, time_limit=seconds, workers=1)
-    return None if result is None else result.value
+    started = time.perf_counter()
+    result = optimum(problem, time_limit=seconds)
+    return {"value": result.value, "lower": result.lower, "upper": result.upper,
+            "stopped_by": result.stopped_by, "seconds": round(time.perf_counter() - started, 2)}
 
 
 def known_references(path: str) -> dict[tuple[str, int], dict]:
@@ -98,7 +103,8 @@ def main() -> None:
     ap.add_argument("--algos", nargs="+", default=["ffreplan", "portal:25", "portal:100"])
     ap.add_argument("--max-steps", type=int, default=300)
     ap.add_argument("--max-worlds", type=int, default=64, help="skip variants with more worlds than this")
-    ap.add_argument("--exact-seconds", type=float, default=0.0, help="also the exact optimum, this long each")
+    ap.add_argument("--exact-seconds", type=float, default=0.0,
+                    help="also the exact optimum (limit.exact), at most this long per variant")
     ap.add_argument("--references", metavar="BOUNDS_JSONL",
                     help="the exact optima and clairvoyant bounds a grid run already found")
     ap.add_argument("--json", metavar="PATH")
@@ -135,13 +141,17 @@ def main() -> None:
             if ref.get("exact") is not None:
                 exact[seed] = ref["exact"]
             elif args.exact_seconds > 0:
-                value = exact_value(problem, args.exact_seconds)
-                if value is not None:
-                    exact[seed] = value
-                    rows.append({"setting": spec, "variant": seed, "algo": "exact", "expected": value})
-                print(f"{spec} variant {seed} exact: {'limit' if value is None else f'{value:.2f}'}", flush=True)
+                got = exact_value(problem, args.exact_seconds)
+                if got["value"] is not None:
+                    exact[seed] = got["value"]
+                rows.append({"setting": spec, "variant": seed, "algo": "exact", "expected": got["value"], **got})
+                what = (f"{got['value']:.2f}" if got["value"] is not None else
+                        f"[{got['lower']:.2f}, {got['upper']:.2f}] (stopped by {got['stopped_by']})")
+                print(f"{spec} variant {seed} exact: {what} in {got['seconds']} s", flush=True)
         base = contenders[0].label
         line = {"setting": spec}
+        if exact:
+            line["exact"] = stat_text(list(exact.values()), 2) + f" ({len(exact)} solved)"
         if len(clairvoyant) == args.variants:
             line["clairvoyant"] = stat_text(clairvoyant, 2)
         for c in contenders:
