@@ -49,15 +49,14 @@ class Optimal:
             result = optimum(ctx.problem, max_nodes=settings.max_nodes, time_limit=settings.time_limit)
             self.tree = result.policy
             self.solved = result.solved
-        self.node = self.tree.nodes[self.tree.root]
+        self.node_id = self.tree.root
+        self.node = self.tree.nodes[self.node_id]
         self.position = 0
 
     def act(self) -> tuple[int, dict]:
         if self.position >= len(self.node.actions):
             raise RuntimeError("optimal: the policy has no action for this history")
-        info = {"node": self.tree.nodes.index(self.node) if self.position == 0 else None,
-                "proven": self.solved}
-        return self.node.actions[self.position], {k: v for k, v in info.items() if v is not None}
+        return self.node.actions[self.position], {"node": self.node_id, "proven": self.solved}
 
     def update(self, action: int, observation: int) -> None:
         if self.position >= len(self.node.actions) or action != self.node.actions[self.position]:
@@ -66,5 +65,5 @@ class Optimal:
         if self.position == len(self.node.actions):
             child = self.node.branches.get(observation)
             if child is not None:  # none: the world has finished (or left the tree)
-                self.node = self.tree.nodes[child]
+                self.node_id, self.node = child, self.tree.nodes[child]
                 self.position = 0
