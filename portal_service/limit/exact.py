@@ -132,6 +132,7 @@ class _ExactSearch:
         self.root: Belief = tuple((w, s) for w, _p, s in problem.iter_worlds())
         self.root_lower = 0
         self._counter = itertools.count()
+        self._expansions: dict[tuple, list] = {}
 
     def _check(self) -> None:
         if self.expansions > self.max_nodes:
@@ -197,6 +198,16 @@ class _ExactSearch:
                     out.append((action, False, nxt))
             else:
                 out.append((action, True, tuple(tuple(g) for g in groups.values() if g)))
+        return out
+
+    def expansion(self, worlds, states):
+        """:meth:`outcomes` without the dominated moves, kept: a level is searched again each
+        time its bound is raised, and these depend on the states alone."""
+        key = (worlds, states)
+        out = self._expansions.get(key)
+        if out is None:
+            out = [o for o in self.outcomes(worlds, states) if o[1] or not self.dominated(states, o[2])]
+            self._expansions[key] = out
         return out
 
     def dominated(self, states, nxt) -> bool:
@@ -290,10 +301,10 @@ class _ExactSearch:
             parent[states] = payload
             self.expansions += 1
             self._check()
-            for action, is_exit, result in self.outcomes(worlds, states):
+            for action, is_exit, result in self.expansion(worlds, states):
                 step = total * cost[action]
                 if not is_exit:
-                    if result in parent or self.dominated(states, result):
+                    if result in parent:
                         continue
                     hn = self.h_lazy(weights, result, states, cost[action])
                     heapq.heappush(open_list, (g + step + hn, -g - step, next(self._counter), 0, result,
