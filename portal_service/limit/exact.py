@@ -38,8 +38,9 @@ of two); only the final division rounds.
 ``memory_limit`` (MB of peak resident memory) each stop the search. Then the result is an
 interval: the lower bound is the largest f the root's open list had reached (never below the
 clairvoyant bound), and the upper bound is the exact value, over every world, of the policy that
-follows the search's solved beliefs where it has them and otherwise the cheapest plan of the most
-likely world until the worlds' observations part (:func:`policy.complete_policy`).
+follows the search's solved beliefs where it has them and otherwise the cheapest plan of one
+world (the best of three rules for choosing it) until the worlds' observations part
+(:func:`policy.complete_policy`).
 """
 
 from __future__ import annotations

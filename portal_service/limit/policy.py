@@ -177,11 +177,23 @@ def _advance(sim: Simulator, belief: Belief, actions, cost: list[int], prior: li
     return tuple(used), paid, ({obs: belief} if used else {})
 
 
+# Which world's cheapest plan to follow where the search has no solved segment: the most likely,
+# or the one with the most probability per unit of cost to reach its goal (the index rule of
+# searching for one object; much the better at N = 8), or the nearest.
+RULES = {"likely": lambda p, d: p, "ratio": lambda p, d: Fraction(p, max(1, d)), "nearest": lambda p, d: (-d, p)}
+
+
 def complete_policy(problem: Problem, sim: Simulator, dist, exact: dict[Belief, Segment], prior: list[int],
                     cost: list[int], scale: int) -> PolicyTree:
     """A policy over every world: the search's solved segments where it has them, elsewhere the
-    cheapest plan of the most likely world of the belief (lowest index on ties), followed until
-    the worlds' observations part or one finishes. Its value is exact."""
+    cheapest plan of one world of the belief chosen by a rule of :data:`RULES` (lowest index on
+    ties), followed until the worlds' observations part or one finishes; of the rules' trees, the
+    one of least value. Its value is exact."""
+    trees = [_complete(problem, sim, dist, exact, prior, cost, scale, rule) for rule in RULES.values()]
+    return min(trees, key=lambda t: t.value)
+
+
+def _complete(problem, sim, dist, exact, prior, cost, scale, rule) -> PolicyTree:
     root: Belief = tuple((w, s) for w, _p, s in problem.iter_worlds())
     nodes: list[Node] = []
     value = 0
@@ -197,7 +209,7 @@ def complete_policy(problem: Problem, sim: Simulator, dist, exact: dict[Belief, 
             actions = seg.actions
         else:
             solved = False
-            reachable = [(prior[w], -w, s) for w, s in belief if dist(s) < INFINITY]
+            reachable = [(rule(prior[w], dist(s)), -w, s) for w, s in belief if dist(s) < INFINITY]
             actions = dist.plan(max(reachable)[2]) if reachable else ()
         used, paid, children = _advance(sim, belief, actions, cost, prior)
         if not used:
