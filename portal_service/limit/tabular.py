@@ -96,8 +96,10 @@ class TabularDistances:
         self.problem = problem
         self.sim = simulator if simulator is not None else Simulator(problem)
         task = problem.task
-        if any(getattr(a, "conditional", None) for a in task.actions):
-            raise TableUnavailable("conditional effects")
+        # Conditional effects, alternative preconditions and derived atoms are not four masks.
+        general = [a.name for a in task.actions if not getattr(a, "plain", True)]
+        if general or getattr(task, "axiom_strata", None):
+            raise TableUnavailable(f"{general[0] if general else 'derived atoms'}: not four masks")
         groups = _groups(problem)
         self.shape = tuple(size for _atoms, _none, size in groups)
         cells = math.prod(self.shape)
