@@ -2,6 +2,13 @@
 
 The result is a :class:`GroundTask`: fluent atoms numbered 0..n-1, and ground actions whose
 preconditions and effects are bitmasks over those atoms, so that a state is a Python ``int``.
+Whatever Fast Downward's translator accepts is kept in that form: a conditional effect (also
+under ``forall``) is a condition mask pair and effect masks, evaluated on the state before the
+action; a disjunctive or existential precondition, which Fast Downward splits into several
+operators of one name, is one ground action with alternative preconditions; a derived predicate
+is a set of ground axioms in strata, and derived atoms are state bits recomputed from the basic
+ones after every step; an action's cost is Fast Downward's (``(increase (total-cost) N)``; 1 for
+every action where the problem has no ``total-cost`` metric).
 
 Uncertainty changes the initial state, not the actions. We therefore ground from the *union*
 initial state (the known facts plus every candidate fact of every uncertain entity). Relaxed
@@ -22,6 +29,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from fast_downward.translate import normalize, options as fd_options, pddl, pddl_parser
+from fast_downward.translate import axiom_rules as fd_axiom_rules
 from fast_downward.translate import instantiate as fd_instantiate
 
 from portal_service.errors import ProblemError
@@ -49,8 +57,26 @@ def fd_atom_name(atom: pddl.Atom) -> str:
 
 
 @dataclass(frozen=True)
+class ConditionalEffect:
+    """``(when cond effect)``, ground: fires when ``cond`` holds and ``cond_neg`` does not, in the
+    state before the action."""
+
+    cond: int
+    cond_neg: int
+    add: int
+    delete: int
+
+
+@dataclass(frozen=True)
 class GroundAction:
-    """One ground action; preconditions and effects are bitmasks over the fluent atoms."""
+    """One ground action; preconditions and effects are bitmasks over the fluent atoms.
+
+    ``pre``/``pre_neg``/``add``/``delete`` are the unconditional part; ``effects`` the
+    conditional ones. ``alternatives`` are further (precondition, effects) variants of the same
+    action, where Fast Downward split a disjunctive or existential precondition: the action is
+    applicable when any variant is, and does what the first applicable variant does (the
+    variants come from one PDDL action, so they agree wherever more than one applies).
+    """
 
     index: int
     name: str  # "(move c1 c2)", as Fast Downward writes it in a plan
@@ -60,12 +86,48 @@ class GroundAction:
     pre_neg: int
     add: int
     delete: int
+    cost: int = 1
+    effects: tuple[ConditionalEffect, ...] = ()
+    alternatives: tuple["GroundAction", ...] = ()
+
+    @property
+    def plain(self) -> bool:
+        """Four masks say everything (no conditional effect, no alternative precondition)."""
+        return not self.effects and not self.alternatives
+
+    def variants(self) -> tuple["GroundAction", ...]:
+        return (self, *self.alternatives)
+
+    def variant(self, state: int) -> "GroundAction | None":
+        """The first variant applicable in ``state``, or None."""
+        for v in (self, *self.alternatives):
+            if state & v.pre == v.pre and not state & v.pre_neg:
+                return v
+        return None
 
     def applicable(self, state: int) -> bool:
-        return state & self.pre == self.pre and not state & self.pre_neg
+        return self.variant(state) is not None
 
     def apply(self, state: int) -> int:
-        return (state & ~self.delete) | self.add
+        """The basic atoms after the action (derived atoms are the task's to recompute); add wins
+        over delete, as in Fast Downward."""
+        v = self.variant(state) or self
+        add, delete = v.add, v.delete
+        for e in v.effects:
+            if state & e.cond == e.cond and not state & e.cond_neg:
+                add |= e.add
+                delete |= e.delete
+        return (state & ~delete) | add
+
+
+@dataclass(frozen=True)
+class GroundAxiom:
+    """A ground axiom of a derived predicate: ``head`` (a bit) holds when ``cond`` holds and
+    ``cond_neg`` does not (negation as failure on lower strata)."""
+
+    cond: int
+    cond_neg: int
+    head: int
 
 
 @dataclass(frozen=True)
@@ -94,10 +156,50 @@ class GroundTask:
     predicates: dict[str, tuple[str, ...]]  # predicate -> argument types
     schemas: dict[str, Schema]
     requirements: tuple[str, ...] = field(default=())
+    derived_mask: int = 0  # bits of derived atoms (computed, never set by an action or :init)
+    axiom_strata: tuple[tuple[GroundAxiom, ...], ...] = ()  # in evaluation order
+    has_costs: bool = False  # the problem minimises total-cost
 
     @property
     def n_atoms(self) -> int:
         return len(self.atoms)
+
+    def derive(self, state: int) -> int:
+        """``state`` with its derived atoms recomputed from its basic ones (stratified fixpoint:
+        each stratum starts false and grows until no axiom adds a head; a negated body literal
+        refers to a lower stratum, which is final by then)."""
+        if not self.axiom_strata:
+            return state
+        state &= ~self.derived_mask
+        for stratum in self.axiom_strata:
+            changed = True
+            while changed:
+                changed = False
+                for ax in stratum:
+                    if not state & ax.head and state & ax.cond == ax.cond and not state & ax.cond_neg:
+                        state |= ax.head
+                        changed = True
+        return state
+
+    def successor(self, state: int, action: GroundAction) -> int:
+        """``action`` applied to ``state`` (assumed applicable), derived atoms recomputed."""
+        return self.derive(action.apply(state))
+
+    def relaxed_rules(self) -> list[tuple[int, int]]:
+        """(precondition, add) mask pairs of the delete relaxation, negative conditions dropped:
+        one per action variant, one more per conditional effect (its condition joined to the
+        precondition) and one per axiom. Reachability under these over-approximates the real
+        one, so a goal unreachable under them is unreachable."""
+        rules = []
+        for action in self.actions:
+            for v in action.variants():
+                rules.append((v.pre, v.add))
+                for e in v.effects:
+                    rules.append((v.pre | e.cond, e.add))
+        for stratum in self.axiom_strata:
+            for ax in stratum:
+                rules.append((ax.cond, ax.head))
+        return rules
 
     def is_goal(self, state: int) -> bool:
         return state & self.goal_pos == self.goal_pos and not state & self.goal_neg
@@ -171,17 +273,6 @@ def _check_types(task: pddl.Task, domain_path: Path, problem_path: Path) -> None
             raise ProblemError(where, f"object {obj.name}: undeclared type {obj.type_name!r}")
 
 
-def _check_supported(task: pddl.Task, domain_path: Path) -> None:
-    if task.axioms:
-        raise ProblemError(domain_path, "derived predicates (:derived) are not supported")
-    for action in task.actions:
-        for effect in action.effects:
-            if not isinstance(effect.condition, pddl.Truth):
-                raise ProblemError(
-                    domain_path, f"action {action.name}: conditional effects (when) are not supported"
-                )
-
-
 def _force_fluent(task: pddl.Task, predicates: Iterable[str]) -> None:
     """Add a never-applicable action adding each predicate, so the grounder keeps it fluent."""
     task.predicates.append(pddl.Predicate(NEVER_PREDICATE, []))
@@ -196,12 +287,26 @@ def _force_fluent(task: pddl.Task, predicates: Iterable[str]) -> None:
         )
 
 
+def _axiom_strata(fd_axioms) -> list[list]:
+    """Fast Downward's ground axioms in strata, as its translator layers them (all kept: a
+    derived atom may matter only to a ``reveals`` pattern, which the translator cannot see)."""
+    if not fd_axioms:
+        return []
+    heads = [ax.effect for ax in fd_axioms]
+    clusters = fd_axiom_rules.compute_clusters(fd_axioms, heads, [])
+    layers = fd_axiom_rules.compute_axiom_layers(clusters, "min")
+    strata: dict[int, list] = {}
+    for ax in fd_axiom_rules.get_axioms(clusters):
+        strata.setdefault(layers[ax.effect], []).append(ax)
+    return [strata[k] for k in sorted(strata)]
+
+
 def load_fd_task(domain_path: str | Path, problem_path: str | Path) -> pddl.Task:
-    """Parse with Fast Downward's parser (unnormalized), checking only what we cannot support."""
+    """Parse with Fast Downward's parser (unnormalized); it refuses what it cannot translate
+    (numeric fluents other than total-cost, fractional costs)."""
     domain_path, problem_path = Path(domain_path), Path(problem_path)
     task = _parse(domain_path, problem_path)
     _check_types(task, domain_path, problem_path)
-    _check_supported(task, domain_path)
     return task
 
 
@@ -239,61 +344,102 @@ def ground(domain_path: str | Path, problem_path: str | Path,
     prepare_union_task(task, union_atoms, fluent_predicates)
 
     set_translator_options(domain_path, problem_path)
+    has_costs = bool(task.use_min_cost_metric)
     sink = io.StringIO()
     try:
         with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
             normalize.normalize(task)
-            (_reachable, fluent_facts, fd_actions, goal_list, axioms, _params) = fd_instantiate.explore(task)
+            (_reachable, fluent_facts, fd_actions, goal_list, fd_axioms, _params) = fd_instantiate.explore(task)
+            strata = _axiom_strata(fd_axioms)
+    except pddl_parser.ParseError as exc:  # the axioms are not stratifiable
+        raise ProblemError(domain_path, " ".join(str(exc).split()).removeprefix("Error: ")) from None
     except (AssertionError, KeyError, ValueError, TypeError, AttributeError) as exc:
         raise ProblemError(domain_path, f"grounding failed: {type(exc).__name__}: {exc}") from None
-    if axioms:
-        raise ProblemError(domain_path, "derived predicates are not supported")
     if goal_list is None:
         raise ProblemError(problem_path, "the goal contradicts facts that never change")
+
+    def literal_atom(lit) -> str:
+        return fd_atom_name(lit.positive() if lit.negated else lit)
 
     names = set()
     for lit in fluent_facts:
         names.add(fd_atom_name(lit))
     for act in fd_actions:
         for lit in act.precondition:
-            names.add(fd_atom_name(lit.positive() if lit.negated else lit))
-        for _cond, lit in act.add_effects + act.del_effects:
+            names.add(literal_atom(lit))
+        for cond, lit in act.add_effects + act.del_effects:
             names.add(fd_atom_name(lit))
+            names.update(literal_atom(c) for c in cond)
+    for stratum in strata:
+        for ax in stratum:
+            names.add(fd_atom_name(ax.effect))
+            names.update(literal_atom(c) for c in ax.condition)
     for lit in goal_list:
-        names.add(fd_atom_name(lit.positive() if lit.negated else lit))
+        names.add(literal_atom(lit))
     names.discard(format_atom(NEVER_PREDICATE, ()))
     atoms = tuple(sorted(names))
     atom_index = {a: i for i, a in enumerate(atoms)}
 
+    def masks(literals) -> tuple[int, int]:
+        pos = neg = 0
+        for lit in literals:
+            if lit.negated:
+                neg |= 1 << atom_index[fd_atom_name(lit.positive())]
+            else:
+                pos |= 1 << atom_index[fd_atom_name(lit)]
+        return pos, neg
+
+    def variant(act, index: int, schema: str, args: tuple[str, ...]) -> GroundAction:
+        pre, pre_neg = masks(act.precondition)
+        add = delete = 0
+        conditional: dict[tuple[int, int], list[int]] = {}  # condition -> [add, delete]
+        for cond, lit in act.add_effects:
+            if cond:
+                conditional.setdefault(masks(cond), [0, 0])[0] |= 1 << atom_index[fd_atom_name(lit)]
+            else:
+                add |= 1 << atom_index[fd_atom_name(lit)]
+        for cond, lit in act.del_effects:
+            if cond:
+                conditional.setdefault(masks(cond), [0, 0])[1] |= 1 << atom_index[fd_atom_name(lit)]
+            else:
+                delete |= 1 << atom_index[fd_atom_name(lit)]
+        effects = tuple(ConditionalEffect(c, n, a, d) for (c, n), (a, d) in sorted(conditional.items()))
+        return GroundAction(index, act.name, schema, args, pre, pre_neg, add, delete & ~add, act.cost, effects)
+
+    by_name: dict[str, list] = {}
+    for act in fd_actions:
+        by_name.setdefault(act.name, []).append(act)
     actions: list[GroundAction] = []
     action_index: dict[str, int] = {}
-    for act in sorted(fd_actions, key=lambda a: a.name):
-        schema, *args = act.name.strip("()").split()
+    for name in sorted(by_name):
+        schema, *args = name.strip("()").split()
         if schema.startswith(FLUENT_ACTION_PREFIX):
             continue
-        if act.name in action_index:
-            raise ProblemError(domain_path, f"action {schema}: disjunctive or quantified preconditions "
-                                            "that split one ground action are not supported")
-        pre = pre_neg = add = delete = 0
-        for lit in act.precondition:
-            if lit.negated:
-                pre_neg |= 1 << atom_index[fd_atom_name(lit.positive())]
-            else:
-                pre |= 1 << atom_index[fd_atom_name(lit)]
-        for _cond, lit in act.add_effects:
-            add |= 1 << atom_index[fd_atom_name(lit)]
-        for _cond, lit in act.del_effects:
-            delete |= 1 << atom_index[fd_atom_name(lit)]
-        ga = GroundAction(len(actions), act.name, schema, tuple(args), pre, pre_neg, add, delete & ~add)
-        action_index[act.name] = ga.index
+        index = len(actions)
+        # Fast Downward split a disjunctive or existential precondition into these operators;
+        # their order is the translator's, which is deterministic.
+        variants = [variant(act, index, schema, tuple(args)) for act in by_name[name]]
+        costs = {v.cost for v in variants}
+        if len(costs) > 1:
+            raise ProblemError(domain_path, f"action {name}: its cost differs between the cases of its "
+                                            f"precondition ({sorted(costs)})")
+        first = variants[0]
+        ga = GroundAction(index, name, schema, tuple(args), first.pre, first.pre_neg, first.add, first.delete,
+                          first.cost, first.effects, tuple(variants[1:]))
+        action_index[name] = index
         actions.append(ga)
 
-    goal_pos = goal_neg = 0
-    for lit in goal_list:
-        if lit.negated:
-            goal_neg |= 1 << atom_index[fd_atom_name(lit.positive())]
-        else:
-            goal_pos |= 1 << atom_index[fd_atom_name(lit)]
+    goal_pos, goal_neg = masks(goal_list)
+    derived_mask = 0
+    ground_strata = []
+    for stratum in strata:
+        out = []
+        for ax in stratum:
+            cond, cond_neg = masks(ax.condition)
+            head = 1 << atom_index[fd_atom_name(ax.effect)]
+            derived_mask |= head
+            out.append(GroundAxiom(cond, cond_neg, head))
+        ground_strata.append(tuple(out))
 
     known_init = 0
     static = set()
@@ -308,4 +454,5 @@ def ground(domain_path: str | Path, problem_path: str | Path,
         action_index=action_index, goal_pos=goal_pos, goal_neg=goal_neg, known_init=known_init,
         objects=objects, type_objects=type_objects, predicates=predicates, schemas=schemas,
         requirements=tuple(task.requirements.requirements),
+        derived_mask=derived_mask, axiom_strata=tuple(ground_strata), has_costs=has_costs,
     )

@@ -233,8 +233,9 @@ class Problem:
                 low = state & -state
                 reach[low.bit_length() - 1] |= bit
                 state ^= low
-        pre_atoms = [[i for i in range(task.n_atoms) if a.pre >> i & 1] for a in task.actions]
-        add_atoms = [[i for i in range(task.n_atoms) if a.add >> i & 1] for a in task.actions]
+        rules = task.relaxed_rules()
+        pre_atoms = [[i for i in range(task.n_atoms) if pre >> i & 1] for pre, _add in rules]
+        add_atoms = [[i for i in range(task.n_atoms) if add >> i & 1] for _pre, add in rules]
         changed = True
         while changed:
             changed = False
@@ -290,7 +291,7 @@ class Problem:
         state = self.task.known_init
         for masks, d in zip(self.candidate_masks, self.world_choice(index)):
             state |= masks[d]
-        return state
+        return self.task.derive(state)
 
     def iter_worlds(self) -> Iterator[tuple[int, float, int]]:
         """Every world as (index, probability, initial state), in index order."""
@@ -300,7 +301,7 @@ class Problem:
             for masks, probs, d in zip(self.candidate_masks, self.candidate_probs, choice):
                 state |= masks[d]
                 p *= probs[d]
-            yield index, float(p), state
+            yield index, float(p), self.task.derive(state)
 
     def sample_world(self, rng: np.random.Generator) -> int:
         """Draw a true world from the prior (each entity independently)."""

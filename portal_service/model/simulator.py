@@ -8,7 +8,8 @@ Observation rule (the README states it for users): after action ``a`` in state `
 - if ``a`` is not applicable (the robot acted on a wrong belief), it fails: the state does not
   change and the observation is just "failed".
 
-Either way the reward is -1: every action costs one step. Observations are ints: bit 0 is the
+Either way the reward is minus the action's cost (1 where the domain has no action costs): a
+failed action costs what it would have cost. Observations are ints: bit 0 is the
 failure flag, the other bits are the revealed atoms shifted by one, so they hash and compare
 cheaply, and two observations are equal exactly when they reveal the same atoms.
 """
@@ -22,7 +23,7 @@ import numpy as np
 from portal_service.model.problem import Problem
 
 FAILED = 1
-STEP_REWARD = -1.0
+STEP_REWARD = -1.0  # the reward of a unit-cost action
 
 
 class Step(NamedTuple):
@@ -47,14 +48,23 @@ class Simulator:
         self.problem = problem
         task = problem.task
         self.actions = task.actions
-        self._pre = tuple(a.pre for a in task.actions)
+        self.task = task
+        # An action that four masks do not say (conditional effects, alternative preconditions,
+        # or any action where derived atoms must be recomputed) is "general": its plain
+        # precondition is -1, which no state meets, so the plain path below stays as fast as it
+        # was and such an action falls through to ``_general``.
+        self._general = tuple(None if a.plain and not task.axiom_strata else a for a in task.actions)
+        self._pre = tuple(a.pre if g is None else -1 for a, g in zip(task.actions, self._general))
         self._pre_neg = tuple(a.pre_neg for a in task.actions)
         self._keep = tuple(~a.delete for a in task.actions)
         self._add = tuple(a.add for a in task.actions)
+        self._reward = tuple(-float(a.cost) for a in task.actions)
+        self.costs = tuple(a.cost for a in task.actions)
         self._obs = problem.observation_masks
         self._goal_pos, self._goal_neg = task.goal_pos, task.goal_neg
         # Successor generator: each action hangs under one of its precondition atoms (the one
         # shared by the fewest actions), so only actions under a true atom are checked.
+        # An action with alternative preconditions hangs under none.
         counts = [0] * task.n_atoms
         for a in task.actions:
             for i in range(task.n_atoms):
@@ -63,7 +73,7 @@ class Simulator:
         self._anchored: dict[int, list[int]] = {}
         self._unanchored: list[int] = []
         for a in task.actions:
-            atoms = [i for i in range(task.n_atoms) if a.pre >> i & 1]
+            atoms = [i for i in range(task.n_atoms) if a.pre >> i & 1] if not a.alternatives else []
             if atoms:
                 anchor = min(atoms, key=lambda i: (counts[i], i))
                 self._anchored.setdefault(anchor, []).append(a.index)
@@ -76,8 +86,21 @@ class Simulator:
         """``rng`` is accepted for the generative-model protocol; this model is deterministic."""
         if state & self._pre[action] == self._pre[action] and not state & self._pre_neg[action]:
             nxt = (state & self._keep[action]) | self._add[action]
-            return Step(nxt, (nxt & self._obs[action]) << 1, STEP_REWARD)
-        return Step(state, FAILED, STEP_REWARD)
+            return Step(nxt, (nxt & self._obs[action]) << 1, self._reward[action])
+        general = self._general[action]
+        if general is not None and general.applicable(state):
+            nxt = self.task.successor(state, general)
+            return Step(nxt, (nxt & self._obs[action]) << 1, self._reward[action])
+        return Step(state, FAILED, self._reward[action])
+
+    def cost(self, action: int) -> int:
+        """What ``action`` costs, applicable or not (its reward is minus this)."""
+        return self.costs[action]
+
+    def plan_cost(self, plan: Sequence[int]) -> int:
+        """The sum of a plan's action costs (its length in a domain without costs)."""
+        costs = self.costs
+        return sum(costs[a] for a in plan)
 
     # ---- many particles under one action --------------------------------------------------
     #
@@ -98,6 +121,18 @@ class Simulator:
                                     self._add[action], self._obs[action])
         nxt: list[int] = []
         out: list[int] = []
+        general = self._general[action]
+        if general is not None:
+            successor = self.task.successor
+            for state in states:
+                if general.applicable(state):
+                    following = successor(state, general)
+                    nxt.append(following)
+                    out.append((following & obs) << 1)
+                else:
+                    nxt.append(state)
+                    out.append(FAILED)
+            return nxt, out
         for state in states:
             if state & pre == pre and not state & neg:
                 following = (state & keep) | add
@@ -149,17 +184,21 @@ class Simulator:
         the observations: observation -> mask of the particles that see it. A particle's next
         state is its bit in the next slices; its observation, the key whose mask holds its bit.
         """
-        pre, neg, delete, add, reveal = self._atoms_of(action)
-        ok = active
-        for i in pre:
-            ok &= columns[i]
-        for i in neg:
-            ok &= ~columns[i]
-        nxt = list(columns)
-        for i in delete:
-            nxt[i] &= ~ok
-        for i in add:
-            nxt[i] |= ok
+        if self._general[action] is not None:
+            ok, nxt = self._general_slices(columns, active, action)
+            reveal = self._atoms_of(action)[4]
+        else:
+            pre, neg, delete, add, reveal = self._atoms_of(action)
+            ok = active
+            for i in pre:
+                ok &= columns[i]
+            for i in neg:
+                ok &= ~columns[i]
+            nxt = list(columns)
+            for i in delete:
+                nxt[i] &= ~ok
+            for i in add:
+                nxt[i] |= ok
         groups = {0: ok} if ok else {}
         for i in reveal:  # split each group by whether its particles hold the revealed atom
             split: dict[int, int] = {}
@@ -175,7 +214,70 @@ class Simulator:
             observations[FAILED] = active & ~ok
         return nxt, observations
 
+    @staticmethod
+    def _holds(columns: Sequence[int], mask: int, pos: int, neg: int) -> int:
+        """The particles of ``mask`` where every atom of ``pos`` holds and none of ``neg``."""
+        while pos and mask:
+            low = pos & -pos
+            mask &= columns[low.bit_length() - 1]
+            pos ^= low
+        while neg and mask:
+            low = neg & -neg
+            mask &= ~columns[low.bit_length() - 1]
+            neg ^= low
+        return mask
+
+    def _general_slices(self, columns: Sequence[int], active: int, action: int) -> tuple[int, list[int]]:
+        """``step_slices`` of a general action: (particles it applies to, next slices).
+
+        Each variant takes the particles its precondition admits and no earlier variant took;
+        each conditional effect fires on the particles its condition admits in the slices
+        *before* the action; add wins over delete; then the derived atoms of the moved particles
+        are recomputed stratum by stratum, one big-int operation per axiom and round.
+        """
+        holds = self._holds
+        ok = 0
+        adds: dict[int, int] = {}
+        deletes: dict[int, int] = {}
+        for v in self.actions[action].variants():
+            mine = holds(columns, active & ~ok, v.pre, v.pre_neg)
+            if not mine:
+                continue
+            ok |= mine
+            firing = [(mine, v.add, v.delete)]
+            for e in v.effects:
+                fired = holds(columns, mine, e.cond, e.cond_neg)
+                if fired:
+                    firing.append((fired, e.add, e.delete))
+            for who, add, delete in firing:
+                for i in _bits(add):
+                    adds[i] = adds.get(i, 0) | who
+                for i in _bits(delete):
+                    deletes[i] = deletes.get(i, 0) | who
+        nxt = list(columns)
+        for i, who in deletes.items():
+            nxt[i] &= ~(who & ~adds.get(i, 0))
+        for i, who in adds.items():
+            nxt[i] |= who
+        if ok and self.task.axiom_strata:
+            for i in _bits(self.task.derived_mask):
+                nxt[i] &= ~ok
+            for stratum in self.task.axiom_strata:
+                changed = True
+                while changed:
+                    changed = False
+                    for ax in stratum:
+                        head = ax.head.bit_length() - 1
+                        new = holds(nxt, ok & ~nxt[head], ax.cond, ax.cond_neg)
+                        if new:
+                            nxt[head] |= new
+                            changed = True
+        return ok, nxt
+
     def is_applicable(self, state: int, action: int) -> bool:
+        general = self._general[action]
+        if general is not None:
+            return general.applicable(state)
         return state & self._pre[action] == self._pre[action] and not state & self._pre_neg[action]
 
     def is_goal(self, state: int) -> bool:
