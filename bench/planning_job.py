@@ -140,7 +140,7 @@ def main() -> None:
     costs: dict[str, list[int]] = {"driver": [], "fast": [], "fast_fresh": []}
     with tempfile.TemporaryDirectory(prefix="bench-fd-", dir=fast_downward.JOB_ROOT) as tmp:
         sas, log = Path(tmp) / "task.sas", Path(tmp) / "log"
-        cmd = [str(SEARCH_BINARY), *CONFIGS[args.config], "--internal-plan-file", str(Path(tmp) / "plan")]
+        cmd = [str(SEARCH_BINARY), *planner.search_args, "--internal-plan-file", str(Path(tmp) / "plan")]
         contenders = {
             "driver": lambda s: costs["driver"].append(planner.plan_driver(s).cost),
             "fast": lambda s: costs["fast"].append(planner.plan_fast(s).cost),

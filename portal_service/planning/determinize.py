@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import contextlib
 import io
+import re
 from dataclasses import dataclass
+from pathlib import Path
 
 from fast_downward.translate import normalize
 from fast_downward.translate import main as fd_translate
@@ -34,16 +36,50 @@ class FastPathUnavailable(Exception):
     """The SAS template cannot express this state (it violates a mutex the translator found)."""
 
 
+def _sections(text: str) -> list[tuple[int, int]]:
+    """(start, end) of each top-level list inside the problem's ``(define ...)``."""
+    out, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        if ch == "(":
+            depth += 1
+            if depth == 2:
+                start = i
+        elif ch == ")":
+            if depth == 2:
+                out.append((start, i + 1))
+            depth -= 1
+    return out
+
+
+def _top_level(body: str) -> list[str]:
+    """The top-level lists of ``body`` (the inside of a section)."""
+    out, depth, start = [], 0, 0
+    for i, ch in enumerate(body):
+        if ch == "(":
+            if depth == 0:
+                start = i
+            depth += 1
+        elif ch == ")":
+            depth -= 1
+            if depth == 0:
+                out.append(body[start:i + 1])
+    return out
+
+
 def pddl_problem_text(problem: Problem, state: int, name: str = "determinized") -> str:
+    """problem.pddl with its ``:init`` replaced by the state's basic atoms (derived atoms are the
+    domain's to compute) and the static facts; objects, numeric assignments (action costs), the
+    goal and the metric are kept as the user wrote them."""
     task = problem.task
-    facts = sorted(task.static_facts) + task.atoms_of(state)
-    objects = "\n".join(f"    {obj} - {typ}" for obj, typ in sorted(task.objects.items()))
-    init = "\n".join(f"    {f}" for f in facts)
-    goal = [f"      {task.atoms[i]}" for i in range(task.n_atoms) if task.goal_pos >> i & 1]
-    goal += [f"      (not {task.atoms[i]})" for i in range(task.n_atoms) if task.goal_neg >> i & 1]
-    goal_text = "\n".join(goal)
-    return (f"(define (problem {name})\n  (:domain {task.domain_name})\n  (:objects\n{objects})\n"
-            f"  (:init\n{init})\n  (:goal (and\n{goal_text})))\n")
+    text = re.sub(r";[^\n]*", "", Path(problem.files.problem).read_text(encoding="latin-1"))
+    facts = sorted(task.static_facts) + task.atoms_of(state & ~task.derived_mask)
+    for start, end in _sections(text):
+        head = text[start + 1:end - 1].lstrip()
+        if head[:5].lower() == ":init":
+            numeric = [item for item in _top_level(head[5:]) if re.match(r"\(\s*=", item)]
+            init = "\n".join(f"    {f}" for f in [*numeric, *facts])
+            return f"{text[:start]}(:init\n{init})\n{text[end:]}"
+    raise PlannerError(f"{problem.files.problem}: no :init section to replace")
 
 
 def _sas_value_atom(value_name: str) -> tuple[bool, str] | None:
@@ -91,7 +127,13 @@ class SasTemplate:
         self.suffix = text[end + len("end_state\n"):]
         atom_index = problem.task.atom_index
         self.variables: list[_Variable] = []
-        for names in sas_task.variables.value_names:
+        layers = sas_task.variables.axiom_layers
+        for var, names in enumerate(sas_task.variables.value_names):
+            if layers[var] >= 0:
+                # A derived variable: the search recomputes it from the basic ones, starting
+                # from the default value the translator put in the initial state.
+                self.variables.append(_Variable([], sas_task.init.values[var]))
+                continue
             atoms, default = [], None
             for value, name in enumerate(names):
                 parsed = _sas_value_atom(name)
@@ -107,6 +149,8 @@ class SasTemplate:
                 atoms.append((atom_index[atom], value))
             self.variables.append(_Variable(atoms, default))
         self.operator_count = len(sas_task.operators)
+        self.has_conditional_effects = any(cond for op in sas_task.operators for _var, _pre, _post, cond in op.pre_post)
+        self.has_axioms = bool(sas_task.axioms)
 
     def initial_state_section(self, state: int) -> str:
         values = []

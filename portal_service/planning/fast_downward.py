@@ -59,16 +59,28 @@ def _job_root() -> str | None:
 
 JOB_ROOT = _job_root()
 
-# Search configurations, as data (like Fast Downward's aliases).
+# Search configurations, as data (like Fast Downward's aliases), chosen by the features of the
+# translated task, because a heuristic refuses or mis-handles what it does not support (Fast
+# Downward's documentation of each heuristic's "supported language features"; a user never picks
+# a heuristic). Every search uses the real action costs (cost_type=normal, the default of each).
 # "satisficing" (A* with the inadmissible FF heuristic) is the default: on sampled worlds of
 # office and elevator its plans were as short as A*/LM-cut's, about 4x faster (bench/planning_job.py
 # prints both). Plan length matters here: POrTAL inserts whole plans into its tree and FF-Replan
-# executes them, so a detour in a plan is a detour of the robot. "optimal" (A* with LM-cut)
-# guarantees shortest plans; the bounds and hindsight optimization use it.
-CONFIGS: dict[str, tuple[str, ...]] = {
-    "satisficing": ("--search", "astar(ff())"),
-    "optimal": ("--search", "astar(lmcut())"),
+# executes them, so a detour in a plan is a detour of the robot. FF supports conditional effects;
+# with axioms it over-approximates the negated ones (approximate_negative), so a dead end it reports
+# is one. "optimal" guarantees cheapest plans (the bounds and hindsight optimization use it):
+# LM-cut where it can, which supports neither conditional effects nor axioms; hmax (admissible,
+# supports conditional effects) with conditional effects; blind search with axioms, for which
+# the documentation promises no relaxation heuristic admissible.
+SEARCHES: dict[tuple[str, str], tuple[str, ...]] = {
+    ("satisficing", "strips"): ("--search", "astar(ff())"),
+    ("satisficing", "conditional effects"): ("--search", "astar(ff())"),
+    ("satisficing", "axioms"): ("--search", "astar(ff(axioms=approximate_negative))"),
+    ("optimal", "strips"): ("--search", "astar(lmcut())"),
+    ("optimal", "conditional effects"): ("--search", "astar(hmax())"),
+    ("optimal", "axioms"): ("--search", "astar(blind())"),
 }
+CONFIGS = ("satisficing", "optimal")
 DEFAULT_CONFIG = "satisficing"
 
 
@@ -194,6 +206,7 @@ class FastDownward:
         self._next: list[_SearchProcess] = []
         weakref.finalize(self, _end_all, self._next)
         self._template: SasTemplate | None = None
+        self._search_args: tuple[str, ...] | None = None
         self.cache = PlanCache(self.sim, cache_size)
         self.stats = {"calls": 0, "cache_hits": 0, "fast": 0, "driver": 0, "fallbacks": 0,
                       "search_seconds": 0.0}
@@ -203,6 +216,26 @@ class FastDownward:
         if self._template is None:
             self._template = SasTemplate(self.problem)
         return self._template
+
+    @property
+    def features(self) -> str:
+        """What of the translated task decides the search: "axioms", "conditional effects" or "strips"."""
+        if self.template.has_axioms:
+            return "axioms"
+        return "conditional effects" if self.template.has_conditional_effects else "strips"
+
+    @property
+    def search_args(self) -> tuple[str, ...]:
+        """The search configuration chosen for this task (see SEARCHES)."""
+        if self._search_args is None:
+            self._search_args = SEARCHES[self.config, self.features]
+            log.info("planner %s for a task with %s: %s", self.config, self.features, self._search_args[-1])
+        return self._search_args
+
+    @property
+    def chosen_config(self) -> str:
+        """One line for people: which search, and why."""
+        return f"{self.config}: {self.search_args[-1]} (task with {self.features})"
 
     # ---- the one entry point ------------------------------------------------------------
 
@@ -214,7 +247,7 @@ class FastDownward:
             self.stats["cache_hits"] += 1
             return hit
         if self.sim.is_goal(state):
-            result = PlanResult(PlanStatus.PLAN, (), 0.0, False, "fast")
+            result = PlanResult(PlanStatus.PLAN, (), 0.0, False, "fast", cost=0)
         else:
             result = None
             if self.fast_path:
@@ -257,10 +290,10 @@ class FastDownward:
         if self.standby:
             self._next.append(self._start_search())
         self.stats["fast"] += 1
-        return PlanResult(result.status, result.plan, result.search_time, False, "fast", result.detail)
+        return PlanResult(result.status, result.plan, result.search_time, False, "fast", result.detail, result.cost)
 
     def _start_search(self) -> "_SearchProcess":
-        return _SearchProcess([str(SEARCH_BINARY), *CONFIGS[self.config]], self._spawn)
+        return _SearchProcess([str(SEARCH_BINARY), *self.search_args], self._spawn)
 
     def _search_process(self) -> "_SearchProcess":
         """The process started after the previous job, if it is still waiting; else a new one."""
@@ -284,10 +317,10 @@ class FastDownward:
             plan_file = Path(tmp) / "sas_plan"
             cmd = [sys.executable, str(DRIVER), "--plan-file", str(plan_file),
                    "--sas-file", str(Path(tmp) / "output.sas"),
-                   str(Path(self.problem.files.domain).resolve()), str(problem_file), *CONFIGS[self.config]]
+                   str(Path(self.problem.files.domain).resolve()), str(problem_file), *self.search_args]
             result = self._run(cmd, tmp, plan_file)
         self.stats["driver"] += 1
-        return PlanResult(result.status, result.plan, result.search_time, False, "driver", result.detail)
+        return PlanResult(result.status, result.plan, result.search_time, False, "driver", result.detail, result.cost)
 
     def _run(self, cmd: list[str], cwd: str, plan_file: Path) -> PlanResult:
         """Run the driver in the job folder ``cwd``, no input, with the limits."""
@@ -346,7 +379,8 @@ class FastDownward:
         text = plan_text()
         if not text:
             return PlanResult(PlanStatus.ERROR, (), elapsed, detail="planner wrote no plan file")
-        return PlanResult(PlanStatus.PLAN, self.parse_plan(text), elapsed)
+        plan = self.parse_plan(text)
+        return PlanResult(PlanStatus.PLAN, plan, elapsed, cost=self.sim.plan_cost(plan))
 
     def parse_plan(self, text: str) -> tuple[int, ...]:
         index = self.problem.task.action_index

@@ -36,7 +36,7 @@ class PlanCache:
             return None
         self._entries.move_to_end(state)
         self.hits += 1
-        return PlanResult(hit.status, hit.plan, 0.0, True, "cache", hit.detail)
+        return PlanResult(hit.status, hit.plan, 0.0, True, "cache", hit.detail, hit.cost)
 
     def put(self, state: int, result: PlanResult) -> None:
         """Store a definite answer (a plan, or no plan exists); a plan's suffixes too."""
@@ -44,9 +44,12 @@ class PlanCache:
             return
         self._store(state, result)
         if result.status is PlanStatus.PLAN:
+            cost = result.cost
             for k, action in enumerate(result.plan[:-1]):
                 state = self.sim.step(state, action).state
-                self._store(state, PlanResult(PlanStatus.PLAN, result.plan[k + 1:], 0.0, False, result.path))
+                cost -= self.sim.cost(action)
+                self._store(state, PlanResult(PlanStatus.PLAN, result.plan[k + 1:], 0.0, False, result.path,
+                                              cost=cost))
 
     def _store(self, state: int, result: PlanResult) -> None:
         if state in self._entries:

@@ -21,7 +21,9 @@ class PlanResult:
     cached: bool = False
     path: str = "fast"  # "fast" (search only), "driver" (full fast-downward.py), "cache"
     detail: str = ""
+    cost: int = -1  # the sum of the plan's action costs; -1: not given, taken as its length
 
-    @property
-    def cost(self) -> int:
-        return len(self.plan)
+    def __post_init__(self):
+        # A caller that does not know the costs (a unit-cost reader of a message) gets the length.
+        if self.cost < 0:
+            object.__setattr__(self, "cost", len(self.plan))

@@ -3,7 +3,8 @@
 ; cleared by every move), so every precondition below refers only to what the robot can know.
 ; One flag rather than one per cell keeps the determinized state space small for Fast Downward.
 (define (domain office)
-  (:requirements :strips :typing :negative-preconditions :derived-predicates)
+  (:requirements :strips :typing :negative-preconditions :action-costs)
+  (:functions (battery))
   (:types cell item - object
           container - item)
   (:predicates (robot-at ?c - cell)
@@ -12,10 +13,7 @@
                (holding ?i - item)
                (hand-empty)
                (in ?i - item ?b - container)
-               (sensed-here)
-               (busy))
-
-  (:derived (busy) (not (hand-empty)))
+               (sensed-here))
 
   (:action move
     :parameters (?from ?to - cell)
@@ -26,7 +24,7 @@
   (:action sense
     :parameters (?c - cell)
     :precondition (and (robot-at ?c) (not (sensed-here)))
-    :effect (sensed-here))
+    :effect (and (sensed-here) (decrease (battery) 1)))
 
   (:action grab
     :parameters (?i - item ?c - cell)
@@ -35,7 +33,7 @@
 
   (:action put
     :parameters (?i - item ?c - cell)
-    :precondition (and (robot-at ?c) (holding ?i) (busy))
+    :precondition (and (robot-at ?c) (holding ?i))
     :effect (and (at ?i ?c) (hand-empty) (not (holding ?i))))
 
   ; A box with items in it is carried as one item.

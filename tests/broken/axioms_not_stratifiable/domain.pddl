@@ -3,7 +3,7 @@
 ; cleared by every move), so every precondition below refers only to what the robot can know.
 ; One flag rather than one per cell keeps the determinized state space small for Fast Downward.
 (define (domain office)
-  (:requirements :strips :typing :negative-preconditions :conditional-effects)
+  (:requirements :strips :typing :negative-preconditions :derived-predicates)
   (:types cell item - object
           container - item)
   (:predicates (robot-at ?c - cell)
@@ -12,7 +12,12 @@
                (holding ?i - item)
                (hand-empty)
                (in ?i - item ?b - container)
-               (sensed-here))
+               (sensed-here)
+               (busy)
+               (idle))
+
+  (:derived (busy) (not (idle)))
+  (:derived (idle) (not (busy)))
 
   (:action move
     :parameters (?from ?to - cell)
@@ -23,7 +28,7 @@
   (:action sense
     :parameters (?c - cell)
     :precondition (and (robot-at ?c) (not (sensed-here)))
-    :effect (and (sensed-here) (when (hand-empty) (sensed-here))))
+    :effect (sensed-here))
 
   (:action grab
     :parameters (?i - item ?c - cell)
@@ -32,7 +37,7 @@
 
   (:action put
     :parameters (?i - item ?c - cell)
-    :precondition (and (robot-at ?c) (holding ?i))
+    :precondition (and (robot-at ?c) (holding ?i) (busy))
     :effect (and (at ?i ?c) (hand-empty) (not (holding ?i))))
 
   ; A box with items in it is carried as one item.
