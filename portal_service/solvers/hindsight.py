@@ -6,11 +6,12 @@ deterministic. At each decision, with b the exact posterior over worlds given th
 (:class:`WorldFilter`), and s_w world w's current state,
 
     w_1..w_K ~ b                                        (K = ``samples``, the solver's RNG)
-    Q(a) = -1 + (1/K) sum_k -d*(T(s_{w_k}, a))          for each applicable action a,
+    Q(a) = -c(a) + (1/K) sum_k -d*(T(s_{w_k}, a))       for each applicable action a,
     a* = argmax_a Q(a)                                   (ties by the RNG),
 
-where d*(s) is the length of a shortest plan from s (Fast Downward, A* with LM-cut) and
-T(s, a) = s when a is not applicable in s (the action fails: state unchanged, still -1). The
+where c(a) is the action's cost (1 without action costs), d*(s) the cost of a cheapest plan from
+s (Fast Downward's optimal configuration) and T(s, a) = s when a is not applicable in s (the
+action fails: state unchanged, still -c(a)). The
 candidate actions are those applicable in the sampled states (by the knowability rule all
 samples agree; the union is taken, in index order, if they do not). Hindsight values acting as
 if the world would be revealed after the first step, so it never pays for information: on the
@@ -35,7 +36,7 @@ consulted: hindsight is not anytime, its samples are a setting (a property of th
 like POMCP's c), and reading the budget's iterations as samples would make the first decision's
 5x startup factor change the estimator. The planner's own time limit bounds each search.
 
-**Fewer searches, same decision.** d*(T(s, a)) >= d*(s) - 1, with equality for the first action
+**Fewer searches, same decision.** d*(T(s, a)) >= d*(s) - c(a), with equality for the first action
 of a known shortest plan from s. The actions are evaluated in decreasing order of this upper
 bound on Q, one sampled world at a time; an action is abandoned as soon as its bound falls
 below the best Q found so far (strictly below, so every tie is still evaluated and broken by
@@ -56,9 +57,6 @@ from dataclasses import dataclass
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.solvers.base import Budget, Context, argmax_random
 from portal_service.solvers.bounds import OptimalDistances, is_optimal
-
-STEP_COST = 1
-
 
 @dataclass(frozen=True)
 class HindsightSettings:
@@ -112,13 +110,14 @@ class Hindsight:
         def successor(s: int, a: int) -> int:
             return sim.step(s, a).state  # a failed action leaves the state unchanged
 
-        # Upper bound of Q(a) from what is known without searching: d* >= d*(s) - 1.
+        # Upper bound of Q(a) from what is known without searching: d* >= d*(s) - c(a).
         def optimistic(a: int) -> float:
+            cost = sim.cost(a)
             total = 0.0
             for s, d0, n in zip(states, here, weights):
                 d = known(successor(s, a))
-                total += n * (d if d is not None else max(0, d0 - STEP_COST))
-            return -STEP_COST - total / k
+                total += n * (d if d is not None else max(0, d0 - cost))
+            return -cost - total / k
 
         order = sorted(range(len(actions)), key=lambda i: (-optimistic(actions[i]), i))
         q: dict[int, float] = {}

@@ -25,7 +25,7 @@ After the budget the action is argmax_a Q(h0 a) over the tried actions (ties by 
 **Reward shaping** (the paper's Section IV, from the scenario's ``[shaping]`` data, never per
 domain in code): for a step s -a-> s' with observation o,
 
-    r = -1 + subgoal_reward * |subgoal atoms true in s' but not in s|
+    r = -cost(a) + subgoal_reward * |subgoal atoms true in s' but not in s|
            + found_reward   * |uncertain entities whose candidate fact o reveals first|
            + sense_reward   * [a is a sense action done for the first time].
 
@@ -150,6 +150,7 @@ class POMCP:
         self._transition_cache: dict[int, tuple[tuple[int, int, float, int, bool], ...]] = {}
 
         problem = self.problem
+        self._rewards = tuple(-float(c) for c in self.sim.costs)
         shaping = problem.uncertainty.shaping if settings.shaping else None
         self._shaped = shaping is not None
         self._subgoal_mask = problem.subgoal_mask if shaping else 0
@@ -276,9 +277,9 @@ class POMCP:
         the history-dependent part needs: (reward, entities revealed, sense bit). The sense bit
         is nonzero if the action earns the sense bonus when it is the first on its history;
         with ``sense_reward_repeats`` the bonus is in the reward and the bit is 0."""
+        r = self._rewards[action]  # minus the action's cost
         if not self._shaped:
-            return -1.0, 0, 0
-        r = -1.0
+            return r, 0, 0
         sense_bit = self._sense_bit(action)
         if self._sense_repeats and sense_bit:
             r += self._sense_reward

@@ -72,7 +72,6 @@ import time
 from dataclasses import dataclass
 
 from portal_service.model.belief import ParticleBelief, WorldFilter
-from portal_service.model.simulator import STEP_REWARD
 from portal_service.planning.fast_downward import PlanStatus
 from portal_service.solvers.base import Budget, Context, argmax_random
 
@@ -409,20 +408,21 @@ class Portal:
         gets each particle's reward share. The particles go through the simulator's one-call
         loop, in belief order (about 3x faster than step() per particle in bench/rollout.py;
         its bit-sliced path wins only with slices kept over steps, and each child needs ints).
-        Every step costs STEP_REWARD, as step() says.
+        Every particle's step costs the action's cost, applicable or not, as step() says.
         """
         ha = ActionNode(h, a)
         h.children[a] = ha
         total = h.belief.total
         counts = h.belief.counts
         successors, observations = self.sim.step_all(list(counts), a)
+        reward = -float(self.sim.cost(a))
         for s_alt, o_alt, count in zip(successors, observations, counts.values()):
             child = ha.children.get(o_alt)
             if child is None:
                 child = ObservationNode(ha, o_alt, h.depth + 1, meaningful=o_alt != planned)
                 ha.children[o_alt] = child
             child.belief.add(s_alt, count)
-            ha.value += count * STEP_REWARD / total
+            ha.value += count * reward / total
         for child in ha.children.values():
             self._mark_terminal(child)  # new children start at value 0 (Approx comes below)
         return ha
@@ -470,8 +470,10 @@ class Portal:
         """The return of following a plan: -cost (discounted), ``dead_end_value`` if there is
         none, None if the search said nothing (timeout, error)."""
         if result.status is PlanStatus.PLAN:
-            g = self.settings.gamma
-            return -float(len(result.plan)) if g == 1.0 else -(1 - g ** len(result.plan)) / (1 - g)
+            g, cost = self.settings.gamma, self.sim.cost
+            if g == 1.0:
+                return -float(self.sim.plan_cost(result.plan))
+            return -sum(g ** k * cost(a) for k, a in enumerate(result.plan))
         if result.status is PlanStatus.UNSOLVABLE:
             return self.settings.dead_end_value
         return None
