@@ -52,6 +52,11 @@ def format_atom(predicate: str, args: Sequence[str]) -> str:
     return "(" + " ".join((predicate, *args)) + ")"
 
 
+def normal_action_name(text: str) -> str:
+    """An action as a plan line names it, one space between words: ``"(Cut )"`` -> ``"(cut)"``."""
+    return "(" + " ".join(text.strip().strip("()").lower().split()) + ")"
+
+
 def fd_atom_name(atom: pddl.Atom) -> str:
     return format_atom(atom.predicate, atom.args)
 
@@ -404,11 +409,12 @@ def ground(domain_path: str | Path, problem_path: str | Path,
             else:
                 delete |= 1 << atom_index[fd_atom_name(lit)]
         effects = tuple(ConditionalEffect(c, n, a, d) for (c, n), (a, d) in sorted(conditional.items()))
-        return GroundAction(index, act.name, schema, args, pre, pre_neg, add, delete & ~add, act.cost, effects)
+        return GroundAction(index, normal_action_name(act.name), schema, args, pre, pre_neg, add, delete & ~add, act.cost, effects)
 
     by_name: dict[str, list] = {}
     for act in fd_actions:
-        by_name.setdefault(act.name, []).append(act)
+        # "(cut )", as Fast Downward names an action without parameters, is "(cut)" here
+        by_name.setdefault(normal_action_name(act.name), []).append(act)
     actions: list[GroundAction] = []
     action_index: dict[str, int] = {}
     for name in sorted(by_name):

@@ -28,6 +28,7 @@ import weakref
 from pathlib import Path
 
 from portal_service.errors import PlannerError
+from portal_service.model.grounding import normal_action_name
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.determinize import FastPathUnavailable, SasTemplate, pddl_problem_text
@@ -389,6 +390,7 @@ class FastDownward:
             line = line.strip().lower()
             if not line or line.startswith(";"):
                 continue
+            line = normal_action_name(line)
             if line not in index:
                 raise PlannerError(f"plan names an unknown action {line!r}")
             plan.append(index[line])
