@@ -1,5 +1,9 @@
 """Simulator steps per second against unified-planning's SequentialSimulator, on the same walks.
 
+The scenarios are office and elevator (STRIPS: four masks per action) and ``bench/domains/ward``
+(sensing by conditional effects under forall, a quantified effect, action costs: the general
+path), in one run, so ward's figures against office's say what the general path costs.
+
 For each scenario, one world (drawn with seed 0) is the initial state of a classical problem,
 written with ``pddl_problem_text`` and parsed by unified-planning's ``PDDLReader`` together with
 the scenario's ``domain.pddl``: the same grounded problem for both simulators. A random walk of
@@ -20,7 +24,7 @@ applicable actions is ours, and at every restart and at the end each fluent atom
 the same value in unified-planning's state. The judged ratio is ``walk`` (target >= 50x);
 ``step`` is reported beside it.
 
-    python bench/simulator.py [--scenario office elevator] [--steps 200000] [--up-steps 4000]
+    python bench/simulator.py [--scenario office elevator FOLDER] [--steps 200000] [--up-steps 4000]
                               [--up-walk-steps 200]
 """
 
@@ -35,10 +39,12 @@ import numpy as np
 import report
 
 from portal_service import scenarios
+from portal_service.model.problem import load_problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.determinize import pddl_problem_text
 
 RESTART = 200
+WARD = Path(__file__).resolve().parent / "domains" / "ward"
 
 
 def up_problem(problem, state: int, folder: Path):
@@ -159,7 +165,10 @@ class UpSide:
 
 
 def one_scenario(name: str, locations: int, steps: int, up_steps: int, up_walk_steps: int, folder: Path) -> dict:
-    problem = scenarios.load(name, locations, "high", 0)
+    if name in scenarios.BUILTINS:
+        problem = scenarios.load(name, locations, "high", 0)
+    else:
+        problem = load_problem(name)
     sim = Simulator(problem)
     rng = np.random.default_rng(0)
     world = problem.sample_world(rng)
@@ -178,8 +187,10 @@ def one_scenario(name: str, locations: int, steps: int, up_steps: int, up_walk_s
               "walk_uncached": ours_walk_rate(sim, start, picks, min(steps, 20_000), False)}
     ours = {k: (ours_a[k] + ours_b[k]) / 2 for k in ours_a}
     agree = sum(up.agrees(u, s) for u, s in check)
-    return {"scenario": problem.files.label, "world": world, "fluent_atoms": problem.task.n_atoms,
-            "ground_actions": len(problem.task.actions),
+    general = sum(g is not None for g in sim._general)
+    label = problem.files.label if name in scenarios.BUILTINS else Path(name).name
+    return {"scenario": label, "world": world, "fluent_atoms": problem.task.n_atoms,
+            "ground_actions": len(problem.task.actions), "general_actions": general,
             "steps_per_s": {"ours_step": round(ours["step"]), "ours_walk": round(ours["walk"]),
                             "ours_walk_uncached": round(ours["walk_uncached"]),
                             "up_step": round(up_step, 1), "up_walk": round(up_walk, 1)},
@@ -196,7 +207,8 @@ def one_scenario(name: str, locations: int, steps: int, up_steps: int, up_walk_s
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenario", nargs="+", default=["office", "elevator"])
+    ap.add_argument("--scenario", nargs="+", default=["office", "elevator", str(WARD)],
+                    help="built-in names or problem folders")
     ap.add_argument("--locations", type=int, default=4)
     ap.add_argument("--steps", type=int, default=200_000, help="steps of our walk")
     ap.add_argument("--up-steps", type=int, default=4000, help="steps unified-planning replays with apply()")

@@ -126,11 +126,22 @@ def test_wait_for_exit_returns_at_the_timeout_and_at_the_exit():
 
 # ---- simulation: every particle under one action --------------------------------------------
 
-@pytest.fixture(scope="module", params=[("office", 2), ("office", 10), ("elevator", 2), ("elevator", 10)],
+@pytest.fixture(scope="module", params=[("office", 2), ("office", 10), ("elevator", 2), ("elevator", 10),
+                                        ("ward", 0), ("lamps", 0)],
                 ids=lambda p: f"{p[0]}-{p[1]}")
-def model(request):
+def model(request, tmp_path_factory):
+    """The built-ins, and the tiny domains of test_pddl_features: conditional effects under forall
+    and action costs (ward), alternative preconditions and derived predicates (lamps)."""
+    from portal_service.model.problem import load_problem
     from portal_service.model.simulator import Simulator
-    problem = scenarios.load(request.param[0], request.param[1], "high", 0)
+    name, locations = request.param
+    if name in ("ward", "lamps"):
+        import test_pddl_features as features
+        texts = {"ward": (features.WARD_DOMAIN, features.WARD_PROBLEM, features.WARD_UNCERTAINTY),
+                 "lamps": (features.LAMPS_DOMAIN, features.LAMPS_PROBLEM, features.LAMPS_UNCERTAINTY)}[name]
+        problem = load_problem(features.write(tmp_path_factory.mktemp(name) / name, *texts))
+    else:
+        problem = scenarios.load(name, locations, "high", 0)
     return problem, Simulator(problem)
 
 
