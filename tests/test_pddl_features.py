@@ -422,3 +422,49 @@ def test_every_world_of_the_filter_starts_with_its_derived_atoms(lamps):
         assert state == lamps.initial_state(w) and "(dark)" in lamps.task.atoms_of(state)
     wf = WorldFilter(lamps, Simulator(lamps))
     assert all("(dark)" in lamps.task.atoms_of(s) for s in wf.states)
+
+
+# ---- the solvers count costs, not steps -------------------------------------------------------
+
+@needs_fd
+def test_solvers_value_the_expensive_corridor_by_its_cost(ward, tmp_path):
+    """From home, (move home b) costs 5 and whatever follows costs at least 2 (look, take): its
+    value is at most -7, where with one step per action it would be -3 or -4. (move home a)
+    costs 1 and then 2 or 3 (the pill at a, or a-b first): -3 to -4. Without the home-a link
+    every way goes through the corridor, so POrTAL's root value is at most -7 too."""
+    from portal_service.solvers.base import Budget, Context
+    from portal_service.solvers.hindsight import Hindsight, HindsightSettings
+    from portal_service.solvers.pomcp import POMCP, POMCPSettings
+    from portal_service.solvers.portal import Portal, PortalSettings
+
+    sim, task = Simulator(ward), ward.task
+    home_a, home_b = task.action_index["(move home a)"], task.action_index["(move home b)"]
+    planner = FastDownward(ward, "optimal")
+    try:
+        hindsight = Hindsight(HindsightSettings(samples=8), Context(ward, sim, planner, np.random.default_rng(0)),
+                              Budget(iterations=1))
+        choice, info = hindsight.act()
+        assert choice == home_a
+        assert -4.0 <= info["q"][home_a] <= -3.0 and info["q"].get(home_b, -7.0) <= -7.0
+    finally:
+        planner.close()
+
+    pomcp = POMCP(POMCPSettings(shaping=False), Context(ward, sim, None, np.random.default_rng(0)),
+                  Budget(iterations=1))
+    state = ward.initial_state(0)
+    step = sim.step(state, home_b)
+    assert pomcp.reward(state, home_b, step.state, step.observation, 0, 0)[0] == -5.0
+
+    corridor_only = load_problem(write(tmp_path / "corridor", WARD_DOMAIN,
+                                       WARD_PROBLEM.replace("(link home a) (link a home) ", ""), WARD_UNCERTAINTY))
+    sim = Simulator(corridor_only)
+    planner = FastDownward(corridor_only)
+    try:
+        portal = Portal(PortalSettings(), Context(corridor_only, sim, planner, np.random.default_rng(0)),
+                        Budget(iterations=40))
+        choice, _info = portal.act()
+        assert corridor_only.task.actions[choice].name == "(move home b)"
+        # pill at b: 5 + look + take = 7; at a: 5 + 1 + look + take = 8
+        assert -8.0 - 1e-9 <= portal.root.children[choice].value <= -7.0 + 1e-9
+    finally:
+        planner.close()

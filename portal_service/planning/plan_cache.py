@@ -42,9 +42,13 @@ class PlanCache:
         """Store a definite answer (a plan, or no plan exists); a plan's suffixes too."""
         if result.status not in (PlanStatus.PLAN, PlanStatus.UNSOLVABLE):
             return
+        if result.status is PlanStatus.PLAN:
+            # Costs from the model, whoever made the result (a worker's message may carry none).
+            cost = self.sim.plan_cost(result.plan)
+            result = PlanResult(result.status, result.plan, result.search_time, result.cached, result.path,
+                                result.detail, cost)
         self._store(state, result)
         if result.status is PlanStatus.PLAN:
-            cost = result.cost
             for k, action in enumerate(result.plan[:-1]):
                 state = self.sim.step(state, action).state
                 cost -= self.sim.cost(action)
