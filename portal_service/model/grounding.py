@@ -360,6 +360,9 @@ def ground(domain_path: str | Path, problem_path: str | Path,
         raise ProblemError(domain_path, " ".join(str(exc).split()).removeprefix("Error: ")) from None
     except (AssertionError, KeyError, ValueError, TypeError, AttributeError) as exc:
         raise ProblemError(domain_path, f"grounding failed: {type(exc).__name__}: {exc}") from None
+    except SystemExit as exc:  # the translator exits on a derived predicate in :init, and says why
+        said = " ".join(str(exc.code if exc.code is not None else "").split()).removeprefix("error: ")
+        raise ProblemError(problem_path, said or "the translator refused the task") from None
     if goal_list is None:
         raise ProblemError(problem_path, "the goal contradicts facts that never change")
 

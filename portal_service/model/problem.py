@@ -107,11 +107,15 @@ class Problem:
         fd_task = load_fd_task(files.domain, files.problem)
         arity = {p.name: len(p.arguments) for p in fd_task.predicates}
         objects = {o.name for o in fd_task.objects}
+        derived = {a.name for a in fd_task.axioms}
         for fact in union:
             pred, args = parse_atom(fact)
             if pred not in arity:
                 raise ProblemError(files.uncertainty, f"{fact}: unknown predicate {pred!r} "
                                                       f"(not declared in {Path(files.domain).name})")
+            if pred in derived:
+                raise ProblemError(files.uncertainty, f"{fact}: {pred} is a derived predicate (:derived); it "
+                                                      "follows from the other facts, so it cannot be uncertain")
             if len(args) != arity[pred]:
                 raise ProblemError(files.uncertainty, f"{fact}: {pred} takes {arity[pred]} arguments, not {len(args)}")
             for arg in args:
