@@ -183,3 +183,16 @@ def test_exported_office_is_accepted_by_check(portal_cli, tmp_path, args, worlds
     builtin = portal_cli("check", "office", *args, "--worlds")
     # Same problem, same summary and worlds; only the label line differs.
     assert checked.stdout.splitlines()[1:] == builtin.stdout.splitlines()[1:]
+
+
+@pytest.mark.parametrize("name", ["office", "elevator", "teaser"])
+def test_strips_domains_keep_the_four_mask_path(load_scenario, name):
+    """No action of a STRIPS domain goes the general path (conditional effects, alternative
+    preconditions, derived atoms), and every cost is 1, as every reward is -1."""
+    problem = load_scenario(name)
+    sim = Simulator(problem)
+    assert all(a.plain and a.cost == 1 for a in problem.task.actions)
+    assert not problem.task.axiom_strata and not problem.task.has_costs
+    assert all(g is None for g in sim._general)
+    state = problem.initial_state(0)
+    assert {sim.step(state, a.index).reward for a in problem.task.actions} == {-1.0}

@@ -468,3 +468,32 @@ def test_solvers_value_the_expensive_corridor_by_its_cost(ward, tmp_path):
         assert -8.0 - 1e-9 <= portal.root.children[choice].value <= -7.0 + 1e-9
     finally:
         planner.close()
+
+
+@needs_fd
+def test_a_disjunctive_and_existential_goal(tmp_path):
+    """Goal: no alarm, and some lamp lit or a look done (Fast Downward makes the disjunction an
+    axiom). With l1 broken: (switch-on l2) reaches it; (switch-on l1), look raises the alarm
+    first, so only after switch-off l1 and reset."""
+    goal = "(:goal (and (not (alarm)) (or (exists (?l - lamp) (and (on ?l) (not (broken ?l)))) (looked))))"
+    problem = load_problem(write(tmp_path / "or-goal", LAMPS_DOMAIN,
+                                 LAMPS_PROBLEM.replace("(:goal (and (lit) (not (alarm))))", goal), LAMPS_UNCERTAINTY))
+    sim = Simulator(problem)
+    s0 = problem.initial_state(world_of(problem, {"(broken l1)"}))
+    assert not sim.is_goal(s0)
+    assert sim.is_goal(run(sim, s0, ["(switch-on l2)"])[-1].state)
+    steps = run(sim, s0, ["(switch-on l1)", "(look)", "(switch-off l1)", "(reset)"])
+    assert [sim.is_goal(s.state) for s in steps] == [False, False, False, True]
+    fd = FastDownward(problem, "optimal")
+    try:
+        for w in range(problem.n_worlds):
+            state = problem.initial_state(w)
+            for result in (fd.plan_fast(state), fd.plan_driver(state)):
+                assert result.status is PlanStatus.PLAN and result.cost == 1, result.detail
+                final, ok = sim.run_plan(state, list(result.plan))
+                assert ok and sim.is_goal(final)
+        # from the alarm with the look done: switch-off l1, reset (2)
+        result = fd.plan(steps[1].state)
+        assert result.cost == 2 and sim.is_goal(sim.run_plan(steps[1].state, list(result.plan))[0])
+    finally:
+        fd.close()

@@ -200,3 +200,22 @@ def test_a_plan_answers_every_state_on_its_way(load_scenario):
         again = planner.plan(state)
         assert again.cached and again.plan == first.plan[k + 1:]
     assert planner.stats["fast"] + planner.stats["driver"] == runs
+
+
+@pytest.mark.parametrize("name", scenarios.BUILTINS)
+def test_the_search_is_chosen_by_what_the_task_holds(load_scenario, name):
+    """LM-cut takes neither conditional effects nor axioms; a STRIPS task keeps it for optimal
+    plans and A* with FF for satisficing ones (tests/test_pddl_features.py: the other cases)."""
+    problem = load_scenario(name)
+    plain = all(a.plain for a in problem.task.actions) and not problem.task.axiom_strata
+    optimal, satisficing = FastDownward(problem, "optimal"), FastDownward(problem, "satisficing")
+    try:
+        if plain:
+            assert optimal.search_args == ("--search", "astar(lmcut())")
+        else:
+            assert "lmcut" not in optimal.chosen_config
+        assert satisficing.search_args[-1].startswith("astar(ff(")
+        assert optimal.features in optimal.chosen_config
+    finally:
+        optimal.close()
+        satisficing.close()
