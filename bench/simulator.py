@@ -187,7 +187,7 @@ def one_scenario(name: str, locations: int, steps: int, up_steps: int, up_walk_s
               "walk_uncached": ours_walk_rate(sim, start, picks, min(steps, 20_000), False)}
     ours = {k: (ours_a[k] + ours_b[k]) / 2 for k in ours_a}
     agree = sum(up.agrees(u, s) for u, s in check)
-    general = sum(g is not None for g in sim._general)
+    general = len(sim.general_actions)
     label = problem.files.label if name in scenarios.BUILTINS else Path(name).name
     return {"scenario": label, "world": world, "fluent_atoms": problem.task.n_atoms,
             "ground_actions": len(problem.task.actions), "general_actions": general,

@@ -193,6 +193,6 @@ def test_strips_domains_keep_the_four_mask_path(load_scenario, name):
     sim = Simulator(problem)
     assert all(a.plain and a.cost == 1 for a in problem.task.actions)
     assert not problem.task.axiom_strata and not problem.task.has_costs
-    assert all(g is None for g in sim._general)
+    assert sim.general_actions == ()
     state = problem.initial_state(0)
     assert {sim.step(state, a.index).reward for a in problem.task.actions} == {-1.0}

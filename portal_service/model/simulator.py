@@ -93,6 +93,11 @@ class Simulator:
             return Step(nxt, (nxt & self._obs[action]) << 1, self._reward[action])
         return Step(state, FAILED, self._reward[action])
 
+    @property
+    def general_actions(self) -> tuple[int, ...]:
+        """The actions that go the general path (not four masks), in index order."""
+        return tuple(i for i, g in enumerate(self._general) if g is not None)
+
     def cost(self, action: int) -> int:
         """What ``action`` costs, applicable or not (its reward is minus this)."""
         return self.costs[action]
