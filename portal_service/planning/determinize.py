@@ -5,10 +5,11 @@ robot holds and has sensed so far. Determinizing it means using it as the initia
 
 Two forms of the same determinized problem:
 
-- :func:`pddl_problem_text`: a PDDL problem file (static facts + the state's atoms), for the
-  full ``fast-downward.py`` driver;
+- :func:`pddl_problem_text`: problem.pddl with its :init replaced (static facts + the state's basic
+  atoms), for the full ``fast-downward.py`` driver;
 - :class:`SasTemplate`: the task translated to SAS+ *once*, from the union initial state; a job
-  swaps in the particle's initial state and runs only the search.
+  swaps in the particle's initial state and runs only the search. Derived variables keep the
+  translator's default there: the search derives them itself.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ def _top_level(body: str) -> list[str]:
     return out
 
 
-def pddl_problem_text(problem: Problem, state: int, name: str = "determinized") -> str:
+def pddl_problem_text(problem: Problem, state: int) -> str:
     """problem.pddl with its ``:init`` replaced by the state's basic atoms (derived atoms are the
     domain's to compute) and the static facts; objects, numeric assignments (action costs), the
     goal and the metric are kept as the user wrote them."""
