@@ -107,11 +107,15 @@ class Problem:
         fd_task = load_fd_task(files.domain, files.problem)
         arity = {p.name: len(p.arguments) for p in fd_task.predicates}
         objects = {o.name for o in fd_task.objects}
+        derived = {a.name for a in fd_task.axioms}
         for fact in union:
             pred, args = parse_atom(fact)
             if pred not in arity:
                 raise ProblemError(files.uncertainty, f"{fact}: unknown predicate {pred!r} "
                                                       f"(not declared in {Path(files.domain).name})")
+            if pred in derived:
+                raise ProblemError(files.uncertainty, f"{fact}: {pred} is a derived predicate (:derived); it "
+                                                      "follows from the other facts, so it cannot be uncertain")
             if len(args) != arity[pred]:
                 raise ProblemError(files.uncertainty, f"{fact}: {pred} takes {arity[pred]} arguments, not {len(args)}")
             for arg in args:
@@ -233,8 +237,9 @@ class Problem:
                 low = state & -state
                 reach[low.bit_length() - 1] |= bit
                 state ^= low
-        pre_atoms = [[i for i in range(task.n_atoms) if a.pre >> i & 1] for a in task.actions]
-        add_atoms = [[i for i in range(task.n_atoms) if a.add >> i & 1] for a in task.actions]
+        rules = task.relaxed_rules()
+        pre_atoms = [[i for i in range(task.n_atoms) if pre >> i & 1] for pre, _add in rules]
+        add_atoms = [[i for i in range(task.n_atoms) if add >> i & 1] for _pre, add in rules]
         changed = True
         while changed:
             changed = False
@@ -290,7 +295,7 @@ class Problem:
         state = self.task.known_init
         for masks, d in zip(self.candidate_masks, self.world_choice(index)):
             state |= masks[d]
-        return state
+        return self.task.derive(state)
 
     def iter_worlds(self) -> Iterator[tuple[int, float, int]]:
         """Every world as (index, probability, initial state), in index order."""
@@ -300,7 +305,7 @@ class Problem:
             for masks, probs, d in zip(self.candidate_masks, self.candidate_probs, choice):
                 state |= masks[d]
                 p *= probs[d]
-            yield index, float(p), state
+            yield index, float(p), self.task.derive(state)
 
     def sample_world(self, rng: np.random.Generator) -> int:
         """Draw a true world from the prior (each entity independently)."""
