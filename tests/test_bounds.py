@@ -288,3 +288,27 @@ def test_office_two_locations_optimum():
 @pytest.mark.parametrize("name", ["office", "elevator"])
 def test_two_locations_high_variance(name):
     _two_location_optimum(scenarios.load(name, 2, "high", 0))
+
+
+def test_costs_in_place_of_steps_with_conditional_sensing(tmp_path):
+    """The ward of test_pddl_features: home -- a -- b (1 each) and a corridor home -- b costing 5;
+    look spots by a conditional effect; the pill is at a or b, 50/50. Knowing the world: a costs
+    3 (move, look, take), b costs 4 (round by a; the corridor, 1 step, costs 5 + 2): clairvoyant
+    3.5 (by steps it would be 3). Best: to a and look (2); there, take (3); else on to b, look,
+    take (5): 0.5 * 3 + 0.5 * 5 = 4.0; b first costs 0.5 * 4 + 0.5 * 7 = 5.5."""
+    from test_pddl_features import WARD_DOMAIN, WARD_PROBLEM, WARD_UNCERTAINTY, write
+
+    from portal_service.model.problem import load_problem
+
+    ward = load_problem(write(tmp_path / "ward", WARD_DOMAIN, WARD_PROBLEM, WARD_UNCERTAINTY))
+    sim = Simulator(ward)
+    with pytest.raises(TableUnavailable, match="four masks"):
+        TabularDistances(ward, sim)
+    result = optimum(ward, time_limit=30)
+    assert result.solved and result.distances["method"] == "state-space"
+    assert result.clairvoyant == pytest.approx(3.5)
+    assert result.value == pytest.approx(4.0)
+    costs = [sim.plan_cost(result.policy.run(sim, ward, w)) for w in range(ward.n_worlds)]
+    assert expectation(ward, costs) == pytest.approx(4.0)
+    by_fd = optimum(ward, time_limit=30, distances=StateSpaceDistances(ward, sim, max_states=1))
+    assert by_fd.distances["method"] == "fast-downward" and by_fd.value == pytest.approx(4.0)

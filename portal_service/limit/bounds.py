@@ -136,7 +136,7 @@ class OptimalDistances:
             return
         if result.status is not PlanStatus.PLAN:
             raise PlannerError(f"optimal planner gave no answer ({result.status.value}: {result.detail})")
-        costs = [int(getattr(self.sim.actions[a], "cost", 1)) for a in result.plan]
+        costs = [self.sim.cost(a) for a in result.plan]
         left = sum(costs)
         current = state
         for action, cost in zip(result.plan, costs):

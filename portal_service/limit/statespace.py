@@ -29,7 +29,7 @@ DEFAULT_MAX_STATES = 150_000
 
 def action_costs(problem: Problem) -> list[int]:
     """Each ground action's integer cost (1 where the domain gives none)."""
-    return [int(getattr(a, "cost", 1)) for a in problem.task.actions]
+    return [a.cost for a in problem.task.actions]
 
 
 class StateSpaceDistances:
