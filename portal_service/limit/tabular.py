@@ -233,15 +233,16 @@ class TabularDistances:
         return tuple(out)
 
     def known(self, state: int):
-        return self(state)
-
-    def __call__(self, state: int):
-        self.lookups += 1
+        """d*(state): every distance is known (the search's hot path, so no counting)."""
         d = self._memo.get(state)
         if d is None:
             d = int(self.table[self.index(state)])
             d = self._memo[state] = math.inf if d >= self.unreached else d
         return d
+
+    def __call__(self, state: int):
+        self.lookups += 1
+        return self.known(state)
 
     def prefetch(self, states) -> None:
         pass
