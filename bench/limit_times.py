@@ -43,7 +43,7 @@ def main() -> None:
     ap.add_argument("--seeds", nargs="+", type=int, default=[1, 2, 3])
     ap.add_argument("--teaser", action="store_true", help="also the teaser (Figure 1)")
     ap.add_argument("--time-limit", type=float, default=600.0)
-    ap.add_argument("--max-nodes", type=int, default=1_000_000)
+    ap.add_argument("--max-nodes", type=int, default=10_000_000)
     ap.add_argument("--jsonl", metavar="PATH", help="append one JSON line per variant")
     ap.add_argument("--json", metavar="PATH")
     args = ap.parse_args()

@@ -441,8 +441,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bounds", help="clairvoyant bound and, where feasible, the exact optimum")
     _add_problem_args(p, positional=False)
     p.add_argument("--time-limit", type=_positive_float, default=120.0, help="seconds for the exact optimum")
-    p.add_argument("--max-nodes", type=_positive_int, default=1_000_000,
-                   help="A* expansions for the exact optimum (default 1000000)")
+    p.add_argument("--max-nodes", type=_positive_int, default=10_000_000,
+                   help="A* expansions for the exact optimum (default 10000000)")
     p.add_argument("--memory-limit", type=_positive_float, default=4096.0,
                    help="peak resident memory in MB for the exact optimum (default 4096)")
     p.add_argument("--max-states", type=_positive_int, default=150_000,

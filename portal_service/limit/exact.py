@@ -341,7 +341,7 @@ def make_distances(problem: Problem, simulator: Simulator | None = None, planner
         return StateSpaceDistances(problem, sim, planner, max_states)
 
 
-def optimum(problem: Problem, max_nodes: int = 1_000_000, time_limit: float = 600.0,
+def optimum(problem: Problem, max_nodes: int = 10_000_000, time_limit: float = 600.0,
             memory_limit: float = 4096.0, planner=None, max_states: int = DEFAULT_MAX_STATES,
             max_cells: int = DEFAULT_MAX_CELLS, distances=None) -> LimitResult:
     """The exact optimum with its policy, or, when a limit stops the search, an interval around
@@ -375,7 +375,7 @@ def optimum(problem: Problem, max_nodes: int = 1_000_000, time_limit: float = 60
                        policy=tree)
 
 
-def exact_optimum(problem: Problem, planner=None, max_nodes: int = 1_000_000, time_limit: float = 600.0,
+def exact_optimum(problem: Problem, planner=None, max_nodes: int = 10_000_000, time_limit: float = 600.0,
                   **kwargs) -> LimitResult | None:
     """The proven optimum (a :class:`LimitResult` with ``solved``), or None if a limit stopped it."""
     kwargs.pop("workers", None)  # the planner-parallel workers of the earlier search

@@ -22,7 +22,7 @@ class OptimalSettings:
 
     policy: str = ""
     time_limit: float = 120.0
-    max_nodes: int = 1_000_000
+    max_nodes: int = 10_000_000
 
     def __post_init__(self):
         if self.time_limit <= 0 or self.max_nodes < 1:
