@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from child_process import Child
 from mcap.reader import make_reader
@@ -263,8 +264,85 @@ def test_corrupt_tail_is_ignored(tmp_path):
     torn = tmp_path / "torn.mcap"
     torn.write_bytes(bytes(data))
     got, recording = read_messages(torn)
-    assert len(got) == sum(n for _, _, n in spans[:-1])
-    assert recording.tail_error and "unreadable" in recording.tail_error
+    assert [(g.topic, g.data) for g in got] == traffic[:sum(n for _, _, n in spans[:-1])]
+    assert [c.offset for c in recording.unreadable] == [start]
+    assert "crc" in recording.unreadable[0].reason.lower()
+    # its message indexes were cut off with the rest of the file: how many it held is unknown
+    assert recording.lost_messages is None
+    assert recording.tail_error == "file ends without a footer"
+
+
+# ------------------------------------------------------- damaged chunks
+
+
+def _damaged_recording(tmp_path, n: int = 12):
+    """A real recording of several chunks: (path, traffic, [(start, end, first message, count,
+    defines a channel)]), chunks in file order."""
+    traffic = sample_traffic(n)
+    path = tmp_path / "whole.mcap"
+    rec = Recorder(ROBOT, path=path, chunk_size=2048).start()
+    for key, payload in traffic:
+        rec.record(key, payload)
+    rec.stop()
+    chunks, first = [], 0
+    with open(path, "rb") as fh:
+        for start, end, count in _chunk_spans(path):
+            fh.seek(start + 9)
+            records = breakup_chunk(Chunk.read(ReadDataStream(fh)))
+            defines = any(not isinstance(r, McapMessage) for r in records)
+            chunks.append((start, end, first, count, defines))
+            first += count
+    assert first == len(traffic) and len(chunks) >= 5
+    return path, traffic, chunks
+
+
+def _flip(data: bytes, start: int, end: int, count: int, seed: int) -> bytes:
+    """``count`` distinct bytes XOR 0xFF in the compressed data of the chunk at [start, end)."""
+    body = start + 9 + 8 * 3 + 4 + 4 + len("zstd") + 8  # record header, fixed fields, name, data length
+    out = bytearray(data)
+    for i in np.random.default_rng(seed).choice(np.arange(body, end), size=count, replace=False):
+        out[i] ^= 0xFF
+    return bytes(out)
+
+
+@pytest.mark.parametrize("summary", [True, False], ids=["with-summary", "no-footer"])
+def test_a_damaged_chunk_is_skipped_and_every_other_chunk_read(tmp_path, summary):
+    path, traffic, chunks = _damaged_recording(tmp_path)
+    data = path.read_bytes()
+    if not summary:  # as a killed recorder leaves it: no summary, no footer
+        data = data[:chunks[-1][1]]
+    # With a summary every chunk can go, the first (where the channels are defined) too; without
+    # one, a chunk that defines channels takes their later messages with it, so damage another.
+    targets = range(len(chunks)) if summary else [k for k, c in enumerate(chunks) if not c[4]][:3]
+    assert targets
+    for k in targets:
+        start, end, first, count, _ = chunks[k]
+        damaged = tmp_path / f"damaged{k}.mcap"
+        damaged.write_bytes(_flip(data, start, end, min(50, end - start - 60), seed=k))
+        got, recording = read_messages(damaged)
+        assert [(g.topic, g.data) for g in got] == traffic[:first] + traffic[first + count:], f"chunk {k}"
+        assert [c.offset for c in recording.unreadable] == [start]
+        assert recording.lost_messages == count
+        assert recording.complete is summary
+
+
+def test_a_chunk_with_a_damaged_length_is_skipped_by_scanning(tmp_path):
+    path, traffic, chunks = _damaged_recording(tmp_path)
+    k = next(k for k, c in enumerate(chunks) if not c[4] and 0 < k < len(chunks) - 1)
+    start, end, first, count, _ = chunks[k]
+    data = path.read_bytes()
+    for summary in (True, False):
+        base = data if summary else data[:chunks[-1][1]]
+        for length in (2**40, end - start - 9 - 100, 3):  # past the file; inside the chunk
+            damaged = bytearray(base)
+            damaged[start + 1:start + 9] = length.to_bytes(8, "little")
+            path2 = tmp_path / "len.mcap"
+            path2.write_bytes(bytes(damaged))
+            got, recording = read_messages(path2)
+            assert [(g.topic, g.data) for g in got] == traffic[:first] + traffic[first + count:], (summary, length)
+            assert recording.unreadable and recording.unreadable[0].offset == start
+            if summary:  # the summary says where the chunk ends and where its message index is
+                assert recording.lost_messages == count and recording.complete
 
 
 def test_not_an_mcap_file(tmp_path):

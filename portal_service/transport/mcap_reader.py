@@ -1,17 +1,22 @@
-"""Read a POrTAL MCAP recording back, including one whose writer was killed.
+"""Read a POrTAL MCAP recording back, including one whose writer was killed or whose bytes are damaged.
 
-The reader walks the file sequentially, record by record, checking each
-record's framing (opcode + length) against the bytes actually present.  A
-complete file ends with a Footer and the magic; a file whose recorder was
-SIGKILLed has no summary or footer and usually ends inside a chunk.  Reading
-stops at the first record that is incomplete or does not parse (a truncated or
-torn tail), so everything in complete chunks before it is returned and the
-tail is ignored.  :attr:`Recording.complete` and :attr:`Recording.tail_bytes`
-say what happened.
+The reader walks the file record by record, checking each record's framing (opcode + length)
+against the bytes actually present.  A complete file ends with a Footer and the magic; a file
+whose recorder was SIGKILLed has no summary or footer and usually ends inside a chunk.
 
-Only the MCAP library's record parsers are used (``mcap.records`` and
-``mcap.stream_reader.breakup_chunk``, with chunk CRCs checked); no index or
-summary is needed.
+MCAP chunks are independent, so a chunk that cannot be read (CRC error, bad compression, a
+length that runs past the file) is skipped and reading goes on with the next chunk: from the
+file's summary (its chunk indexes give every chunk's offset and its channels are known even if
+they were first defined in the lost chunk) when the footer and summary are intact, otherwise
+from a scan for the next chunk record whose CRC checks.  The lost messages are counted from the
+chunk's message index records where those survive.  Reading stops at the first unreadable
+record with no readable chunk after it (a truncated or torn tail), so everything before it is
+returned.  :attr:`Recording.complete`, :attr:`Recording.tail_bytes` and
+:attr:`Recording.unreadable` say what happened.
+
+The MCAP library's reader stops at the first bad chunk (``SeekingReader.iter_messages`` raises
+on a CRC error), so only its record parsers (``mcap.records``, ``breakup_chunk`` with chunk
+CRCs checked) and its summary reader (``SeekingReader.get_summary``) are used here.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from __future__ import annotations
 import io
 import json
 import logging
+import mmap
 import os
 import struct
 from dataclasses import dataclass, field
@@ -26,20 +32,25 @@ from typing import Any, Iterator, NamedTuple
 
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
+from mcap.reader import SeekingReader
+from mcap.records import Channel, Chunk, Footer, Header, Message, MessageIndex, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
+from mcap.summary import Summary
 
 from . import messages as _m
 from .errors import MessageError, RecordingError
 from .keys import message_type_for_key
 from .recorder import JSON_TWIN_SUFFIX, RAW_ENCODING
 
-__all__ = ["RecordedMessage", "JsonTwin", "Recording", "iter_messages", "read_messages"]
+__all__ = ["RecordedMessage", "JsonTwin", "Recording", "UnreadableChunk", "iter_messages", "read_messages"]
 
 log = logging.getLogger(__name__)
 
 MAGIC = bytes([0x89, 0x4D, 0x43, 0x41, 0x50, 0x30, 0x0D, 0x0A])
 _RECORD_HEADER = struct.Struct("<BQ")
+# A chunk's fixed fields after the record header: start, end, uncompressed size, CRC, name length.
+_CHUNK_FIELDS = struct.Struct("<QQQII")
+_COMPRESSIONS = ("", "zstd", "lz4")
 DEFAULT_RECORD_LIMIT = 256 * 1024 * 1024
 
 
@@ -65,6 +76,21 @@ class JsonTwin:
     schema: dict[str, Any] | None
 
 
+@dataclass(frozen=True)
+class UnreadableChunk:
+    """A chunk that could not be read and was skipped.
+
+    ``offset`` is where its record starts, ``resumed_at`` where reading went on; ``messages``
+    counts its messages per channel id from its message index records (None when they were
+    lost too, so the number is unknown).
+    """
+
+    offset: int
+    resumed_at: int
+    reason: str
+    messages: dict[int, int] | None
+
+
 @dataclass
 class Recording:
     """A recording on disk.  Iterate with :meth:`messages` / :meth:`json_twins`.
@@ -73,7 +99,10 @@ class Recording:
     was reached; ``valid_bytes`` is where the last good record ends;
     ``tail_bytes`` counts ignored bytes after it; ``tail_error`` says why
     reading stopped early (None for a complete file); ``metadata`` holds
-    the Metadata records read (e.g. ``"portal.recorder"``).
+    the Metadata records read (e.g. ``"portal.recorder"``); ``unreadable``
+    lists the chunks skipped (see :attr:`lost_messages`); ``orphans`` counts
+    messages read whose channel was defined only in a skipped chunk (a file
+    without a summary), which cannot be named and are not yielded.
     """
 
     path: str | os.PathLike[str]
@@ -84,6 +113,25 @@ class Recording:
     tail_error: str | None = None
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     header: Header | None = None
+    unreadable: list[UnreadableChunk] = field(default_factory=list)
+    orphans: int = 0
+    _channels: dict[int, Channel] = field(default_factory=dict, repr=False)
+
+    @property
+    def lost_messages(self) -> int | None:
+        """Raw (msgpack) messages in skipped chunks plus orphans; None if a count is unknown.
+
+        A channel not known at all (its definition was lost too) is counted as raw.
+        """
+        total = self.orphans
+        for chunk in self.unreadable:
+            if chunk.messages is None:
+                return None
+            for channel_id, n in chunk.messages.items():
+                channel = self._channels.get(channel_id)
+                if channel is None or channel.message_encoding == RAW_ENCODING:
+                    total += n
+        return total
 
     # --------------------------------------------------------------- public
 
@@ -130,6 +178,7 @@ class Recording:
     def _iter_messages(self) -> Iterator[tuple[Channel, Schema | None, Message]]:
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
+        self._channels = channels
         for record in self._iter_records():
             if isinstance(record, Schema):
                 schemas[record.id] = record
@@ -139,6 +188,7 @@ class Recording:
                 channel = channels.get(record.channel_id)
                 if channel is None:
                     log.warning("%s: message on unknown channel %d skipped", self.path, record.channel_id)
+                    self.orphans += 1
                     continue
                 schema = schemas.get(channel.schema_id) if channel.schema_id else None
                 yield channel, schema, record
@@ -147,7 +197,7 @@ class Recording:
 
     def _iter_records(self) -> Iterator[Any]:
         self.complete, self.tail_error, self.valid_bytes, self.tail_bytes = False, None, 0, 0
-        self.metadata = {}
+        self.metadata, self.unreadable, self.orphans = {}, [], 0
         try:
             fh = open(self.path, "rb")
         except OSError as exc:
@@ -160,44 +210,134 @@ class Recording:
             if len(magic) < len(MAGIC):
                 self._stop(len(magic), size, "file ends inside the magic")
                 return
-            offset = len(MAGIC)
-            while True:
-                head = fh.read(_RECORD_HEADER.size)
-                if not head:
-                    self._stop(offset, size, "file ends without a footer")
-                    return
-                if len(head) < _RECORD_HEADER.size:
-                    self._stop(offset, size, "truncated record header")
-                    return
-                opcode, length = _RECORD_HEADER.unpack(head)
-                if length > self.record_limit or offset + _RECORD_HEADER.size + length > size:
-                    self._stop(offset, size, f"truncated or corrupt record (opcode {opcode:#x}, "
-                                             f"length {length})")
-                    return
-                body = fh.read(length)
+            summary = self._summary(fh)
+            if summary is not None:  # channels first, so a lost chunk's channels stay known
+                yield from summary.schemas.values()
+                yield from summary.channels.values()
+            with mmap.mmap(fh.fileno(), size, access=mmap.ACCESS_READ) as data:
+                yield from self._walk(data, size, summary)
+
+    def _walk(self, data: mmap.mmap, size: int, summary: Summary | None) -> Iterator[Any]:
+        chunks = {index.chunk_start_offset: index for index in summary.chunk_indexes} if summary else {}
+        starts = sorted(chunks)
+        offset = len(MAGIC)
+        while True:
+            if offset == size:
+                self._stop(offset, size, "file ends without a footer")
+                return
+            if offset + _RECORD_HEADER.size > size:
+                self._stop(offset, size, "truncated record header")
+                return
+            opcode, length = _RECORD_HEADER.unpack_from(data, offset)
+            end = offset + _RECORD_HEADER.size + length
+            indexed = chunks.get(offset)
+            error = None
+            if length > self.record_limit or end > size:
+                error = f"truncated or corrupt record (opcode {opcode:#x}, length {length})"
+            elif indexed is not None and opcode != Opcode.CHUNK:
+                error = f"the summary indexes a chunk here, found opcode {opcode:#x}"
+            else:
                 try:
-                    records = self._parse(opcode, body)
-                except Exception as exc:  # torn tail: any parse failure ends the readable part
-                    self._stop(offset, size, f"unreadable record (opcode {opcode:#x}): "
-                                             f"{type(exc).__name__}: {exc}")
-                    return
-                offset += _RECORD_HEADER.size + length
-                self.valid_bytes = offset
+                    records = self._parse(opcode, data[offset + _RECORD_HEADER.size:end])
+                except Exception as exc:  # any parse failure: this record is unreadable
+                    error = f"unreadable record (opcode {opcode:#x}): {type(exc).__name__}: {exc}"
+            if error is None:
+                offset = self.valid_bytes = end
                 for record in records:
                     if isinstance(record, Header):
                         self.header = record
                     yield record
                 if opcode == Opcode.FOOTER:
-                    if fh.read(len(MAGIC)) == MAGIC:
+                    if data[offset:offset + len(MAGIC)] == MAGIC:
                         self.complete = True
                         self.valid_bytes = offset + len(MAGIC)
                         self.tail_bytes = size - self.valid_bytes
                     else:
                         self._stop(offset, size, "footer not followed by the magic")
                     return
+                continue
+            # Where this record really ends: the summary knows for a chunk, else its own length.
+            known_end = indexed.chunk_start_offset + indexed.chunk_length if indexed is not None else end
+            if known_end > size:
+                known_end = None
+            after = self._next_chunk(data, size, offset, starts)
+            if after is None and known_end is None:
+                self._stop(offset, size, error)  # nothing readable after it: a torn tail
+                return
+            resume = known_end if after is None or (known_end is not None and known_end <= after) else after
+            if indexed is not None or opcode == Opcode.CHUNK:
+                counts = self._count_messages(data, known_end, after or size) if known_end is not None else None
+                self.unreadable.append(UnreadableChunk(offset, resume, error, counts))
+                log.warning("%s: chunk at byte %d skipped (%s); reading on at byte %d", self.path, offset,
+                            error, resume)
+            else:
+                log.warning("%s: record at byte %d skipped (%s); reading on at byte %d", self.path, offset,
+                            error, resume)
+            offset = resume
+
+    def _summary(self, fh) -> Summary | None:
+        """The file's summary section by the MCAP library, or None (no footer, or damaged)."""
+        try:
+            fh.seek(0)
+            return SeekingReader(fh, record_size_limit=self.record_limit).get_summary()
+        except Exception as exc:  # a file without footer ends in a chunk; a damaged one in anything
+            log.debug("%s: no usable summary (%s: %s)", self.path, type(exc).__name__, exc)
+            return None
+
+    def _next_chunk(self, data: mmap.mmap, size: int, offset: int, starts: list[int]) -> int | None:
+        """The start of the next readable chunk after ``offset``: from the summary, else by scanning."""
+        if starts:
+            return next((start for start in starts if start > offset), None)
+        pos = offset + 1
+        while True:
+            pos = data.find(bytes([Opcode.CHUNK]), pos, size)
+            if pos < 0:
+                return None
+            if self._is_chunk(data, size, pos):
+                return pos
+            pos += 1
+
+    def _is_chunk(self, data: mmap.mmap, size: int, pos: int) -> bool:
+        """A chunk record starts at ``pos``: framing fits, and it decompresses to its CRC."""
+        if pos + _RECORD_HEADER.size + _CHUNK_FIELDS.size > size:
+            return False
+        _opcode, length = _RECORD_HEADER.unpack_from(data, pos)
+        end = pos + _RECORD_HEADER.size + length
+        if length > self.record_limit or end > size:
+            return False
+        _start, _stop, unpacked, crc, name_length = _CHUNK_FIELDS.unpack_from(data, pos + _RECORD_HEADER.size)
+        name_at = pos + _RECORD_HEADER.size + _CHUNK_FIELDS.size
+        # Only a CRC-checked chunk is trusted: the scan runs over compressed bytes of other chunks.
+        if crc == 0 or unpacked > self.record_limit or name_length > 4:
+            return False
+        if bytes(data[name_at:name_at + name_length]).decode("ascii", "replace") not in _COMPRESSIONS:
+            return False
+        try:
+            self._parse(Opcode.CHUNK, data[pos + _RECORD_HEADER.size:end])
+        except Exception:  # not a chunk after all
+            return False
+        return True
+
+    @staticmethod
+    def _count_messages(data: mmap.mmap, offset: int, limit: int) -> dict[int, int] | None:
+        """Messages per channel from the message index records at ``offset`` (they follow a chunk)."""
+        counts: dict[int, int] = {}
+        while offset + _RECORD_HEADER.size <= limit:
+            opcode, length = _RECORD_HEADER.unpack_from(data, offset)
+            end = offset + _RECORD_HEADER.size + length
+            if opcode != Opcode.MESSAGE_INDEX or end > limit:
+                break
+            try:
+                index = MessageIndex.read(ReadDataStream(io.BytesIO(data[offset + _RECORD_HEADER.size:end])))
+            except Exception:  # a damaged index: what was counted so far is not the whole chunk
+                return None
+            counts[index.channel_id] = counts.get(index.channel_id, 0) + len(index.records)
+            offset = end
+        return counts or None
 
     def _stop(self, offset: int, size: int, reason: str) -> None:
-        self.valid_bytes = offset
+        if not self.unreadable:  # else valid_bytes stays where the last readable record ended
+            self.valid_bytes = offset
         self.tail_bytes = size - offset
         self.tail_error = reason
         log.info("%s: read up to byte %d of %d (%s)", self.path, offset, size, reason)
@@ -206,7 +346,10 @@ class Recording:
     def _parse(opcode: int, body: bytes) -> list[Any]:
         stream = ReadDataStream(io.BytesIO(body))
         if opcode == Opcode.CHUNK:
-            return list(breakup_chunk(Chunk.read(stream), validate_crc=True))
+            chunk = Chunk.read(stream)
+            if chunk.uncompressed_size > DEFAULT_RECORD_LIMIT:  # a damaged size: do not allocate it
+                raise ValueError(f"uncompressed size {chunk.uncompressed_size} is implausible")
+            return list(breakup_chunk(chunk, validate_crc=True))
         if opcode == Opcode.MESSAGE:
             return [Message.read(stream, len(body))]
         if opcode == Opcode.CHANNEL:
