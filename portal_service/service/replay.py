@@ -4,10 +4,15 @@
 iteration budget the coordinator recorded in its ``episode_start`` event, feeding it the
 recorded observations, and checks that it chooses the recorded actions; it reports the first
 divergence. Only iteration budgets are reproducible (a time budget depends on the machine).
+
+Its verdict is the exit code (:class:`Verdict`), so a script can tell a pass from a verify that
+could not run: a time budget, no ``episode_start`` event, unusable recorded settings, or a gap
+left by chunks the reader had to skip (the steps after the gap cannot be checked).
 """
 
 from __future__ import annotations
 
+import enum
 import sys
 import time
 
@@ -49,27 +54,93 @@ def timeline(records) -> list[str]:
     return lines
 
 
+class Verdict(enum.IntEnum):
+    """The outcome of ``--verify``; its value is the exit code (2 stays bad input)."""
+
+    VERIFIED = 0  # every recorded action was chosen again
+    DIVERGED = 1  # the re-run chose another action, or could not go on, at some step
+    NOT_VERIFIED = 3  # the verify could not run, or not over the whole episode
+
+
 def verify(records) -> tuple[bool, str]:
+    """(every recorded action was chosen again, verdict text)."""
+    verdict, text = check(records)
+    return verdict is Verdict.VERIFIED, text
+
+
+def check(records, recording: Recording | None = None) -> tuple[Verdict, str]:
+    """The verdict of re-running ``records``; ``recording`` says whether chunks were skipped."""
     from portal_service import scenarios
     from portal_service.model.simulator import Simulator
 
+    gap = _gap_text(recording)
     start = next((r.message for r in records if isinstance(r.message, m.Event) and r.message.kind == "episode_start"),
                  None)
     if start is None:
-        return False, "the recording has no episode_start event"
+        where = f" ({gap}: it may have been there)" if gap else ""
+        return Verdict.NOT_VERIFIED, f"not verified: the recording has no episode_start event{where}"
     d = start.detail
     if not d.get("iterations"):
-        return False, "the episode ran on a time budget; only iteration budgets can be verified"
+        return Verdict.NOT_VERIFIED, ("not verified: the episode ran on a time budget; "
+                                      "only iteration budgets can be verified")
     problem = scenarios.load(str(d["problem"]), int(d["locations"]), str(d["variance"]), int(d["seed"]))
     sim = Simulator(problem)
     # Recordings made before the settings were recorded re-run with today's defaults, which
     # have changed since; a divergence there may be that, so every verdict says it.
     caveat = "" if "settings" in d else " (the recording names no solver settings; today's defaults were used)"
-    ok, text = _replay_actions(problem, sim, records, start)
-    return ok, text + caveat
+    if not gap:
+        verdict, text = _replay_actions(problem, sim, records, start)
+        return verdict, text + caveat
+    # Skipped chunks: only the steps before the first missing action or observation can be
+    # checked; a later difference would be the gap's, not the solver's.
+    missing = _first_missing_step(records, start)
+    before = [r for r in records if not (isinstance(r.message, (m.Action, m.Observation))
+                                         and r.message.episode == start.episode and r.message.seq >= missing)]
+    verdict, text = _replay_actions(problem, sim, before, start)
+    if verdict is not Verdict.VERIFIED:
+        return verdict, text + caveat
+    checked = sum(1 for r in before if isinstance(r.message, m.Action) and r.message.episode == start.episode)
+    end = next((r.message for r in records if isinstance(r.message, m.Event) and r.message.kind == "episode_end"
+                and r.message.episode == start.episode), None)
+    if end is not None and missing > checked and end.detail.get("steps") == checked:
+        # Nothing the re-run reads is missing: the lost messages were statistics, jobs, states.
+        return Verdict.VERIFIED, (f"verified: all {checked} actions chosen again ({gap}, but every action and "
+                                  f"observation of the {checked} steps episode_end counts was read){caveat}")
+    done = f"the {checked} actions before step {missing} were chosen again" if checked else "no step before it"
+    later = (f"the steps from {missing} on cannot be checked" if end is not None
+             else "no episode_end was read, so later steps may be missing")
+    return Verdict.NOT_VERIFIED, f"not verified to the end: {gap}; {done}; {later}{caveat}"
 
 
-def _replay_actions(problem, sim, records, start: m.Event) -> tuple[bool, str]:
+def _gap_text(recording: Recording | None) -> str:
+    """'' for a recording read whole, else what the reader had to skip."""
+    if recording is None or not (recording.unreadable or recording.orphans):
+        return ""
+    return f"the recording has a gap ({lost_text(recording)})"
+
+
+def lost_text(recording: Recording) -> str:
+    chunks = len(recording.unreadable)
+    lost = recording.lost_messages
+    what = "an unknown number of messages" if lost is None else f"{lost} messages"
+    where = ", ".join(f"byte {c.offset}" for c in recording.unreadable[:5])
+    more = ", ..." if chunks > 5 else ""
+    return f"{chunks} unreadable chunk{'s' if chunks != 1 else ''} skipped ({where}{more}): {what} lost"
+
+
+def _first_missing_step(records, start: m.Event) -> int:
+    """The first seq whose action is missing, or whose observation is, before a later action."""
+    actions = {r.message.seq for r in records if isinstance(r.message, m.Action) and r.message.episode == start.episode}
+    observed = {r.message.seq for r in records if isinstance(r.message, m.Observation)
+                and r.message.episode == start.episode}
+    last = max(actions | observed, default=0)
+    for seq in range(1, last + 1):
+        if seq not in actions or (seq not in observed and seq < max(actions, default=0)):
+            return seq
+    return last + 1
+
+
+def _replay_actions(problem, sim, records, start: m.Event) -> tuple[Verdict, str]:
     """Re-run the recorded solver on the recorded observations; (ok, verdict)."""
     from portal_service.planning.fast_downward import FastDownward
     from portal_service.runner import make_solver, needs_planner, parse_settings, solver_rng
@@ -86,28 +157,29 @@ def _replay_actions(problem, sim, records, start: m.Event) -> tuple[bool, str]:
     try:
         settings = parse_settings(str(d["algo"]), texts)
     except ValueError as exc:
-        return False, f"the recorded solver settings are not usable: {exc}"
+        return Verdict.NOT_VERIFIED, f"not verified: the recorded solver settings are not usable: {exc}"
     planner = FastDownward(problem, str(d["planner_config"])) if needs_planner(str(d["algo"]), settings) else None
     ctx = Context(problem, sim, planner, solver_rng(int(d["seed"])))
     solver = make_solver(str(d["algo"]), ctx, Budget(iterations=int(d["iterations"])), settings)
     for seq in sorted(actions):
         if seq not in observations:
-            return True, f"verified {seq - 1} actions (the recording ends before observation #{seq})"
+            return Verdict.VERIFIED, f"verified {seq - 1} actions (the recording ends before observation #{seq})"
         try:
             action, _info = solver.act()
         except RuntimeError as exc:
-            return False, f"step {seq}: the solver cannot go on ({exc})"
+            return Verdict.DIVERGED, f"step {seq}: the solver cannot go on ({exc})"
         chosen = problem.task.actions[action].name
         if chosen != actions[seq].action:
-            return False, f"first divergence at step {seq}: recorded {actions[seq].action}, re-run chose {chosen}"
+            return Verdict.DIVERGED, (f"first divergence at step {seq}: recorded {actions[seq].action}, "
+                                      f"re-run chose {chosen}")
         obs = observations[seq]
         if any(f not in problem.task.atom_index for f in obs.facts):
-            return False, f"step {seq}: the recorded observation names an unknown atom"
+            return Verdict.DIVERGED, f"step {seq}: the recorded observation names an unknown atom"
         try:
             solver.update(action, sim.encode_observation(obs.failed, list(obs.facts)))
         except RuntimeError as exc:
-            return False, f"step {seq}: the recorded observation is inconsistent with every world ({exc})"
-    return True, f"verified: all {len(actions)} actions chosen again"
+            return Verdict.DIVERGED, f"step {seq}: the recorded observation is inconsistent with every world ({exc})"
+    return Verdict.VERIFIED, f"verified: all {len(actions)} actions chosen again"
 
 
 def publish(records, args) -> int:
@@ -138,11 +210,14 @@ def main(args) -> int:
     if args.publish:
         return publish(records, args)
     if args.verify:
-        ok, text = verify(records)
+        verdict, text = check(records, recording)
         print(text)
-        return 0 if ok else 1
+        return int(verdict)
     for line in timeline(records):
         print(line)
+    if recording.unreadable or recording.orphans:
+        print(f"(recording damaged: {lost_text(recording)}; the timeline above is what could be read)",
+              file=sys.stderr)
     if not recording.complete:
         print(f"(recording has no footer: read up to byte {recording.valid_bytes}; {recording.tail_error})",
               file=sys.stderr)
