@@ -162,8 +162,8 @@ class Run:
         raise RuntimeError(f"{self.fault}: no {role} of robot {self.robot} within {timeout:g} s")
 
     def journal(self) -> Path:
-        # `portal up` names the journal robot-<robot>-<port>-<start ns>.journal (one per run).
-        found = sorted(self.out.glob(f"robot-{self.robot}-{self.port}-*.journal"))
+        # `portal up` names the journal <robot>-<UTC time>.robot.journal (one per run).
+        found = sorted(self.out.glob(f"{self.robot}-*.robot.journal"))
         return found[0] if found else self.out / "no-journal-yet"
 
     def executed(self) -> list[dict]:

@@ -21,6 +21,7 @@ import threading
 import time
 from pathlib import Path
 
+from portal_service.transport.recorder import default_recording_path
 from portal_service.transport.session import ZenohOptions
 
 
@@ -95,11 +96,11 @@ def free_port() -> int:
 class Part:
     """A child process of ``portal up``, with its stdout read line by line on a thread."""
 
-    def __init__(self, role: str, argv: list[str], log_dir: Path):
+    def __init__(self, role: str, argv: list[str], log_dir: Path, prefix: str = ""):
         self.role = role
         self.lines: list[str] = []
         self.ready = threading.Event()
-        self.stderr_path = log_dir / f"{role.replace(' ', '-')}.stderr.log"
+        self.stderr_path = log_dir / f"{prefix}{role.replace(' ', '-')}.stderr.log"
         self._stderr = open(self.stderr_path, "w")
         self.proc = subprocess.Popen([sys.executable, "-m", "portal_service.cli", *argv], stdout=subprocess.PIPE,
                                      stderr=self._stderr, text=True, bufsize=1)
@@ -145,26 +146,30 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
     member = ["--connect", f"tcp/127.0.0.1:{port}"]
     log_dir = Path(out_dir)
     log_dir.mkdir(parents=True, exist_ok=True)
+    # Every file of this run shares the recording's name: <robot>-<UTC time>.mcap, .<part>.stderr.log
+    # and .robot.journal, so a recording's logs are found by its name and a later run clobbers none.
+    recording = default_recording_path(robot, log_dir)
+    run = recording.name[: -len(".mcap")] + "."
     parts: list[Part] = []
     try:
-        recorder = Part("recorder", ["record", "--robot", robot, "--out-dir", out_dir, *hub], log_dir)
+        recorder = Part("recorder", ["record", "--robot", robot, "--path", str(recording), *hub], log_dir, run)
         parts.append(recorder)
         recorder.wait_ready(30)
         for i in range(workers):
             parts.append(Part(f"worker w{i + 1}", ["worker", "--robot", robot, "--id", f"w{i + 1}",
                                                   "--planner-config", worker_config, *problem_args, *member],
-                              log_dir))
+                              log_dir, run))
         robot_argv = ["robot", "--robot", robot, "--action-time", str(action_time), *problem_args, *member,
                       # One journal per `up` run: only a restart within this run may replay it.
-                      "--journal", str(log_dir / f"robot-{robot}-{port}-{time.time_ns()}.journal")]
+                      "--journal", str(log_dir / f"{run}robot.journal")]
         if world is not None:
             robot_argv += ["--world", str(world)]
-        parts.append(Part("robot", robot_argv, log_dir))
+        parts.append(Part("robot", robot_argv, log_dir, run))
         for part in parts[1:]:
             part.wait_ready(60)
         summary_file = log_dir / f".coordinator-{port}.json"
         coordinator = Part("coordinator", ["coordinator", "--robot", robot, *problem_args, *coordinator_args,
-                                           "--json", str(summary_file), *member], log_dir)
+                                           "--json", str(summary_file), *member], log_dir, run)
         parts.append(coordinator)
         code = coordinator.proc.wait()
         coordinator.stop()

@@ -57,11 +57,11 @@ _STOP = object()
 
 def default_recording_path(robot: str, out_dir: str | os.PathLike[str] = "logs",
                            now: _dt.datetime | None = None) -> Path:
-    """``<out_dir>/portal_<robot>_<UTC YYYYmmddTHHMMSS.ffffffZ>.mcap``."""
+    """``<out_dir>/<robot>-<UTC YYYYmmddTHHMMSS.ffffffZ>.mcap``, e.g. ``logs/robot1-20261215T183312.953825Z.mcap``."""
     validate_robot(robot)
     now = now or _dt.datetime.now(_dt.timezone.utc)
     stamp = now.astimezone(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S.%fZ")
-    return Path(out_dir) / f"portal_{robot}_{stamp}.mcap"
+    return Path(out_dir) / f"{robot}-{stamp}.mcap"
 
 
 @dataclass(frozen=True)
