@@ -104,6 +104,7 @@ class Coordinator:
             result["dropped"] = self.drops.total()
             if pool is not None:
                 result["pool"] = dict(pool.stats)
+                result["jobs_per_worker"] = dict(sorted(pool.jobs_sent.items()))
                 result["dropped"] += pool.drops.total()
                 for key, n in pool.sent.items():
                     result["sent"][key] = result["sent"].get(key, 0) + n

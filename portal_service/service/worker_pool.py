@@ -76,6 +76,9 @@ class WorkerPool:
         self._local: FastDownward | None = None  # in-process fallback when no worker is alive
         self._no_worker_since: float | None = None
         self.sent: dict[str, int] = {}
+        # Jobs sent to each worker (re-sends included), 0 for one seen alive and never sent any:
+        # under an iteration budget one job is in flight at a time, so the first worker gets all.
+        self.jobs_sent: dict[str, int] = {}
         self.stats = {"jobs": 0, "resent": 0, "results": 0, "late_results": 0, "invalid_plans": 0,
                       "cache_hits": 0, "local_plans": 0, "calls": 0}
 
@@ -154,6 +157,8 @@ class WorkerPool:
         alive = sorted(self.roster.alive())
         if not alive:
             return
+        for worker in alive:
+            self.jobs_sent.setdefault(worker, 0)
         load = {w: 0 for w in alive}
         for job in self._jobs.values():
             if job.worker in load:
@@ -177,6 +182,7 @@ class WorkerPool:
         self._publisher(worker).publish(msg)
         key = keys.job_key(self.robot, worker)
         self.sent[key] = self.sent.get(key, 0) + 1
+        self.jobs_sent[worker] = self.jobs_sent.get(worker, 0) + 1
 
     def _resend(self, job: _Job, why: str) -> None:
         self.stats["resent"] += 1
