@@ -17,6 +17,8 @@ rate says how often that happened.
 from __future__ import annotations
 
 import math
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -125,11 +127,30 @@ def collect(grid: Grid, out: Path, episodes: int) -> tuple[dict[str, CellResult]
 
 # ---- figures -------------------------------------------------------------------------------
 
+def install_command(extra: str) -> str:
+    """The command that installs the optional dependencies ``extra`` for this installation.
+
+    In a checkout (``scripts/setup.sh`` beside the package) that is the setup script, which
+    installs into the checkout's ``.venv`` and leaves other extras installed; elsewhere this
+    interpreter's pip.
+    """
+    root = Path(__file__).resolve().parents[2]
+    setup = root / "scripts" / "setup.sh"
+    if setup.is_file() and (root / "pyproject.toml").is_file():
+        return f"{os.path.relpath(setup)} {extra}"
+    return f"{sys.executable} -m pip install 'portal-service[{extra}]'"
+
+
+def check_plotting() -> None:
+    """Raise EvaluationError, naming the install command, if the plots cannot be drawn."""
+    _pyplot()
+
+
 def _pyplot():
     try:
         import matplotlib
     except ImportError:
-        raise EvaluationError("the plots need matplotlib (pip install 'portal-service[bench]')") from None
+        raise EvaluationError(f"the plots need matplotlib, in the bench extra: {install_command('bench')}") from None
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
