@@ -1,7 +1,8 @@
 """The ``portal`` command. Only this module prints, and turns errors into exit codes.
 
 Exit codes: 0 success; 1 the episode ended without reaching the goal; 2 bad input (a one-line
-message naming the file or value at fault, no traceback).
+message naming the file or value at fault, no traceback). ``replay --verify``: 0 verified, 1 the
+re-run diverged, 2 bad input, 3 could not verify (``service.replay.Verdict``).
 """
 
 from __future__ import annotations
@@ -270,8 +271,12 @@ def cmd_up(args) -> int:
     result = up(_problem_argv(args), args.robot, args.workers, coordinator_args, args.action_time, args.world,
                 args.out_dir, args.json, args.planner_config, args.hub_port)
     outcome = "reached the goal" if result.get("reached_goal") else "did NOT reach the goal"
+    per_worker = result.get("jobs_per_worker")
+    jobs = ("; jobs per worker: " + ", ".join(f"{w} {n}" for w, n in per_worker.items())) if per_worker else ""
     print(f"{args.algo}: {outcome} in {result.get('steps', 0)} steps "
-          f"({result.get('seconds', 0.0):.1f} s, {args.workers} workers)")
+          f"({result.get('seconds', 0.0):.1f} s, {args.workers} workers{jobs})")
+    if per_worker and args.iterations is not None and 0 in per_worker.values():
+        print("(an iteration budget awaits each job, for reproducible runs, so one worker can take them all)")
     if result.get("actions"):
         print("actions: " + " ".join(result["actions"]))
     print(f"recording: {result.get('recording')}")
@@ -346,6 +351,9 @@ def cmd_bench(args) -> int:
     if grid.budget_scale is not None and jobs > cpus:
         print(f"bench: warning: {jobs} jobs on {cpus} CPUs: time budgets would buy less than they say", file=sys.stderr)
     try:
+        from portal_service.evaluation.report import check_plotting
+
+        check_plotting()  # before the episodes run, not after
         plan = evaluation.plan_run(grid, out, episodes)
     except evaluation.EvaluationError as exc:
         raise UsageError(f"portal bench: {exc}") from None

@@ -182,11 +182,11 @@ def test_unknown_key_and_limits(tmp_path):
 
 def test_default_path_and_no_clobber(tmp_path):
     path = default_recording_path(ROBOT, tmp_path, dt.datetime(2025, 1, 2, 3, 4, 5, 6, dt.timezone.utc))
-    assert path == tmp_path / "portal_r1_20250102T030405.000006Z.mcap"
+    assert path == tmp_path / "r1-20250102T030405.000006Z.mcap"
     with pytest.raises(ValueError):
         default_recording_path("bad/robot", tmp_path)
     rec = Recorder(ROBOT, out_dir=tmp_path / "logs").start()
-    assert rec.path.parent == tmp_path / "logs" and rec.path.name.startswith("portal_r1_")
+    assert rec.path.parent == tmp_path / "logs" and rec.path.name.startswith("r1-2")
     rec.stop()
     with pytest.raises(RecordingError):
         Recorder(ROBOT, path=rec.path).start()

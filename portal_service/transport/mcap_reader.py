@@ -186,8 +186,8 @@ class Recording:
                 channels[record.id] = record
             elif isinstance(record, Message):
                 channel = channels.get(record.channel_id)
-                if channel is None:
-                    log.warning("%s: message on unknown channel %d skipped", self.path, record.channel_id)
+                if channel is None:  # defined in a skipped chunk (counted in orphans)
+                    log.info("%s: message on unknown channel %d skipped", self.path, record.channel_id)
                     self.orphans += 1
                     continue
                 schema = schemas.get(channel.schema_id) if channel.schema_id else None
@@ -268,11 +268,11 @@ class Recording:
             if indexed is not None or opcode == Opcode.CHUNK:
                 counts = self._count_messages(data, known_end, after or size) if known_end is not None else None
                 self.unreadable.append(UnreadableChunk(offset, resume, error, counts))
-                log.warning("%s: chunk at byte %d skipped (%s); reading on at byte %d", self.path, offset,
-                            error, resume)
+                log.info("%s: chunk at byte %d skipped (%s); reading on at byte %d", self.path, offset,
+                         error, resume)
             else:
-                log.warning("%s: record at byte %d skipped (%s); reading on at byte %d", self.path, offset,
-                            error, resume)
+                log.info("%s: record at byte %d skipped (%s); reading on at byte %d", self.path, offset,
+                         error, resume)
             offset = resume
 
     def _summary(self, fh) -> Summary | None:
