@@ -326,6 +326,27 @@ def test_a_damaged_chunk_is_skipped_and_every_other_chunk_read(tmp_path, summary
         assert recording.complete is summary
 
 
+def test_a_damaged_summary_still_names_the_channels_of_a_lost_first_chunk(tmp_path):
+    """The issue's case: 50 bytes flipped, the first chunk (where the channels are defined) and
+    the summary both hit. The summary's CRC fails, so its chunk indexes are not used (chunks
+    are found by scanning), but its channel records that still parse keep the later chunks'
+    messages named. A damaged leading magic does not make the file "not MCAP" either."""
+    path, traffic, chunks = _damaged_recording(tmp_path)
+    start, end, first, count, defines = chunks[0]
+    assert defines
+    data = bytearray(_flip(path.read_bytes(), start, end, 50, seed=1))
+    footer = len(data) - 8 - 29
+    summary_start = int.from_bytes(data[footer + 9:footer + 17], "little")
+    data[footer - 1] ^= 0xFF  # the last byte of the summary (an offset record): CRC fails
+    data[0] ^= 0xFF
+    damaged = tmp_path / "summary.mcap"
+    damaged.write_bytes(bytes(data))
+    assert summary_start < footer
+    got, recording = read_messages(damaged)
+    assert [(g.topic, g.data) for g in got] == traffic[count:]
+    assert [c.offset for c in recording.unreadable] == [start] and recording.lost_messages == count
+
+
 def test_a_chunk_with_a_damaged_length_is_skipped_by_scanning(tmp_path):
     path, traffic, chunks = _damaged_recording(tmp_path)
     k = next(k for k, c in enumerate(chunks) if not c[4] and 0 < k < len(chunks) - 1)

@@ -8,7 +8,8 @@ MCAP chunks are independent, so a chunk that cannot be read (CRC error, bad comp
 length that runs past the file) is skipped and reading goes on with the next chunk: from the
 file's summary (its chunk indexes give every chunk's offset and its channels are known even if
 they were first defined in the lost chunk) when the footer and summary are intact, otherwise
-from a scan for the next chunk record whose CRC checks.  The lost messages are counted from the
+from a scan for the next chunk record whose CRC checks.  A summary whose CRC fails lends only
+its channel records that still parse and name the recording's robot.  The lost messages are counted from the
 chunk's message index records where those survive.  Reading stops at the first unreadable
 record with no readable chunk after it (a truncated or torn tail), so everything before it is
 returned.  :attr:`Recording.complete`, :attr:`Recording.tail_bytes` and
@@ -27,6 +28,7 @@ import logging
 import mmap
 import os
 import struct
+import zlib
 from dataclasses import dataclass, field
 from typing import Any, Iterator, NamedTuple
 
@@ -39,7 +41,7 @@ from mcap.summary import Summary
 
 from . import messages as _m
 from .errors import MessageError, RecordingError
-from .keys import message_type_for_key
+from .keys import message_type_for_key, parse_key
 from .recorder import JSON_TWIN_SUFFIX, RAW_ENCODING
 
 __all__ = ["RecordedMessage", "JsonTwin", "Recording", "UnreadableChunk", "iter_messages", "read_messages"]
@@ -51,6 +53,8 @@ _RECORD_HEADER = struct.Struct("<BQ")
 # A chunk's fixed fields after the record header: start, end, uncompressed size, CRC, name length.
 _CHUNK_FIELDS = struct.Struct("<QQQII")
 _COMPRESSIONS = ("", "zstd", "lz4")
+# The footer record: opcode, length, summary start, summary offset start, summary CRC.
+_FOOTER = struct.Struct("<BQQQI")
 DEFAULT_RECORD_LIMIT = 256 * 1024 * 1024
 
 
@@ -205,16 +209,16 @@ class Recording:
         with fh:
             size = os.fstat(fh.fileno()).st_size
             magic = fh.read(len(MAGIC))
-            if magic != MAGIC[: len(magic)]:
+            if magic != MAGIC[: len(magic)] and not self._damaged_magic(fh, size):
                 raise RecordingError(f"{self.path} is not an MCAP file")
             if len(magic) < len(MAGIC):
                 self._stop(len(magic), size, "file ends inside the magic")
                 return
-            summary = self._summary(fh)
-            if summary is not None:  # channels first, so a lost chunk's channels stay known
-                yield from summary.schemas.values()
-                yield from summary.channels.values()
             with mmap.mmap(fh.fileno(), size, access=mmap.ACCESS_READ) as data:
+                summary = self._summary(fh, data, size)
+                if summary is not None:  # channels first, so a lost chunk's channels stay known
+                    yield from summary.schemas.values()
+                    yield from summary.channels.values()
                 yield from self._walk(data, size, summary)
 
     def _walk(self, data: mmap.mmap, size: int, summary: Summary | None) -> Iterator[Any]:
@@ -275,14 +279,76 @@ class Recording:
                          error, resume)
             offset = resume
 
-    def _summary(self, fh) -> Summary | None:
-        """The file's summary section by the MCAP library, or None (no footer, or damaged)."""
+    def _summary(self, fh, data: mmap.mmap, size: int) -> Summary | None:
+        """The file's summary section by the MCAP library, or None (no footer, or damaged).
+
+        The library does not check the summary's CRC; a damaged channel record there would name
+        messages wrongly, so a summary whose CRC (in the footer) does not match is not used.
+        """
+        footer_at = size - len(MAGIC) - _FOOTER.size
+        if footer_at < len(MAGIC) or data[size - len(MAGIC):] != MAGIC:
+            return None
+        opcode, length, start, _offsets, crc = _FOOTER.unpack_from(data, footer_at)
+        if opcode != Opcode.FOOTER or length != _FOOTER.size - _RECORD_HEADER.size or not 0 < start <= footer_at:
+            return None
+        if crc != 0 and zlib.crc32(data[start:footer_at + _FOOTER.size - 4]) != crc:
+            log.info("%s: the summary's CRC does not match; using only the channels it still names", self.path)
+            return self._salvage_channels(data, start, footer_at)
         try:
             fh.seek(0)
             return SeekingReader(fh, record_size_limit=self.record_limit).get_summary()
-        except Exception as exc:  # a file without footer ends in a chunk; a damaged one in anything
+        except Exception as exc:  # damaged in a way the CRC did not cover (or no CRC)
             log.debug("%s: no usable summary (%s: %s)", self.path, type(exc).__name__, exc)
-            return None
+            return self._salvage_channels(data, start, footer_at)
+
+    def _salvage_channels(self, data: mmap.mmap, offset: int, end: int) -> Summary:
+        """The schemas and channels of a damaged summary that still parse and name a POrTAL key.
+
+        Its chunk indexes are not trusted (chunks are then found by scanning); a channel read in
+        a chunk (CRC-checked) replaces the summary's. This keeps the messages of a lost chunk's
+        channels readable in the chunks after it.
+        """
+        summary = Summary()
+        while offset + _RECORD_HEADER.size <= end:
+            opcode, length = _RECORD_HEADER.unpack_from(data, offset)
+            record_end = offset + _RECORD_HEADER.size + length
+            if record_end > end:
+                break
+            if opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                try:
+                    (record,) = self._parse(opcode, data[offset + _RECORD_HEADER.size:record_end])
+                except Exception:  # a damaged record: skip it, its length framed it
+                    record = None
+                if isinstance(record, Schema):
+                    summary.schemas[record.id] = record
+                elif isinstance(record, Channel) and _robot_of(record) is not None:
+                    summary.channels[record.id] = record
+            offset = record_end
+        # Every channel of a recording is under one robot's namespace: a damaged name is not.
+        robots = [_robot_of(c) for c in summary.channels.values()]
+        robot = max(set(robots), key=robots.count, default=None)
+        summary.channels = {i: c for i, c in summary.channels.items() if _robot_of(c) == robot}
+        return summary
+
+    @staticmethod
+    def _damaged_magic(fh, size: int) -> bool:
+        """The leading magic is damaged but the file is MCAP: the trailing magic is intact, or a
+        Header record follows."""
+        fh.seek(max(size - len(MAGIC), len(MAGIC)))
+        if size >= 2 * len(MAGIC) and fh.read(len(MAGIC)) == MAGIC:
+            return True
+        fh.seek(len(MAGIC))
+        head = fh.read(_RECORD_HEADER.size)
+        if len(head) < _RECORD_HEADER.size:
+            return False
+        opcode, length = _RECORD_HEADER.unpack(head)
+        if opcode != Opcode.HEADER or length > 1 << 20:
+            return False
+        try:
+            Header.read(ReadDataStream(io.BytesIO(fh.read(length))))
+        except Exception:  # not a header: not an MCAP file
+            return False
+        return True
 
     def _next_chunk(self, data: mmap.mmap, size: int, offset: int, starts: list[int]) -> int | None:
         """The start of the next readable chunk after ``offset``: from the summary, else by scanning."""
@@ -363,6 +429,18 @@ class Recording:
         if opcode == Opcode.FOOTER:
             return [Footer.read(stream)]
         return []  # indexes, statistics, summary offsets, data end, attachments: not needed
+
+
+def _robot_of(channel: Channel) -> str | None:
+    """The robot of a channel the recorder could have written (a POrTAL key in msgpack, or its
+    JSON twin), else None."""
+    topic = channel.topic
+    if channel.message_encoding == "json" and topic.endswith(JSON_TWIN_SUFFIX):
+        topic = topic[: -len(JSON_TWIN_SUFFIX)]
+    elif channel.message_encoding != RAW_ENCODING:
+        return None
+    info = parse_key(topic)
+    return info.robot if info is not None and info.message_type is not None else None
 
 
 def iter_messages(path: str | os.PathLike[str], *, include_twins: bool = False) -> Iterator[RecordedMessage]:
