@@ -9,7 +9,7 @@ length that runs past the file) is skipped and reading goes on with the next chu
 file's summary (its chunk indexes give every chunk's offset and its channels are known even if
 they were first defined in the lost chunk) when the footer and summary are intact, otherwise
 from a scan for the next chunk record whose CRC checks.  A summary whose CRC fails lends only
-its channel records that still parse and name the recording's robot.  The lost messages are counted from the
+its channel records that still parse, name a POrTAL key and come with their JSON twin.  The lost messages are counted from the
 chunk's message index records where those survive.  Reading stops at the first unreadable
 record with no readable chunk after it (a truncated or torn tail), so everything before it is
 returned.  :attr:`Recording.complete`, :attr:`Recording.tail_bytes` and
@@ -302,32 +302,42 @@ class Recording:
             return self._salvage_channels(data, start, footer_at)
 
     def _salvage_channels(self, data: mmap.mmap, offset: int, end: int) -> Summary:
-        """The schemas and channels of a damaged summary that still parse and name a POrTAL key.
+        """The schemas and channels of a damaged summary that still parse and name a POrTAL key
+        (with its JSON twin).
 
         Its chunk indexes are not trusted (chunks are then found by scanning); a channel read in
         a chunk (CRC-checked) replaces the summary's. This keeps the messages of a lost chunk's
         channels readable in the chunks after it.
         """
         summary = Summary()
-        while offset + _RECORD_HEADER.size <= end:
-            opcode, length = _RECORD_HEADER.unpack_from(data, offset)
-            record_end = offset + _RECORD_HEADER.size + length
+        # Every position that could start a schema or channel record is tried, so one damaged
+        # length does not hide the records after it.
+        for pos in range(offset, end - _RECORD_HEADER.size):
+            opcode = data[pos]
+            if opcode not in (Opcode.SCHEMA, Opcode.CHANNEL):
+                continue
+            _opcode, length = _RECORD_HEADER.unpack_from(data, pos)
+            record_end = pos + _RECORD_HEADER.size + length
             if record_end > end:
-                break
-            if opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
-                try:
-                    (record,) = self._parse(opcode, data[offset + _RECORD_HEADER.size:record_end])
-                except Exception:  # a damaged record: skip it, its length framed it
-                    record = None
-                if isinstance(record, Schema):
-                    summary.schemas[record.id] = record
-                elif isinstance(record, Channel) and _robot_of(record) is not None:
-                    summary.channels[record.id] = record
-            offset = record_end
-        # Every channel of a recording is under one robot's namespace: a damaged name is not.
-        robots = [_robot_of(c) for c in summary.channels.values()]
-        robot = max(set(robots), key=robots.count, default=None)
-        summary.channels = {i: c for i, c in summary.channels.items() if _robot_of(c) == robot}
+                continue
+            try:
+                (record,) = self._parse(opcode, data[pos + _RECORD_HEADER.size:record_end])
+            except Exception:  # not a record, or a damaged one
+                continue
+            if isinstance(record, Schema):
+                summary.schemas.setdefault(record.id, record)
+            elif isinstance(record, Channel) and _robot_of(record) is not None:
+                summary.channels.setdefault(record.id, record)
+        # A damaged topic can still be a valid key (worker w2 -> 32). The recorder writes each
+        # key's raw channel with a JSON twin, so a topic is kept only when its partner has it too.
+        topics = {(c.topic, c.message_encoding) for c in summary.channels.values()}
+
+        def paired(c: Channel) -> bool:
+            if c.message_encoding == RAW_ENCODING:
+                return (c.topic + JSON_TWIN_SUFFIX, "json") in topics
+            return (c.topic[: -len(JSON_TWIN_SUFFIX)], RAW_ENCODING) in topics
+
+        summary.channels = {i: c for i, c in summary.channels.items() if paired(c)}
         return summary
 
     @staticmethod
