@@ -9,11 +9,11 @@ length that runs past the file) is skipped and reading goes on with the next chu
 file's summary (its chunk indexes give every chunk's offset and its channels are known even if
 they were first defined in the lost chunk) when the footer and summary are intact, otherwise
 from a scan for the next chunk record whose CRC checks.  A summary whose CRC fails lends only
-its channel records that still parse, name a POrTAL key and come with their JSON twin.  The lost messages are counted from the
-chunk's message index records where those survive.  Reading stops at the first unreadable
-record with no readable chunk after it (a truncated or torn tail), so everything before it is
-returned.  :attr:`Recording.complete`, :attr:`Recording.tail_bytes` and
-:attr:`Recording.unreadable` say what happened.
+its channel records that still parse, name a POrTAL key and come with their JSON twin.  The
+lost messages are counted from the chunk's message index records where those survive.
+Reading stops at the first unreadable record with no readable chunk after it (a truncated or
+torn tail), so everything before it is returned.  :attr:`Recording.complete`,
+:attr:`Recording.tail_bytes` and :attr:`Recording.unreadable` say what happened.
 
 The MCAP library's reader stops at the first bad chunk (``SeekingReader.iter_messages`` raises
 on a CRC error), so only its record parsers (``mcap.records``, ``breakup_chunk`` with chunk
@@ -106,7 +106,7 @@ class Recording:
     the Metadata records read (e.g. ``"portal.recorder"``); ``unreadable``
     lists the chunks skipped (see :attr:`lost_messages`); ``orphans`` counts
     messages read whose channel was defined only in a skipped chunk (a file
-    without a summary), which cannot be named and are not yielded.
+    without a usable summary), which cannot be named and are not yielded.
     """
 
     path: str | os.PathLike[str]
@@ -283,7 +283,8 @@ class Recording:
         """The file's summary section by the MCAP library, or None (no footer, or damaged).
 
         The library does not check the summary's CRC; a damaged channel record there would name
-        messages wrongly, so a summary whose CRC (in the footer) does not match is not used.
+        messages wrongly, so of a summary whose CRC (in the footer) does not match only the
+        channels :meth:`_salvage_channels` vouches for are used.
         """
         footer_at = size - len(MAGIC) - _FOOTER.size
         if footer_at < len(MAGIC) or data[size - len(MAGIC):] != MAGIC:
