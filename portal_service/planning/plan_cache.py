@@ -36,17 +36,24 @@ class PlanCache:
             return None
         self._entries.move_to_end(state)
         self.hits += 1
-        return PlanResult(hit.status, hit.plan, 0.0, True, "cache", hit.detail)
+        return PlanResult(hit.status, hit.plan, 0.0, True, "cache", hit.detail, hit.cost)
 
     def put(self, state: int, result: PlanResult) -> None:
         """Store a definite answer (a plan, or no plan exists); a plan's suffixes too."""
         if result.status not in (PlanStatus.PLAN, PlanStatus.UNSOLVABLE):
             return
+        if result.status is PlanStatus.PLAN:
+            # Costs from the model, whoever made the result (a worker's message may carry none).
+            cost = self.sim.plan_cost(result.plan)
+            result = PlanResult(result.status, result.plan, result.search_time, result.cached, result.path,
+                                result.detail, cost)
         self._store(state, result)
         if result.status is PlanStatus.PLAN:
             for k, action in enumerate(result.plan[:-1]):
                 state = self.sim.step(state, action).state
-                self._store(state, PlanResult(PlanStatus.PLAN, result.plan[k + 1:], 0.0, False, result.path))
+                cost -= self.sim.cost(action)
+                self._store(state, PlanResult(PlanStatus.PLAN, result.plan[k + 1:], 0.0, False, result.path,
+                                              cost=cost))
 
     def _store(self, state: int, result: PlanResult) -> None:
         if state in self._entries:

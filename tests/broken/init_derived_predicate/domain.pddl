@@ -35,7 +35,7 @@
 
   (:action put
     :parameters (?i - item ?c - cell)
-    :precondition (and (robot-at ?c) (holding ?i) (busy))
+    :precondition (and (robot-at ?c) (holding ?i))
     :effect (and (at ?i ?c) (hand-empty) (not (holding ?i))))
 
   ; A box with items in it is carried as one item.
