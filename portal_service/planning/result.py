@@ -21,9 +21,12 @@ class PlanResult:
     cached: bool = False
     path: str = "fast"  # "fast" (search only), "driver" (full fast-downward.py), "cache"
     detail: str = ""
-    cost: int = -1  # the sum of the plan's action costs; -1: not given, taken as its length
+    cost: int | None = None  # the sum of the plan's action costs (0 when there is no plan)
 
     def __post_init__(self):
-        # A caller that does not know the costs (a unit-cost reader of a message) gets the length.
-        if self.cost < 0:
-            object.__setattr__(self, "cost", len(self.plan))
+        # A plan's cost comes from the model (Simulator.plan_cost), never from its length: in a
+        # domain with action costs the two differ, and a message from the network carries none.
+        if self.cost is None:
+            if self.plan:
+                raise ValueError("a PlanResult with a plan needs its cost")
+            object.__setattr__(self, "cost", 0)

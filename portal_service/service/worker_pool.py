@@ -235,7 +235,8 @@ class WorkerPool:
         final, ok = self.sim.run_plan(state, list(plan))
         if not (ok and self.sim.is_goal(final)):
             return None
-        return PlanResult(PlanStatus.PLAN, plan, msg.search_time, msg.cached, "worker", msg.worker)
+        return PlanResult(PlanStatus.PLAN, plan, msg.search_time, msg.cached, "worker", msg.worker,
+                          self.sim.plan_cost(plan))
 
     def _finish(self, job: _Job, result: PlanResult) -> None:
         del self._jobs[job.job_id]
