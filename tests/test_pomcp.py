@@ -28,6 +28,7 @@ import pytest
 from conftest import play
 
 from portal_service import scenarios
+from portal_service.model.problem import Problem, ProblemFiles
 from portal_service.model.simulator import FAILED, Simulator
 from portal_service.planning.fast_downward import FastDownward, planner_available
 from portal_service.solvers.base import Budget, Context
@@ -71,6 +72,98 @@ def test_paper_settings_and_horizon():
     assert settings.horizon == 152  # log(0.01) / log(0.97) = 151.2
     with pytest.raises(ValueError):
         POMCPSettings(gamma=1.0)
+
+
+# A fork without uncertainty that matters: from s one move reaches the goal g, the other a dead
+# end d (no action applies there). The box is only there to make the problem a POMDP.
+FORK_DOMAIN = """
+(define (domain fork)
+  (:requirements :strips :typing)
+  (:types cell item)
+  (:predicates (robot-at ?c - cell) (connected ?a ?b - cell) (at ?i - item ?c - cell))
+  (:action move :parameters (?a ?b - cell)
+    :precondition (and (robot-at ?a) (connected ?a ?b))
+    :effect (and (not (robot-at ?a)) (robot-at ?b))))
+"""
+FORK_PROBLEM = """
+(define (problem fork) (:domain fork)
+  (:objects s g d x y - cell box - item)
+  (:init (robot-at s) (connected s d) (connected s g))
+  (:goal (robot-at g)))
+"""
+FORK_UNCERTAINTY = """
+[[entity]]
+name = "box"
+candidates = [{ facts = ["(at box x)"], p = 0.5 }, { facts = ["(at box y)"], p = 0.5 }]
+"""
+
+
+@pytest.fixture(scope="module")
+def fork(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fork")
+    (folder / "domain.pddl").write_text(FORK_DOMAIN)
+    (folder / "problem.pddl").write_text(FORK_PROBLEM)
+    (folder / "uncertainty.toml").write_text(FORK_UNCERTAINTY)
+    problem = Problem(ProblemFiles.folder(folder))
+    return problem, Simulator(problem)
+
+
+def test_auto_exploration_is_the_range_of_the_sample_runs_returns_by_hand(fork):
+    """Sample runs with c = 0 try both moves (untried first), then keep to the better one:
+    returns -1 (one step to the goal, terminal) and -1 + gamma * (dead end at depth 1) =
+    -1 - gamma (1 - gamma^(H-1)) / (1 - gamma). So c = R_hi - R_lo = (gamma - gamma^H) / (1 - gamma),
+    32.008 for gamma = 0.97 and H = 152."""
+    problem, sim = fork
+    settings = POMCPSettings(exploration="auto", calibration=10, shaping=False)
+    solver = make(problem, sim, 0, 20, settings)
+    _a, info = solver.act()
+    gamma, horizon = settings.gamma, settings.horizon
+    assert info["exploration_c"] == pytest.approx((gamma - gamma ** horizon) / (1 - gamma))
+    assert info["exploration_c"] == pytest.approx(32.008, abs=1e-3)
+    assert info["calibration"] == 10 and info["iterations"] == 100  # the sample runs are in the budget
+    # The search after them starts from a fresh tree: 90 visits, the dead end tried again under c = 32.
+    assert info["root_visits"] == 90 and info["visits"][act(problem, "(move s d)")] > 1
+    _a, info = solver.act()
+    assert info["calibration"] == 0 and info["exploration_c"] == pytest.approx(32.008, abs=1e-3)
+
+
+def test_fixed_exploration_keeps_c_and_runs_no_samples(fork):
+    problem, sim = fork
+    _a, info = make(problem, sim, 0, 20, POMCPSettings(shaping=False)).act()
+    assert info["exploration_c"] == 0.1 and info["calibration"] == 0
+    assert info["visits"][act(problem, "(move s d)")] == 1  # tried once, never again under c = 0.1
+
+
+def test_exploration_settings_are_validated():
+    from portal_service.runner import parse_settings
+
+    assert parse_settings("pomcp", ["exploration=auto", "calibration=50"]) == {"exploration": "auto",
+                                                                              "calibration": 50}
+    with pytest.raises(ValueError, match="exploration"):
+        POMCPSettings(exploration="tuned")
+    with pytest.raises(ValueError, match="calibration"):
+        POMCPSettings(exploration="auto", calibration=0)
+
+
+def test_auto_exploration_spreads_the_teasers_first_step_visits(teaser):
+    """The issue's symptom: after 10,000 first-step simulations under c = 0.1 one action had
+    nearly all of them. With c from the sample runs both first moves get a share."""
+    problem, sim = teaser
+    _a, fixed = make(problem, sim, 0, 2000).act()  # 5 x 2000 for the first action
+    assert max(fixed["visits"].values()) > 0.99 * fixed["root_visits"]
+    _a, auto = make(problem, sim, 0, 2000, POMCPSettings(exploration="auto")).act()
+    assert auto["exploration_c"] > 1.0
+    assert len(auto["visits"]) == len(sim.applicable_actions(problem.initial_state(0)))
+    assert min(auto["visits"].values()) > 0.01 * auto["root_visits"]
+
+
+def test_auto_exploration_solves_the_teaser_in_both_worlds(teaser):
+    problem, sim = teaser
+    settings = POMCPSettings(exploration="auto")
+    for world in (0, 1):
+        done, actions, _infos = run(problem, sim, world, 0, 500, settings=settings)
+        assert done, f"world {world}: no goal in {STEP_LIMIT} steps"
+    assert run(problem, sim, 1, 0, 500, settings=settings)[1] == actions  # seeded: the same actions
 
 
 def test_shaped_rewards_by_hand(teaser):

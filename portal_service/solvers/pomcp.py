@@ -22,6 +22,16 @@ of -1 rewards, -(1 - gamma^k) / (1 - gamma). The backup along the simulated path
 
 After the budget the action is argmax_a Q(h0 a) over the tried actions (ties by the RNG).
 
+**Exploration constant** (``exploration``). "fixed" searches with the paper's c = 0.1. Against
+returns of tens (-1 per step) it is nearly greedy: the first noisy rollout of an action decides
+whether it is ever tried again. "auto" sets c as Silver and Veness (2010) did for their
+experiments: c = R_hi - R_lo, the highest minus the lowest return of sample runs of POMCP with
+c = 0. Here the sample runs are the first ``calibration`` simulations of the first action, each
+return the discounted return from the root (so R_lo is the worst a random rollout did); they
+count against that action's budget, and their tree is then discarded so the search proper starts
+fresh with the new c, kept for the rest of the episode. A budget smaller than ``calibration`` ends
+the sample runs early (c from those it allowed); returns without range keep the fixed c.
+
 **Reward shaping** (the paper's Section IV, from the scenario's ``[shaping]`` data, never per
 domain in code): for a step s -a-> s' with observation o,
 
@@ -84,12 +94,21 @@ _UNIFORM_BLOCK = 4096
 # States whose transitions the rollouts keep cached (cleared when full).
 _TRANSITION_CACHE_SIZE = 200_000
 ROLLOUTS = ("random", "plan")
+EXPLORATIONS = ("fixed", "auto")
 
 
 @dataclass(frozen=True)
 class POMCPSettings:
     c: float = 0.1
-    """UCB1 exploration constant (the paper's 0.1, chosen for its shaped rewards)."""
+    """UCB1 exploration constant (the paper's 0.1, chosen for its shaped rewards). With
+    ``exploration="auto"`` it is used only if the sample runs' returns have no range."""
+    exploration: str = "fixed"
+    """How the UCB1 constant is set: "fixed" (``c``, the paper's) or "auto", Silver and Veness's
+    rule: c = R_hi - R_lo, the range of the returns of ``calibration`` sample runs with c = 0
+    (see the module docstring). "auto" is not the paper's baseline."""
+    calibration: int = 200
+    """With ``exploration="auto"``: the sample runs (simulations with c = 0) that set c. They are
+    part of the first action's budget; their tree is then discarded."""
     gamma: float = 0.97
     """Discount factor."""
     epsilon: float = 0.01
@@ -112,6 +131,10 @@ class POMCPSettings:
             raise ValueError("epsilon must be in (0, 1)")
         if self.c < 0:
             raise ValueError("c must be non-negative")
+        if self.exploration not in EXPLORATIONS:
+            raise ValueError(f"exploration must be one of {', '.join(EXPLORATIONS)}")
+        if self.calibration < 1:
+            raise ValueError("calibration must be at least 1")
         if self.particles < 1 or self.min_particles < 1:
             raise ValueError("particles and min_particles must be at least 1")
         if self.rollout not in ROLLOUTS:
@@ -144,6 +167,9 @@ class POMCP:
         self.rng = ctx.rng
         self.filter = ctx.world_filter()
         self.horizon = settings.horizon
+        # The UCB1 constant in use: "auto" sets it after the sample runs of the first action.
+        self._c = settings.c
+        self._calibrated = settings.exploration == "fixed"
         self._first = True
         self._uniforms: list[float] = []
         self._next_uniform = 0
@@ -385,7 +411,7 @@ class POMCP:
         """
         a_n, a_q = self._a_n, self._a_q
         n_h = self._h_n[h]
-        scale = self.settings.c * math.sqrt(math.log(n_h)) if n_h > 1 else 0.0
+        scale = self._c * math.sqrt(math.log(n_h)) if n_h > 1 else 0.0
         best = -math.inf
         ties: list[int] = []
         for j, an in enumerate(children):
@@ -400,8 +426,9 @@ class POMCP:
             return ties[0]
         return ties[int(self._uniform() * len(ties))]
 
-    def _simulate(self, state: int) -> int:
-        """One iteration from the root with particle ``state``; returns the tree depth reached."""
+    def _simulate(self, state: int) -> tuple[int, float]:
+        """One iteration from the root with particle ``state``; returns the tree depth reached
+        and the discounted return of the simulation from the root."""
         sim = self.sim
         gamma = self.settings.gamma
         horizon = self.horizon
@@ -464,16 +491,17 @@ class POMCP:
             n = a_n[an] + 1
             a_n[an] = n
             a_q[an] += (value - a_q[an]) / n
-        return depth
+        return depth, value
 
     # ---- the solver interface ---------------------------------------------------------------
 
     def act(self) -> tuple[int, dict]:
         """Search from the current history; returns (action, info).
 
-        info: iterations, tree_nodes (observation nodes), action_nodes, root_visits,
-        root_particles, max_depth (deepest tree level reached), q (Q of the tried root
-        actions), seconds.
+        info: iterations (sample runs included), tree_nodes (observation nodes), action_nodes,
+        root_visits, root_particles, max_depth (deepest tree level reached), q and visits (Q and
+        N of the tried root actions), exploration_c (the UCB1 constant searched with),
+        calibration (sample runs this action, for ``exploration="auto"``), seconds.
         """
         started = time.perf_counter()
         clock = self.budget.start(first=self._first)
@@ -484,8 +512,28 @@ class POMCP:
             self._expand(root, next(iter(belief.counts)))
         iterations = 0
         max_depth = 0
+        calibration = 0
+        if not self._calibrated:
+            # Silver and Veness's sample runs: c = 0, and c := R_hi - R_lo of their returns.
+            self._c = 0.0
+            lo, hi = math.inf, -math.inf
+            while calibration < self.settings.calibration and clock.more():
+                depth, value = self._simulate(belief.sample(self.rng))
+                lo, hi = min(lo, value), max(hi, value)
+                max_depth = max(max_depth, depth)
+                calibration += 1
+                clock.tick()
+            iterations = calibration
+            # A budget smaller than the sample runs ends them early: c comes from those it allowed.
+            self._c = hi - lo if hi > lo else self.settings.c
+            self._calibrated = True
+            if clock.more():  # a fresh tree for the real search, from the same particles
+                found, sensed = self._h_found[root], self._h_sensed[root]
+                self._reset_tree()
+                root = self._root = self._new_hnode(belief, found, sensed)
+                self._expand(root, next(iter(belief.counts)))
         while clock.more():
-            depth = self._simulate(belief.sample(self.rng))
+            depth, _value = self._simulate(belief.sample(self.rng))
             max_depth = max(max_depth, depth)
             iterations += 1
             clock.tick()
@@ -503,6 +551,9 @@ class POMCP:
             "root_particles": len(belief),
             "max_depth": max_depth,
             "q": {self._a_action[an]: self._a_q[an] for an in tried},
+            "visits": {self._a_action[an]: self._a_n[an] for an in tried},
+            "exploration_c": self._c,
+            "calibration": calibration,
             "seconds": time.perf_counter() - started,
         }
         return self._a_action[best], info
