@@ -349,12 +349,22 @@ def cmd_bench(args) -> int:
         plan = evaluation.plan_run(grid, out, episodes)
     except evaluation.EvaluationError as exc:
         raise UsageError(f"portal bench: {exc}") from None
+    pool = None
+    if args.cluster is not None and plan.todo:
+        try:
+            pool = evaluation.connect(args.cluster, jobs)
+        except evaluation.EvaluationError as exc:
+            raise UsageError(f"portal bench: --cluster: {exc}") from None
+        if grid.budget_scale is not None and pool.threads_per_worker > 1:
+            print(f"bench: warning: workers with {pool.threads_per_worker} threads: episodes sharing a process "
+                  "would get less than their time budget (start workers with --nthreads 1)", file=sys.stderr)
+    where = pool.where if pool is not None else f"{jobs} processes"
     scale = "iteration budgets" if grid.budget_scale is None else f"budget scale {grid.budget_scale:g}"
     refs = (f"the references of {len(grid.settings)} settings" if grid.references
             else "no references (skipped)")
     print(f"bench: grid {grid.name} ({scale}): {len(grid.cells)} cells x {episodes} episodes and {refs}: "
           f"{plan.total} tasks, {plan.already} already done, {len(plan.todo)} "
-          f"to run on {jobs} processes; results in {out}", file=sys.stderr)
+          f"to run on {where}; results in {out}", file=sys.stderr)
     if plan.bad_lines:
         print(f"bench: ignored {plan.bad_lines} unreadable lines in {out}/*.jsonl", file=sys.stderr)
 
@@ -373,7 +383,7 @@ def cmd_bench(args) -> int:
 
     started = time.perf_counter()
     try:
-        summary = evaluation.execute(plan, jobs, show)
+        summary = evaluation.execute(plan, jobs, show, pool)
         paths = evaluation.write_report(grid, out, episodes)
     except evaluation.EvaluationError as exc:
         print(f"error: portal bench: {exc}", file=sys.stderr)
@@ -513,7 +523,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--skip", action="append", default=[], metavar="ALGO/BUDGET",
                    help="leave out cells whose algo/budget label starts with this, e.g. pomcp/1s, or "
                         "'references' for the bounds (repeatable)")
-    p.add_argument("--jobs", type=_positive_int, help="parallel processes (default: the number of CPUs)")
+    p.add_argument("--jobs", type=_positive_int, help="parallel processes (default: the number of CPUs; "
+                                                      "with --cluster the workers' threads decide)")
+    p.add_argument("--cluster", metavar="tcp://HOST:8786",
+                   help="run the episodes on this dask.distributed scheduler's workers instead of local "
+                        "processes (needs the cluster extra; see README, Evaluation)")
     p.add_argument("--out", help="results folder (default bench/out/<grid>); a rerun resumes there")
     p.add_argument("--budget-scale", type=_positive_float, metavar="S",
                    help="paper grid: seconds per action = the paper's x S (default 0.0625: 4 s -> 0.25 s)")

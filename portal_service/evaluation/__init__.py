@@ -6,6 +6,8 @@
   reference values of one scenario variant);
 - :mod:`~portal_service.evaluation.run`: plan what is missing, run it on a process pool,
   append each result to ``<out>/results.jsonl`` / ``<out>/bounds.jsonl`` as it arrives;
+- :mod:`~portal_service.evaluation.cluster`: where the tasks run (local processes, or a
+  dask.distributed cluster);
 - :mod:`~portal_service.evaluation.store`: the JSON-lines files;
 - :mod:`~portal_service.evaluation.report`: the figures and ``results.md``.
 
@@ -15,7 +17,7 @@ and :func:`write_report`.
 
 from portal_service.evaluation.grid import GRID_NAMES, Cell, Grid, Setting, make_grid
 from portal_service.evaluation.report import write_report
-from portal_service.evaluation.run import EvaluationError, Progress, RunPlan, RunSummary, execute, plan_run
+from portal_service.evaluation.run import EvaluationError, Progress, RunPlan, RunSummary, connect, execute, plan_run
 
 __all__ = ["GRID_NAMES", "Cell", "EvaluationError", "Grid", "Progress", "RunPlan", "RunSummary", "Setting",
-           "execute", "make_grid", "plan_run", "write_report"]
+           "connect", "execute", "make_grid", "plan_run", "write_report"]

@@ -1,4 +1,5 @@
-"""Run a grid: plan the missing episodes, run them in parallel processes, append each result.
+"""Run a grid: plan the missing episodes, run them in parallel processes (or on a dask cluster,
+:mod:`portal_service.evaluation.cluster`), append each result.
 
 The order is episode-major (episode 0 of every cell, its reference values, then episode 1 of
 every cell, ...), so a run stopped early has covered every cell equally. Results already in
@@ -16,7 +17,6 @@ import platform
 import subprocess
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +24,7 @@ from typing import Callable
 
 from portal_service.errors import PortalError
 from portal_service.evaluation import store
+from portal_service.evaluation.cluster import ClusterError, ClusterPool, LocalPool
 from portal_service.evaluation.grid import Cell, Grid, Setting
 
 # A guess of an episode's length (steps) for the time-left estimate before anything has finished.
@@ -171,20 +172,20 @@ def _machine() -> dict:
             "processor": platform.processor() or None, "python": sys.version.split()[0], "commit": commit}
 
 
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """End the pool's worker processes now (an interrupted run must not wait for long episodes).
-
-    The executor has no public way to do this; its ``_processes`` map is read defensively.
-    """
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
-        try:
-            process.terminate()
-        except (OSError, ValueError):
-            pass
+def connect(cluster: str | None, jobs: int) -> LocalPool | ClusterPool:
+    """The local pool of ``jobs`` processes, or the dask cluster whose scheduler is at ``cluster``."""
+    if cluster is None:
+        return LocalPool(jobs)
+    try:
+        return ClusterPool(cluster)
+    except ClusterError as exc:
+        raise EvaluationError(str(exc)) from None
 
 
-def execute(plan: RunPlan, jobs: int, progress: Callable[[Progress], None] | None = None) -> RunSummary:
-    """Run ``plan.todo`` on ``jobs`` processes, appending each result as soon as it arrives."""
+def execute(plan: RunPlan, jobs: int, progress: Callable[[Progress], None] | None = None,
+            pool: LocalPool | ClusterPool | None = None) -> RunSummary:
+    """Run ``plan.todo`` on ``pool`` (default: ``jobs`` local processes), appending each result
+    as soon as it arrives. The pool is shut down at the end (a cluster is only disconnected)."""
     from portal_service.evaluation.episodes import run_task
 
     grid = plan.grid
@@ -192,12 +193,17 @@ def execute(plan: RunPlan, jobs: int, progress: Callable[[Progress], None] | Non
     summary = RunSummary()
     started = time.perf_counter()
     stamp = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-    clock = _Clock(grid, plan.todo, jobs)
+    if pool is None and plan.todo:
+        pool = LocalPool(jobs)
+    slots = pool.slots if pool is not None else jobs
+    clock = _Clock(grid, plan.todo, slots)
     done = plan.already
-    meta = {"grid": grid.name, "budget_scale": grid.budget_scale, "episodes": plan.episodes, "jobs": jobs,
+    meta = {"grid": grid.name, "budget_scale": grid.budget_scale, "episodes": plan.episodes, "jobs": slots,
             "started": stamp, "to_run": len(plan.todo), "already_done": plan.already,
             "skipped_algorithms": grid.skipped, **_machine()}
-    pool = ProcessPoolExecutor(max_workers=jobs) if plan.todo else None
+    if isinstance(pool, ClusterPool):
+        meta["cluster"] = {"scheduler": pool.address, "workers": pool.workers,
+                           "threads_per_worker": pool.threads_per_worker}
     ok = False
     try:
         pending = {}
@@ -208,40 +214,36 @@ def execute(plan: RunPlan, jobs: int, progress: Callable[[Progress], None] | Non
                 args = (task.setting, task.episode, grid.clairvoyant_max_worlds, grid.exact_max_locations,
                         grid.exact_time_limit)
             pending[pool.submit(run_task, task.kind, args)] = (task, time.perf_counter())
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
-                task, _submitted = pending.pop(future)
-                try:
-                    record = future.result()
-                except BrokenProcessPool as exc:
-                    raise EvaluationError(f"a worker process died while running {task.label} ({exc})") from None
-                except Exception as exc:  # e.g. a result that could not be sent back
-                    record = {"error": f"{type(exc).__name__}: {' '.join(str(exc).split())}"}
-                error = record.get("error")
-                done += 1
-                summary.ran += 1
-                seconds = record.get("wall_seconds", record.get("seconds", 0.0)) or 0.0
-                clock.finished(task, seconds)
-                if error is not None:
-                    summary.failed.append((task, error))
-                    record = None
-                elif task.cell is not None:
-                    results.append(record)
-                else:
-                    bounds.append(record)
-                if progress is not None:
-                    progress(Progress(done, plan.total, time.perf_counter() - started, clock.left(), task,
-                                      record, error))
+        for future in pool.as_completed(pending) if pending else ():
+            task, _submitted = pending.pop(future)
+            try:
+                record = future.result()
+            except BrokenProcessPool as exc:
+                raise EvaluationError(f"a worker process died while running {task.label} ({exc})") from None
+            except Exception as exc:  # a result that could not be sent back; a cluster's worker lost
+                record = {"error": f"{type(exc).__name__}: {' '.join(str(exc).split())}"}
+            error = record.get("error")
+            done += 1
+            summary.ran += 1
+            seconds = record.get("wall_seconds", record.get("seconds", 0.0)) or 0.0
+            clock.finished(task, seconds)
+            if error is not None:
+                summary.failed.append((task, error))
+                record = None
+            elif task.cell is not None:
+                results.append(record)
+            else:
+                bounds.append(record)
+            if progress is not None:
+                progress(Progress(done, plan.total, time.perf_counter() - started, clock.left(), task,
+                                  record, error))
         ok = True
     except KeyboardInterrupt:
         summary.interrupted = True
         raise
     finally:
         if pool is not None:
-            if not ok:
-                _stop_workers(pool)
-            pool.shutdown(wait=ok, cancel_futures=True)
+            pool.shutdown(ok)
         summary.seconds = time.perf_counter() - started
         meta.update({"finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                      "ran": summary.ran, "failed": len(summary.failed), "interrupted": summary.interrupted,

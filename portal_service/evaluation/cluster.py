@@ -1,0 +1,110 @@
+"""Where a run's tasks execute: the local process pool (the default) or a dask.distributed cluster.
+
+Both offer the same four things to :func:`portal_service.evaluation.run.execute`: ``slots``
+(tasks that run at once), ``submit(fn, *args)`` returning a future, ``as_completed(futures)``
+and ``shutdown(ok)``. A task is a top-level function of picklable arguments returning a dict
+(:func:`portal_service.evaluation.episodes.run_task`), so it runs the same in either; with the
+same seeds and iteration budgets its record is the same, only the timings and the process
+differ.
+
+**Why dask.distributed** (not Ray): scheduler and workers are pure Python, ``pip install``-able
+into the project's own venv (the ``cluster`` extra) and started with two commands
+(``dask scheduler``, ``dask worker ADDRESS``); ``Client.submit`` and ``as_completed`` are the
+shape of the local pool's ``submit`` and ``wait``, so a result is appended the moment it
+arrives and an interrupted run resumes from the JSONL files as before. Ray's object store,
+dashboard and raylet are much more machinery than a grid of independent episodes needs.
+
+**Workers.** Each worker must have this project installed at the same commit, and a thread per
+task (``dask worker ADDRESS --nthreads 1``: two episodes in one Python process would share its
+interpreter lock, and a time budget would buy less than it says). The reference values run the
+exact optimum in a child process, which a daemonic process may not start: run workers with
+``--no-nanny`` (one worker per command), or with a nanny and
+``DASK_DISTRIBUTED__WORKER__DAEMON=False``.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+from concurrent.futures import ProcessPoolExecutor
+from typing import Callable, Iterable, Iterator
+
+from portal_service.errors import PortalError
+
+CONNECT_TIMEOUT = 30.0  # seconds to wait for the scheduler
+
+
+class ClusterError(PortalError):
+    """The cluster cannot be used (dask.distributed missing, the scheduler not reachable)."""
+
+
+class LocalPool:
+    """``jobs`` local worker processes."""
+
+    def __init__(self, jobs: int):
+        self.slots = jobs
+        self.where = f"{jobs} processes"
+        self._pool = ProcessPoolExecutor(max_workers=jobs)
+
+    def submit(self, fn: Callable, *args):
+        return self._pool.submit(fn, *args)
+
+    def as_completed(self, futures: Iterable) -> Iterator:
+        return concurrent.futures.as_completed(list(futures))
+
+    def shutdown(self, ok: bool) -> None:
+        if not ok:
+            self._stop_workers()
+        self._pool.shutdown(wait=ok, cancel_futures=True)
+
+    def _stop_workers(self) -> None:
+        """End the worker processes now (an interrupted run must not wait for long episodes).
+
+        The executor has no public way to do this; its ``_processes`` map is read defensively.
+        """
+        for process in list((getattr(self._pool, "_processes", None) or {}).values()):
+            try:
+                process.terminate()
+            except (OSError, ValueError):
+                pass
+
+
+class ClusterPool:
+    """The workers of an existing dask.distributed scheduler at ``address`` (``tcp://HOST:8786``)."""
+
+    def __init__(self, address: str, timeout: float = CONNECT_TIMEOUT):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ClusterError("--cluster needs dask.distributed: install the project with its cluster "
+                               "extra (scripts/setup.sh cluster)") from None
+        try:
+            self._client = Client(address, timeout=timeout, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ClusterError(f"cannot reach the dask scheduler at {address}: "
+                               f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
+        self.address = address
+        threads = self._client.nthreads()  # {worker address: threads}
+        self.workers = len(threads)
+        self.threads_per_worker = max(threads.values(), default=0)
+        self.slots = sum(threads.values())
+        self.where = f"the dask cluster at {address} ({self.workers} workers, {self.slots} threads)"
+        self._futures: list = []
+
+    def submit(self, fn: Callable, *args):
+        # pure=False: every task is its own run, never merged with an equal-looking one.
+        future = self._client.submit(fn, *args, pure=False)
+        self._futures.append(future)
+        return future
+
+    def as_completed(self, futures: Iterable) -> Iterator:
+        from distributed import as_completed
+
+        return as_completed(list(futures), loop=self._client.loop)  # not the default client: we set none
+
+    def shutdown(self, ok: bool) -> None:
+        """Cancel what is left (an interrupted run) and disconnect; the cluster itself stays up."""
+        try:
+            if not ok:
+                self._client.cancel(self._futures, force=True)
+        finally:
+            self._client.close()
