@@ -281,12 +281,15 @@ def test_planners_grid_is_the_issue_table():
         budgets.setdefault(c.algo, set()).add(c.budget_label)
     assert budgets["portal"] == {"25it", "100it", "25it,approx=siblings,choose=value",
                                  "100it,approx=siblings,choose=value"}
-    assert budgets["pomcp"] == {"250it", "1000it", "25it,rollout=plan", "100it,rollout=plan"}
+    assert budgets["pomcp"] == {"250it", "1000it", "250it,exploration=auto", "1000it,exploration=auto",
+                                "25it,rollout=plan", "100it,rollout=plan"}
     assert budgets["hindsight"] == {"samples=4", "samples=16"} and budgets["ffreplan"] == {"-"}
-    assert len(grid.cells) == 8 * (1 + 4 + 4 + 2)
+    assert len(grid.cells) == 8 * (1 + 4 + 6 + 2)
     assert len({c.key for c in grid.cells}) == len(grid.cells)
     # Each cell has its own legend line: a plot would merge cells that shared one.
-    assert len({c.line for c in grid.cells if c.setting == grid.cells[0].setting}) == 1 + 4 + 4 + 2
+    assert len({c.line for c in grid.cells if c.setting == grid.cells[0].setting}) == 1 + 4 + 6 + 2
+    # The tuned POMCP is never mistaken for the paper's.
+    assert {c.line for c in grid.cells if c.settings == (("exploration", "auto"),)} >= {"POMCP (tuned c) 250 it exploration=auto"}
 
 
 def test_a_cells_settings_reach_its_solver_and_its_record():

@@ -77,6 +77,8 @@ PLANNERS_POMCP_ITERATIONS = (250, 1000)
 # POMCP valuing new nodes by the particle's plan (not the paper's): a plan per new node, as POrTAL's budgets.
 PLANNERS_POMCP_PLAN_ITERATIONS = (25, 100)
 POMCP_PLAN_ROLLOUT = (("rollout", "plan"),)
+# POMCP with its UCB1 constant set as Silver and Veness set theirs (not the paper's c = 0.1).
+POMCP_TUNED = (("exploration", "auto"),)
 PLANNERS_HINDSIGHT_SAMPLES = (4, 16)
 SMOKE_MAX_STEPS = 100
 
@@ -173,9 +175,17 @@ class Cell:
         return " ".join(f"{k}={v}" for k, v in self.settings)
 
     @property
+    def name(self) -> str:
+        """The algorithm as tables say it; POMCP with a tuned c is named so, never "POMCP" alone."""
+        name = ALGORITHM_NAMES.get(self.algo, self.algo)
+        if self.algo == "pomcp" and dict(self.settings).get("exploration", "fixed") != "fixed":
+            name += " (tuned c)"
+        return name
+
+    @property
     def line(self) -> str:
         """The algorithm, budget and settings, as a plot legend says it."""
-        parts = [ALGORITHM_NAMES.get(self.algo, self.algo)]
+        parts = [self.name]
         if self.budget_seconds is not None:
             paper = f" (paper {_fmt(self.paper_seconds)} s)" if self.paper_seconds is not None else ""
             parts.append(f"{_fmt(self.budget_seconds)} s{paper}")
@@ -287,7 +297,9 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
     POrTAL 25 and 100 iterations (~0.06 and ~0.25 s per action at the 411 iterations/s that
     ``bench/search.py`` measured on office N = 4; most of its iterations are plan-cache hits),
     POMCP 250 and 1000 (~0.06 and ~0.25 s at its ~4,000 iterations/s): the paper's budgets at
-    about 1/64. POMCP also runs with ``rollout=plan`` (a new node valued by its particle's plan,
+    about 1/64. POMCP runs with the paper's c = 0.1 and, labelled "POMCP (tuned c)", with
+    ``exploration=auto`` (c from the range of returns, as Silver and Veness set it), at the same
+    budgets (its sample runs are part of the first action's). POMCP also runs with ``rollout=plan`` (a new node valued by its particle's plan,
     not the paper's random rollout) at POrTAL's budgets, 25 and 100, since each of its
     iterations may cost a plan as POrTAL's do. POrTAL runs twice: with its defaults and as
     Algorithm 1 prints it (:data:`~portal_service.solvers.portal.PAPER_SETTINGS`). Hindsight is
@@ -311,6 +323,8 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
     if "pomcp" in algorithms:
         for d, n, v in settings:
             comparison += [Cell(d, n, v, "pomcp", budget_iterations=b) for b in PLANNERS_POMCP_ITERATIONS]
+            comparison += [Cell(d, n, v, "pomcp", budget_iterations=b, settings=POMCP_TUNED)
+                           for b in PLANNERS_POMCP_ITERATIONS]
         for d, n, v in settings:
             comparison += [Cell(d, n, v, "pomcp", budget_iterations=b, settings=POMCP_PLAN_ROLLOUT)
                            for b in PLANNERS_POMCP_PLAN_ITERATIONS]

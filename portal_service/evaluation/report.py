@@ -366,7 +366,7 @@ def write_table(grid: Grid, cells: dict[str, CellResult], refs: dict[str, Refere
     for c in grid.cells:
         cr = cells[c.key]
         paper = f"{c.paper_seconds:g} s" if c.paper_seconds is not None else "-"
-        lines.append(f"| {c.domain} | {c.variance} | {c.locations} | {ALGORITHM_NAMES.get(c.algo, c.algo)} | "
+        lines.append(f"| {c.domain} | {c.variance} | {c.locations} | {c.name} | "
                      f"{_budget_text(c)} | {paper} | {len(cr.records)} | {_pct(cr.goal_rate)} | {cr.steps.text()} | "
                      f"{_num(cr.mean_of('searches_per_action'), 2)} | {_num(cr.mean_of('iterations_per_action'))} | "
                      f"{_num(cr.mean_of('seconds'))} |")
