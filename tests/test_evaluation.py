@@ -173,12 +173,12 @@ ALL = ("portal", "pomcp", "ffreplan", "hindsight")
 
 def test_paper_grid_sizes_and_budgets():
     g = grids.paper_grid(algorithms=ALL, skipped={})
-    # 2 domains x 5 N x 3 variances x (POrTAL x2, POMCP x2, FF-Replan, hindsight).
-    assert len(g.algorithm_comparison) == 2 * 5 * 3 * 6 == 180
-    # POrTAL at 5 budgets x N in {4, 8} x 2 domains; the 4 s and 16 s cells are shared.
-    assert len(g.time_comparison) == 20
-    assert len(g.cells) == 180 + 12
-    assert len(g.settings) == 30
+    # 3 domains x 5 N x 3 variances x (POrTAL x2, POMCP x2, FF-Replan, hindsight).
+    assert len(g.algorithm_comparison) == 3 * 5 * 3 * 6 == 270
+    # POrTAL at 5 budgets x N in {4, 8} x 3 domains; the 4 s and 16 s cells are shared.
+    assert len(g.time_comparison) == 30
+    assert len(g.cells) == 270 + 18
+    assert len(g.settings) == 45
     portal = {c.budget_seconds for c in g.algorithm_comparison if c.algo == "portal"}
     assert sorted(portal) == [0.25, 1.0]  # the paper's 4 s and 16 s at the default scale 1/16
     assert sorted({c.budget_seconds for c in g.time_comparison}) == [0.125, 0.25, 0.5, 1.0, 2.0]
@@ -199,8 +199,8 @@ def test_select_keeps_only_the_asked_part_of_the_grid():
                               for c in part.cells)
     assert not any(c.algo == "pomcp" and c.budget_seconds == 1.0 for c in part.cells)
     assert any(c.algo == "portal" and c.budget_seconds == 1.0 for c in part.cells)  # "pomcp/1s" only
-    # 2 domains x 2 N x (POrTAL 0.25 s and 1 s, POMCP 0.25 s), plus POrTAL's N = 8 time budgets 0.125, 0.5, 2 s.
-    assert len(part.cells) == 2 * 2 * 3 + 2 * 3
+    # 3 domains x 2 N x (POrTAL 0.25 s and 1 s, POMCP 0.25 s), plus POrTAL's N = 8 time budgets 0.125, 0.5, 2 s.
+    assert len(part.cells) == 3 * 2 * 3 + 3 * 3
     assert {c.key for c in part.cells} <= {c.key for c in g.cells}  # same keys: a full run resumes from it
     from portal_service.evaluation.run import tasks_for
     assert part.references and {t.kind for t in tasks_for(part, 2)} == {"episode", "references"}
@@ -212,7 +212,7 @@ def test_select_keeps_only_the_asked_part_of_the_grid():
 def test_grid_without_the_optional_solvers_says_what_it_skipped():
     g = grids.paper_grid(algorithms=("portal", "ffreplan"), skipped={"pomcp": "x", "hindsight": "y"})
     assert {c.algo for c in g.cells} == {"portal", "ffreplan"}
-    assert len(g.algorithm_comparison) == 2 * 5 * 3 * 3
+    assert len(g.algorithm_comparison) == 3 * 5 * 3 * 3
     assert g.skipped == {"pomcp": "x", "hindsight": "y"}
     smoke = grids.smoke_grid(algorithms=("portal", "ffreplan"), skipped={})
     assert all(c.budget_iterations is not None for c in smoke.cells if c.algo != "ffreplan")

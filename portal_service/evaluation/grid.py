@@ -9,11 +9,13 @@ cell uses seed i for the scenario variant, the true world and the solver's RNG (
 - *Algorithm Comparison*: office and elevator x N in {2, 4, 6, 8, 10} x low/medium/high, with
   POrTAL and POMCP at two budgets per action in the ratio 1:4 (the paper's 4 s and 16 s),
   FF-Replan (no budget: it plans once per surprise) and hindsight optimization at the small
-  budget. 2 x 5 x 3 = 30 settings x 6 algorithm/budget pairs = 180 cells.
+  budget. 2 x 5 x 3 = 30 settings x 6 algorithm/budget pairs = 180 cells. The ward (not in
+  the paper: conditional effects, quantified effects and action costs) is run as a third
+  domain the same way: 270 cells.
 - *Time Comparison*: POrTAL at the paper's 2, 4, 8, 16 and 32 s per action (1:2:4:8:16),
-  N in {4, 8}, high variance. The paper does not say which domain; both are run. 20 cells, of
-  which the 4 s and 16 s ones are Algorithm Comparison cells already (a cell is run once and
-  shared): 12 new, 192 distinct cells in all.
+  N in {4, 8}, high variance. The paper does not say which domain; all are run. 10 cells per
+  domain, of which the 4 s and 16 s ones are Algorithm Comparison cells already (a cell is run
+  once and shared): 6 new per domain, 288 distinct cells in all.
 
 Every algorithm gets five times its budget for the first action (:class:`Budget`).
 
@@ -43,7 +45,7 @@ Every algorithm gets five times its budget for the first action (:class:`Budget`
   search: it uses one core. With ``--jobs`` at most the number of cores, each episode gets the
   wall clock its budget says.
 
-**smoke**: the teaser and office N = 2 (low variance) with small *iteration* budgets (fast and
+**smoke**: the teaser, office N = 2 and ward N = 2 (low variance) with small *iteration* budgets (fast and
 reproducible), 2 episodes per cell, and a short step limit; a miniature Time Comparison
 (POrTAL at 5, 10, 20 iterations) so every output is exercised. Its purpose is to check the
 tool, not the numbers.
@@ -63,7 +65,8 @@ from portal_service.solvers.portal import PAPER_SETTINGS
 
 PAPER_LOCATIONS = (2, 4, 6, 8, 10)
 PAPER_VARIANCES = ("low", "medium", "high")
-PAPER_DOMAINS = ("office", "elevator")
+PAPER_DOMAINS = ("office", "elevator", "ward")  # the ward: conditional effects and action costs
+PLANNERS_DOMAINS = ("office", "elevator")
 PAPER_ALGORITHM_BUDGETS = (4.0, 16.0)  # seconds per action, the paper's (ratio 1:4)
 PAPER_HINDSIGHT_BUDGET = 4.0
 PAPER_TIME_BUDGETS = (2.0, 4.0, 8.0, 16.0, 32.0)  # ratio 1:2:4:8:16
@@ -266,7 +269,7 @@ def smoke_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, str
     m = SMOKE_MAX_STEPS
     comparison: list[Cell] = []
     # The teaser has one entity with its own two candidates (0.2, 0.8): N = 2, variance "fixed".
-    for domain, n, variance in (("teaser", 2, "fixed"), ("office", 2, "low")):
+    for domain, n, variance in (("teaser", 2, "fixed"), ("office", 2, "low"), ("ward", 2, "low")):
         for algo, budgets in (("portal", (5, 20)), ("pomcp", (5, 20))):
             if algo in algorithms:
                 comparison += [Cell(domain, n, variance, algo, budget_iterations=b, max_steps=m) for b in budgets]
@@ -297,7 +300,7 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
     """
     if algorithms is None:
         algorithms, skipped = available_algorithms()
-    settings = [(d, n, v) for d in PAPER_DOMAINS for n in (2, 4) for v in ("low", "high")]
+    settings = [(d, n, v) for d in PLANNERS_DOMAINS for n in (2, 4) for v in ("low", "high")]
     comparison: list[Cell] = []
     for d, n, v in settings:
         comparison.append(Cell(d, n, v, "ffreplan"))

@@ -1,4 +1,5 @@
-"""The paper's scenarios as built-ins, and its uncertainty generator.
+"""The paper's scenarios (and the ward, a domain written as PDDL users write) as built-ins, and
+the paper's uncertainty generator.
 
 A built-in scenario is a folder with ``domain.pddl``, ``problem.pddl`` and ``scenario.toml``
 (entity pools, observation rule, shaping, cell coordinates). The generator picks N candidate
@@ -22,7 +23,7 @@ from portal_service.errors import ProblemError
 from portal_service.model.problem import Problem, ProblemFiles
 
 HERE = Path(__file__).parent
-BUILTINS = ("office", "elevator", "teaser")
+BUILTINS = ("office", "elevator", "teaser", "ward")
 VARIANCES = ("low", "medium", "high")
 VARIANCE_RATIO = {"low": 0.5, "medium": 0.75, "high": 1.0}
 MIN_LOCATIONS, MAX_LOCATIONS = 2, 10
