@@ -61,22 +61,54 @@ _nonnegative_int = _int_at_least(0)
 
 
 def _add_problem_args(p: argparse.ArgumentParser, positional: bool) -> None:
-    from portal_service.scenarios import MAX_LOCATIONS, MIN_LOCATIONS, VARIANCES
+    """PROBLEM (a built-in name or a folder), given as the first argument or as --scenario.
 
-    if positional:
-        p.add_argument("problem", help="a built-in scenario (office, elevator, teaser) or a problem folder")
-    else:
-        p.add_argument("--scenario", dest="problem", default="office",
-                       help="a built-in scenario (office, elevator, teaser) or a problem folder")
-    p.add_argument("--locations", type=int, default=4, choices=range(MIN_LOCATIONS, MAX_LOCATIONS + 1),
-                   metavar="N", help=f"candidate locations per entity, built-ins ({MIN_LOCATIONS}-{MAX_LOCATIONS})")
-    p.add_argument("--variance", default="low", choices=VARIANCES, help="built-ins: low, medium or high")
+    Every command that takes a problem takes both forms; ``positional`` commands (check,
+    export) require one, the others default to office.
+    """
+    from portal_service.scenarios import BUILTINS, MAX_LOCATIONS, MIN_LOCATIONS, VARIANCES
+
+    what = f"a built-in scenario ({', '.join(BUILTINS)}) or a problem folder"
+    p.add_argument("problem", nargs="?", metavar="PROBLEM", help=what)
+    p.add_argument("--scenario", metavar="PROBLEM", help=f"the same as PROBLEM: {what}")
+    p.add_argument("--locations", type=int, choices=range(MIN_LOCATIONS, MAX_LOCATIONS + 1), metavar="N",
+                   help=f"built-ins: candidate locations per entity ({MIN_LOCATIONS}-{MAX_LOCATIONS}, default 4)")
+    p.add_argument("--variance", choices=VARIANCES, help="built-ins: low (default), medium or high")
     p.add_argument("--seed", type=_nonnegative_int, default=0, help="scenario variant, true world and solver RNG")
+    p.set_defaults(problem_required=positional)
+
+
+def _resolve_problem(args) -> None:
+    """Settle args.problem (one name, either form) and the generator options it allows."""
+    from portal_service.scenarios import BUILTINS
+
+    if getattr(args, "problem_resolved", False):
+        return
+    command = f"portal {args.command}"
+    if args.problem is not None and args.scenario is not None and args.problem != args.scenario:
+        raise UsageError(f"{command}: two problems given ({args.problem!r} and --scenario {args.scenario!r}); "
+                         "name one")
+    name = args.problem if args.problem is not None else args.scenario
+    if name is None:
+        if args.problem_required:
+            raise UsageError(f"{command}: name a problem: a built-in ({', '.join(BUILTINS)}) or a folder")
+        name = "office"
+    if name not in BUILTINS:
+        given = [flag for flag, value in (("--locations", args.locations), ("--variance", args.variance))
+                 if value is not None]
+        if given:
+            raise UsageError(f"{command}: {' and '.join(given)}: generator options apply to built-in scenarios "
+                             f"only; {name} is a folder, whose uncertainty.toml says what is hidden")
+    args.problem = name
+    args.locations = 4 if args.locations is None else args.locations
+    args.variance = "low" if args.variance is None else args.variance
+    args.problem_resolved = True
 
 
 def _load(args):
     from portal_service import scenarios
 
+    _resolve_problem(args)
     return scenarios.load(args.problem, args.locations, args.variance, args.seed)
 
 
@@ -127,6 +159,7 @@ def cmd_check(args) -> int:
 def cmd_export(args) -> int:
     from portal_service import scenarios
 
+    _resolve_problem(args)
     files = scenarios.problem_files(args.problem, args.locations, args.variance, args.seed)
     scenarios.Problem(files)  # validate before writing
     out = scenarios.write_folder(files, Path(args.out))
@@ -201,6 +234,12 @@ def _zenoh(args, role: str = "member"):
 
 
 def _problem_argv(args) -> list[str]:
+    """The problem arguments of a child process: the same problem, named as the user named it."""
+    from portal_service.scenarios import BUILTINS
+
+    _resolve_problem(args)
+    if args.problem not in BUILTINS:  # a folder: no generator options; its path from any cwd
+        return ["--scenario", str(Path(args.problem).resolve()), "--seed", str(args.seed)]
     return ["--scenario", args.problem, "--locations", str(args.locations), "--variance", args.variance,
             "--seed", str(args.seed)]
 
@@ -232,8 +271,10 @@ def cmd_coordinator(args) -> int:
     from portal_service.service.coordinator import Coordinator, EpisodeAborted
     from portal_service.service.processes import announce, report_sent, stop_on_signals
 
+    from portal_service import scenarios
+
     problem = _load(args)
-    spec = {"problem": args.problem, "locations": args.locations, "variance": args.variance}
+    spec = scenarios.problem_spec(args.problem, args.locations, args.variance, problem)
     coordinator = Coordinator(problem, args.robot, _zenoh(args), args.algo, _budget(args), args.seed, spec,
                               planner_config=args.planner_config, max_steps=args.max_steps,
                               job_timeout=args.job_timeout, action_timeout=args.action_timeout,

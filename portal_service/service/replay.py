@@ -60,7 +60,7 @@ def verify(records) -> tuple[bool, str]:
     d = start.detail
     if not d.get("iterations"):
         return False, "the episode ran on a time budget; only iteration budgets can be verified"
-    problem = scenarios.load(str(d["problem"]), int(d["locations"]), str(d["variance"]), int(d["seed"]))
+    problem = scenarios.load_recorded(d)
     sim = Simulator(problem)
     # Recordings made before the settings were recorded re-run with today's defaults, which
     # have changed since; a divergence there may be that, so every verdict says it.
