@@ -153,7 +153,13 @@ def cmd_check(args) -> int:
     if args.worlds:
         for index, p, _state in problem.iter_worlds():
             print(f"{index}\t{p:.6g}\t{' '.join(problem.world_facts(index))}")
-    return EXIT_OK
+    from portal_service.model.modelling_checks import modelling_warnings
+
+    warnings = modelling_warnings(problem)
+    print(f"modelling warnings {len(warnings)}")
+    for warning in warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    return EXIT_BAD_INPUT if warnings and args.strict else EXIT_OK
 
 
 def cmd_export(args) -> int:
@@ -441,6 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="validate a problem folder or built-in scenario and summarise it")
     _add_problem_args(p, positional=True)
     p.add_argument("--worlds", action="store_true", help="list every possible world: index, probability, atoms")
+    p.add_argument("--strict", action="store_true", help="exit 2 if there is any modelling warning")
     p.add_argument("--max-worlds", type=_positive_int, default=256,
                    help="plan from at most this many worlds to check the goal is reachable (default 256)")
     p.set_defaults(func=cmd_check)

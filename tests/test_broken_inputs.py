@@ -1,5 +1,8 @@
 """Bad input gives one clean line and exit code 2: every folder under tests/broken, and bad flags.
 
+Folders named ``warning_*`` are accepted with a modelling warning instead (exit 0, one
+``warning:`` line; exit 2 with ``--strict``).
+
 Runs the real ``portal`` command as a subprocess, so what is tested is what a user sees.
 """
 
@@ -13,7 +16,9 @@ from pathlib import Path
 import pytest
 
 BROKEN = Path(__file__).parent / "broken"
-CASES = sorted(p.name for p in BROKEN.iterdir() if p.is_dir())
+FOLDERS = sorted(p.name for p in BROKEN.iterdir() if p.is_dir())
+WARNING_CASES = [c for c in FOLDERS if c.startswith("warning_")]
+CASES = [c for c in FOLDERS if c not in WARNING_CASES]
 
 # Cases that do not give a clean one-line error today: case -> what the code does instead.
 KNOWN_BAD: dict[str, str] = {}
@@ -43,7 +48,8 @@ def assert_clean_error(proc: subprocess.CompletedProcess, substrings: list[str])
 
 def test_enough_cases_and_each_has_an_expectation():
     assert len(CASES) >= 25
-    for case in CASES:
+    assert len(WARNING_CASES) >= 4
+    for case in FOLDERS:
         assert expected_substrings(case), f"{case}/expect.txt names no substring"
     assert set(KNOWN_BAD) <= set(CASES)
 
@@ -56,11 +62,28 @@ def test_broken_folder_is_refused_in_one_line(case, checked):
     assert_clean_error(checked[case], expected_substrings(case))
 
 
+@pytest.mark.parametrize("case", WARNING_CASES)
+def test_modelling_mistake_is_one_warning_and_strict_refuses_it(case, portal_cli):
+    folder = str(BROKEN / case)
+    for strict, code in ((False, 0), (True, 2)):
+        proc = portal_cli("check", folder, *(["--strict"] if strict else []))
+        assert "Traceback" not in proc.stderr, proc.stderr
+        assert proc.returncode == code, (strict, proc.returncode, proc.stderr)
+        lines = proc.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("warning: "), proc.stderr
+        for sub in expected_substrings(case):
+            assert sub in lines[0], f"{sub!r} not in {lines[0]!r}"
+        assert "modelling warnings 1" in proc.stdout
+
+
 def test_the_unbroken_base_is_accepted(portal_cli):
     """The cases are the teaser with one thing broken; the teaser itself must pass."""
     proc = portal_cli("check", str(Path(__file__).parent.parent / "portal_service" / "scenarios" / "teaser"))
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""
+    assert "modelling warnings 0" in proc.stdout
+    assert portal_cli("check", "--strict", str(Path(__file__).parent.parent / "portal_service" / "scenarios"
+                                               / "teaser")).returncode == 0
 
 
 BAD_FLAGS = [  # (arguments, substrings the one-line error must contain)

@@ -48,6 +48,30 @@ class ProblemFiles:
                    layout if layout.is_file() else None, str(folder))
 
 
+def reveal_mask(task: GroundTask, binding: dict[str, str], pred: str, args: Sequence[str]) -> int:
+    """The fluent atoms a ``reveals`` pattern matches for one ground action: its parameters
+    bound by ``binding``, any other variable free (over all objects), constants as written."""
+    mask = 0
+    for atom, index in task.atom_index.items():
+        apred, aargs = parse_atom(atom)
+        if apred != pred:
+            continue
+        free: dict[str, str] = {}
+        ok = True
+        for pat, val in zip(args, aargs):
+            if pat in binding:
+                ok = binding[pat] == val
+            elif pat.startswith("?"):
+                ok = free.setdefault(pat, val) == val
+            else:
+                ok = pat == val
+            if not ok:
+                break
+        if ok:
+            mask |= 1 << index
+    return mask
+
+
 def _type_ok(task: GroundTask, obj: str, typ: str) -> bool:
     return obj in task.type_objects.get(typ, ())
 
@@ -159,23 +183,7 @@ class Problem:
                     continue
                 binding = dict(zip(params, action.args))
                 for pred, args in patterns:
-                    for atom, index in task.atom_index.items():
-                        apred, aargs = parse_atom(atom)
-                        if apred != pred:
-                            continue
-                        free: dict[str, str] = {}
-                        ok = True
-                        for pat, val in zip(args, aargs):
-                            if pat in binding:
-                                ok = binding[pat] == val
-                            elif pat.startswith("?"):
-                                ok = free.setdefault(pat, val) == val
-                            else:
-                                ok = pat == val
-                            if not ok:
-                                break
-                        if ok:
-                            masks[action.index] |= 1 << index
+                    masks[action.index] |= reveal_mask(task, binding, pred, args)
         return tuple(masks)
 
     def _shaping_masks(self, path: Path) -> tuple[int, int]:
