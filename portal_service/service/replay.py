@@ -83,7 +83,7 @@ def check(records, recording: Recording | None = None) -> tuple[Verdict, str]:
     if not d.get("iterations"):
         return Verdict.NOT_VERIFIED, ("not verified: the episode ran on a time budget; "
                                       "only iteration budgets can be verified")
-    problem = scenarios.load(str(d["problem"]), int(d["locations"]), str(d["variance"]), int(d["seed"]))
+    problem = scenarios.load_recorded(d)
     sim = Simulator(problem)
     # Recordings made before the settings were recorded re-run with today's defaults, which
     # have changed since; a divergence there may be that, so every verdict says it.
