@@ -5,7 +5,7 @@ the mean of per-episode differences (steps of A minus steps of B) with its stand
 over the episodes both cells have. An episode that hit the step limit counts with the steps it
 took (the limit), which favours the algorithm that failed; the goal-reached rate says how often.
 
-    python bench/claims.py bench/out/paper [--pair portal/100it,ffreplan/- ...]
+    python -m bench.claims bench/out/paper [--pair portal/100it,ffreplan/- ...]
 
 ``--pair A,B`` (repeatable) chooses the paired comparisons, cells named algo/budget as in the
 results; the default is the paper grid's. ``--columns`` picks and orders the wide table's.

@@ -5,7 +5,7 @@ the same scenario, seed and seconds per action, one after the other in one run, 
 POrTAL iterations per action for both, the recording's bytes per step, and the recorder's CPU
 seconds against the episode's wall time.
 
-    python bench/distributed.py [--time-per-action 0.5] [--seeds 1 2]
+    python -m bench.distributed [--time-per-action 0.5] [--seeds 1 2]
 """
 
 from __future__ import annotations

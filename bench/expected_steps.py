@@ -12,7 +12,7 @@ the mean ± SE of E_i over the variants, the paired difference of each planner a
 first, and, with ``--exact-seconds``, the exact optimum's expected steps where it is solved in
 time (the difference to it is paired over the solved variants only).
 
-    python bench/expected_steps.py [--settings office:2:low elevator:2:high ...] [--variants 10]
+    python -m bench.expected_steps [--settings office:2:low elevator:2:high ...] [--variants 10]
         [--algos ffreplan portal:25 portal:100 'portal:25:approx=siblings,choose=value' ...]
         [--max-steps 300] [--exact-seconds 120] [--references OUT/bounds.jsonl] [--json PATH]
 
@@ -28,9 +28,8 @@ import json
 import time
 from dataclasses import dataclass
 
-import report
-
-from claims import stat_text
+from bench import machine
+from bench.claims import stat_text
 from portal_service import scenarios
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.runner import needs_planner, parse_settings, run_episode
@@ -108,7 +107,7 @@ def main() -> None:
         contenders = [parse_contender(a) for a in args.algos]
     except ValueError as exc:
         ap.error(f"--algos: {exc}")
-    started = report.machine()
+    started = machine.machine()
     rows, table = [], []
     for spec in args.settings:
         domain, n, variance = spec.split(":")
@@ -159,7 +158,7 @@ def main() -> None:
     print("|" + "---|" * len(columns))
     for line in table:
         print("| " + " | ".join(line.get(k, "") for k in columns) + " |")
-    report.write("expected_steps", {"variants": args.variants, "max_steps": args.max_steps,
+    machine.write("expected_steps", {"variants": args.variants, "max_steps": args.max_steps,
                                     "table": table, "rows": rows}, started, args.json)
 
 

@@ -18,7 +18,7 @@ been outstanding for 10 ms ("mid-job"; the coordinator's `job_resent` events con
   per action);
 - link-cut: a worker on "another host": started in its own network namespace (`unshare --net`,
   no interface but a down loopback) in Zenoh client mode, reaching the hub only through a relay
-  from a Unix socket to the hub's port (tests/link_relay.py); the link is cut like a pulled cable
+  from a Unix socket to the hub's port (portal_service/testing/link_relay.py); the link is cut like a pulled cable
   (nothing forwarded, no FIN) right after a PlanJob has been delivered to it (1 local worker).
 
 Per run: survived (goal reached with the fault's own checks; for the coordinator kill: the
@@ -27,7 +27,7 @@ its journal, that are not in the recording, plus executed actions whose observat
 it, plus messages a surviving part reported sending that the recording does not hold; target 0)
 and wall time.
 
-    python bench/faults.py [--repeat 3] [--fault worker-sigkill ...] [--table rows.md] [--json out.json]
+    python -m bench.faults [--repeat 3] [--fault worker-sigkill ...] [--table rows.md] [--json out.json]
                            [--keep DIR]
 """
 
@@ -53,8 +53,7 @@ from portal_service.transport import messages as m
 from portal_service.transport.mcap_reader import Recording
 from portal_service.transport.session import ZenohOptions, close_session, open_session
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))  # the cuttable link lives with the tests
-from link_relay import LinkRelay, isolated_worker_argv  # noqa: E402
+from portal_service.testing.link_relay import LinkRelay, isolated_worker_argv
 
 SCENARIO = ["--scenario", "office", "--locations", "2", "--variance", "low", "--seed", "2"]
 PLANNING = ["--time-per-action", "0.2"]
@@ -560,7 +559,7 @@ def table(summary: list[dict], repeat: int) -> str:
         lost = "?" if s["messages_lost"] is None else str(s["messages_lost"])
         lines.append(f"| {what} | {s['runs']} | {s['survived']} | {lost} | {s['actions_executed']} | "
                      f"{s['wall_seconds_mean']} / {s['wall_seconds_max']} | "
-                     f"`python bench/faults.py --fault {s['fault']} --repeat {repeat}` |")
+                     f"`python -m bench.faults --fault {s['fault']} --repeat {repeat}` |")
     return "\n".join(lines) + "\n"
 
 

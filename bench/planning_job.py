@@ -27,7 +27,7 @@ plan included). The judged ratio is ``driver / fast`` (target >= 20). ``driver /
 per-job process could go. Then one POrTAL episode (``portal run --scenario office --locations 4
 --seed 1 --algo portal --iterations 20``, in-process) gives the plan cache's hit rate.
 
-    python bench/planning_job.py [--scenario office] [--jobs 20] [--config satisficing] [--no-episode]
+    python -m bench.planning_job [--scenario office] [--jobs 20] [--config satisficing] [--no-episode]
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-import report
+from bench import machine
 
 from portal_service import scenarios
 from portal_service.planning import fast_downward
@@ -126,7 +126,7 @@ def main() -> None:
     ap.add_argument("--no-episode", action="store_true", help="skip the cache hit-rate episode")
     ap.add_argument("--json", metavar="PATH", help="where to write the result (default bench/results/)")
     args = ap.parse_args()
-    started = report.machine()
+    started = machine.machine()
     problem = scenarios.load(args.scenario, args.locations, args.variance, 0)
     planner = FastDownward(problem, args.config)
     planner.template  # translation happens once per problem, not per job
@@ -180,7 +180,7 @@ def main() -> None:
               "same_cost": sum(a == b == c for a, b, c in zip(*costs.values()))}
     if not args.no_episode:
         result["plan_cache"] = cache_episode(args.config)
-    report.write(f"planning_job-{args.scenario}", result, started, args.json)
+    machine.write(f"planning_job-{args.scenario}", result, started, args.json)
 
 
 if __name__ == "__main__":

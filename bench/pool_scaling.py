@@ -17,7 +17,7 @@ Downward called in-process on the same states beside them. Per run:
 
 The judged ratio is jobs_per_s with 2 workers over 1 (target >= 1.7 on this 2-core machine).
 
-    python bench/worker_pool.py [--jobs 40] [--overhead-jobs 12] [--rounds 4]
+    python -m bench.pool_scaling [--jobs 40] [--overhead-jobs 12] [--rounds 4]
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import sys
 import time
 
 import numpy as np
-import report
+from bench import machine
 
 from portal_service import scenarios
 from portal_service.planning.fast_downward import FastDownward
@@ -108,7 +108,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=4, help="1- and 2-worker runs, in alternating order")
     ap.add_argument("--json", metavar="PATH")
     args = ap.parse_args()
-    started = report.machine()
+    started = machine.machine()
     problem = scenarios.load("office", 4, "high", 0)
     # distinct initial states of the 64 worlds, then states one step on, if more are wanted
     states = [s for _w, _p, s in problem.iter_worlds()]
@@ -139,7 +139,7 @@ def main() -> None:
         rounds.append({"one_worker": got[1], "two_workers": got[2],
                        "scaling_2_over_1": round(got[2]["jobs_per_s"] / got[1]["jobs_per_s"], 2)})
     scaling = statistics.median(r["scaling_2_over_1"] for r in rounds)
-    report.write("worker_pool", {"scenario": problem.files.label, "jobs": len(throughput_states),
+    machine.write("worker_pool", {"scenario": problem.files.label, "jobs": len(throughput_states),
                                  "overhead_jobs": len(overhead_states),
                                  "in_process_cached_ms": round(1000 * local_rtt, 4),
                                  "in_process_jobs_per_s": round(local_rate, 2), "rounds": rounds,

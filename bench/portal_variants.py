@@ -1,7 +1,7 @@
 """POrTAL's settings side by side: paired episodes (episode i: scenario variant, true world and
 solver seed i) under each variant of its settings, with FF-Replan on the same worlds.
 
-    python bench/portal_variants.py [--iterations 200] [--episodes 5]
+    python -m bench.portal_variants [--iterations 200] [--episodes 5]
         [--variants approx=siblings approx=plan ...] [--settings office:8:low elevator:4:low ...]
 
 A variant is comma-separated ``name=value`` pairs of :class:`PortalSettings`, typed and checked
@@ -21,7 +21,7 @@ from portal_service import scenarios
 from portal_service.runner import parse_settings, run_episode
 from portal_service.solvers.base import Budget
 
-from claims import mean_se, reversals
+from bench.claims import mean_se, reversals
 
 
 def difference(xs: list[int], ys: list[int]) -> str:

@@ -25,7 +25,7 @@ Every contender's next states and observations are checked equal to the loop's f
 >= 10x over the loop at realistic particle counts (up to 8 distinct at 2 locations, up to 1000
 at 10).
 
-    python bench/rollout.py [--scenario office elevator] [--locations 2 10] [--repeat 30]
+    python -m bench.rollout [--scenario office elevator] [--locations 2 10] [--repeat 30]
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import report
+from bench import machine
 
 from portal_service import scenarios
 from portal_service.model.belief import WorldFilter
@@ -46,8 +46,7 @@ from portal_service.planning.fast_downward import FastDownward
 from portal_service.solvers.base import Budget, Context
 from portal_service.solvers.portal import ObservationNode, Portal, PortalSettings
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))  # the reference lives with its test
-from test_performance_paths import plain_expand  # noqa: E402
+from portal_service.testing.reference import plain_expand
 
 
 MIN_SECONDS = 0.3
@@ -217,9 +216,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", metavar="PATH")
     args = ap.parse_args()
-    started = report.machine()
+    started = machine.machine()
     rows = [one(name, n, args.repeat, args.seed) for name in args.scenario for n in args.locations]
-    report.write("rollout", {"rows": rows}, started, args.json)
+    machine.write("rollout", {"rows": rows}, started, args.json)
 
 
 if __name__ == "__main__":

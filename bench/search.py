@@ -11,7 +11,7 @@ Tree memory is a ``sys.getsizeof`` walk after the last action, over everything t
 (nodes, their dicts, beliefs and the particle ints in them; for POMCP the parallel lists),
 each object counted once; divided by the tree's observation plus action nodes.
 
-    python bench/search.py [--locations 4 10] [--seconds 1.0] [--actions 3] [--variance low]
+    python -m bench.search [--locations 4 10] [--seconds 1.0] [--actions 3] [--variance low]
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import sys
 import time
 
 import numpy as np
-import report
+from bench import machine
 
 from portal_service import scenarios
 from portal_service.model.simulator import Simulator
@@ -112,14 +112,14 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json", metavar="PATH")
     args = ap.parse_args()
-    started = report.machine()
+    started = machine.machine()
     rows = []
     for n in args.locations:
         problem = scenarios.load("office", n, args.variance, args.seed)
         for algo in ("portal", "pomcp"):
             rows.append({"scenario": problem.files.label, "seconds_per_action": args.seconds,
                          **play(algo, problem, args.seconds, args.actions, args.seed)})
-    report.write("search", {"memory": "sys.getsizeof walk of the tree after the last action", "rows": rows},
+    machine.write("search", {"memory": "sys.getsizeof walk of the tree after the last action", "rows": rows},
                  started, args.json)
 
 

@@ -20,7 +20,7 @@ applicable actions is ours, and at every restart and at the end each fluent atom
 the same value in unified-planning's state. The judged ratio is ``walk`` (target >= 50x);
 ``step`` is reported beside it.
 
-    python bench/simulator.py [--scenario office elevator] [--steps 200000] [--up-steps 4000]
+    python -m bench.simulator_speed [--scenario office elevator] [--steps 200000] [--up-steps 4000]
                               [--up-walk-steps 200]
 """
 
@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-import report
+from bench import machine
 
 from portal_service import scenarios
 from portal_service.model.simulator import Simulator
@@ -203,11 +203,11 @@ def main() -> None:
     ap.add_argument("--up-walk-steps", type=int, default=200, help="steps of unified-planning's whole walk")
     ap.add_argument("--json", metavar="PATH")
     args = ap.parse_args()
-    started = report.machine()
+    started = machine.machine()
     with tempfile.TemporaryDirectory(prefix="bench-sim-") as tmp:
         rows = [one_scenario(name, args.locations, args.steps, args.up_steps, args.up_walk_steps, Path(tmp))
                 for name in args.scenario]
-    report.write("simulator", {"rows": rows}, started, args.json)
+    machine.write("simulator", {"rows": rows}, started, args.json)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ import pytest
 
 from portal_service import scenarios
 from portal_service.planning.fast_downward import FastDownward, PlanStatus, planner_available, wait_for_exit
+from portal_service.testing.reference import plain_expand
 
 needs_fd = pytest.mark.skipif(not planner_available(), reason="Fast Downward is not installed")
 
@@ -207,25 +208,6 @@ def test_step_slices_is_step_particle_by_particle(model):
 
 
 # ---- POrTAL's Rollout: the one-call expansion against the per-particle loop it replaced -------
-
-def plain_expand(self, h, a, planned):
-    """Portal._expand as Rollout did it, with step() per particle: the reference."""
-    from portal_service.solvers.portal import ActionNode, ObservationNode
-    ha = ActionNode(h, a)
-    h.children[a] = ha
-    total = h.belief.total
-    for s_alt, count in h.belief.items():
-        alt = self.sim.step(s_alt, a)
-        child = ha.children.get(alt.observation)
-        if child is None:
-            child = ObservationNode(ha, alt.observation, h.depth + 1, meaningful=alt.observation != planned)
-            ha.children[alt.observation] = child
-        child.belief.add(alt.state, count)
-        ha.value += count * alt.reward / total
-    for child in ha.children.values():
-        self._mark_terminal(child)
-    return ha
-
 
 def tree_signature(node):
     """Every node's observation/action, visits, value (exactly) and belief, depth first in order."""

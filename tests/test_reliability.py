@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from link_relay import LinkRelay, isolated_worker_argv
+from portal_service.testing.link_relay import LinkRelay, isolated_worker_argv
 
 from portal_service.service.processes import free_port
 from portal_service.transport import messages as m

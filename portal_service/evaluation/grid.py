@@ -23,7 +23,7 @@ Every algorithm gets five times its budget for the first action (:class:`Budget`
 
 - *Planner calls per action.* A planning job here takes ~0.03 s on the translate-once fast path
   and ~0.27 s through the full ``fast-downward.py`` driver (translate + search), which is how a
-  straightforward implementation calls the planner (``python bench/planning_job.py``, office
+  straightforward implementation calls the planner (``python -m bench.planning_job``, office
   and elevator, N = 4). The paper's 4 s thus allowed up to ~15 driver calls per action. At
   0.25 s POrTAL ran 3.9 fresh Fast Downward searches per action (and ~5400 tree iterations,
   the rest answered by the plan cache); at 0.5 s 6.0, at 0.125 s 3.4 (office, N = 4, high
