@@ -32,7 +32,8 @@ from bench import machine
 from bench.claims import stat_text
 from portal_service import scenarios
 from portal_service.planning.fast_downward import FastDownward
-from portal_service.runner import needs_planner, parse_settings, run_episode
+from portal_service.runner import run_episode
+from portal_service.solvers.registry import needs_planner, parse_settings
 from portal_service.solvers.base import Budget
 
 

@@ -18,7 +18,8 @@ import json
 import time
 
 from portal_service import scenarios
-from portal_service.runner import parse_settings, run_episode
+from portal_service.runner import run_episode
+from portal_service.solvers.registry import parse_settings
 from portal_service.solvers.base import Budget
 
 from bench.claims import mean_se, reversals

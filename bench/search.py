@@ -26,7 +26,7 @@ from bench import machine
 from portal_service import scenarios
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
-from portal_service.runner import draw_world, solver_rng
+from portal_service.seeding import draw_world, solver_rng
 from portal_service.solvers.base import Budget, Context
 from portal_service.solvers.pomcp import POMCP, POMCPSettings
 from portal_service.solvers.portal import ActionNode, ObservationNode, Portal, PortalSettings

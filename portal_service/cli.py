@@ -88,9 +88,17 @@ def _add_budget_args(p: argparse.ArgumentParser) -> None:
                        help="iterations per action, for reproducible runs (the first gets 5x)")
 
 
-def _budget(args):
+def _budget(args, command: str):
+    """The budget of --iterations or --time-per-action (default 1 s); an option the solver does
+    not consult is refused, by the registry's one rule for every solver."""
     from portal_service.solvers.base import Budget
+    from portal_service.solvers.registry import ITERATIONS, SECONDS, refused_budget
 
+    given = ITERATIONS if args.iterations is not None else SECONDS if args.time_per_action is not None else None
+    why = refused_budget(args.algo, given) if given else None
+    if why:
+        flag = "--iterations" if given == ITERATIONS else "--time-per-action"
+        raise UsageError(f"portal {command}: {flag}: {why}")
     if args.iterations is not None:
         return Budget(iterations=args.iterations)
     return Budget(seconds=args.time_per_action if args.time_per_action is not None else 1.0)
@@ -136,16 +144,15 @@ def cmd_export(args) -> int:
 
 def cmd_run(args) -> int:
     from portal_service.runner import run_episode
+    from portal_service.solvers.registry import settings_fields
 
     problem = _load(args)
     if args.world is not None and not 0 <= args.world < problem.n_worlds:
         raise UsageError(f"portal run: --world {args.world} is out of range 0..{problem.n_worlds - 1}")
-    budget = _budget(args)
+    budget = _budget(args, "run")
     if args.no_shaping and args.algo != "pomcp":
         raise UsageError("portal run: --no-shaping is a POMCP setting (use it with --algo pomcp)")
-    settings = _settings(args, "run")
-    if args.no_shaping:
-        settings["shaping"] = False
+    settings = _settings(args, "run", shaping=False) if args.no_shaping else _settings(args, "run")
 
     def show(rec):
         info = " ".join(f"{k}={v}" for k, v in rec.info.items())
@@ -161,18 +168,21 @@ def cmd_run(args) -> int:
         summary = result.summary()
         summary.update({"scenario": problem.files.label, "budget": {"seconds": budget.seconds,
                                                                    "iterations": budget.iterations},
-                        "settings": settings})
+                        "settings": settings_fields(settings)})
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(summary, indent=2))
     return EXIT_OK if result.reached_goal else EXIT_FAILED
 
 
-def _settings(args, command: str) -> dict:
-    """The solver settings of ``--setting NAME=VALUE`` (repeatable), checked against --algo's."""
-    from portal_service.runner import parse_settings
+def _settings(args, command: str, record: str | None = None, **fields):
+    """--algo's settings record: ``--solver-settings`` (the record a parent process sent), or
+    ``--setting NAME=VALUE`` (repeatable) and ``fields`` over its defaults; parsed here, once."""
+    from portal_service.solvers.registry import parse_settings, settings_from_json, settings_record
 
     try:
-        return parse_settings(args.algo, args.setting or [])
+        if record:
+            return settings_from_json(args.algo, record)
+        return settings_record(args.algo, {**parse_settings(args.algo, args.setting or []), **fields})
     except ValueError as exc:
         raise UsageError(f"portal {command}: --setting: {exc}") from None
 
@@ -186,11 +196,10 @@ def cmd_bounds(args) -> int:
     mean, _per_world = bounds.clairvoyant_bound(problem, planner)
     print(f"clairvoyant bound (expected optimal steps knowing the world): {mean:.4f}")
     result = bounds.exact_optimum(problem, planner, time_limit=args.time_limit)
-    if result is None or not getattr(result, "solved", True):
+    if result is None:  # an ExactResult, or None when the search ran out of time or nodes
         print(f"exact optimum: not found within {args.time_limit:g} s")
     else:
-        value = getattr(result, "value", result)
-        print(f"exact optimum (expected steps of the best policy): {float(value):.4f}")
+        print(f"exact optimum (expected steps of the best policy): {result.value:.4f}")
     return EXIT_OK
 
 
@@ -212,7 +221,7 @@ def cmd_worker(args) -> int:
 
 
 def cmd_robot(args) -> int:
-    from portal_service.runner import draw_world
+    from portal_service.seeding import draw_world
     from portal_service.service.processes import run_robot
 
     problem = _load(args)
@@ -234,10 +243,10 @@ def cmd_coordinator(args) -> int:
 
     problem = _load(args)
     spec = {"problem": args.problem, "locations": args.locations, "variance": args.variance}
-    coordinator = Coordinator(problem, args.robot, _zenoh(args), args.algo, _budget(args), args.seed, spec,
-                              planner_config=args.planner_config, max_steps=args.max_steps,
+    coordinator = Coordinator(problem, args.robot, _zenoh(args), args.algo, _budget(args, "coordinator"), args.seed,
+                              spec, planner_config=args.planner_config, max_steps=args.max_steps,
                               job_timeout=args.job_timeout, action_timeout=args.action_timeout,
-                              settings=_settings(args, "coordinator"))
+                              settings=_settings(args, "coordinator", args.solver_settings), setting_texts=tuple(args.setting or ()))
     stop = stop_on_signals()
     announce("coordinator")
     try:
@@ -257,16 +266,20 @@ def cmd_coordinator(args) -> int:
 def cmd_up(args) -> int:
     from portal_service.service.processes import up
 
-    _settings(args, "up")  # refused here, before any process starts
+    from portal_service.solvers.registry import settings_json
+
+    # Parsed and refused here, before any process starts; the coordinator gets the record.
+    settings = _settings(args, "up")
+    budget = _budget(args, "up")
     coordinator_args = ["--algo", args.algo, "--planner-config", args.planner_config,
                         "--max-steps", str(args.max_steps), "--job-timeout", str(args.job_timeout),
-                        "--action-timeout", str(args.action_timeout)]
+                        "--action-timeout", str(args.action_timeout), "--solver-settings", settings_json(settings)]
     for text in args.setting or []:
-        coordinator_args += ["--setting", text]
+        coordinator_args += ["--setting", text]  # recorded as given, beside the record
     if args.iterations is not None:
-        coordinator_args += ["--iterations", str(args.iterations)]
-    else:
-        coordinator_args += ["--time-per-action", str(args.time_per_action or 1.0)]
+        coordinator_args += ["--iterations", str(budget.iterations)]
+    elif args.time_per_action is not None:
+        coordinator_args += ["--time-per-action", str(budget.seconds)]
     result = up(_problem_argv(args), args.robot, args.workers, coordinator_args, args.action_time, args.world,
                 args.out_dir, args.json, args.planner_config, args.hub_port)
     outcome = "reached the goal" if result.get("reached_goal") else "did NOT reach the goal"
@@ -311,7 +324,7 @@ def cmd_bench(args) -> int:
         return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
 
     grid = evaluation.make_grid(args.grid, args.budget_scale)
-    from portal_service.runner import ALGORITHMS
+    from portal_service.solvers.registry import ALGORITHMS
 
     def listed(flag: str, text: str | None, choices, kind=str):
         if text is None:
@@ -390,7 +403,8 @@ def cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from portal_service.runner import ALGORITHMS, DEFAULT_MAX_STEPS
+    from portal_service.runner import DEFAULT_MAX_STEPS
+    from portal_service.solvers.registry import ALGORITHMS
     from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG
 
     parser = _Parser(prog="portal", description="POrTAL: anytime planning under partial observability")
@@ -460,6 +474,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("coordinator", help="the coordinator alone (owns the tree; talks to robot and workers)")
     coordinator_flags(p)
+    p.add_argument("--solver-settings", metavar="JSON",
+                   help="the solver's whole settings record, as JSON of its fields (what portal up sends)")
     robot_flag(p)
     add_argparse_flags(p)
     p.set_defaults(func=cmd_coordinator)

@@ -219,9 +219,10 @@ def test_grid_without_the_optional_solvers_says_what_it_skipped():
 
 
 def test_available_algorithms_reports_an_unimportable_module(monkeypatch):
-    from portal_service import runner
+    from portal_service.solvers import registry
 
-    monkeypatch.setitem(runner.SOLVERS, "hindsight", ("portal_service.no_such_module", "X", "XSettings"))
+    monkeypatch.setitem(registry.SOLVERS, "hindsight",
+                        registry.SolverSpec("hindsight", "portal_service.no_such_module", "X", "XSettings"))
     algorithms, skipped = grids.available_algorithms()
     assert "hindsight" not in algorithms and "ModuleNotFoundError" in skipped["hindsight"]
     assert algorithms[:1] == ("portal",) and "ffreplan" in algorithms

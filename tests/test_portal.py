@@ -260,7 +260,7 @@ def test_reaches_the_goal_in_every_world_with_two_locations(name, algo, budget):
 
 
 def test_command_line_settings_are_typed_and_checked_by_the_solvers_settings():
-    from portal_service.runner import parse_settings, settings_texts
+    from portal_service.solvers.registry import parse_settings, settings_texts
 
     got = parse_settings("portal", ["choose=value", "c=5", "particles=10", "approx=siblings"])
     assert got == {"choose": "value", "c": 5.0, "particles": 10, "approx": "siblings"}

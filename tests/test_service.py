@@ -105,7 +105,8 @@ def test_verify_of_a_recording_without_settings_says_it_used_the_defaults(episod
     for rec in Recording(result["recording"]).messages():
         msg = rec.message
         if isinstance(msg, m.Event) and msg.kind == "episode_start":
-            msg = dataclasses.replace(msg, detail={k: v for k, v in msg.detail.items() if k != "settings"})
+            old = {k: v for k, v in msg.detail.items() if k not in ("settings", "solver_settings")}
+            msg = dataclasses.replace(msg, detail=old)
         stripped.append(rec._replace(message=msg))
     ok, text = verify(stripped)
     assert "names no solver settings" in text

@@ -28,7 +28,8 @@ import traceback
 
 from portal_service import scenarios
 from portal_service.evaluation.grid import Cell, Setting
-from portal_service.runner import draw_world, run_episode
+from portal_service.runner import run_episode
+from portal_service.seeding import draw_world
 
 EXACT_GRACE = 30.0
 

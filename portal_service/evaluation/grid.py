@@ -57,7 +57,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from portal_service.runner import DEFAULT_MAX_STEPS, SOLVERS, solver_classes
+from portal_service.runner import DEFAULT_MAX_STEPS
+from portal_service.solvers.registry import SOLVERS, solver_classes
 from portal_service.solvers.base import Budget
 from portal_service.solvers.portal import PAPER_SETTINGS
 
@@ -98,7 +99,7 @@ def available_algorithms() -> tuple[tuple[str, ...], dict[str, str]]:
         try:
             solver_classes(algo)
         except Exception as exc:  # a module being written may fail in any way; say how
-            skipped[algo] = f"{SOLVERS[algo][0]} does not import: {type(exc).__name__}: {' '.join(str(exc).split())}"
+            skipped[algo] = f"{SOLVERS[algo].module} does not import: {type(exc).__name__}: {' '.join(str(exc).split())}"
         else:
             available.append(algo)
     order = ("portal", "pomcp", "ffreplan", "hindsight")

@@ -2,7 +2,8 @@
 
 One episode: wait until the robot is heard from; then, per step, choose an action (planning
 jobs go to the worker pool), publish it with the next seq, keep planning while the robot
-executes it (time budgets only), and take the robot's observation of that seq. An action not
+executes it (if the solver ponders: POrTAL's ``ponder`` setting, by default under a time
+budget), and take the robot's observation of that seq. An action not
 answered within ``action_timeout`` is published again with the same seq: the robot answers a
 duplicate from memory and never executes it twice. Observations with another seq or episode
 are counted and dropped. The solver never sees the transport: it gets the pool as its planner.
@@ -19,9 +20,9 @@ import uuid
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG
-from portal_service.runner import make_solver, needs_planner, settings_texts, solver_rng
 from portal_service.service.worker_pool import WorkerPool
-from portal_service.solvers.base import Budget, Context
+from portal_service.solvers.base import Budget, Ponders
+from portal_service.solvers.registry import build_solver, needs_planner, settings_json, settings_record
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport.pubsub import MessagePublisher
@@ -42,13 +43,17 @@ class Coordinator:
     def __init__(self, problem: Problem, robot: str, zenoh_options: ZenohOptions, algo: str, budget: Budget,
                  seed: int, spec: dict, planner_config: str = DEFAULT_CONFIG, max_steps: int = 300,
                  job_timeout: float = 40.0, action_timeout: float = 30.0, robot_wait: float = 60.0,
-                 episode: str | None = None, settings: dict | None = None):
+                 episode: str | None = None, settings=None, setting_texts: tuple[str, ...] = ()):
+        """``settings``: the solver's settings record (a map of fields is taken over its defaults);
+        ``setting_texts``: the ``--setting`` texts they came from, recorded beside the record."""
         self.problem = problem
         self.sim = Simulator(problem)
         self.robot = keys.validate_robot(robot)
         self.options = zenoh_options
         self.algo = algo
-        self.settings = dict(settings or {})  # the solver's, over its defaults
+        self.settings = settings if settings is not None and not isinstance(settings, dict) \
+            else settings_record(algo, settings)
+        self.setting_texts = list(setting_texts)
         self.budget = budget
         self.seed = seed
         self.spec = spec
@@ -90,13 +95,13 @@ class Coordinator:
                                   job_timeout=self.job_timeout, on_event=event)
                 pool.roster.wait_for(lambda alive: len(alive) > 0, timeout=10.0)
                 planner = pool
-            ctx = Context(self.problem, self.sim, planner, solver_rng(self.seed))
-            solver = make_solver(self.algo, ctx, self.budget, self.settings)
+            solver = build_solver(self.algo, self.problem, planner, self.seed, self.settings, self.budget,
+                                  simulator=self.sim)
             event("episode_start", {**self.spec, "algo": self.algo, "seed": self.seed,
                                     "iterations": self.budget.iterations or 0,
                                     "seconds": float(self.budget.seconds or 0.0),
                                     "planner_config": self.planner_config, "problem_id": self.problem.problem_id,
-                                    "settings": settings_texts(self.settings),
+                                    "settings": self.setting_texts, "solver_settings": settings_json(self.settings),
                                     "workers": sorted(pool.roster.alive()) if pool else []})
             result = self._episode(solver, action_pub, akey, stats_pub, skey, stop)
             event("episode_end", {"steps": result["steps"], "reached_goal": result["reached_goal"]})
@@ -155,11 +160,12 @@ class Coordinator:
         sent_at = time.perf_counter()
         pondered = 0
         index = self.problem.task.atom_index
+        ponders = isinstance(solver, Ponders) and solver.ponders_while_acting()
         while not stop.is_set():
             try:
                 key, payload = self.inbox.get_nowait()
             except queue.Empty:
-                if self.budget.seconds is not None and hasattr(solver, "ponder"):
+                if ponders:
                     pondered += solver.ponder(0.02)
                 else:
                     time.sleep(0.005)

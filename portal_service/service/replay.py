@@ -64,7 +64,8 @@ def verify(records) -> tuple[bool, str]:
     sim = Simulator(problem)
     # Recordings made before the settings were recorded re-run with today's defaults, which
     # have changed since; a divergence there may be that, so every verdict says it.
-    caveat = "" if "settings" in d else " (the recording names no solver settings; today's defaults were used)"
+    caveat = "" if "settings" in d or "solver_settings" in d else \
+        " (the recording names no solver settings; today's defaults were used)"
     ok, text = _replay_actions(problem, sim, records, start)
     return ok, text + caveat
 
@@ -72,24 +73,22 @@ def verify(records) -> tuple[bool, str]:
 def _replay_actions(problem, sim, records, start: m.Event) -> tuple[bool, str]:
     """Re-run the recorded solver on the recorded observations; (ok, verdict)."""
     from portal_service.planning.fast_downward import FastDownward
-    from portal_service.runner import make_solver, needs_planner, parse_settings, solver_rng
-    from portal_service.solvers.base import Budget, Context
+    from portal_service.solvers.base import Budget
+    from portal_service.solvers.registry import build_solver, needs_planner, settings_from_recording
 
     d = start.detail
-    recorded = d.get("settings", [])
 
     actions = {r.message.seq: r.message for r in records if isinstance(r.message, m.Action)
                and r.message.episode == start.episode}
     observations = {r.message.seq: r.message for r in records if isinstance(r.message, m.Observation)
                     and r.message.episode == start.episode}
-    texts = list(recorded) if isinstance(recorded, (list, tuple)) else [str(recorded)]
     try:
-        settings = parse_settings(str(d["algo"]), texts)
+        settings = settings_from_recording(str(d["algo"]), d)
     except ValueError as exc:
         return False, f"the recorded solver settings are not usable: {exc}"
     planner = FastDownward(problem, str(d["planner_config"])) if needs_planner(str(d["algo"]), settings) else None
-    ctx = Context(problem, sim, planner, solver_rng(int(d["seed"])))
-    solver = make_solver(str(d["algo"]), ctx, Budget(iterations=int(d["iterations"])), settings)
+    solver = build_solver(str(d["algo"]), problem, planner, int(d["seed"]), settings,
+                          Budget(iterations=int(d["iterations"])), simulator=sim)
     for seq in sorted(actions):
         if seq not in observations:
             return True, f"verified {seq - 1} actions (the recording ends before observation #{seq})"

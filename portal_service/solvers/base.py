@@ -1,17 +1,23 @@
-"""What every online solver shares: the budget, the context it runs in, and its interface.
+"""What every online solver shares: the budget, the context it runs in, and what planners and
+solvers can do, declared as protocols and checked where they are used (``isinstance``).
 
 A solver is built from a frozen settings dataclass (one documented field per hyperparameter)
-and a :class:`Context`; it owns its RNG, tree and caches, and offers
+and a :class:`Context` (see :func:`portal_service.solvers.registry.build_solver`); it owns its
+RNG, tree and caches, and offers (:class:`OnlineSolver`)
 
 - ``act() -> (action index, info dict)`` — plan from the current history and choose an action;
-- ``update(action, observation)`` — advance the history by the real action and observation.
+- ``update(action, observation)`` — advance the history by the real action and observation;
+
+and, if it can go on growing its tree while the robot executes an action, ``ponder(seconds)``
+(:class:`Ponders`). A planner plans for one state (:class:`Planner`); a worker pool also takes
+several jobs at once (:class:`PipelinedPlanner`).
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -21,10 +27,31 @@ from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import PlanResult
 
 
-class PlanFn(Protocol):
+@runtime_checkable
+class Planner(Protocol):
     """Determinize a particle and plan for it (Fast Downward in-process, or a worker pool)."""
 
     def plan(self, state: int) -> PlanResult: ...
+
+
+PlanFn = Planner  # the name the bounds use
+
+
+@runtime_checkable
+class PipelinedPlanner(Protocol):
+    """A planner that takes several jobs at once: ``submit`` now, ``collect`` the plans as they
+    return (a worker pool); ``cached`` answers without a job when it can. (A pool is also a
+    :class:`Planner`; a pipelined search needs only these.)"""
+
+    def cached(self, state: int) -> PlanResult | None: ...
+
+    def submit(self, state: int) -> None: ...
+
+    def collect(self, timeout: float = 0.0) -> list[tuple[int, PlanResult]]: ...
+
+    def in_flight(self) -> int: ...
+
+    def capacity(self) -> int: ...
 
 
 @dataclass(frozen=True)
@@ -75,8 +102,9 @@ class Context:
 
     problem: Problem
     simulator: Simulator
-    planner: PlanFn | None
+    planner: Planner | None
     rng: np.random.Generator
+    policy: Any = None  # a policy read from a file, for a solver that runs one
 
     def world_filter(self) -> WorldFilter:
         return WorldFilter(self.problem, self.simulator)
@@ -89,9 +117,23 @@ def argmax_random(values: list[float], rng: np.random.Generator) -> int:
     return ties[0] if len(ties) == 1 else ties[int(rng.integers(len(ties)))]
 
 
+@runtime_checkable
 class OnlineSolver(Protocol):
     name: str
 
     def act(self) -> tuple[int, dict]: ...
 
     def update(self, action: int, observation: int) -> None: ...
+
+
+@runtime_checkable
+class Ponders(Protocol):
+    """A solver that can go on planning while the robot executes the action it chose."""
+
+    def ponders_while_acting(self) -> bool:
+        """Whether its settings ask it to (with its budget): the coordinator asks before it ponders."""
+        ...
+
+    def ponder(self, seconds: float) -> int:
+        """Grow the tree for about ``seconds``; the iterations done."""
+        ...

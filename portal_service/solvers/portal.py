@@ -74,9 +74,12 @@ from dataclasses import dataclass
 from portal_service.model.belief import ParticleBelief, WorldFilter
 from portal_service.model.simulator import STEP_REWARD
 from portal_service.planning.fast_downward import PlanStatus
-from portal_service.solvers.base import Budget, Context, argmax_random
+from portal_service.solvers.base import Budget, Context, PipelinedPlanner, argmax_random
 
 log = logging.getLogger(__name__)
+
+# The choices of PortalSettings.pipeline and .ponder: under which budget to do it.
+WHEN = ("time", "always", "never")
 
 # How long an action may wait, past its budget, for the first plan of a root that has none.
 PLAN_WAIT_SECONDS = 120.0
@@ -84,16 +87,33 @@ PLAN_WAIT_SECONDS = 120.0
 
 @dataclass(frozen=True)
 class PortalSettings:
-    c: float = 20.0  # UCT exploration constant (paper: 20)
-    gamma: float = 1.0  # discount (paper: none)
-    k: float = 0.5  # Expand: N_sim(h) < k * N(h)^alpha (paper: k = 1/2)
-    alpha: float = 1.0  # (paper: alpha = 1)
-    particles: int = 1000  # particles at the root
-    min_particles: int = 20  # refill a new root holding fewer
-    approx: str = "plan"  # "plan" (a plan from the leaf), "siblings" (mean of valued neighbours) or "zero"
-    leaf: str = "plan"  # at a non-expandable leaf: "plan" from it, or "stop"
-    dead_end_value: float = -1000.0  # value of a leaf no plan leaves
-    choose: str = "visits"  # the real action: "visits" (most N(hb)) or "value" (argmax V(hb), the paper's)
+    c: float = 20.0
+    """UCT exploration constant (paper: 20)."""
+    gamma: float = 1.0
+    """Discount (paper: none)."""
+    k: float = 0.5
+    """Expand: N_sim(h) < k * N(h)^alpha (paper: k = 1/2)."""
+    alpha: float = 1.0
+    """Expand's exponent (paper: alpha = 1)."""
+    particles: int = 1000
+    """Particles at the root."""
+    min_particles: int = 20
+    """A new root holding fewer is refilled from the exact posterior."""
+    approx: str = "plan"
+    """A new leaf's value: "plan" (a plan from the leaf), "siblings" (mean of valued neighbours) or "zero"."""
+    leaf: str = "plan"
+    """At a non-expandable leaf: "plan" from it, or "stop"."""
+    dead_end_value: float = -1000.0
+    """Value of a leaf no plan leaves."""
+    choose: str = "visits"
+    """The real action: "visits" (most N(hb)) or "value" (argmax V(hb), the paper's)."""
+    pipeline: str = "time"
+    """When to keep several planning jobs in flight and go on traversing (a planner that takes
+    several jobs, i.e. a worker pool): "time" under a time budget (under an iteration budget each
+    job is awaited, so runs repeat), "always" or "never"."""
+    ponder: str = "time"
+    """When to go on planning while the robot executes an action: "time" under a time budget,
+    "always" or "never"."""
 
     def __post_init__(self):
         if self.approx not in ("siblings", "plan", "zero"):
@@ -104,6 +124,13 @@ class PortalSettings:
             raise ValueError("choose must be 'value' or 'visits'")
         if self.particles < 1 or self.min_particles < 0:
             raise ValueError("particles must be >= 1 and min_particles >= 0")
+        if not self.c >= 0:
+            raise ValueError("c must be non-negative")
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError("gamma must be in (0, 1]")
+        for name in ("pipeline", "ponder"):
+            if getattr(self, name) not in WHEN:
+                raise ValueError(f"{name} must be one of {', '.join(WHEN)}")
 
 
 # Algorithm 1 as the paper prints it, where the defaults above differ (see the module docstring).
@@ -250,15 +277,22 @@ class Portal:
 
     # ---- pipelined planning: several jobs in flight (a worker pool) ----------------------
     #
-    # With a time budget and a planner that can ``submit`` jobs, a planning step does not wait:
+    # With a planner that takes several jobs (a PipelinedPlanner) and ``pipeline`` on (by default
+    # under a time budget), a planning step does not wait:
     # the particle and node are remembered, the job goes out, and traversal goes on with other
     # particles. When a plan returns it is rolled out from its node, and the change of that
     # node's value is carried up to the root with the same replace-a-share updates Traverse
     # makes on its way back. With an iteration budget every job is awaited, so a run is
     # reproducible to the action whatever the workers' timing.
 
+    def _when(self, choice: str) -> bool:
+        return choice == "always" or (choice == "time" and self.budget.seconds is not None)
+
     def _pipelined(self) -> bool:
-        return self.budget.seconds is not None and hasattr(self.ctx.planner, "submit")
+        return isinstance(self.ctx.planner, PipelinedPlanner) and self._when(self.settings.pipeline)
+
+    def ponders_while_acting(self) -> bool:
+        return self._when(self.settings.ponder)
 
     def _search_pipelined(self, clock) -> None:
         planner = self.ctx.planner

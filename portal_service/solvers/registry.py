@@ -1,0 +1,206 @@
+"""The solvers by name, what each needs and takes, and the one function that builds one.
+
+Every caller (``portal run``, the coordinator, ``portal replay --verify``, the evaluation grid)
+builds its solver with :func:`build_solver`, from a problem, a planner, a seed, a settings record
+and a budget. Settings are parsed once at the edge (:func:`parse_settings` for ``--setting
+NAME=VALUE`` texts, :func:`settings_record` for a map of fields), travel and are recorded as the
+record's fields (:func:`settings_fields`, JSON in ``--solver-settings`` and in the recording), and
+are read back by :func:`settings_from_recording`.
+
+To add a solver: a module in ``portal_service/solvers/`` with a frozen settings dataclass and a
+class taking ``(settings, ctx, budget)``, and one :class:`SolverSpec` in :data:`SOLVERS`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import json
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, Sequence
+
+from portal_service.model.problem import Problem
+from portal_service.model.simulator import Simulator
+from portal_service.seeding import solver_rng
+from portal_service.solvers.base import Budget, Context, OnlineSolver, Planner
+
+ITERATIONS, SECONDS = "iterations", "seconds"
+PLANNER, POLICY = "planner", "policy"
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """One solver: where it lives, what it needs and which budgets it takes."""
+
+    name: str
+    module: str
+    solver_class: str
+    settings_class: str
+    needs: frozenset[str] = frozenset({PLANNER})
+    """What the builder must be given: a ``planner`` (Fast Downward or a pool), a ``policy`` file."""
+    budgets: frozenset[str] = frozenset({ITERATIONS, SECONDS})
+    """The budget options it consults; the command line refuses the others (see ``no_budget``)."""
+    no_budget: str = ""
+    """Why it takes no budget and what bounds its work instead (said when a budget is refused)."""
+    planner_when: Callable[[Any], bool] | None = None
+    """For a solver that needs a planner only with some settings: whether these do."""
+
+    def classes(self) -> tuple[type, type]:
+        """(solver class, settings class); the module's import errors propagate."""
+        mod = importlib.import_module(self.module)
+        return getattr(mod, self.solver_class), getattr(mod, self.settings_class)
+
+
+SOLVERS: dict[str, SolverSpec] = {spec.name: spec for spec in (
+    SolverSpec("portal", "portal_service.solvers.portal", "Portal", "PortalSettings"),
+    SolverSpec("pomcp", "portal_service.solvers.pomcp", "POMCP", "POMCPSettings", needs=frozenset(),
+               planner_when=lambda settings: settings.rollout == "plan"),
+    SolverSpec("ffreplan", "portal_service.solvers.ffreplan", "FFReplan", "FFReplanSettings",
+               budgets=frozenset(), no_budget="it plans once per surprise, with the planner's own time limit"),
+    SolverSpec("hindsight", "portal_service.solvers.hindsight", "Hindsight", "HindsightSettings",
+               budgets=frozenset(), no_budget="its work per decision is its samples (--setting samples=N, default 8)"),
+)}
+ALGORITHMS = tuple(SOLVERS)
+
+
+def spec(algo: str) -> SolverSpec:
+    if algo not in SOLVERS:
+        raise ValueError(f"unknown algorithm {algo!r} (choose from {', '.join(ALGORITHMS)})")
+    return SOLVERS[algo]
+
+
+def solver_classes(algo: str) -> tuple[type, type]:
+    """(solver class, settings class) of ``algo``; its module's import errors propagate."""
+    return spec(algo).classes()
+
+
+def refused_budget(algo: str, budget_option: str) -> str | None:
+    """Why ``algo`` does not take this budget option (``iterations`` or ``seconds``), or None if
+    it does: the one rule every command line applies to ``--iterations`` and ``--time-per-action``."""
+    entry = spec(algo)
+    if budget_option in entry.budgets:
+        return None
+    kind = "an iteration" if budget_option == ITERATIONS else "a time"
+    return f"{algo} does not use {kind} budget: {entry.no_budget}"
+
+
+# ---- settings: parsed once, carried and recorded as the record ----------------------------
+
+def settings_record(algo: str, fields: Mapping[str, Any] | None = None):
+    """The settings record of ``algo``: its defaults overridden by ``fields`` (typed values);
+    ValueError names a field it does not have or a value its checks refuse."""
+    _solver, settings_class = solver_classes(algo)
+    known = {f.name for f in dataclasses.fields(settings_class)}
+    unknown = [name for name in (fields or {}) if name not in known]
+    if unknown:
+        raise ValueError(f"{algo} has no setting {unknown[0]!r} (its settings: {', '.join(known) or 'none'})")
+    try:
+        return settings_class(**(fields or {}))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{algo} settings: {exc}") from None
+
+
+def settings_fields(settings) -> dict[str, Any]:
+    """Every field of a settings record: what is sent to a child process and recorded."""
+    return dataclasses.asdict(settings)
+
+
+def settings_json(settings) -> str:
+    return json.dumps(settings_fields(settings), sort_keys=True)
+
+
+def settings_from_json(algo: str, text: str):
+    """The record :func:`settings_json` wrote; ValueError if it is not one of ``algo``'s."""
+    try:
+        fields = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"solver settings are not JSON: {exc}") from None
+    if not isinstance(fields, dict):
+        raise ValueError("solver settings are not a map of fields")
+    return settings_record(algo, fields)
+
+
+def parse_settings(algo: str, texts: Sequence[str]) -> dict:
+    """``NAME=VALUE`` texts (the command line's ``--setting``) as typed settings of ``algo``'s
+    solver, checked by building them; ValueError says which one is wrong and why."""
+    _solver, settings_class = solver_classes(algo)
+    defaults = {f.name: f.default for f in dataclasses.fields(settings_class)}
+    out: dict = {}
+    for text in texts:
+        name, eq, value = text.partition("=")
+        name = name.strip()
+        if not eq or not name:
+            raise ValueError(f"setting {text!r} is not NAME=VALUE")
+        if name not in defaults:
+            known = ", ".join(defaults) or "none"
+            raise ValueError(f"{algo} has no setting {name!r} (its settings: {known})")
+        kind = type(defaults[name])
+        value = value.strip()
+        try:
+            if kind is bool:
+                if value.lower() not in ("true", "false"):
+                    raise ValueError
+                out[name] = value.lower() == "true"
+            else:
+                out[name] = kind(value)
+        except ValueError:
+            raise ValueError(f"setting {name}={value!r}: not {'an' if kind is int else 'a'} {kind.__name__}") from None
+    try:
+        settings_class(**out)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{algo} settings {', '.join(texts)}: {exc}") from None
+    return out
+
+
+def settings_texts(settings: dict) -> list[str]:
+    """The inverse of :func:`parse_settings` (the overrides as the user gave them)."""
+    return [f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in settings.items()]
+
+
+def settings_from_recording(algo: str, detail: Mapping[str, Any]):
+    """The settings record an ``episode_start`` event names: its ``solver_settings`` (every field,
+    as JSON), or, in recordings made before those were recorded, its ``settings`` texts over
+    today's defaults, or today's defaults. ValueError if they are not usable."""
+    if "solver_settings" in detail:
+        return settings_from_json(algo, str(detail["solver_settings"]))
+    recorded = detail.get("settings", [])
+    texts = list(recorded) if isinstance(recorded, (list, tuple)) else [str(recorded)]
+    return settings_record(algo, parse_settings(algo, texts))
+
+
+# ---- the one builder ----------------------------------------------------------------------
+
+def needs_planner(algo: str, settings=None) -> bool:
+    """Whether ``algo`` with this settings record (default: its defaults) calls a planner."""
+    entry = spec(algo)
+    if PLANNER in entry.needs:
+        return True
+    if entry.planner_when is None:
+        return False
+    if settings is None or isinstance(settings, Mapping):
+        settings = settings_record(algo, settings)
+    return bool(entry.planner_when(settings))
+
+
+def build_solver(algo: str, problem: Problem, planner: Planner | None, seed: int, settings=None,
+                 budget: Budget | None = None, simulator: Simulator | None = None,
+                 policy: Any = None) -> OnlineSolver:
+    """The solver ``algo`` for ``problem``, with the RNG of ``seed`` (:func:`solver_rng`), the
+    ``settings`` record (default: its defaults; a map of fields is taken as overrides) and the
+    ``budget`` (default: one the solver does not consult, for those that take none)."""
+    entry = spec(algo)
+    solver_class, settings_class = entry.classes()
+    if settings is None or isinstance(settings, Mapping):
+        settings = settings_record(algo, settings)
+    elif not isinstance(settings, settings_class):
+        raise TypeError(f"{algo} wants {settings_class.__name__}, not {type(settings).__name__}")
+    if planner is None and needs_planner(algo, settings):
+        raise ValueError(f"{algo} needs a planner")
+    if POLICY in entry.needs and policy is None:
+        raise ValueError(f"{algo} needs a policy file")
+    if budget is None:
+        if entry.budgets:
+            raise ValueError(f"{algo} needs a budget ({' or '.join(sorted(entry.budgets))})")
+        budget = Budget(iterations=1)  # not consulted
+    ctx = Context(problem, simulator or Simulator(problem), planner, solver_rng(seed), policy)
+    return solver_class(settings, ctx, budget)
