@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from bench import machine
 from bench.claims import stat_text
 from portal_service import scenarios
+from portal_service.defaults import MAX_STEPS
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.runner import run_episode
 from portal_service.solvers.registry import needs_planner, parse_settings
@@ -96,7 +97,7 @@ def main() -> None:
                                                        "elevator:2:high"])
     ap.add_argument("--variants", type=int, default=10)
     ap.add_argument("--algos", nargs="+", default=["ffreplan", "portal:25", "portal:100"])
-    ap.add_argument("--max-steps", type=int, default=300)
+    ap.add_argument("--max-steps", type=int, default=MAX_STEPS)
     ap.add_argument("--max-worlds", type=int, default=64, help="skip variants with more worlds than this")
     ap.add_argument("--exact-seconds", type=float, default=0.0, help="also the exact optimum, this long each")
     ap.add_argument("--references", metavar="BOUNDS_JSONL",

@@ -403,6 +403,7 @@ def cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from portal_service import defaults
     from portal_service.runner import DEFAULT_MAX_STEPS
     from portal_service.solvers.registry import ALGORITHMS
     from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG
@@ -453,9 +454,9 @@ def build_parser() -> argparse.ArgumentParser:
         _add_budget_args(p)
         p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
         p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
-        p.add_argument("--job-timeout", type=_positive_float, default=40.0,
+        p.add_argument("--job-timeout", type=_positive_float, default=defaults.JOB_TIMEOUT,
                        help="re-send a planning job not answered within this many seconds")
-        p.add_argument("--action-timeout", type=_positive_float, default=30.0,
+        p.add_argument("--action-timeout", type=_positive_float, default=defaults.ACTION_TIMEOUT,
                        help="re-send an action (same seq) the robot has not answered within this many seconds")
         p.add_argument("--json", metavar="PATH", help="write the episode's summary")
         p.add_argument("--setting", action="append", metavar="NAME=VALUE",

@@ -10,6 +10,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from typing import Callable
 
+from portal_service.defaults import MAX_STEPS
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward
@@ -17,7 +18,7 @@ from portal_service.seeding import draw_world
 from portal_service.solvers.base import Budget
 from portal_service.solvers.registry import build_solver, needs_planner, settings_record
 
-DEFAULT_MAX_STEPS = 300
+DEFAULT_MAX_STEPS = MAX_STEPS
 
 
 @dataclass

@@ -27,6 +27,7 @@ import time
 import weakref
 from pathlib import Path
 
+from portal_service.defaults import PLANNER_TIME_LIMIT
 from portal_service.errors import PlannerError
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
@@ -175,7 +176,7 @@ def wait_for_exit(proc: subprocess.Popen, timeout: float) -> bool:
 class FastDownward:
     """Plans for determinized particles of one problem. Not thread-safe: one per thread/process."""
 
-    def __init__(self, problem: Problem, config: str = DEFAULT_CONFIG, time_limit: float = 30.0,
+    def __init__(self, problem: Problem, config: str = DEFAULT_CONFIG, time_limit: float = PLANNER_TIME_LIMIT,
                  memory_limit_mb: int = 2048, cache_size: int = 200_000, fast_path: bool = True,
                  standby: bool = True):
         if config not in CONFIGS:

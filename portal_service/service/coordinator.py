@@ -17,6 +17,7 @@ import threading
 import time
 import uuid
 
+from portal_service.defaults import ACTION_TIMEOUT, JOB_TIMEOUT, MAX_STEPS
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG
@@ -41,8 +42,8 @@ def _scalar_info(info: dict) -> dict:
 
 class Coordinator:
     def __init__(self, problem: Problem, robot: str, zenoh_options: ZenohOptions, algo: str, budget: Budget,
-                 seed: int, spec: dict, planner_config: str = DEFAULT_CONFIG, max_steps: int = 300,
-                 job_timeout: float = 40.0, action_timeout: float = 30.0, robot_wait: float = 60.0,
+                 seed: int, spec: dict, planner_config: str = DEFAULT_CONFIG, max_steps: int = MAX_STEPS,
+                 job_timeout: float = JOB_TIMEOUT, action_timeout: float = ACTION_TIMEOUT, robot_wait: float = 60.0,
                  episode: str | None = None, settings=None, setting_texts: tuple[str, ...] = ()):
         """``settings``: the solver's settings record (a map of fields is taken over its defaults);
         ``setting_texts``: the ``--setting`` texts they came from, recorded beside the record."""

@@ -25,6 +25,7 @@ import queue
 import time
 from dataclasses import dataclass
 
+from portal_service.defaults import JOB_TIMEOUT, PLANNER_TIME_LIMIT
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward, PlanResult, PlanStatus
@@ -50,7 +51,7 @@ class WorkerPool:
     """Submit determinized particles to workers; collect plans. One coordinator thread uses it."""
 
     def __init__(self, session, robot: str, problem: Problem, episode: str, config: str = DEFAULT_CONFIG,
-                 time_limit: float = 30.0, job_timeout: float = 40.0, jobs_per_worker: int = 2,
+                 time_limit: float = PLANNER_TIME_LIMIT, job_timeout: float = JOB_TIMEOUT, jobs_per_worker: int = 2,
                  no_worker_grace: float = 3.0, on_event=None):
         self.session = session
         self.robot = robot
