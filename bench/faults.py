@@ -54,15 +54,11 @@ from portal_service.transport.mcap_reader import Recording
 from portal_service.transport.session import ZenohOptions, close_session, open_session
 
 from portal_service.testing.link_relay import LinkRelay, isolated_worker_argv
+from portal_service.testing.processes import FAULT_SCENARIO as SCENARIO
+from portal_service.testing.processes import pids, up_argv
 
-SCENARIO = ["--scenario", "office", "--locations", "2", "--variance", "low", "--seed", "2"]
 PLANNING = ["--time-per-action", "0.2"]
 RUN_TIMEOUT = 300.0
-
-
-def pids(pattern: str) -> list[int]:
-    found = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True)
-    return [int(p) for p in found.stdout.split()]
 
 
 def kill(pid: int, sig: int = signal.SIGKILL) -> None:
@@ -145,9 +141,7 @@ class Run:
 
     def start(self, *extra: str) -> None:
         self.started = time.perf_counter()
-        self.proc = subprocess.Popen([sys.executable, "-m", "portal_service.cli", "up", *SCENARIO, *PLANNING,
-                                      "--robot", self.robot, "--hub-port", str(self.port), "--out-dir", str(self.out),
-                                      "--json", str(self.out / "up.json"), *extra],
+        self.proc = subprocess.Popen(up_argv(self.out, self.robot, *PLANNING, "--hub-port", str(self.port), *extra),
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                      start_new_session=True)
 

@@ -13,24 +13,17 @@ import time
 from pathlib import Path
 
 import pytest
-from portal_service.testing.link_relay import LinkRelay, isolated_worker_argv
 
 from portal_service.service.processes import free_port
+from portal_service.testing.link_relay import LinkRelay, isolated_worker_argv
+from portal_service.testing.processes import FAULT_SCENARIO as SCENARIO
+from portal_service.testing.processes import pids, up_argv
 from portal_service.transport import messages as m
 from portal_service.transport.mcap_reader import Recording
 
-SCENARIO = ["--scenario", "office", "--locations", "2", "--variance", "low", "--seed", "2"]
-
 
 def start_up(tmp: Path, robot: str, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "portal_service.cli", "up", *SCENARIO, "--robot", robot,
-                             "--out-dir", str(tmp), "--json", str(tmp / "up.json"), *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def pids(pattern: str) -> list[int]:
-    found = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True)
-    return [int(p) for p in found.stdout.split()]
+    return subprocess.Popen(up_argv(tmp, robot, *extra), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def wait_for(pattern: str, timeout: float = 60.0) -> list[int]:
