@@ -17,7 +17,7 @@ order), in particles x steps per second:
   between.
 
 And POrTAL's whole Rollout of that plan from a fresh root holding those 1000 particles
-(``approx="siblings"``, so no planner call is timed): ``portal_rollout`` (``Portal._expand``
+(``approx="siblings"``, so no planner call is timed): ``portal_rollout`` (``Portal._insert_action_node``
 through ``step_all``) against ``portal_rollout_plain`` (the per-particle ``step`` loop it
 replaced), with the two trees checked equal.
 
@@ -73,7 +73,7 @@ def plan_steps(problem, sim: Simulator, seed: int) -> tuple[list[tuple[list[int]
 
 
 class PlainPortal(Portal):
-    _expand = plain_expand
+    _insert_action_node = plain_expand
 
 
 def tree(node) -> list:

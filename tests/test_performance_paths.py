@@ -227,7 +227,7 @@ def test_portal_with_the_one_call_expansion_chooses_and_values_as_before(name, l
     from portal_service.solvers.portal import Portal, PortalSettings
 
     class PlainPortal(Portal):
-        _expand = plain_expand
+        _insert_action_node = plain_expand
 
     problem = scenarios.load(name, locations, "high", 1)
     planner = FastDownward(problem)  # one plan cache for both: the same plans, searched once

@@ -29,10 +29,7 @@ Where the paper leaves a choice open, the choice is a setting (see :class:`Porta
   that plan: the siblings' mean is the value of worlds where the plan's observation came true,
   while the leaf is the world where it did not. (With a pool under a time budget a plan not yet
   cached is sent to the pool like any other job; the leaf holds the siblings' mean until it
-  comes back, and then gets the plan's value, carried up to the root.) Measured with
-  ``python bench/portal_variants.py`` (5 paired episodes, 200 iterations per action): "plan" took
-  2.2, 6.8, 2.0 and 11.0 fewer steps than "siblings" on office N=8 low, elevator N=4 low,
-  office N=4 high and elevator N=4 high, in about the same time; "siblings" made a sense
+  comes back, and then gets the plan's value, carried up to the root.) "siblings" made a sense
   whose likely outcome is "nothing here" look as good as finding the item.
 - Every new child's Approx value is counted in V(ha) when the child is created, so V(ha) is the
   belief-weighted expectation E[r] + g sum_o |B(hao)|/|B(h)| V(hao) at all times. The paper's
@@ -46,22 +43,18 @@ Where the paper leaves a choice open, the choice is a setting (see :class:`Porta
   consistent with the history (its old subtree is dropped: it was built on other particles).
 - A planner call that finds no plan (a dead end for that particle) gives the leaf the value
   ``dead_end_value`` if it has no children.
-- ``choose``: the action executed. ``"value"`` is Algorithm 1's argmax_b V(hb). It picked,
-  about once an episode, a root action UCT had never tried (N(hb) = 0), valued only by the last
-  plan inserted, and the robot then walked back: values near the root differ by a step or two,
-  and a branch valued by one determinized plan looks better than one explored further.
-  ``"visits"`` (the default) takes the most visited action, ties by value: the usual final
-  choice of MCTS, since the visits are what UCT concluded over all iterations. Measured with
-  ``python bench/portal_variants.py --iterations 100 --episodes 6 --variants choose=value
-  choose=visits --settings elevator:4:high office:4:high elevator:8:high office:8:low``:
-  move reversals per episode fell from 2.3, 2.2, 4.5, 1.8 to 0, 0, 1.0, 0, and "visits" took
-  6.3 ± 5.0, 3.3 ± 2.1, 8.5 ± 27.2 and 2.2 ± 1.8 fewer steps (paired; 24 episodes pooled:
-  5.1 ± 6.5 fewer, 13 better, 8 worse). In the planners grid (``docs/planners-table.md``; 8
-  settings x 10 paired episodes = 80 per budget) "visits" took 1.0 ± 1.3 and 1.6 ± 0.6 fewer
-  steps than "value" at 25 and 100 iterations, with reversals per episode 1.54 and 1.15 down
-  to 0.04 and 0.01. ``approx="siblings", choose="value"`` is Algorithm 1
-  as printed (:data:`PAPER_SETTINGS`); the defaults beat it by 4.6 ± 1.2 and 5.1 ± 1.4 steps
-  there (80 paired episodes each).
+- ``choose``: the action executed. ``"value"`` is Algorithm 1's argmax_b V(hb). It can pick a
+  root action UCT never tried (N(hb) = 0), valued only by the last plan inserted, and the robot
+  then walks back: values near the root differ by a step or two, and a branch valued by one
+  determinized plan looks better than one explored further. ``"visits"`` (the default) takes
+  the most visited action, ties by value: the usual final choice of MCTS, since the visits are
+  what UCT concluded over all iterations. ``approx="siblings", choose="value"`` is Algorithm 1
+  as printed (:data:`PAPER_SETTINGS`).
+- ``pipeline`` and ``ponder``: whether jobs are pipelined on a worker pool and whether the
+  tree grows while the robot acts (both by default under a time budget only).
+
+What these choices were measured to change is in the README ("POrTAL's choices where the
+paper leaves one open") and ``docs/planners-table.md``.
 """
 
 from __future__ import annotations
@@ -71,10 +64,12 @@ import math
 import time
 from dataclasses import dataclass
 
-from portal_service.model.belief import ParticleBelief, WorldFilter
+from portal_service.model.belief import WorldFilter
 from portal_service.model.simulator import STEP_REWARD
 from portal_service.planning.fast_downward import PlanStatus
 from portal_service.solvers.base import Budget, Context, PipelinedPlanner, argmax_random
+from portal_service.solvers.portal_tree import (ActionNode, ObservationNode, best_value, propagate, root_of, share,
+                                                tree_size)
 
 log = logging.getLogger(__name__)
 
@@ -137,35 +132,6 @@ class PortalSettings:
 PAPER_SETTINGS = {"approx": "siblings", "choose": "value"}
 
 
-class ObservationNode:
-    __slots__ = ("parent", "observation", "belief", "n", "n_sim", "value", "children",
-                 "meaningful", "terminal", "valued", "depth")
-
-    def __init__(self, parent: "ActionNode | None", observation: int | None, depth: int, meaningful: bool):
-        self.parent = parent
-        self.observation = observation
-        self.belief = ParticleBelief()
-        self.n = 0
-        self.n_sim = 0
-        self.value = 0.0
-        self.children: dict[int, ActionNode] = {}  # action -> node, in insertion order
-        self.meaningful = meaningful
-        self.terminal = False
-        self.valued = False  # has a value of its own (children or terminal), not Approx
-        self.depth = depth
-
-
-class ActionNode:
-    __slots__ = ("parent", "action", "n", "value", "children")
-
-    def __init__(self, parent: ObservationNode, action: int):
-        self.parent = parent
-        self.action = action
-        self.n = 0
-        self.value = 0.0
-        self.children: dict[int, ObservationNode] = {}  # observation -> node
-
-
 class Portal:
     """The POrTAL planner: owns its tree, its RNG (from the context) and its world filter."""
 
@@ -200,28 +166,20 @@ class Portal:
             node.value, node.valued = 0.0, True
 
     def _share(self, parent: ObservationNode, child: ObservationNode) -> float:
-        return self.settings.gamma * child.belief.total / parent.belief.total
+        return share(parent, child, self.settings.gamma)
 
-    @staticmethod
-    def _best_value(node: ObservationNode) -> float:
-        return max(child.value for child in node.children.values())
+    _best_value = staticmethod(best_value)
 
     def tree_size(self) -> int:
-        count, stack = 0, [self.root]
-        while stack:
-            node = stack.pop()
-            count += 1
-            for act in node.children.values():
-                count += 1
-                stack.extend(act.children.values())
-        return count
+        return tree_size(self.root)
 
     # ---- Algorithm 1 ---------------------------------------------------------------------
 
     def expand(self, node: ObservationNode) -> bool:
         return node.n_sim < self.settings.k * node.n ** self.settings.alpha
 
-    def search(self) -> tuple[int, dict]:
+    def act(self) -> tuple[int, dict]:
+        """Search(h) at the root: traverse while the budget lasts, then choose the action."""
         clock = self.budget.start(first=self.steps_taken == 0)
         start = time.perf_counter()
         calls0 = self.stats["planner_calls"]
@@ -261,8 +219,6 @@ class Portal:
             "value": round(self.root.children[best].value, 4),
         }
         return best, info
-
-    act = search
 
     def _choose(self) -> int:
         """The action to execute: argmax V(hb) (ties by the RNG), or with ``choose="visits"``
@@ -339,19 +295,10 @@ class Portal:
             self.ctx.planner.submit(state)
 
     def _in_tree(self, node: ObservationNode) -> bool:
-        while node.parent is not None:
-            node = node.parent.parent
-        return node is self.root
+        return root_of(node) is self.root
 
     def _propagate(self, node: ObservationNode, old: float) -> None:
-        while node.parent is not None and node.value != old:
-            ha = node.parent
-            parent = ha.parent
-            ha.value += self._share(parent, node) * (node.value - old)
-            old = parent.value
-            parent.value = self._best_value(parent)
-            parent.valued = True
-            node = parent
+        propagate(node, old, self.settings.gamma)
 
     def traverse(self, s: int, h: ObservationNode) -> None:
         h.n += 1
@@ -423,7 +370,7 @@ class Portal:
         ha = h.children.get(a)
         new = ha is None
         if new:
-            ha = self._expand(h, a, step.observation)
+            ha = self._insert_action_node(h, a, step.observation)
         o_child = ha.children.get(step.observation)
         if o_child is None:
             return  # s was not among B(h)'s particles (see traverse)
@@ -436,7 +383,7 @@ class Portal:
         h.value = self._best_value(h)
         h.valued = True
 
-    def _expand(self, h: ObservationNode, a: int, planned: int) -> ActionNode:
+    def _insert_action_node(self, h: ObservationNode, a: int, planned: int) -> ActionNode:
         """The new action node ha: every particle of B(h) simulated under a joins B(hao).
 
         A child is meaningful when its observation is not ``planned`` (the plan's own); V(ha)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 
 def plain_expand(self, h, a, planned):
-    """Portal._expand as Rollout did it, with step() per particle: the reference."""
+    """Portal._insert_action_node as Rollout did it, with step() per particle: the reference."""
     from portal_service.solvers.portal import ActionNode, ObservationNode
     ha = ActionNode(h, a)
     h.children[a] = ha
