@@ -40,11 +40,8 @@ of a known shortest plan from s. The actions are evaluated in decreasing order o
 bound on Q, one sampled world at a time; an action is abandoned as soon as its bound falls
 below the best Q found so far (strictly below, so every tie is still evaluated and broken by
 the RNG). The decision is exactly the one full evaluation would give. Distances are cached per
-state (with every state along each plan), across decisions.
-
-Measured (2 cores, fresh cache, 2 locations, most likely world): office 25 decisions, 82 searches,
-first 1.3 s, median 0.05 s, mean 0.34 s, slowest 1.8 s; elevator 49 decisions, 155 searches,
-first 0.8 s, median 0.03 s, mean 0.13 s.
+state (with every state along each plan), across decisions (what a decision costs:
+docs/PERFORMANCE.md, "Search").
 """
 
 from __future__ import annotations

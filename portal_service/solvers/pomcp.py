@@ -34,9 +34,8 @@ and of ground sense actions done on its history (the root's come from the real h
 rollouts carry them along. An uncertain entity is one with two or more candidates. With
 ``sense_reward_repeats = true`` in ``[shaping]`` every sense earns the bonus (the paper's literal
 words; in domains where a cell can be sensed again after any move it turns sense-move loops into
-the best return rollouts see: the teaser's far-desk world was not solved in 200 steps at 2000
-iterations with it, and in 105 steps with the bonus once per cell, seed 0). With ``shaping=False`` (or no ``[shaping]`` table)
-r = -1.
+the best return rollouts see: README, "POMCP as run here"). With ``shaping=False`` (or no
+``[shaping]`` table) r = -1.
 
 **Plan rollouts** (``rollout="plan"``, not the paper's baseline, off by default). A new node is
 valued by Fast Downward's plan for its particle instead: the plan is walked on the particle with
@@ -58,14 +57,8 @@ nodes ``_a_*``), with per-action-node dicts from observation to child. Each stat
 (successor, observation, shaped reward without the found part, entities revealed, goal) are
 computed once and cached, and uniform draws come from the RNG in blocks. With c = 0.1 the tree
 is nearly greedy and grows into a deep chain (to the horizon within a few thousand iterations),
-so an iteration costs 0.3-0.5 ms on the 2-location scenarios, mostly walking the tree.
-
-**Behaviour measured** (``tests/test_pomcp.py``): POMCP reaches the teaser's goal when the cup
-is near (world 0). On the far desk (world 1) it reached it in 105 steps at 2000 iterations per
-step with the bonus for sensing paid once per cell, and not within 200 steps with the literal
-bonus for every sense: after the cup is found nothing rewards the long carry to the goal and
-random rollouts rarely get there, so the +0.1 of sensing a cell again after any move made
-sense-move loops the best return the search saw.
+so an iteration is mostly walking the tree (its cost: docs/PERFORMANCE.md, "Search"; its
+behaviour on the teaser: README, "POMCP as run here", and ``tests/test_pomcp.py``).
 """
 
 from __future__ import annotations
