@@ -559,3 +559,14 @@ def test_wire_example_in_protocol_decodes():
     assert msg == m.Action(seq=0, episode="ep1", action="move c1 c2", stamp=0.0)
     assert msg.encode() == raw
     assert struct.unpack(">d", raw[-8:]) == (0.0,)
+
+
+def test_protocol_md_lists_exactly_the_fields_of_each_type_in_specs_order():
+    """The field table is written once, in SPECS; PROTOCOL.md's per-type tables must follow it."""
+    protocol = PROTOCOL.read_text(encoding="utf-8")
+    for cls in TYPES:
+        section = re.search(rf"^### `{cls.TYPE}`.*?\n(.*?)(?=^#|\Z)", protocol, re.M | re.S)
+        assert section, f"PROTOCOL.md has no section for {cls.TYPE}"
+        rows = re.findall(r"^\|\s*`([a-z_]+)`\s*\|", section.group(1), re.M)
+        assert rows == list(cls.SPECS), (cls.TYPE, rows)
+    assert "FIELD_TABLE" not in m.__doc__ and m.field_table() in m.__doc__

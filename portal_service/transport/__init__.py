@@ -6,7 +6,9 @@ A thin layer: it knows nothing of the planners or the model.  See
 Modules:
 
 * :mod:`.keys` -- key expressions ``portal/<robot>/...`` and name validation.
-* :mod:`.messages` -- msgpack wire format, validation, JSON twins, drop counts.
+* :mod:`.messages` -- the wire format, documented, and the one import for its parts:
+  :mod:`.fields` (field rules), :mod:`.message_types` (the seven types), :mod:`.decoding`,
+  :mod:`.json_twins` (JSON and JSON Schema), :mod:`.receiving` (drop counts, seq tracking).
 * :mod:`.session` -- Zenoh options/config, sessions, router, liveliness roster.
 * :mod:`.pubsub` -- typed publisher/subscriber helpers.
 * :mod:`.recorder` / :mod:`.mcap_reader` -- MCAP recording and crash-safe reading.

@@ -1,0 +1,186 @@
+"""The field rules of the wire messages: their limits, and how each kind of field is checked
+and normalised (:class:`FieldSpec`, :func:`check_field`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from .errors import MessageError
+from .keys import NAME_PATTERN
+
+
+SCHEMA_VERSION = 1
+
+DEFAULT_MAX_PAYLOAD = 64 * 1024
+LARGE_MAX_PAYLOAD = 1024 * 1024
+
+MAX_ID_LEN = 128
+MAX_ATOM_LEN = 512
+MAX_TEXT_LEN = 4096
+MAX_MAP_ENTRIES = 64
+MAX_MAP_KEY_LEN = 64
+MAX_DETAIL_LIST = 256
+MAX_FACTS = 4096
+MAX_HOLDING = 64
+MAX_STATE_ATOMS = 65536
+MAX_PLAN_STEPS = 65536
+
+INT64_MIN = -(2**63)
+INT64_MAX = 2**63 - 1
+
+PLAN_STATUSES = ("plan", "unsolvable", "timeout", "error")
+
+ENVELOPE = ("v", "type")
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """How one field is checked, normalised and described in JSON Schema."""
+
+    kind: str  # int | float | bool | str | strlist | scalarmap | detailmap | enum
+    minimum: float | None = None
+    exclusive_minimum: bool = False
+    min_len: int = 1
+    max_len: int = MAX_ID_LEN
+    max_items: int = 0
+    choices: tuple[str, ...] = ()
+    name_pattern: bool = False
+    doc: str = ""
+
+
+def _id(doc: str) -> FieldSpec:
+    return FieldSpec("str", max_len=MAX_ID_LEN, doc=doc)
+
+
+def _atom(doc: str) -> FieldSpec:
+    return FieldSpec("str", max_len=MAX_ATOM_LEN, doc=doc)
+
+
+def _atoms(max_items: int, doc: str) -> FieldSpec:
+    return FieldSpec("strlist", max_len=MAX_ATOM_LEN, max_items=max_items, doc=doc)
+
+
+def _seq(doc: str) -> FieldSpec:
+    return FieldSpec("int", minimum=0, doc=doc)
+
+
+def _stamp(doc: str) -> FieldSpec:
+    return FieldSpec("float", minimum=0.0, doc=doc)
+
+
+def _fail(where: str, problem: str) -> MessageError:
+    return MessageError(f"{where}: {problem}")
+
+
+def describe_type(value: object) -> str:
+    return type(value).__name__
+
+
+def _check_int(where: str, value: object, lo: float | None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _fail(where, f"expected int, got {describe_type(value)}")
+    value = int(value)
+    if value < INT64_MIN or value > INT64_MAX:
+        raise _fail(where, "int out of signed 64-bit range")
+    if lo is not None and value < lo:
+        raise _fail(where, f"must be >= {lo:g}, got {value}")
+    return value
+
+
+def _check_float(where: str, value: object, lo: float | None, exclusive: bool) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _fail(where, f"expected float, got {describe_type(value)}")
+    if isinstance(value, int) and (value < INT64_MIN or value > INT64_MAX):
+        raise _fail(where, "number out of range")
+    result = float(value)
+    if not math.isfinite(result):
+        raise _fail(where, "float must be finite")
+    if lo is not None:
+        if exclusive and not result > lo:
+            raise _fail(where, f"must be > {lo:g}, got {result!r}")
+        if not exclusive and result < lo:
+            raise _fail(where, f"must be >= {lo:g}, got {result!r}")
+    return result
+
+
+def _check_str(where: str, value: object, min_len: int, max_len: int) -> str:
+    if not isinstance(value, str):
+        raise _fail(where, f"expected str, got {describe_type(value)}")
+    if len(value) < min_len:
+        raise _fail(where, "string is empty" if min_len == 1 else f"shorter than {min_len}")
+    if len(value) > max_len:
+        raise _fail(where, f"string longer than {max_len} characters ({len(value)})")
+    try:
+        value.encode("utf-8")
+    except UnicodeEncodeError:
+        raise _fail(where, "string is not valid unicode (lone surrogate)") from None
+    return str(value)
+
+
+def _check_strlist(where: str, value: object, max_items: int, max_len: int,
+                   min_len: int = 1) -> tuple[str, ...]:
+    if not isinstance(value, (list, tuple)):
+        raise _fail(where, f"expected list of str, got {describe_type(value)}")
+    if len(value) > max_items:
+        raise _fail(where, f"list longer than {max_items} items ({len(value)})")
+    return tuple(_check_str(f"{where}[{i}]", item, min_len, max_len) for i, item in enumerate(value))
+
+
+def _check_scalar(where: str, value: object) -> int | float | str | bool:
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int):
+        return _check_int(where, value, None)
+    if isinstance(value, float):
+        return _check_float(where, value, None, False)
+    if isinstance(value, str):
+        return _check_str(where, value, 0, MAX_TEXT_LEN)
+    raise _fail(where, f"expected int, float, str or bool, got {describe_type(value)}")
+
+
+def _check_map(where: str, value: object, allow_lists: bool) -> dict[str, Any]:
+    if not isinstance(value, Mapping):
+        raise _fail(where, f"expected map, got {describe_type(value)}")
+    if len(value) > MAX_MAP_ENTRIES:
+        raise _fail(where, f"map has more than {MAX_MAP_ENTRIES} entries ({len(value)})")
+    out: dict[str, Any] = {}
+    for key, item in value.items():
+        key = _check_str(f"{where} key", key, 1, MAX_MAP_KEY_LEN)
+        sub = f"{where}[{key!r}]"
+        if allow_lists and isinstance(item, (list, tuple)):
+            out[key] = _check_strlist(sub, item, MAX_DETAIL_LIST, MAX_TEXT_LEN, min_len=0)
+        else:
+            out[key] = _check_scalar(sub, item)
+    return out
+
+
+def check_field(where: str, spec: FieldSpec, value: object) -> Any:
+    kind = spec.kind
+    if kind == "int":
+        return _check_int(where, value, spec.minimum)
+    if kind == "float":
+        return _check_float(where, value, spec.minimum, spec.exclusive_minimum)
+    if kind == "bool":
+        if type(value) is not bool:
+            raise _fail(where, f"expected bool, got {describe_type(value)}")
+        return value
+    if kind == "str":
+        text = _check_str(where, value, spec.min_len, spec.max_len)
+        if spec.name_pattern and NAME_PATTERN.fullmatch(text) is None:
+            raise _fail(where, "must be 1..64 characters of [A-Za-z0-9_-]")
+        return text
+    if kind == "enum":
+        text = _check_str(where, value, 1, MAX_ID_LEN)
+        if text not in spec.choices:
+            raise _fail(where, f"must be one of {', '.join(spec.choices)}; got {text!r}")
+        return text
+    if kind == "strlist":
+        return _check_strlist(where, value, spec.max_items, spec.max_len)
+    if kind == "scalarmap":
+        return _check_map(where, value, allow_lists=False)
+    if kind == "detailmap":
+        return _check_map(where, value, allow_lists=True)
+    raise AssertionError(f"unknown field kind {kind}")  # pragma: no cover
