@@ -12,6 +12,7 @@ from portal_service.planning.fast_downward import FastDownward
 from portal_service.runner import run_episode
 from portal_service.solvers.base import Budget, Context
 from portal_service.solvers.portal import ObservationNode, Portal, PortalSettings
+from portal_service.testing.planners import JobQueue
 
 TINY_DOMAIN = """
 (define (domain tiny)
@@ -131,39 +132,10 @@ def test_approx_plan_values_the_leaf_where_the_plan_failed_by_a_plan_from_it(tin
     assert portal.stats["approx_plans"] == 1
 
 
-class _JobQueue:
-    """A planner that answers jobs only when collected (the worker pool's interface, minus the
-    network), so the test decides when each plan comes back. The plans are Fast Downward's."""
-
-    def __init__(self, problem: Problem):
-        self.fd = FastDownward(problem)
-        self.pending: list[int] = []
-        self.done: dict[int, object] = {}
-        self.stats: dict[str, int] = {}
-
-    def cached(self, state):
-        return self.done.get(state)
-
-    def submit(self, state):
-        self.pending.append(state)
-
-    def in_flight(self):
-        return len(self.pending)
-
-    def capacity(self):
-        return 2
-
-    def collect(self, timeout=0.0):
-        out = [(s, self.fd.plan(s)) for s in self.pending]
-        self.pending = []
-        self.done.update(out)
-        return out
-
-
 def test_approx_plan_with_a_pool_revalues_the_leaf_when_its_plan_returns(tiny):
     """Pipelined (a pool, a time budget): the leaf holds the siblings' mean until its plan is
     back, then gets the same value the synchronous search gives it at once."""
-    queue = _JobQueue(tiny)
+    queue = JobQueue(tiny)
     ctx = Context(tiny, Simulator(tiny), queue, np.random.default_rng(0))
     portal = Portal(PortalSettings(), ctx, Budget(seconds=1.0))
     assert portal._pipelined()

@@ -13,6 +13,7 @@ from portal_service.planning.fast_downward import FastDownward
 from portal_service.solvers import registry
 from portal_service.solvers.base import Budget, Context, OnlineSolver, PipelinedPlanner, Planner, Ponders
 from portal_service.solvers.portal import Portal, PortalSettings
+from portal_service.testing.planners import JobQueue
 
 
 def test_every_budget_option_a_solver_does_not_use_is_refused_in_one_line(portal_cli):
@@ -64,37 +65,9 @@ def test_portal_settings_check_c_gamma_and_the_new_choices():
             PortalSettings(**bad)
 
 
-class _Pool:
-    """A planner with the pool's interface, answering every job at once with Fast Downward's plan."""
-
-    def __init__(self, problem):
-        self.fd = FastDownward(problem)
-        self.pending: list[int] = []
-        self.stats: dict = {}
-
-    def plan(self, state):
-        return self.fd.plan(state)
-
-    def cached(self, state):
-        return None
-
-    def submit(self, state):
-        self.pending.append(state)
-
-    def in_flight(self):
-        return len(self.pending)
-
-    def capacity(self):
-        return 2
-
-    def collect(self, timeout=0.0):
-        out, self.pending = [(s, self.fd.plan(s)) for s in self.pending], []
-        return out
-
-
 def test_abilities_are_declared_protocols_and_pipelining_and_pondering_are_settings(load_scenario):
     problem = load_scenario("teaser")
-    fd, pool = FastDownward(problem), _Pool(problem)
+    fd, pool = FastDownward(problem), JobQueue(problem)
     assert isinstance(fd, Planner) and not isinstance(fd, PipelinedPlanner)
     assert isinstance(pool, Planner) and isinstance(pool, PipelinedPlanner)
 
