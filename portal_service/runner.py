@@ -16,7 +16,7 @@ from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward
 from portal_service.seeding import draw_world
 from portal_service.solvers.base import Budget
-from portal_service.solvers.registry import build_solver, needs_planner, settings_record
+from portal_service.solvers.registry import as_settings, build_solver, needs_planner
 
 DEFAULT_MAX_STEPS = MAX_STEPS
 
@@ -54,8 +54,7 @@ def run_episode(problem: Problem, algo: str, budget: Budget, seed: int, world: i
                 on_step: Callable[[StepRecord], None] | None = None) -> EpisodeResult:
     """``settings``: the solver's record, or a map of fields over its defaults (None: defaults)."""
     sim = Simulator(problem)
-    settings = settings if settings is not None and not isinstance(settings, dict) \
-        else settings_record(algo, settings)
+    settings = as_settings(algo, settings)
     if planner is None and needs_planner(algo, settings):
         planner = FastDownward(problem, planner_config)
     solver = build_solver(algo, problem, planner, seed, settings, budget, simulator=sim)

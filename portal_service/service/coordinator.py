@@ -23,7 +23,7 @@ from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG
 from portal_service.service.worker_pool import WorkerPool
 from portal_service.solvers.base import Budget, Ponders
-from portal_service.solvers.registry import build_solver, needs_planner, settings_json, settings_record
+from portal_service.solvers.registry import as_settings, build_solver, needs_planner, settings_json
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport.pubsub import MessagePublisher
@@ -52,8 +52,7 @@ class Coordinator:
         self.robot = keys.validate_robot(robot)
         self.options = zenoh_options
         self.algo = algo
-        self.settings = settings if settings is not None and not isinstance(settings, dict) \
-            else settings_record(algo, settings)
+        self.settings = as_settings(algo, settings)
         self.setting_texts = list(setting_texts)
         self.budget = budget
         self.seed = seed

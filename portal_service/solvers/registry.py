@@ -100,6 +100,17 @@ def settings_record(algo: str, fields: Mapping[str, Any] | None = None):
         raise ValueError(f"{algo} settings: {exc}") from None
 
 
+def as_settings(algo: str, settings=None):
+    """``settings`` if it is already ``algo``'s record, else the record a map of fields (or
+    None: the defaults) makes; TypeError for another solver's record."""
+    if settings is None or isinstance(settings, Mapping):
+        return settings_record(algo, settings)
+    _solver, settings_class = solver_classes(algo)
+    if not isinstance(settings, settings_class):
+        raise TypeError(f"{algo} wants {settings_class.__name__}, not {type(settings).__name__}")
+    return settings
+
+
 def settings_fields(settings) -> dict[str, Any]:
     """Every field of a settings record: what is sent to a child process and recorded."""
     return dataclasses.asdict(settings)
@@ -177,9 +188,7 @@ def needs_planner(algo: str, settings=None) -> bool:
         return True
     if entry.planner_when is None:
         return False
-    if settings is None or isinstance(settings, Mapping):
-        settings = settings_record(algo, settings)
-    return bool(entry.planner_when(settings))
+    return bool(entry.planner_when(as_settings(algo, settings)))
 
 
 def build_solver(algo: str, problem: Problem, planner: Planner | None, seed: int, settings=None,
@@ -189,11 +198,8 @@ def build_solver(algo: str, problem: Problem, planner: Planner | None, seed: int
     ``settings`` record (default: its defaults; a map of fields is taken as overrides) and the
     ``budget`` (default: one the solver does not consult, for those that take none)."""
     entry = spec(algo)
-    solver_class, settings_class = entry.classes()
-    if settings is None or isinstance(settings, Mapping):
-        settings = settings_record(algo, settings)
-    elif not isinstance(settings, settings_class):
-        raise TypeError(f"{algo} wants {settings_class.__name__}, not {type(settings).__name__}")
+    solver_class, _settings_class = entry.classes()
+    settings = as_settings(algo, settings)
     if planner is None and needs_planner(algo, settings):
         raise ValueError(f"{algo} needs a planner")
     if POLICY in entry.needs and policy is None:
