@@ -246,7 +246,8 @@ def cmd_coordinator(args) -> int:
     coordinator = Coordinator(problem, args.robot, _zenoh(args), args.algo, _budget(args, "coordinator"), args.seed,
                               spec, planner_config=args.planner_config, max_steps=args.max_steps,
                               job_timeout=args.job_timeout, action_timeout=args.action_timeout,
-                              settings=_settings(args, "coordinator", args.solver_settings), setting_texts=tuple(args.setting or ()))
+                              settings=_settings(args, "coordinator", args.solver_settings),
+                              setting_texts=tuple(args.setting or ()))
     stop = stop_on_signals()
     announce("coordinator")
     try:
@@ -265,7 +266,6 @@ def cmd_coordinator(args) -> int:
 
 def cmd_up(args) -> int:
     from portal_service.service.processes import up
-
     from portal_service.solvers.registry import settings_json
 
     # Parsed and refused here, before any process starts; the coordinator gets the record.
