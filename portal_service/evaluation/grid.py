@@ -2,7 +2,7 @@
 
 A *cell* is one (domain, candidate locations N, variance, algorithm, budget); episode i of a
 cell uses seed i for the scenario variant, the true world and the solver's RNG (see
-:mod:`portal_service.runner`), so episode i meets the same world under every algorithm.
+:mod:`portal_service.seeding`), so episode i meets the same world under every algorithm.
 
 **paper** (Section IV):
 
