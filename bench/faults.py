@@ -18,7 +18,7 @@ been outstanding for 10 ms ("mid-job"; the coordinator's `job_resent` events con
   per action);
 - link-cut: a worker on "another host": started in its own network namespace (`unshare --net`,
   no interface but a down loopback) in Zenoh client mode, reaching the hub only through a relay
-  from a Unix socket to the hub's port (tests/link_relay.py); the link is cut like a pulled cable
+  from a Unix socket to the hub's port (portal_service/testing/link_relay.py); the link is cut like a pulled cable
   (nothing forwarded, no FIN) right after a PlanJob has been delivered to it (1 local worker).
 
 Per run: survived (goal reached with the fault's own checks; for the coordinator kill: the
@@ -27,7 +27,7 @@ its journal, that are not in the recording, plus executed actions whose observat
 it, plus messages a surviving part reported sending that the recording does not hold; target 0)
 and wall time.
 
-    python bench/faults.py [--repeat 3] [--fault worker-sigkill ...] [--table rows.md] [--json out.json]
+    python -m bench.faults [--repeat 3] [--fault worker-sigkill ...] [--table rows.md] [--json out.json]
                            [--keep DIR]
 """
 
@@ -53,17 +53,12 @@ from portal_service.transport import messages as m
 from portal_service.transport.mcap_reader import Recording
 from portal_service.transport.session import ZenohOptions, close_session, open_session
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))  # the cuttable link lives with the tests
-from link_relay import LinkRelay, isolated_worker_argv  # noqa: E402
+from portal_service.testing.link_relay import LinkRelay, isolated_worker_argv
+from portal_service.testing.processes import FAULT_SCENARIO as SCENARIO
+from portal_service.testing.processes import pids, up_argv
 
-SCENARIO = ["--scenario", "office", "--locations", "2", "--variance", "low", "--seed", "2"]
 PLANNING = ["--time-per-action", "0.2"]
 RUN_TIMEOUT = 300.0
-
-
-def pids(pattern: str) -> list[int]:
-    found = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True)
-    return [int(p) for p in found.stdout.split()]
 
 
 def kill(pid: int, sig: int = signal.SIGKILL) -> None:
@@ -146,9 +141,7 @@ class Run:
 
     def start(self, *extra: str) -> None:
         self.started = time.perf_counter()
-        self.proc = subprocess.Popen([sys.executable, "-m", "portal_service.cli", "up", *SCENARIO, *PLANNING,
-                                      "--robot", self.robot, "--hub-port", str(self.port), "--out-dir", str(self.out),
-                                      "--json", str(self.out / "up.json"), *extra],
+        self.proc = subprocess.Popen(up_argv(self.out, self.robot, *PLANNING, "--hub-port", str(self.port), *extra),
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                      start_new_session=True)
 
@@ -560,7 +553,7 @@ def table(summary: list[dict], repeat: int) -> str:
         lost = "?" if s["messages_lost"] is None else str(s["messages_lost"])
         lines.append(f"| {what} | {s['runs']} | {s['survived']} | {lost} | {s['actions_executed']} | "
                      f"{s['wall_seconds_mean']} / {s['wall_seconds_max']} | "
-                     f"`python bench/faults.py --fault {s['fault']} --repeat {repeat}` |")
+                     f"`python -m bench.faults --fault {s['fault']} --repeat {repeat}` |")
     return "\n".join(lines) + "\n"
 
 

@@ -2,7 +2,7 @@
 
 A *cell* is one (domain, candidate locations N, variance, algorithm, budget); episode i of a
 cell uses seed i for the scenario variant, the true world and the solver's RNG (see
-:mod:`portal_service.runner`), so episode i meets the same world under every algorithm.
+:mod:`portal_service.seeding`), so episode i meets the same world under every algorithm.
 
 **paper** (Section IV):
 
@@ -25,7 +25,7 @@ Every algorithm gets five times its budget for the first action (:class:`Budget`
 
 - *Planner calls per action.* A planning job here takes ~0.03 s on the translate-once fast path
   and ~0.27 s through the full ``fast-downward.py`` driver (translate + search), which is how a
-  straightforward implementation calls the planner (``python bench/planning_job.py``, office
+  straightforward implementation calls the planner (``python -m bench.planning_job``, office
   and elevator, N = 4). The paper's 4 s thus allowed up to ~15 driver calls per action. At
   0.25 s POrTAL ran 3.9 fresh Fast Downward searches per action (and ~5400 tree iterations,
   the rest answered by the plan cache); at 0.5 s 6.0, at 0.125 s 3.4 (office, N = 4, high
@@ -59,7 +59,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from portal_service.runner import DEFAULT_MAX_STEPS, SOLVERS, solver_classes
+from portal_service.runner import DEFAULT_MAX_STEPS
+from portal_service.solvers.registry import SOLVERS, solver_classes
 from portal_service.solvers.base import Budget
 from portal_service.solvers.portal import PAPER_SETTINGS
 
@@ -103,7 +104,7 @@ def available_algorithms() -> tuple[tuple[str, ...], dict[str, str]]:
         try:
             solver_classes(algo)
         except Exception as exc:  # a module being written may fail in any way; say how
-            skipped[algo] = f"{SOLVERS[algo][0]} does not import: {type(exc).__name__}: {' '.join(str(exc).split())}"
+            skipped[algo] = f"{SOLVERS[algo].module} does not import: {type(exc).__name__}: {' '.join(str(exc).split())}"
         else:
             available.append(algo)
     order = ("portal", "pomcp", "ffreplan", "hindsight")
