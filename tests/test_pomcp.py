@@ -135,7 +135,7 @@ def test_fixed_exploration_keeps_c_and_runs_no_samples(fork):
 
 
 def test_exploration_settings_are_validated():
-    from portal_service.runner import parse_settings
+    from portal_service.solvers.registry import parse_settings
 
     assert parse_settings("pomcp", ["exploration=auto", "calibration=50"]) == {"exploration": "auto",
                                                                               "calibration": 50}
