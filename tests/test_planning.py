@@ -64,8 +64,8 @@ def test_plan_for_a_sampled_world_reaches_the_goal_in_it(planner, name, seed, co
     result = fd.plan(state)
     assert result.status is PlanStatus.PLAN, result.detail
     assert result.path == "fast"  # the translate-once template served it, no fallback
-    assert result.cost == len(result.plan) > 0
     sim = Simulator(problem)
+    assert result.plan and result.cost == sim.plan_cost(result.plan)  # ward's doors cost 3, so not the length
     assert not sim.is_goal(state)
     assert sim.is_goal(simulate(sim, state, result.plan))
 
