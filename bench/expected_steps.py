@@ -13,7 +13,7 @@ first, and, with ``--exact-seconds``, the exact optimum's expected steps where i
 time (the difference to it is paired over the solved variants only; a stopped search's interval
 is in the JSON rows).
 
-    python bench/expected_steps.py [--settings office:2:low elevator:2:high ...] [--variants 10]
+    python -m bench.expected_steps [--settings office:2:low elevator:2:high ...] [--variants 10]
         [--algos ffreplan portal:25 portal:100 'portal:25:approx=siblings,choose=value' ...]
         [--max-steps 300] [--exact-seconds 120] [--references OUT/bounds.jsonl] [--json PATH]
 
@@ -29,12 +29,13 @@ import json
 import time
 from dataclasses import dataclass
 
-import report
-
-from claims import stat_text
+from bench import machine
+from bench.claims import stat_text
 from portal_service import scenarios
+from portal_service.defaults import MAX_STEPS
 from portal_service.planning.fast_downward import FastDownward
-from portal_service.runner import needs_planner, parse_settings, run_episode
+from portal_service.runner import run_episode
+from portal_service.solvers.registry import needs_planner, parse_settings
 from portal_service.solvers.base import Budget
 
 
@@ -101,7 +102,7 @@ def main() -> None:
                                                        "elevator:2:high"])
     ap.add_argument("--variants", type=int, default=10)
     ap.add_argument("--algos", nargs="+", default=["ffreplan", "portal:25", "portal:100"])
-    ap.add_argument("--max-steps", type=int, default=300)
+    ap.add_argument("--max-steps", type=int, default=MAX_STEPS)
     ap.add_argument("--max-worlds", type=int, default=64, help="skip variants with more worlds than this")
     ap.add_argument("--exact-seconds", type=float, default=0.0,
                     help="also the exact optimum (limit.exact), at most this long per variant")
@@ -114,7 +115,7 @@ def main() -> None:
         contenders = [parse_contender(a) for a in args.algos]
     except ValueError as exc:
         ap.error(f"--algos: {exc}")
-    started = report.machine()
+    started = machine.machine()
     rows, table = [], []
     for spec in args.settings:
         domain, n, variance = spec.split(":")
@@ -169,7 +170,7 @@ def main() -> None:
     print("|" + "---|" * len(columns))
     for line in table:
         print("| " + " | ".join(line.get(k, "") for k in columns) + " |")
-    report.write("expected_steps", {"variants": args.variants, "max_steps": args.max_steps,
+    machine.write("expected_steps", {"variants": args.variants, "max_steps": args.max_steps,
                                     "table": table, "rows": rows}, started, args.json)
 
 

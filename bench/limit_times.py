@@ -1,7 +1,7 @@
 """Time to the exact optimum (grounding included) per scenario variant, and the interval where a
 limit stops the search.
 
-    python bench/limit_times.py [--settings office:2:low elevator:2:high ...] [--seeds 1 2 3]
+    python -m bench.limit_times [--settings office:2:low elevator:2:high ...] [--seeds 1 2 3]
         [--teaser] [--time-limit 600] [--max-nodes 1000000] [--jsonl PATH]
 
 Each variant is grounded afresh (``scenarios.load``, as ``portal bounds`` does for an exported
@@ -18,7 +18,7 @@ import json
 import statistics
 import time
 
-import report
+from bench import machine
 
 from portal_service import scenarios
 from portal_service.limit.exact import optimum
@@ -47,7 +47,7 @@ def main() -> None:
     ap.add_argument("--jsonl", metavar="PATH", help="append one JSON line per variant")
     ap.add_argument("--json", metavar="PATH")
     args = ap.parse_args()
-    started = report.machine()
+    started = machine.machine()
     jobs = [("teaser", lambda: scenarios.load("teaser"))] if args.teaser else []
     for spec in args.settings:
         domain, n, variance = spec.split(":")
@@ -74,7 +74,7 @@ def main() -> None:
                 "max_s": round(max(solved), 2) if solved else None}
         summary.append(line)
         print(line)
-    report.write("limit_times", {"time_limit": args.time_limit, "rows": rows, "summary": summary}, started,
+    machine.write("limit_times", {"time_limit": args.time_limit, "rows": rows, "summary": summary}, started,
                  args.json)
 
 

@@ -1,11 +1,11 @@
 """POrTAL's settings side by side: paired episodes (episode i: scenario variant, true world and
 solver seed i) under each variant of its settings, with FF-Replan on the same worlds.
 
-    python bench/portal_variants.py [--iterations 200] [--episodes 5]
+    python -m bench.portal_variants [--iterations 200] [--episodes 5]
         [--variants approx=siblings approx=plan ...] [--settings office:8:low elevator:4:low ...]
 
 A variant is comma-separated ``name=value`` pairs of :class:`PortalSettings`, typed and checked
-as ``--setting`` is (:func:`portal_service.runner.parse_settings`); the first is the one the
+as ``--setting`` is (:func:`portal_service.solvers.registry.parse_settings`); the first is the one the
 others are compared with.
 Prints mean steps, move reversals per episode (``(move a b)`` then ``(move b a)``) and the paired
 difference of each variant against the first and against FF-Replan.
@@ -18,10 +18,11 @@ import json
 import time
 
 from portal_service import scenarios
-from portal_service.runner import parse_settings, run_episode
+from portal_service.runner import run_episode
+from portal_service.solvers.registry import parse_settings
 from portal_service.solvers.base import Budget
 
-from claims import mean_se, reversals
+from bench.claims import mean_se, reversals
 
 
 def difference(xs: list[int], ys: list[int]) -> str:

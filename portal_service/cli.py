@@ -1,7 +1,8 @@
 """The ``portal`` command. Only this module prints, and turns errors into exit codes.
 
 Exit codes: 0 success; 1 the episode ended without reaching the goal; 2 bad input (a one-line
-message naming the file or value at fault, no traceback).
+message naming the file or value at fault, no traceback). ``replay --verify``: 0 verified, 1 the
+re-run diverged, 2 bad input, 3 could not verify (``service.replay.Verdict``).
 """
 
 from __future__ import annotations
@@ -61,22 +62,54 @@ _nonnegative_int = _int_at_least(0)
 
 
 def _add_problem_args(p: argparse.ArgumentParser, positional: bool) -> None:
-    from portal_service.scenarios import MAX_LOCATIONS, MIN_LOCATIONS, VARIANCES
+    """PROBLEM (a built-in name or a folder), given as the first argument or as --scenario.
 
-    if positional:
-        p.add_argument("problem", help="a built-in scenario (office, elevator, teaser) or a problem folder")
-    else:
-        p.add_argument("--scenario", dest="problem", default="office",
-                       help="a built-in scenario (office, elevator, teaser) or a problem folder")
-    p.add_argument("--locations", type=int, default=4, choices=range(MIN_LOCATIONS, MAX_LOCATIONS + 1),
-                   metavar="N", help=f"candidate locations per entity, built-ins ({MIN_LOCATIONS}-{MAX_LOCATIONS})")
-    p.add_argument("--variance", default="low", choices=VARIANCES, help="built-ins: low, medium or high")
+    Every command that takes a problem takes both forms; ``positional`` commands (check,
+    export) require one, the others default to office.
+    """
+    from portal_service.scenarios import BUILTINS, MAX_LOCATIONS, MIN_LOCATIONS, VARIANCES
+
+    what = f"a built-in scenario ({', '.join(BUILTINS)}) or a problem folder"
+    p.add_argument("problem", nargs="?", metavar="PROBLEM", help=what)
+    p.add_argument("--scenario", metavar="PROBLEM", help=f"the same as PROBLEM: {what}")
+    p.add_argument("--locations", type=int, choices=range(MIN_LOCATIONS, MAX_LOCATIONS + 1), metavar="N",
+                   help=f"built-ins: candidate locations per entity ({MIN_LOCATIONS}-{MAX_LOCATIONS}, default 4)")
+    p.add_argument("--variance", choices=VARIANCES, help="built-ins: low (default), medium or high")
     p.add_argument("--seed", type=_nonnegative_int, default=0, help="scenario variant, true world and solver RNG")
+    p.set_defaults(problem_required=positional)
+
+
+def _resolve_problem(args) -> None:
+    """Settle args.problem (one name, either form) and the generator options it allows."""
+    from portal_service.scenarios import BUILTINS
+
+    if getattr(args, "problem_resolved", False):
+        return
+    command = f"portal {args.command}"
+    if args.problem is not None and args.scenario is not None and args.problem != args.scenario:
+        raise UsageError(f"{command}: two problems given ({args.problem!r} and --scenario {args.scenario!r}); "
+                         "name one")
+    name = args.problem if args.problem is not None else args.scenario
+    if name is None:
+        if args.problem_required:
+            raise UsageError(f"{command}: name a problem: a built-in ({', '.join(BUILTINS)}) or a folder")
+        name = "office"
+    if name not in BUILTINS:
+        given = [flag for flag, value in (("--locations", args.locations), ("--variance", args.variance))
+                 if value is not None]
+        if given:
+            raise UsageError(f"{command}: {' and '.join(given)}: generator options apply to built-in scenarios "
+                             f"only; {name} is a folder, whose uncertainty.toml says what is hidden")
+    args.problem = name
+    args.locations = 4 if args.locations is None else args.locations
+    args.variance = "low" if args.variance is None else args.variance
+    args.problem_resolved = True
 
 
 def _load(args):
     from portal_service import scenarios
 
+    _resolve_problem(args)
     return scenarios.load(args.problem, args.locations, args.variance, args.seed)
 
 
@@ -88,9 +121,17 @@ def _add_budget_args(p: argparse.ArgumentParser) -> None:
                        help="iterations per action, for reproducible runs (the first gets 5x)")
 
 
-def _budget(args):
+def _budget(args, command: str):
+    """The budget of --iterations or --time-per-action (default 1 s); an option the solver does
+    not consult is refused, by the registry's one rule for every solver."""
     from portal_service.solvers.base import Budget
+    from portal_service.solvers.registry import ITERATIONS, SECONDS, refused_budget
 
+    given = ITERATIONS if args.iterations is not None else SECONDS if args.time_per_action is not None else None
+    why = refused_budget(args.algo, given) if given else None
+    if why:
+        flag = "--iterations" if given == ITERATIONS else "--time-per-action"
+        raise UsageError(f"portal {command}: {flag}: {why}")
     if args.iterations is not None:
         return Budget(iterations=args.iterations)
     return Budget(seconds=args.time_per_action if args.time_per_action is not None else 1.0)
@@ -121,12 +162,19 @@ def cmd_check(args) -> int:
     if args.worlds:
         for index, p, _state in problem.iter_worlds():
             print(f"{index}\t{p:.6g}\t{' '.join(problem.world_facts(index))}")
-    return EXIT_OK
+    from portal_service.model.modelling_checks import modelling_warnings
+
+    warnings = modelling_warnings(problem)
+    print(f"modelling warnings {len(warnings)}")
+    for warning in warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    return EXIT_BAD_INPUT if warnings and args.strict else EXIT_OK
 
 
 def cmd_export(args) -> int:
     from portal_service import scenarios
 
+    _resolve_problem(args)
     files = scenarios.problem_files(args.problem, args.locations, args.variance, args.seed)
     scenarios.Problem(files)  # validate before writing
     out = scenarios.write_folder(files, Path(args.out))
@@ -136,20 +184,20 @@ def cmd_export(args) -> int:
 
 def cmd_run(args) -> int:
     from portal_service.runner import run_episode
+    from portal_service.solvers.registry import settings_fields
 
     problem = _load(args)
     if args.world is not None and not 0 <= args.world < problem.n_worlds:
         raise UsageError(f"portal run: --world {args.world} is out of range 0..{problem.n_worlds - 1}")
-    budget = _budget(args)
+    budget = _budget(args, "run")
     if args.no_shaping and args.algo != "pomcp":
         raise UsageError("portal run: --no-shaping is a POMCP setting (use it with --algo pomcp)")
-    settings = _settings(args, "run")
-    if args.no_shaping:
-        settings["shaping"] = False
+    if args.policy and args.algo != "optimal":
+        raise UsageError("portal run: --policy is the optimal solver's (use it with --algo optimal)")
+    fields = {"shaping": False} if args.no_shaping else {}
     if args.policy:
-        if args.algo != "optimal":
-            raise UsageError("portal run: --policy is the optimal solver's (use it with --algo optimal)")
-        settings["policy"] = args.policy
+        fields["policy"] = args.policy
+    settings = _settings(args, "run", **fields)
 
     def show(rec):
         info = " ".join(f"{k}={v}" for k, v in rec.info.items())
@@ -165,18 +213,21 @@ def cmd_run(args) -> int:
         summary = result.summary()
         summary.update({"scenario": problem.files.label, "budget": {"seconds": budget.seconds,
                                                                    "iterations": budget.iterations},
-                        "settings": settings})
+                        "settings": settings_fields(settings)})
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(summary, indent=2))
     return EXIT_OK if result.reached_goal else EXIT_FAILED
 
 
-def _settings(args, command: str) -> dict:
-    """The solver settings of ``--setting NAME=VALUE`` (repeatable), checked against --algo's."""
-    from portal_service.runner import parse_settings
+def _settings(args, command: str, record: str | None = None, **fields):
+    """--algo's settings record: ``--solver-settings`` (the record a parent process sent), or
+    ``--setting NAME=VALUE`` (repeatable) and ``fields`` over its defaults; parsed here, once."""
+    from portal_service.solvers.registry import parse_settings, settings_from_json, settings_record
 
     try:
-        return parse_settings(args.algo, args.setting or [])
+        if record:
+            return settings_from_json(args.algo, record)
+        return settings_record(args.algo, {**parse_settings(args.algo, args.setting or []), **fields})
     except ValueError as exc:
         raise UsageError(f"portal {command}: --setting: {exc}") from None
 
@@ -213,6 +264,12 @@ def _zenoh(args, role: str = "member"):
 
 
 def _problem_argv(args) -> list[str]:
+    """The problem arguments of a child process: the same problem, named as the user named it."""
+    from portal_service.scenarios import BUILTINS
+
+    _resolve_problem(args)
+    if args.problem not in BUILTINS:  # a folder: no generator options; its path from any cwd
+        return ["--scenario", str(Path(args.problem).resolve()), "--seed", str(args.seed)]
     return ["--scenario", args.problem, "--locations", str(args.locations), "--variance", args.variance,
             "--seed", str(args.seed)]
 
@@ -224,7 +281,7 @@ def cmd_worker(args) -> int:
 
 
 def cmd_robot(args) -> int:
-    from portal_service.runner import draw_world
+    from portal_service.seeding import draw_world
     from portal_service.service.processes import run_robot
 
     problem = _load(args)
@@ -244,12 +301,15 @@ def cmd_coordinator(args) -> int:
     from portal_service.service.coordinator import Coordinator, EpisodeAborted
     from portal_service.service.processes import announce, report_sent, stop_on_signals
 
+    from portal_service import scenarios
+
     problem = _load(args)
-    spec = {"problem": args.problem, "locations": args.locations, "variance": args.variance}
-    coordinator = Coordinator(problem, args.robot, _zenoh(args), args.algo, _budget(args), args.seed, spec,
-                              planner_config=args.planner_config, max_steps=args.max_steps,
+    spec = scenarios.problem_spec(args.problem, args.locations, args.variance, problem)
+    coordinator = Coordinator(problem, args.robot, _zenoh(args), args.algo, _budget(args, "coordinator"), args.seed,
+                              spec, planner_config=args.planner_config, max_steps=args.max_steps,
                               job_timeout=args.job_timeout, action_timeout=args.action_timeout,
-                              settings=_settings(args, "coordinator"))
+                              settings=_settings(args, "coordinator", args.solver_settings),
+                              setting_texts=tuple(args.setting or ()))
     stop = stop_on_signals()
     announce("coordinator")
     try:
@@ -268,22 +328,29 @@ def cmd_coordinator(args) -> int:
 
 def cmd_up(args) -> int:
     from portal_service.service.processes import up
+    from portal_service.solvers.registry import settings_json
 
-    _settings(args, "up")  # refused here, before any process starts
+    # Parsed and refused here, before any process starts; the coordinator gets the record.
+    settings = _settings(args, "up")
+    budget = _budget(args, "up")
     coordinator_args = ["--algo", args.algo, "--planner-config", args.planner_config,
                         "--max-steps", str(args.max_steps), "--job-timeout", str(args.job_timeout),
-                        "--action-timeout", str(args.action_timeout)]
+                        "--action-timeout", str(args.action_timeout), "--solver-settings", settings_json(settings)]
     for text in args.setting or []:
-        coordinator_args += ["--setting", text]
+        coordinator_args += ["--setting", text]  # recorded as given, beside the record
     if args.iterations is not None:
-        coordinator_args += ["--iterations", str(args.iterations)]
-    else:
-        coordinator_args += ["--time-per-action", str(args.time_per_action or 1.0)]
+        coordinator_args += ["--iterations", str(budget.iterations)]
+    elif args.time_per_action is not None:
+        coordinator_args += ["--time-per-action", str(budget.seconds)]
     result = up(_problem_argv(args), args.robot, args.workers, coordinator_args, args.action_time, args.world,
                 args.out_dir, args.json, args.planner_config, args.hub_port)
     outcome = "reached the goal" if result.get("reached_goal") else "did NOT reach the goal"
+    per_worker = result.get("jobs_per_worker")
+    jobs = ("; jobs per worker: " + ", ".join(f"{w} {n}" for w, n in per_worker.items())) if per_worker else ""
     print(f"{args.algo}: {outcome} in {result.get('steps', 0)} steps "
-          f"({result.get('seconds', 0.0):.1f} s, {args.workers} workers)")
+          f"({result.get('seconds', 0.0):.1f} s, {args.workers} workers{jobs})")
+    if per_worker and args.iterations is not None and 0 in per_worker.values():
+        print("(an iteration budget awaits each job, for reproducible runs, so one worker can take them all)")
     if result.get("actions"):
         print("actions: " + " ".join(result["actions"]))
     print(f"recording: {result.get('recording')}")
@@ -323,7 +390,7 @@ def cmd_bench(args) -> int:
         return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
 
     grid = evaluation.make_grid(args.grid, args.budget_scale)
-    from portal_service.runner import ALGORITHMS
+    from portal_service.solvers.registry import ALGORITHMS
 
     def listed(flag: str, text: str | None, choices, kind=str):
         if text is None:
@@ -358,15 +425,28 @@ def cmd_bench(args) -> int:
     if grid.budget_scale is not None and jobs > cpus:
         print(f"bench: warning: {jobs} jobs on {cpus} CPUs: time budgets would buy less than they say", file=sys.stderr)
     try:
+        from portal_service.evaluation.report import check_plotting
+
+        check_plotting()  # before the episodes run, not after
         plan = evaluation.plan_run(grid, out, episodes)
     except evaluation.EvaluationError as exc:
         raise UsageError(f"portal bench: {exc}") from None
+    pool = None
+    if args.cluster is not None and plan.todo:
+        try:
+            pool = evaluation.connect(args.cluster, jobs)
+        except evaluation.EvaluationError as exc:
+            raise UsageError(f"portal bench: --cluster: {exc}") from None
+        if grid.budget_scale is not None and pool.threads_per_worker > 1:
+            print(f"bench: warning: workers with {pool.threads_per_worker} threads: episodes sharing a process "
+                  "would get less than their time budget (start workers with --nthreads 1)", file=sys.stderr)
+    where = pool.where if pool is not None else f"{jobs} processes"
     scale = "iteration budgets" if grid.budget_scale is None else f"budget scale {grid.budget_scale:g}"
     refs = (f"the references of {len(grid.settings)} settings" if grid.references
             else "no references (skipped)")
     print(f"bench: grid {grid.name} ({scale}): {len(grid.cells)} cells x {episodes} episodes and {refs}: "
           f"{plan.total} tasks, {plan.already} already done, {len(plan.todo)} "
-          f"to run on {jobs} processes; results in {out}", file=sys.stderr)
+          f"to run on {where}; results in {out}", file=sys.stderr)
     if plan.bad_lines:
         print(f"bench: ignored {plan.bad_lines} unreadable lines in {out}/*.jsonl", file=sys.stderr)
 
@@ -385,7 +465,7 @@ def cmd_bench(args) -> int:
 
     started = time.perf_counter()
     try:
-        summary = evaluation.execute(plan, jobs, show)
+        summary = evaluation.execute(plan, jobs, show, pool)
         paths = evaluation.write_report(grid, out, episodes)
     except evaluation.EvaluationError as exc:
         print(f"error: portal bench: {exc}", file=sys.stderr)
@@ -402,7 +482,9 @@ def cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from portal_service.runner import ALGORITHMS, DEFAULT_MAX_STEPS
+    from portal_service import defaults
+    from portal_service.runner import DEFAULT_MAX_STEPS
+    from portal_service.solvers.registry import ALGORITHMS
     from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG
 
     parser = _Parser(prog="portal", description="POrTAL: anytime planning under partial observability")
@@ -412,6 +494,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="validate a problem folder or built-in scenario and summarise it")
     _add_problem_args(p, positional=True)
     p.add_argument("--worlds", action="store_true", help="list every possible world: index, probability, atoms")
+    p.add_argument("--strict", action="store_true", help="exit 2 if there is any modelling warning")
     p.add_argument("--max-worlds", type=_positive_int, default=256,
                    help="plan from at most this many worlds to check the goal is reachable (default 256)")
     p.set_defaults(func=cmd_check)
@@ -462,9 +545,9 @@ def build_parser() -> argparse.ArgumentParser:
         _add_budget_args(p)
         p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
         p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
-        p.add_argument("--job-timeout", type=_positive_float, default=40.0,
+        p.add_argument("--job-timeout", type=_positive_float, default=defaults.JOB_TIMEOUT,
                        help="re-send a planning job not answered within this many seconds")
-        p.add_argument("--action-timeout", type=_positive_float, default=30.0,
+        p.add_argument("--action-timeout", type=_positive_float, default=defaults.ACTION_TIMEOUT,
                        help="re-send an action (same seq) the robot has not answered within this many seconds")
         p.add_argument("--json", metavar="PATH", help="write the episode's summary")
         p.add_argument("--setting", action="append", metavar="NAME=VALUE",
@@ -483,6 +566,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("coordinator", help="the coordinator alone (owns the tree; talks to robot and workers)")
     coordinator_flags(p)
+    p.add_argument("--solver-settings", metavar="JSON",
+                   help="the solver's whole settings record, as JSON of its fields (what portal up sends)")
     robot_flag(p)
     add_argparse_flags(p)
     p.set_defaults(func=cmd_coordinator)
@@ -536,7 +621,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--skip", action="append", default=[], metavar="ALGO/BUDGET",
                    help="leave out cells whose algo/budget label starts with this, e.g. pomcp/1s, or "
                         "'references' for the bounds (repeatable)")
-    p.add_argument("--jobs", type=_positive_int, help="parallel processes (default: the number of CPUs)")
+    p.add_argument("--jobs", type=_positive_int, help="parallel processes (default: the number of CPUs; "
+                                                      "with --cluster the workers' threads decide)")
+    p.add_argument("--cluster", metavar="tcp://HOST:8786",
+                   help="run the episodes on this dask.distributed scheduler's workers instead of local "
+                        "processes (needs the cluster extra; see README, Evaluation)")
     p.add_argument("--out", help="results folder (default bench/out/<grid>); a rerun resumes there")
     p.add_argument("--budget-scale", type=_positive_float, metavar="S",
                    help="paper grid: seconds per action = the paper's x S (default 0.0625: 4 s -> 0.25 s)")

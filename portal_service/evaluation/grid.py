@@ -2,18 +2,20 @@
 
 A *cell* is one (domain, candidate locations N, variance, algorithm, budget); episode i of a
 cell uses seed i for the scenario variant, the true world and the solver's RNG (see
-:mod:`portal_service.runner`), so episode i meets the same world under every algorithm.
+:mod:`portal_service.seeding`), so episode i meets the same world under every algorithm.
 
 **paper** (Section IV):
 
 - *Algorithm Comparison*: office and elevator x N in {2, 4, 6, 8, 10} x low/medium/high, with
   POrTAL and POMCP at two budgets per action in the ratio 1:4 (the paper's 4 s and 16 s),
   FF-Replan (no budget: it plans once per surprise) and hindsight optimization at the small
-  budget. 2 x 5 x 3 = 30 settings x 6 algorithm/budget pairs = 180 cells.
+  budget. 2 x 5 x 3 = 30 settings x 6 algorithm/budget pairs = 180 cells. The ward (not in
+  the paper: conditional effects, quantified effects and action costs) is run as a third
+  domain the same way: 270 cells.
 - *Time Comparison*: POrTAL at the paper's 2, 4, 8, 16 and 32 s per action (1:2:4:8:16),
-  N in {4, 8}, high variance. The paper does not say which domain; both are run. 20 cells, of
-  which the 4 s and 16 s ones are Algorithm Comparison cells already (a cell is run once and
-  shared): 12 new, 192 distinct cells in all.
+  N in {4, 8}, high variance. The paper does not say which domain; all are run. 10 cells per
+  domain, of which the 4 s and 16 s ones are Algorithm Comparison cells already (a cell is run
+  once and shared): 6 new per domain, 288 distinct cells in all.
 
 Every algorithm gets five times its budget for the first action (:class:`Budget`).
 
@@ -23,7 +25,7 @@ Every algorithm gets five times its budget for the first action (:class:`Budget`
 
 - *Planner calls per action.* A planning job here takes ~0.03 s on the translate-once fast path
   and ~0.27 s through the full ``fast-downward.py`` driver (translate + search), which is how a
-  straightforward implementation calls the planner (``python bench/planning_job.py``, office
+  straightforward implementation calls the planner (``python -m bench.planning_job``, office
   and elevator, N = 4). The paper's 4 s thus allowed up to ~15 driver calls per action. At
   0.25 s POrTAL ran 3.9 fresh Fast Downward searches per action (and ~5400 tree iterations,
   the rest answered by the plan cache); at 0.5 s 6.0, at 0.125 s 3.4 (office, N = 4, high
@@ -43,7 +45,7 @@ Every algorithm gets five times its budget for the first action (:class:`Budget`
   search: it uses one core. With ``--jobs`` at most the number of cores, each episode gets the
   wall clock its budget says.
 
-**smoke**: the teaser and office N = 2 (low variance) with small *iteration* budgets (fast and
+**smoke**: the teaser, office N = 2 and ward N = 2 (low variance) with small *iteration* budgets (fast and
 reproducible), 2 episodes per cell, and a short step limit; a miniature Time Comparison
 (POrTAL at 5, 10, 20 iterations) so every output is exercised. Its purpose is to check the
 tool, not the numbers.
@@ -57,13 +59,15 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from portal_service.runner import DEFAULT_MAX_STEPS, SOLVERS, solver_classes
+from portal_service.runner import DEFAULT_MAX_STEPS
+from portal_service.solvers.registry import SOLVERS, solver_classes
 from portal_service.solvers.base import Budget
 from portal_service.solvers.portal import PAPER_SETTINGS
 
 PAPER_LOCATIONS = (2, 4, 6, 8, 10)
 PAPER_VARIANCES = ("low", "medium", "high")
-PAPER_DOMAINS = ("office", "elevator")
+PAPER_DOMAINS = ("office", "elevator", "ward")  # the ward: conditional effects and action costs
+PLANNERS_DOMAINS = ("office", "elevator")
 PAPER_ALGORITHM_BUDGETS = (4.0, 16.0)  # seconds per action, the paper's (ratio 1:4)
 PAPER_HINDSIGHT_BUDGET = 4.0
 PAPER_TIME_BUDGETS = (2.0, 4.0, 8.0, 16.0, 32.0)  # ratio 1:2:4:8:16
@@ -77,6 +81,8 @@ PLANNERS_POMCP_ITERATIONS = (250, 1000)
 # POMCP valuing new nodes by the particle's plan (not the paper's): a plan per new node, as POrTAL's budgets.
 PLANNERS_POMCP_PLAN_ITERATIONS = (25, 100)
 POMCP_PLAN_ROLLOUT = (("rollout", "plan"),)
+# POMCP with its UCB1 constant set as Silver and Veness set theirs (not the paper's c = 0.1).
+POMCP_TUNED = (("exploration", "auto"),)
 PLANNERS_HINDSIGHT_SAMPLES = (4, 16)
 SMOKE_MAX_STEPS = 100
 
@@ -98,7 +104,7 @@ def available_algorithms() -> tuple[tuple[str, ...], dict[str, str]]:
         try:
             solver_classes(algo)
         except Exception as exc:  # a module being written may fail in any way; say how
-            skipped[algo] = f"{SOLVERS[algo][0]} does not import: {type(exc).__name__}: {' '.join(str(exc).split())}"
+            skipped[algo] = f"{SOLVERS[algo].module} does not import: {type(exc).__name__}: {' '.join(str(exc).split())}"
         else:
             available.append(algo)
     order = ("portal", "pomcp", "ffreplan", "hindsight")
@@ -173,9 +179,17 @@ class Cell:
         return " ".join(f"{k}={v}" for k, v in self.settings)
 
     @property
+    def name(self) -> str:
+        """The algorithm as tables say it; POMCP with a tuned c is named so, never "POMCP" alone."""
+        name = ALGORITHM_NAMES.get(self.algo, self.algo)
+        if self.algo == "pomcp" and dict(self.settings).get("exploration", "fixed") != "fixed":
+            name += " (tuned c)"
+        return name
+
+    @property
     def line(self) -> str:
         """The algorithm, budget and settings, as a plot legend says it."""
-        parts = [ALGORITHM_NAMES.get(self.algo, self.algo)]
+        parts = [self.name]
         if self.budget_seconds is not None:
             paper = f" (paper {_fmt(self.paper_seconds)} s)" if self.paper_seconds is not None else ""
             parts.append(f"{_fmt(self.budget_seconds)} s{paper}")
@@ -266,7 +280,7 @@ def smoke_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, str
     m = SMOKE_MAX_STEPS
     comparison: list[Cell] = []
     # The teaser has one entity with its own two candidates (0.2, 0.8): N = 2, variance "fixed".
-    for domain, n, variance in (("teaser", 2, "fixed"), ("office", 2, "low")):
+    for domain, n, variance in (("teaser", 2, "fixed"), ("office", 2, "low"), ("ward", 2, "low")):
         for algo, budgets in (("portal", (5, 20)), ("pomcp", (5, 20))):
             if algo in algorithms:
                 comparison += [Cell(domain, n, variance, algo, budget_iterations=b, max_steps=m) for b in budgets]
@@ -287,7 +301,9 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
     POrTAL 25 and 100 iterations (~0.06 and ~0.25 s per action at the 411 iterations/s that
     ``bench/search.py`` measured on office N = 4; most of its iterations are plan-cache hits),
     POMCP 250 and 1000 (~0.06 and ~0.25 s at its ~4,000 iterations/s): the paper's budgets at
-    about 1/64. POMCP also runs with ``rollout=plan`` (a new node valued by its particle's plan,
+    about 1/64. POMCP runs with the paper's c = 0.1 and, labelled "POMCP (tuned c)", with
+    ``exploration=auto`` (c from the range of returns, as Silver and Veness set it), at the same
+    budgets (its sample runs are part of the first action's). POMCP also runs with ``rollout=plan`` (a new node valued by its particle's plan,
     not the paper's random rollout) at POrTAL's budgets, 25 and 100, since each of its
     iterations may cost a plan as POrTAL's do. POrTAL runs twice: with its defaults and as
     Algorithm 1 prints it (:data:`~portal_service.solvers.portal.PAPER_SETTINGS`). Hindsight is
@@ -297,7 +313,7 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
     """
     if algorithms is None:
         algorithms, skipped = available_algorithms()
-    settings = [(d, n, v) for d in PAPER_DOMAINS for n in (2, 4) for v in ("low", "high")]
+    settings = [(d, n, v) for d in PLANNERS_DOMAINS for n in (2, 4) for v in ("low", "high")]
     comparison: list[Cell] = []
     for d, n, v in settings:
         comparison.append(Cell(d, n, v, "ffreplan"))
@@ -311,6 +327,8 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
     if "pomcp" in algorithms:
         for d, n, v in settings:
             comparison += [Cell(d, n, v, "pomcp", budget_iterations=b) for b in PLANNERS_POMCP_ITERATIONS]
+            comparison += [Cell(d, n, v, "pomcp", budget_iterations=b, settings=POMCP_TUNED)
+                           for b in PLANNERS_POMCP_ITERATIONS]
         for d, n, v in settings:
             comparison += [Cell(d, n, v, "pomcp", budget_iterations=b, settings=POMCP_PLAN_ROLLOUT)
                            for b in PLANNERS_POMCP_PLAN_ITERATIONS]

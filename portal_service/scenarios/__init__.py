@@ -1,4 +1,5 @@
-"""The paper's scenarios as built-ins, and its uncertainty generator.
+"""The paper's scenarios (and the ward, a domain written as PDDL users write) as built-ins, and
+the paper's uncertainty generator.
 
 A built-in scenario is a folder with ``domain.pddl``, ``problem.pddl`` and ``scenario.toml``
 (entity pools, observation rule, shaping, cell coordinates). The generator picks N candidate
@@ -22,7 +23,7 @@ from portal_service.errors import ProblemError
 from portal_service.model.problem import Problem, ProblemFiles
 
 HERE = Path(__file__).parent
-BUILTINS = ("office", "elevator", "teaser")
+BUILTINS = ("office", "elevator", "teaser", "ward")
 VARIANCES = ("low", "medium", "high")
 VARIANCE_RATIO = {"low": 0.5, "medium": 0.75, "high": 1.0}
 MIN_LOCATIONS, MAX_LOCATIONS = 2, 10
@@ -91,6 +92,31 @@ def problem_files(spec: str, locations: int = 4, variance: str = "low", seed: in
     if spec in BUILTINS:
         return builtin_files(spec, locations, variance, seed)
     return ProblemFiles.folder(spec)
+
+
+def problem_spec(spec: str, locations: int, variance: str, problem: Problem) -> dict:
+    """How a recording names its problem: a built-in by its generator settings, a folder by its
+    path and the content hash of its three files (``problem_id``), which it has no settings for."""
+    if spec in BUILTINS:
+        if spec == "teaser":  # fixed uncertainty: the generator settings do not apply
+            return {"problem": spec}
+        return {"problem": spec, "locations": locations, "variance": variance}
+    return {"problem": str(Path(spec).resolve()), "content_hash": problem.problem_id}
+
+
+def load_recorded(detail: dict) -> Problem:
+    """The problem an ``episode_start`` event names (see :func:`problem_spec`); a folder whose
+    files changed since the recording is refused, since the recording is not of them."""
+    name = str(detail["problem"])
+    if name in BUILTINS:
+        return load(name, int(detail.get("locations", 4)), str(detail.get("variance", "low")),
+                    int(detail.get("seed", 0)))
+    problem = load(name)
+    recorded = detail.get("content_hash", detail.get("problem_id"))
+    if recorded is not None and recorded != problem.problem_id:
+        raise ProblemError(name, f"its files changed since the recording (content hash {problem.problem_id}, "
+                                 f"recorded {recorded})")
+    return problem
 
 
 def load(spec: str, locations: int = 4, variance: str = "low", seed: int = 0) -> Problem:

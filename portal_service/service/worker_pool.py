@@ -25,6 +25,7 @@ import queue
 import time
 from dataclasses import dataclass
 
+from portal_service.defaults import JOB_TIMEOUT, PLANNER_TIME_LIMIT
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward, PlanResult, PlanStatus
@@ -50,7 +51,7 @@ class WorkerPool:
     """Submit determinized particles to workers; collect plans. One coordinator thread uses it."""
 
     def __init__(self, session, robot: str, problem: Problem, episode: str, config: str = DEFAULT_CONFIG,
-                 time_limit: float = 30.0, job_timeout: float = 40.0, jobs_per_worker: int = 2,
+                 time_limit: float = PLANNER_TIME_LIMIT, job_timeout: float = JOB_TIMEOUT, jobs_per_worker: int = 2,
                  no_worker_grace: float = 3.0, on_event=None):
         self.session = session
         self.robot = robot
@@ -76,6 +77,9 @@ class WorkerPool:
         self._local: FastDownward | None = None  # in-process fallback when no worker is alive
         self._no_worker_since: float | None = None
         self.sent: dict[str, int] = {}
+        # Jobs sent to each worker (re-sends included), 0 for one seen alive and never sent any:
+        # under an iteration budget one job is in flight at a time, so the first worker gets all.
+        self.jobs_sent: dict[str, int] = {}
         self.stats = {"jobs": 0, "resent": 0, "results": 0, "late_results": 0, "invalid_plans": 0,
                       "cache_hits": 0, "local_plans": 0, "calls": 0}
 
@@ -154,6 +158,8 @@ class WorkerPool:
         alive = sorted(self.roster.alive())
         if not alive:
             return
+        for worker in alive:
+            self.jobs_sent.setdefault(worker, 0)
         load = {w: 0 for w in alive}
         for job in self._jobs.values():
             if job.worker in load:
@@ -177,6 +183,7 @@ class WorkerPool:
         self._publisher(worker).publish(msg)
         key = keys.job_key(self.robot, worker)
         self.sent[key] = self.sent.get(key, 0) + 1
+        self.jobs_sent[worker] = self.jobs_sent.get(worker, 0) + 1
 
     def _resend(self, job: _Job, why: str) -> None:
         self.stats["resent"] += 1
@@ -229,7 +236,8 @@ class WorkerPool:
         final, ok = self.sim.run_plan(state, list(plan))
         if not (ok and self.sim.is_goal(final)):
             return None
-        return PlanResult(PlanStatus.PLAN, plan, msg.search_time, msg.cached, "worker", msg.worker)
+        return PlanResult(PlanStatus.PLAN, plan, msg.search_time, msg.cached, "worker", msg.worker,
+                          self.sim.plan_cost(plan))
 
     def _finish(self, job: _Job, result: PlanResult) -> None:
         del self._jobs[job.job_id]

@@ -32,10 +32,6 @@ class OptimalSettings:
 class Optimal:
     name = "optimal"
 
-    @staticmethod
-    def uses_planner(settings: OptimalSettings) -> bool:
-        return False  # the search makes its own optimal planner if it needs one
-
     def __init__(self, settings: OptimalSettings, ctx: Context, budget: Budget | None = None):
         from portal_service.limit.exact import optimum
         from portal_service.limit.policy import read_policy
