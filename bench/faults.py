@@ -76,7 +76,7 @@ class JobWatch:
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.session = open_session(ZenohOptions(connect=(f"tcp/127.0.0.1:{port}",)))
         self.subs = [self.session.declare_subscriber(k, lambda s: self.inbox.put((str(s.key_expr), bytes(s.payload))))
-                     for k in (keys.jobs_pattern(robot), keys.results_pattern(robot))]
+                     for k in (keys.jobs_pattern(), keys.results_pattern())]
         self.outstanding: dict[str, dict[str, float]] = {}  # worker -> job id -> when the bench saw it
 
     def poll(self) -> None:
@@ -293,7 +293,7 @@ def worker_joins(run: Run) -> tuple[int, dict, float, dict[str, bool]]:
     late_results = 0
     if result.get("recording"):
         records = list(Recording(result["recording"]).messages())
-        late_results = sum(1 for r in records if r.topic == keys.result_key(run.robot, "late"))
+        late_results = sum(1 for r in records if r.topic == keys.result_key("late"))
         events = [r.message for r in records if isinstance(r.message, m.Event)]
         start = next((e.stamp for e in events if e.kind == "episode_start"), None)
         joined = next((e.stamp for e in events if e.kind == "worker_joined" and e.detail.get("worker") == "late"), None)
@@ -375,7 +375,7 @@ def link_cut(run: Run) -> tuple[int, dict, float, dict[str, bool]]:
         rc, result, wall = run.finish(note_the_cut)
         # Results the remote worker published into the dead link are what the fault destroys, not
         # what the system lost: the jobs they answered are checked to be re-sent and answered.
-        run.notes["results_sent_into_the_cut_link"] = run.extra_sent.pop(keys.result_key(run.robot, "remote"), 0)
+        run.notes["results_sent_into_the_cut_link"] = run.extra_sent.pop(keys.result_key("remote"), 0)
     finally:
         relay.close()
         shutil.rmtree(link_dir, ignore_errors=True)
@@ -383,7 +383,7 @@ def link_cut(run: Run) -> tuple[int, dict, float, dict[str, bool]]:
     if result.get("recording"):
         records = list(Recording(result["recording"]).messages())
         to_remote = {r.message.job_id for r in records if isinstance(r.message, m.PlanJob)
-                     and r.topic == keys.job_key(run.robot, "remote")}
+                     and r.topic == keys.job_key("remote")}
         answered = {r.message.job_id for r in records if isinstance(r.message, m.PlanResult)
                     and r.message.worker == "remote"}
         lost_jobs = to_remote - answered

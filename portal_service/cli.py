@@ -263,7 +263,8 @@ def _problem_argv(args) -> list[str]:
 def cmd_worker(args) -> int:
     from portal_service.service.processes import run_worker
 
-    return run_worker(_load(args), args.robot, args.id, _zenoh(args), args.planner_config)
+    given = args.problem is not None or args.scenario is not None
+    return run_worker(_load(args) if given else None, args.id, _zenoh(args), args.planner_config, args.max_tasks)
 
 
 def cmd_robot(args) -> int:
@@ -547,11 +548,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_argparse_flags(p)
     p.set_defaults(func=cmd_coordinator)
 
-    p = sub.add_parser("worker", help="a Fast Downward planning worker")
-    _add_problem_args(p, positional=False)
+    p = sub.add_parser("worker", help="a Fast Downward planning worker, shared by every robot")
+    _add_problem_args(p, positional=False)  # optional: a task to translate before the first job
     p.add_argument("--id", required=True, help="unique worker id")
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
-    robot_flag(p)
+    p.add_argument("--max-tasks", type=_positive_int, default=8,
+                   help="translated tasks kept (least recently used first out; others are fetched by query)")
     add_argparse_flags(p)
     p.set_defaults(func=cmd_worker)
 

@@ -125,10 +125,10 @@ def deployment(tmp_path_factory):
 
 
 LEGIT_SUBSCRIPTIONS = {
-    "coordinator": [keys.observation_key(ROBOT), keys.state_key(ROBOT), keys.results_pattern(ROBOT)],
+    "coordinator": [keys.observation_key(ROBOT), keys.state_key(ROBOT), keys.results_pattern()],
     "robot": [keys.action_key(ROBOT)],
-    "worker": [keys.job_key(ROBOT, "w1")],
-    "worker-w2": [keys.job_key(ROBOT, "w2")],
+    "worker": [keys.job_key("w1")],
+    "worker-w2": [keys.job_key("w2")],
     "recorder": [keys.all_keys(ROBOT)],
 }
 
@@ -164,15 +164,15 @@ def publish(session: zenoh.Session, key: str, payload: bytes, *, must_match: boo
 
 ALLOWED = [
     ("coordinator", keys.action_key(ROBOT), "robot"),
-    ("coordinator", keys.job_key(ROBOT, "w1"), "worker"),
-    ("coordinator", keys.job_key(ROBOT, "w2"), "worker-w2"),
+    ("coordinator", keys.job_key("w1"), "worker"),
+    ("coordinator", keys.job_key("w2"), "worker-w2"),
     ("coordinator", keys.stats_key(ROBOT), "recorder"),
     ("coordinator", keys.event_key(ROBOT), "recorder"),
     ("robot", keys.observation_key(ROBOT), "coordinator"),
     ("robot", keys.state_key(ROBOT), "coordinator"),
-    ("worker", keys.result_key(ROBOT, "w1"), "coordinator"),
-    ("worker", keys.result_key(ROBOT, "w7"), "coordinator"),  # an unbound worker may take any id
-    ("worker-w2", keys.result_key(ROBOT, "w2"), "coordinator"),
+    ("worker", keys.result_key("w1"), "coordinator"),
+    ("worker", keys.result_key("w7"), "coordinator"),  # an unbound worker may take any id
+    ("worker-w2", keys.result_key("w2"), "coordinator"),
 ]
 
 
@@ -194,12 +194,12 @@ REFUSED = [
     ("coordinator", keys.observation_key(ROBOT), "coordinator", "robot"),
     ("worker", keys.observation_key(ROBOT), "coordinator", "robot"),
     ("recorder", keys.state_key(ROBOT), "coordinator", "robot"),
-    ("robot", keys.result_key(ROBOT, "w1"), "coordinator", "worker"),
-    ("coordinator", keys.result_key(ROBOT, "w1"), "coordinator", "worker"),
-    ("worker-w2", keys.result_key(ROBOT, "w1"), "coordinator", "worker"),  # bound to w2
-    ("robot", keys.job_key(ROBOT, "w1"), "worker", "coordinator"),
-    ("worker", keys.job_key(ROBOT, "w1"), "worker", "coordinator"),
-    ("recorder", keys.job_key(ROBOT, "w2"), "worker-w2", "coordinator"),
+    ("robot", keys.result_key("w1"), "coordinator", "worker"),
+    ("coordinator", keys.result_key("w1"), "coordinator", "worker"),
+    ("worker-w2", keys.result_key("w1"), "coordinator", "worker"),  # bound to w2
+    ("robot", keys.job_key("w1"), "worker", "coordinator"),
+    ("worker", keys.job_key("w1"), "worker", "coordinator"),
+    ("recorder", keys.job_key("w2"), "worker-w2", "coordinator"),
     ("robot", keys.stats_key(ROBOT), "recorder", "coordinator"),
     ("worker", keys.event_key(ROBOT), "recorder", "coordinator"),
 ]
@@ -244,17 +244,17 @@ def test_user_without_role_may_do_nothing(deployment, inboxes):
 
 def test_refused_subscriptions_receive_nothing(deployment, inboxes):
     spies = {
-        "robot reads results": Inbox(deployment.connect("robot"), keys.results_pattern(ROBOT)),
-        "robot reads jobs": Inbox(deployment.connect("robot"), keys.job_key(ROBOT, "w1")),
-        "w2 reads w1's jobs": Inbox(deployment.connect("worker-w2"), keys.job_key(ROBOT, "w1")),
+        "robot reads results": Inbox(deployment.connect("robot"), keys.results_pattern()),
+        "robot reads jobs": Inbox(deployment.connect("robot"), keys.job_key("w1")),
+        "w2 reads w1's jobs": Inbox(deployment.connect("worker-w2"), keys.job_key("w1")),
         "worker reads everything": Inbox(deployment.connect("worker"), keys.all_keys(ROBOT)),
         "coordinator reads everything": Inbox(deployment.connect("coordinator"), keys.all_keys(ROBOT)),
         "recorder reads every robot": Inbox(deployment.connect("recorder"), "portal/**"),
     }
     time.sleep(0.2)  # let the (refused) declarations reach the router
     tag = f"secret {time.monotonic_ns()}".encode()
-    for sender, key, receiver in [("coordinator", keys.job_key(ROBOT, "w1"), "worker"),
-                                  ("worker", keys.result_key(ROBOT, "w1"), "coordinator"),
+    for sender, key, receiver in [("coordinator", keys.job_key("w1"), "worker"),
+                                  ("worker", keys.result_key("w1"), "coordinator"),
                                   ("robot", keys.observation_key(ROBOT), "coordinator")]:
         publish(deployment.sender(sender), key, tag + key.encode())
         assert wait_until(lambda: inboxes.has(receiver, tag + key.encode()), 5.0)
@@ -264,14 +264,14 @@ def test_refused_subscriptions_receive_nothing(deployment, inboxes):
 
 def test_only_workers_declare_worker_tokens(deployment):
     coordinator = deployment.connect("coordinator")
-    roster = s.worker_roster(coordinator, ROBOT)
-    recorder_roster = s.worker_roster(deployment.connect("recorder"), ROBOT)  # may not watch tokens
+    roster = s.worker_roster(coordinator)
+    recorder_roster = s.worker_roster(deployment.connect("recorder"))  # may not watch tokens
     tokens = [
-        s.declare_worker_token(deployment.connect("worker"), ROBOT, "w1"),
-        s.declare_worker_token(deployment.connect("worker-w2"), ROBOT, "w2"),
-        s.declare_worker_token(deployment.connect("worker-w2"), ROBOT, "w3"),  # bound to w2
-        s.declare_worker_token(deployment.connect("robot"), ROBOT, "evil"),
-        s.declare_worker_token(deployment.connect("recorder"), ROBOT, "spy"),
+        s.declare_worker_token(deployment.connect("worker"), "w1"),
+        s.declare_worker_token(deployment.connect("worker-w2"), "w2"),
+        s.declare_worker_token(deployment.connect("worker-w2"), "w3"),  # bound to w2
+        s.declare_worker_token(deployment.connect("robot"), "evil"),
+        s.declare_worker_token(deployment.connect("recorder"), "spy"),
     ]
     try:
         assert roster.wait_for(lambda alive: alive >= {"w1", "w2"}, 5.0)
@@ -287,11 +287,11 @@ def test_only_workers_declare_worker_tokens(deployment):
 
 def test_queries_are_refused(deployment):
     worker = deployment.connect("worker")
-    queryable = worker.declare_queryable(keys.job_key(ROBOT, "w1"),
+    queryable = worker.declare_queryable(keys.job_key("w1"),
                                          lambda query: query.reply(query.key_expr, b"answer"))
     try:
         time.sleep(0.2)
-        replies = list(deployment.connect("coordinator").get(keys.job_key(ROBOT, "w1"), timeout=0.5))
+        replies = list(deployment.connect("coordinator").get(keys.job_key("w1"), timeout=0.5))
         assert [r for r in replies if r.ok is not None] == []
     finally:
         queryable.undeclare()
@@ -392,7 +392,7 @@ def test_an_episode_runs_through_the_access_controlled_router(tmp_path):
         recorder = parts[0]
         assert recorder.stop() in (0, -15)
         recorded = json.loads(recorder.expect("RECORDED").split(" ", 1)[1])
-        assert recorded[keys.result_key(ROBOT, "w2")] == summary["pool"]["results"]
+        assert recorded[keys.result_key("w2")] == summary["pool"]["results"]
         assert recorded[keys.action_key(ROBOT)] == summary["steps"]
         assert recorded[keys.observation_key(ROBOT)] == summary["steps"]
     finally:
@@ -458,21 +458,21 @@ def test_who_may_publish_what():
     publishers = {
         key: sorted(r for r in roles if _includes(acl.grants(ROBOT, r).publish, key))
         for key in [keys.action_key(ROBOT), keys.observation_key(ROBOT), keys.state_key(ROBOT),
-                    keys.job_key(ROBOT, "w1"), keys.result_key(ROBOT, "w1"), keys.result_key(ROBOT, "w2"),
+                    keys.job_key("w1"), keys.result_key("w1"), keys.result_key("w2"),
                     keys.stats_key(ROBOT), keys.event_key(ROBOT), keys.action_key("r2"),
-                    keys.alive_key(ROBOT, "w1")]
+                    keys.alive_key("w1")]
     }
     assert publishers == {
         keys.action_key(ROBOT): ["coordinator"],
         keys.observation_key(ROBOT): ["robot"],
         keys.state_key(ROBOT): ["robot"],
-        keys.job_key(ROBOT, "w1"): ["coordinator"],
-        keys.result_key(ROBOT, "w1"): ["worker", "worker:w1"],
-        keys.result_key(ROBOT, "w2"): ["worker"],
+        keys.job_key("w1"): ["coordinator"],
+        keys.result_key("w1"): ["worker", "worker:w1"],
+        keys.result_key("w2"): ["worker"],
         keys.stats_key(ROBOT): ["coordinator"],
         keys.event_key(ROBOT): ["coordinator"],
         keys.action_key("r2"): [],
-        keys.alive_key(ROBOT, "w1"): [],  # a token, not a put
+        keys.alive_key("w1"): [],  # a token, not a put
     }
     assert acl.grants(ROBOT, "recorder").publish == ()
     assert [r for r in roles if acl.grants(ROBOT, r).tokens] == ["worker", "worker:w1"]

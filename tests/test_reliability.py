@@ -50,7 +50,7 @@ def wait_until_acting(port: int, robot: str, workers: int, timeout: float = 90.0
     session = open_session(ZenohOptions(connect=(f"tcp/127.0.0.1:{port}",)))
     try:
         sub = session.declare_subscriber(keys.action_key(robot), lambda _sample: acted.set())
-        roster = worker_roster(session, robot)  # with history: tokens already there count too
+        roster = worker_roster(session)  # with history: tokens already there count too
         deadline = time.time() + timeout
         assert roster.wait_for(lambda alive: len(alive) >= workers, timeout), \
             f"{workers} workers of {robot} did not come up in {timeout} s"

@@ -20,6 +20,7 @@ from portal_service.transport.errors import MessageError
 
 TYPES = list(m.MESSAGE_TYPES.values())
 PROTOCOL = Path(m.__file__).with_name("PROTOCOL.md")
+TASK = "0123456789abcdef"
 
 SAMPLES: dict[type[m.Message], m.Message] = {
     m.Action: m.Action(seq=3, episode="ep-1", action="move c1 c2", stamp=1700000000.25),
@@ -28,15 +29,17 @@ SAMPLES: dict[type[m.Message], m.Message] = {
     m.RobotState: m.RobotState(seq=0, episode="ep-1", position="c2", x=1.0, y=-2.5,
                                holding=["cup"], stamp=2.0),
     m.PlanJob: m.PlanJob(job_id="j-7", episode="ep-1", state=["at robot c1", "at cup t1"],
-                         config="optimal", time_limit=2.5, problem_id="sha256-ab12", stamp=3.0),
+                         config="optimal", time_limit=2.5, task="0123456789abcdef", robot="r1", stamp=3.0),
     m.PlanResult: m.PlanResult(job_id="j-7", worker="w_1", status="plan",
                                plan=["move c1 c2", "pick cup t1"], cost=2, search_time=0.03,
-                               cached=False, stamp=4.0),
+                               cached=False, task="0123456789abcdef", robot="r1", stamp=4.0),
     m.Stats: m.Stats(seq=3, episode="ep-1",
                      payload={"nodes": 120, "time": 0.5, "policy": "ucb", "solved": True}),
     m.Event: m.Event(episode="ep-1", kind="worker_joined",
                      detail={"worker": "w_1", "n": 2, "load": 0.5, "ok": True, "ids": ["a", "b"]},
                      stamp=5.0),
+    m.ProblemSource: m.ProblemSource(kind="builtin", name="office", locations=4, variance="low", seed=1,
+                                     domain="", problem="", uncertainty="", init=["robot-at h1", "not robot-at h0"]),
 }
 
 
@@ -51,14 +54,16 @@ def test_keys_layout():
     assert keys.action_key("r1") == "portal/r1/robot/action"
     assert keys.observation_key("r1") == "portal/r1/robot/observation"
     assert keys.state_key("r1") == "portal/r1/robot/state"
-    assert keys.job_key("r1", "w-2") == "portal/r1/worker/w-2/job"
-    assert keys.result_key("r1", "w-2") == "portal/r1/worker/w-2/result"
-    assert keys.alive_key("r1", "w-2") == "portal/r1/worker/w-2/alive"
+    assert keys.job_key("w-2") == "portal/workers/w-2/job"
+    assert keys.result_key("w-2") == "portal/workers/w-2/result"
+    assert keys.alive_key("w-2") == "portal/workers/w-2/alive"
+    assert keys.definition_key("0123456789abcdef") == "portal/tasks/0123456789abcdef/definition"
     assert keys.stats_key("r1") == "portal/r1/coordinator/stats"
     assert keys.event_key("r1") == "portal/r1/coordinator/event"
     assert keys.all_keys("r1") == "portal/r1/**"
-    assert keys.alive_pattern("r1") == "portal/r1/worker/*/alive"
-    assert keys.results_pattern("r1") == "portal/r1/worker/*/result"
+    assert keys.alive_pattern() == "portal/workers/*/alive"
+    assert keys.results_pattern() == "portal/workers/*/result"
+    assert keys.workers_keys() == "portal/workers/**"
 
 
 @pytest.mark.parametrize("bad", ["", "a/b", "*", "**", "a b", "x" * 65, "é", "a$b", None, 3, "a\n"])
@@ -66,7 +71,7 @@ def test_names_rejected(bad):
     with pytest.raises(ValueError):
         keys.validate_robot(bad)
     with pytest.raises(ValueError):
-        keys.job_key("r", bad)
+        keys.job_key(bad)
 
 
 def test_names_accepted():
@@ -75,14 +80,24 @@ def test_names_accepted():
 
 
 def test_parse_key():
-    info = keys.parse_key("portal/r1/worker/w-2/result")
-    assert info == keys.KeyInfo("r1", "result", "w-2", "PlanResult")
+    info = keys.parse_key("portal/workers/w-2/result")
+    assert info == keys.KeyInfo(None, "result", "w-2", "PlanResult")
     assert keys.message_type_for_key("portal/r1/robot/state") == "RobotState"
     assert keys.message_type_for_key("portal/r1/coordinator/event") == "Event"
-    assert keys.parse_key("portal/r1/worker/w-2/alive").message_type is None
+    assert keys.parse_key("portal/workers/w-2/alive").message_type is None
+    task = keys.parse_key("portal/tasks/0123456789abcdef/definition")
+    assert (task.kind, task.task, task.message_type) == ("definition", "0123456789abcdef", "ProblemSource")
     for key in ["portal/r1/robot", "other/r1/robot/action", "portal/r1/robot/nope",
-                "portal/r 1/robot/action", "portal/r1/worker/w*/job", "portal/r1/worker/w/job/x"]:
+                "portal/r 1/robot/action", "portal/workers/w*/job", "portal/workers/w/job/x",
+                "portal/r1/worker/w-2/job", "portal/tasks/0123/definition", "portal/tasks/0123456789ABCDEF/definition",
+                "portal/tasks/0123456789abcdef/other"]:
         assert keys.parse_key(key) is None, key
+
+
+@pytest.mark.parametrize("name", ["workers", "tasks"])
+def test_reserved_robot_names(name):
+    with pytest.raises(ValueError):
+        keys.validate_robot(name)
 
 
 # ---------------------------------------------------------- round trips
@@ -98,7 +113,7 @@ def test_round_trip(cls):
     assert m.decode(payload, cls.TYPE) == msg
     assert m.decode_any(payload) == msg
     raw = msgpack.unpackb(payload, raw=False)
-    assert raw["v"] == m.SCHEMA_VERSION == 1 and raw["type"] == cls.TYPE
+    assert raw["v"] == m.SCHEMA_VERSION == 2 and raw["type"] == cls.TYPE
 
 
 def test_lists_become_tuples_and_maps_are_copied():
@@ -129,13 +144,29 @@ def test_semantic_constraints():
     with pytest.raises(MessageError, match=">= 0"):
         m.Action(-1, "e", "a", 0.0)
     with pytest.raises(MessageError, match="> 0"):
-        m.PlanJob("j", "e", [], "optimal", 0.0, "p", 0.0)
-    with pytest.raises(MessageError, match="one of"):
-        m.PlanResult("j", "w", "maybe", [], 0, 0.0, False, 0.0)
-    with pytest.raises(MessageError, match="must be empty"):
-        m.PlanResult("j", "w", "timeout", ["a"], 0, 0.0, False, 0.0)
+        m.PlanJob("j", "e", [], "optimal", 0.0, TASK, "r1", 0.0)
+    with pytest.raises(MessageError, match="16 lower-case hex"):
+        m.PlanJob("j", "e", [], "optimal", 1.0, "sha256-ab12cdef0", "r1", 0.0)
     with pytest.raises(MessageError, match="A-Za-z0-9"):
-        m.PlanResult("j", "bad/worker", "plan", [], 0, 0.0, False, 0.0)
+        m.PlanJob("j", "e", [], "optimal", 1.0, TASK, "r/1", 0.0)
+    with pytest.raises(MessageError, match="one of"):
+        m.PlanResult("j", "w", "maybe", [], 0, 0.0, False, TASK, "r1", 0.0)
+    with pytest.raises(MessageError, match="must be empty"):
+        m.PlanResult("j", "w", "timeout", ["a"], 0, 0.0, False, TASK, "r1", 0.0)
+    with pytest.raises(MessageError, match="A-Za-z0-9"):
+        m.PlanResult("j", "bad/worker", "plan", [], 0, 0.0, False, TASK, "r1", 0.0)
+    source = dict(kind="builtin", name="office", locations=4, variance="low", seed=0, domain="", problem="",
+                  uncertainty="", init=())
+    with pytest.raises(MessageError, match="no file texts"):
+        m.ProblemSource(**{**source, "domain": "(define)"})
+    with pytest.raises(MessageError, match="needs its name"):
+        m.ProblemSource(**{**source, "name": ""})
+    with pytest.raises(MessageError, match="needs domain, problem and uncertainty"):
+        m.ProblemSource(**{**source, "kind": "inline", "domain": "(define)"})
+    with pytest.raises(MessageError, match="not a literal"):
+        m.ProblemSource(**{**source, "init": ["not"]})
+    with pytest.raises(MessageError, match="one of"):
+        m.ProblemSource(**{**source, "kind": "folder"})
     with pytest.raises(MessageError, match="finite"):
         m.RobotState(0, "e", "c", math.nan, 0.0, [], 0.0)
     with pytest.raises(MessageError, match="empty"):
@@ -155,15 +186,23 @@ def test_encode_refuses_oversize():
     with pytest.raises(MessageError, match="exceeds"):
         big.encode()
     # the same bulk fits a PlanJob (1 MiB limit)
-    job = m.PlanJob("j", "e", ["x" * 500] * 200, "optimal", 1.0, "p", 0.0)
+    job = m.PlanJob("j", "e", ["x" * 500] * 200, "optimal", 1.0, TASK, "r1", 0.0)
     assert m.decode(job.encode(), m.PlanJob) == job
+    # a ProblemSource's texts are limited each, and the whole by the 1 MiB payload
+    text = "x" * m.MAX_SOURCE_TEXT
+    inline = m.ProblemSource("inline", "big", 0, "low", 0, text, text, text, ())
+    assert m.decode(inline.encode(), m.ProblemSource) == inline
+    with pytest.raises(MessageError, match="longer than"):
+        m.ProblemSource("inline", "big", 0, "low", 0, text + "x", text, text, ())
+    with pytest.raises(MessageError, match="exceeds"):
+        m.ProblemSource("inline", "big", 0, "low", 0, text, text, text, ["x" * 500] * 1000).encode()
 
 
 def test_specific_rejections():
     good = wire(m.Action)
     cases = {
         "not a map": msgpack.packb([1, 2]),
-        "version": msgpack.packb({**good, "v": 2}),
+        "version": msgpack.packb({**good, "v": 1}),  # the schema before shared workers
         "bool version": msgpack.packb({**good, "v": True}),
         "no version": msgpack.packb({k: v for k, v in good.items() if k != "v"}),
         "type": msgpack.packb({**good, "type": "Observation"}),
@@ -218,6 +257,8 @@ def _valid_value(spec) -> st.SearchStrategy:
         if spec.name_pattern:
             return st.from_regex(r"[A-Za-z0-9_-]{1,64}", fullmatch=True)
         return text
+    if spec.kind == "task":
+        return st.from_regex(r"[0-9a-f]{16}", fullmatch=True)
     if spec.kind == "enum":
         return st.sampled_from(spec.choices)
     if spec.kind == "strlist":
@@ -233,6 +274,18 @@ def valid_messages(cls) -> st.SearchStrategy:
     strategy = st.fixed_dictionaries({name: _valid_value(spec) for name, spec in cls.SPECS.items()})
     if cls is m.PlanResult:
         strategy = strategy.filter(lambda d: d["status"] == "plan" or not d["plan"])
+    if cls is m.ProblemSource:  # a built-in carries its name and no texts; inline, all three texts
+        literal = st.from_regex(r"(not )?[a-z][a-z0-9-]{0,10}( [a-z0-9]{1,5}){0,2}", fullmatch=True)
+        text = st.text(min_size=1, max_size=40)
+        strategy = st.one_of(
+            st.fixed_dictionaries({"kind": st.just("builtin"), "name": st.text(min_size=1, max_size=20),
+                                   "domain": st.just(""), "problem": st.just(""), "uncertainty": st.just("")}),
+            st.fixed_dictionaries({"kind": st.just("inline"), "name": st.text(max_size=20),
+                                   "domain": text, "problem": text, "uncertainty": text}),
+        ).flatmap(lambda d: st.fixed_dictionaries({
+            **{k: st.just(v) for k, v in d.items()},
+            "locations": st.integers(0, 10), "variance": st.sampled_from(m.ProblemSource.SPECS["variance"].choices),
+            "seed": st.integers(0, m.INT64_MAX), "init": st.lists(literal, max_size=4)}))
     return strategy.map(lambda d: cls(**d))
 
 
@@ -242,6 +295,7 @@ _WRONG = {
     "bool": [0, 1, "true", None, [], 1.0],
     "str": [1, True, None, [], {}, b"x", ""],
     "enum": ["nope", 1, None, ""],
+    "task": ["0123456789ABCDEF", "0123", "0123456789abcdeg", 1, None, "", b"0123456789abcdef"],
     "strlist": ["abc", 1, None, {}, [1], [None], [""], [b"x"], [["nested"]]],
     "scalarmap": [[], "x", 1, None, {"": 1}, {"k": None}, {"k": [1]}, {"k": {}}],
     "detailmap": [[], "x", 1, None, {"": 1}, {"k": None}, {"k": [1]}, {"k": {"a": 1}}],
@@ -257,7 +311,7 @@ _PLAIN = st.recursive(
 
 
 def _too_long(spec):
-    if spec.kind in ("str", "enum"):
+    if spec.kind in ("str", "enum", "task"):
         return "x" * (spec.max_len + 1)
     if spec.kind == "strlist":
         return ["x"] * (spec.max_items + 1)
@@ -297,7 +351,7 @@ def _invalid_payload(cls, data) -> bytes:
         name = data.draw(st.sampled_from([n for n in names if _too_long(cls.SPECS[n]) is not None]))
         base[name] = _too_long(cls.SPECS[name])
     elif how == "version":
-        base["v"] = data.draw(st.integers(-(2**63), 2**64 - 1).filter(lambda v: v != 1) | _PLAIN.filter(
+        base["v"] = data.draw(st.integers(-(2**63), 2**64 - 1).filter(lambda v: v != m.SCHEMA_VERSION) | _PLAIN.filter(
             lambda v: type(v) is not int))
     elif how == "type_name":
         base["type"] = data.draw(st.text(max_size=20).filter(lambda t: t != cls.TYPE) | _PLAIN)
@@ -477,9 +531,9 @@ def test_every_field_is_documented(cls):
 
 def test_every_key_is_documented():
     protocol = PROTOCOL.read_text(encoding="utf-8")
-    for key in ["robot/action", "robot/observation", "robot/state", "worker/<worker_id>/job",
-                "worker/<worker_id>/result", "worker/<worker_id>/alive", "coordinator/stats",
-                "coordinator/event", "portal/<robot>/**"]:
+    for key in ["robot/action", "robot/observation", "robot/state", "portal/workers/<worker_id>/job",
+                "portal/workers/<worker_id>/result", "portal/workers/<worker_id>/alive", "coordinator/stats",
+                "coordinator/event", "portal/<robot>/**", "portal/tasks/<task>/definition"]:
         assert key in protocol and key in m.__doc__, key
 
 

@@ -81,17 +81,18 @@ def sample_traffic(n: int) -> list[tuple[str, bytes]]:
             i, "ep1", "move c1 c2", i % 3 == 0, ["at robot c2"], False, stamp + 0.5).encode()))
         out.append((keys.state_key(ROBOT), m.RobotState(
             i, "ep1", f"c{i}", float(i), -float(i), [], stamp + 0.6).encode()))
-        out.append((keys.job_key(ROBOT, "w-1"), m.PlanJob(
-            f"j{i}", "ep1", ["at robot c1"], "optimal", 1.0, "p0", stamp + 0.1).encode()))
-        out.append((keys.result_key(ROBOT, "w-1"), m.PlanResult(
-            f"j{i}", "w-1", "plan", ["move c1 c2"], 1, 0.01, False, stamp + 0.2).encode()))
+        out.append((keys.job_key("w-1"), m.PlanJob(
+            f"j{i}", "ep1", ["at robot c1"], "optimal", 1.0, "0123456789abcdef", ROBOT, stamp + 0.1).encode()))
+        out.append((keys.result_key("w-1"), m.PlanResult(
+            f"j{i}", "w-1", "plan", ["move c1 c2"], 1, 0.01, False, "0123456789abcdef", ROBOT,
+            stamp + 0.2).encode()))
         out.append((keys.stats_key(ROBOT), m.Stats(i, "ep1", {"nodes": i, "t": 0.5}).encode()))
         out.append((keys.event_key(ROBOT), m.Event("ep1", "job_resent", {"job": f"j{i}"},
                                                    stamp + 0.3).encode()))
     return out
 
 
-GARBAGE = b"\x81\xa1v\x02"  # a map with v=2: unknown version
+GARBAGE = b"\x81\xa1v\x7f"  # a map with v=127: unknown version
 
 
 # ----------------------------------------------------------- in process
@@ -385,7 +386,7 @@ sys.path.insert(0, "tests")
 from test_transport_recorder import sample_traffic
 sess = s.open_session(s.ZenohOptions(connect=(sys.argv[1],)))
 pubs = {}
-traffic = sample_traffic(int(sys.argv[2])) + [("portal/r1/robot/action", b"\\x81\\xa1v\\x02")]
+traffic = sample_traffic(int(sys.argv[2])) + [("portal/r1/robot/action", b"\\x81\\xa1v\\x7f")]
 for key, _ in traffic:
     if key not in pubs:
         pubs[key] = sess.declare_publisher(key, congestion_control=s.zenoh.CongestionControl.BLOCK)

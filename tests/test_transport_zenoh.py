@@ -249,7 +249,7 @@ import sys, time
 from portal_service.transport import session as s
 opts = s.ZenohOptions(connect=(sys.argv[1],), lease_ms=int(sys.argv[4]))
 sess = s.open_session(opts)
-token = s.declare_worker_token(sess, sys.argv[2], sys.argv[3])
+token = s.declare_worker_token(sess, sys.argv[3])  # argv[2]: a robot, which workers no longer have
 print("READY", flush=True)
 time.sleep(60)
 """
@@ -258,7 +258,7 @@ time.sleep(60)
 def test_roster_sees_worker_appear_and_vanish_on_sigkill(children, sessions):
     port = free_port()
     coordinator = sessions(s.hub_options(port))
-    roster = s.worker_roster(coordinator, "r1")
+    roster = s.worker_roster(coordinator)
     try:
         early = children(WORKER, loopback(port), "r1", "w-early", "1000")
         early.expect("READY")
@@ -288,7 +288,7 @@ def test_roster_history_and_short_lease_on_hung_worker(children, sessions):
     worker = children(WORKER, loopback(port), "r1", "w-hung", str(s.WORKER_LEASE_MS))
     worker.expect("READY")
     time.sleep(0.2)  # its token exists before the roster does
-    roster = s.worker_roster(coordinator, "r1")
+    roster = s.worker_roster(coordinator)
     try:
         assert roster.wait_alive("w-hung", timeout=5)
         t0 = time.monotonic()
@@ -413,7 +413,7 @@ FORGETFUL = """
 from portal_service.transport import session as s
 sess = s.open_session(s.ZenohOptions(listen=("tcp/127.0.0.1:0",), connect=()))
 sub = sess.declare_subscriber("portal/r1/**", lambda sample: None)
-roster = s.worker_roster(sess, "r1")
+roster = s.worker_roster(sess)
 print("READY", flush=True)
 # exits without closing anything: zenoh's callback threads would keep it alive
 """

@@ -1,10 +1,14 @@
-"""A planning worker: serves determinized Fast Downward jobs for one problem over Zenoh.
+"""A planning worker: serves determinized Fast Downward jobs of any task over Zenoh.
 
-It declares a liveliness token ``portal/<robot>/worker/<id>/alive`` (short lease, so a hung
-worker is noticed in about a second), takes jobs from ``.../worker/<id>/job`` and answers on
-``.../worker/<id>/result``. It has its own translated task and plan cache. Jobs run one at a
-time on the main thread; the Zenoh callback only enqueues. A malformed job is dropped, counted
-and logged; a job for another problem is answered with status "error".
+Workers are shared by every robot: a worker declares a liveliness token
+``portal/workers/<id>/alive`` (short lease, so a hung worker is noticed in about a second),
+takes jobs from ``portal/workers/<id>/job`` and answers on ``portal/workers/<id>/result``. A job
+names its task by content hash; a task the worker has not seen is fetched with a query on
+``portal/tasks/<task>/definition``, loaded and translated once, and kept with its plan cache in
+a bounded LRU of tasks (the least recently used goes first). Jobs run one at a time on the main
+thread; the Zenoh callback only enqueues. A malformed job is dropped, counted and logged; a job
+whose task cannot be had (no definition, not a valid problem, not the hash it claims) is
+answered with status "error", and the coordinator plans it elsewhere.
 """
 
 from __future__ import annotations
@@ -13,9 +17,13 @@ import logging
 import queue
 import threading
 import time
+from collections import OrderedDict
 
+from portal_service.errors import PlannerError, ProblemError
 from portal_service.model.problem import Problem
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, CONFIGS, FastDownward
+from portal_service.scenarios import sources
+from portal_service.service.task_definitions import DEFINITION_TIMEOUT, fetch_definition
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport.pubsub import MessagePublisher
@@ -24,38 +32,98 @@ from portal_service.transport.session import (WORKER_LEASE_MS, ZenohOptions, clo
 
 log = logging.getLogger(__name__)
 
+MAX_TASKS = 8  # translated tasks a worker keeps
 
-class Worker:
-    def __init__(self, problem: Problem, robot: str, worker_id: str, zenoh_options: ZenohOptions,
-                 config: str = DEFAULT_CONFIG):
+
+class _Task:
+    """One task a worker knows: its problem and a translated planner per configuration."""
+
+    def __init__(self, problem: Problem):
         self.problem = problem
-        self.robot = keys.validate_robot(robot)
-        self.worker_id = keys.validate_worker(worker_id)
-        self.options = zenoh_options
-        self.planners: dict[str, FastDownward] = {config: FastDownward(problem, config)}
-        self.planners[config].template  # translate once, before taking jobs
-        self.drops = m.DropCounter(f"worker {worker_id}")
-        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
-        self.sent = 0
-        self.served = 0
+        self.planners: dict[str, FastDownward] = {}
 
-    def _planner(self, config: str) -> FastDownward | None:
+    def planner(self, config: str) -> FastDownward | None:
         if config not in CONFIGS:
             return None
         if config not in self.planners:
             self.planners[config] = FastDownward(self.problem, config)
+            self.planners[config].template  # translate once, before its first job
         return self.planners[config]
+
+
+class Worker:
+    """``problem``: a task to translate before taking jobs (optional: any other is fetched)."""
+
+    def __init__(self, worker_id: str, zenoh_options: ZenohOptions, problem: Problem | None = None,
+                 config: str = DEFAULT_CONFIG, max_tasks: int = MAX_TASKS,
+                 definition_timeout: float = DEFINITION_TIMEOUT):
+        if max_tasks < 1:
+            raise ValueError("max_tasks must be at least 1")
+        self.worker_id = keys.validate_worker(worker_id)
+        self.options = zenoh_options
+        self.config = config
+        self.max_tasks = max_tasks
+        self.definition_timeout = definition_timeout
+        self.tasks: OrderedDict[str, _Task] = OrderedDict()  # least recently used first
+        if problem is not None:
+            self._keep(problem.problem_id, _Task(problem)).planner(config)
+        self.drops = m.DropCounter(f"worker {worker_id}")
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.session = None
+        self.sent = 0
+        self.served = 0
+        self.stats = {"fetched": 0, "fetch_failed": 0, "evicted": 0}
+
+    def _keep(self, task_id: str, task: _Task) -> _Task:
+        self.tasks[task_id] = task
+        self.tasks.move_to_end(task_id)
+        while len(self.tasks) > self.max_tasks:
+            gone, old = self.tasks.popitem(last=False)
+            for planner in old.planners.values():
+                planner.close()
+            self.stats["evicted"] += 1
+            log.info("worker %s: task %s evicted (least recently used)", self.worker_id, gone)
+        return task
+
+    def task(self, task_id: str) -> _Task | None:
+        """The task of that hash: kept, or fetched by query and translated once; None if it
+        cannot be had."""
+        known = self.tasks.get(task_id)
+        if known is not None:
+            self.tasks.move_to_end(task_id)
+            return known
+        if self.session is None:
+            return None
+        source = fetch_definition(self.session, task_id, self.drops, self.definition_timeout)
+        if source is None:
+            self.stats["fetch_failed"] += 1
+            log.warning("worker %s: no definition of task %s", self.worker_id, task_id)
+            return None
+        try:
+            problem = sources.load(source)
+        except (ProblemError, PlannerError) as exc:
+            self.stats["fetch_failed"] += 1
+            self.drops.record(keys.definition_key(task_id), "invalid", str(exc)[:200])
+            return None
+        if problem.problem_id != task_id:
+            self.stats["fetch_failed"] += 1
+            self.drops.record(keys.definition_key(task_id), "invalid",
+                              f"the definition is of task {problem.problem_id}")
+            return None
+        self.stats["fetched"] += 1
+        return self._keep(task_id, _Task(problem))
 
     def serve(self, stop: threading.Event, ready=None) -> None:
         opts = self.options
         if opts.lease_ms is None:
             opts = ZenohOptions(**{**opts.__dict__, "lease_ms": WORKER_LEASE_MS})
         session = open_session(opts)
+        self.session = session
         try:
-            sub = session.declare_subscriber(keys.job_key(self.robot, self.worker_id),
+            sub = session.declare_subscriber(keys.job_key(self.worker_id),
                                              lambda s: self.inbox.put((str(s.key_expr), bytes(s.payload))))
-            pub = MessagePublisher(session, keys.result_key(self.robot, self.worker_id), m.PlanResult)
-            token = declare_worker_token(session, self.robot, self.worker_id)
+            pub = MessagePublisher(session, keys.result_key(self.worker_id), m.PlanResult)
+            token = declare_worker_token(session, self.worker_id)
             if ready is not None:
                 ready()
             while not stop.is_set():
@@ -71,23 +139,31 @@ class Worker:
             token.undeclare()
             sub.undeclare()
         finally:
+            self.session = None
+            for task in self.tasks.values():
+                for planner in task.planners.values():
+                    planner.close()
             close_session(session)
 
     def answer(self, job: m.PlanJob) -> m.PlanResult:
         def result(status, plan=(), search_time=0.0, cached=False):
             return m.PlanResult(job_id=job.job_id, worker=self.worker_id, status=status, plan=tuple(plan),
-                                cost=len(plan), search_time=float(search_time), cached=cached, stamp=time.time())
+                                cost=len(plan), search_time=float(search_time), cached=cached, task=job.task,
+                                robot=job.robot, stamp=time.time())
 
-        if job.problem_id != self.problem.problem_id:
-            log.warning("job %s is for problem %s, this worker serves %s", job.job_id, job.problem_id,
-                        self.problem.problem_id)
+        task = self.task(job.task)
+        if task is None:
             return result("error")
-        planner = self._planner(job.config)
-        index = self.problem.task.atom_index
+        try:
+            planner = task.planner(job.config)
+        except PlannerError as exc:
+            self.drops.record(keys.job_key(self.worker_id), "invalid", str(exc)[:200])
+            return result("error")
+        index = task.problem.task.atom_index
         if planner is None or any(a not in index for a in job.state):
-            self.drops.record(keys.job_key(self.robot, self.worker_id), "invalid", "unknown config or atom")
+            self.drops.record(keys.job_key(self.worker_id), "invalid", "unknown config or atom")
             return result("error")
         planner.time_limit = min(job.time_limit, 600.0)
-        res = planner.plan(self.problem.task.state_of(job.state))
+        res = planner.plan(task.problem.task.state_of(job.state))
         self.served += 1
         return result(res.status.value, planner.action_names(res.plan), res.search_time, res.cached)

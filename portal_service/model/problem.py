@@ -33,6 +33,9 @@ class ProblemFiles:
     uncertainty_text: str  # the file's text (built-in scenarios generate it)
     layout: Path | None = None  # optional scenario.toml with cell coordinates
     label: str = ""
+    # The content hash to name the problem by when the files on disk were derived from the given
+    # ones (``:init`` overridden): the hash of the given files and the overrides, not of the result.
+    content_id: str | None = None
 
     @classmethod
     def folder(cls, folder: str | Path) -> "ProblemFiles":
@@ -46,6 +49,18 @@ class ProblemFiles:
         return cls(folder / "domain.pddl", folder / "problem.pddl", unc,
                    unc.read_text(encoding="utf-8", errors="replace"),
                    layout if layout.is_file() else None, str(folder))
+
+
+def content_hash(domain: bytes, problem: bytes, uncertainty: bytes, init: Sequence[str] = ()) -> str:
+    """A problem's content hash (16 hex digits): of its three files as given and, when there are
+    any, the literals that override its ``:init``, so the same files with the same overrides are
+    the same task wherever they are loaded."""
+    digest = hashlib.sha256()
+    for part in (domain, problem, uncertainty):
+        digest.update(hashlib.sha256(part).digest())
+    if init:
+        digest.update(hashlib.sha256("\n".join(init).encode()).digest())
+    return digest.hexdigest()[:16]
 
 
 def reveal_mask(task: GroundTask, binding: dict[str, str], pred: str, args: Sequence[str]) -> int:
@@ -114,11 +129,8 @@ class Problem:
         self.sense_action_mask, self.subgoal_mask = self._shaping_masks(unc_path)
         self.coords: dict[str, tuple[float, float]] = self._load_coords(files.layout)
         self._check_goal_reachable()
-        digest = hashlib.sha256()
-        for part in (Path(files.domain).read_bytes(), Path(files.problem).read_bytes(),
-                     files.uncertainty_text.encode()):
-            digest.update(hashlib.sha256(part).digest())
-        self.problem_id = digest.hexdigest()[:16]
+        self.problem_id = files.content_id or content_hash(
+            Path(files.domain).read_bytes(), Path(files.problem).read_bytes(), files.uncertainty_text.encode())
 
     # ---- construction -------------------------------------------------------------------------
 

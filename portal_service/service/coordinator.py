@@ -21,6 +21,7 @@ from portal_service.defaults import ACTION_TIMEOUT, JOB_TIMEOUT, MAX_STEPS
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG
+from portal_service.service.task_definitions import TaskDefinitions, source_of
 from portal_service.service.worker_pool import WorkerPool
 from portal_service.solvers.base import Budget, Ponders
 from portal_service.solvers.registry import as_settings, build_solver, needs_planner, settings_json
@@ -86,6 +87,8 @@ class Coordinator:
             def event(kind: str, detail: dict) -> None:
                 self._put(event_pub, ekey, m.Event(episode=self.episode, kind=kind, detail=detail, stamp=time.time()))
 
+            definitions = TaskDefinitions(session)  # for workers that have not seen this task
+            self._register(definitions)
             subs = [session.declare_subscriber(k, lambda s: self.inbox.put((str(s.key_expr), bytes(s.payload))))
                     for k in (keys.observation_key(self.robot), keys.state_key(self.robot))]
             self._wait_for_robot(stop)
@@ -115,11 +118,28 @@ class Coordinator:
                     result["sent"][key] = result["sent"].get(key, 0) + n
             for sub in subs:
                 sub.undeclare()
+            definitions.close()
             return result
         finally:
             if pool is not None:
                 pool.close()
             close_session(session)
+
+    def _register(self, definitions: TaskDefinitions) -> None:
+        from portal_service.errors import ProblemError
+        from portal_service.scenarios import sources
+
+        try:
+            source = source_of(str(self.spec.get("problem", "")), int(self.spec.get("locations", 4)),
+                               str(self.spec.get("variance", "low")), int(self.seed))
+            if sources.task_hash(source) == self.problem.problem_id:
+                definitions.register_problem(self.problem, source)
+                return
+        except (ProblemError, m.MessageError, ValueError) as exc:
+            log.warning("task %s has no definition to hand out: %s", self.problem.problem_id, exc)
+            return
+        log.warning("task %s: its source names another task; workers must be given the problem",
+                    self.problem.problem_id)
 
     def _wait_for_robot(self, stop: threading.Event) -> None:
         deadline = time.perf_counter() + self.robot_wait

@@ -44,14 +44,15 @@ def report_sent(sent: dict) -> None:
     print("SENT " + json.dumps(sent, sort_keys=True), flush=True)
 
 
-def run_worker(problem, robot: str, worker_id: str, options: ZenohOptions, config: str) -> int:
+def run_worker(problem, worker_id: str, options: ZenohOptions, config: str, max_tasks: int) -> int:
+    """A shared worker; ``problem`` (or None) is translated before it takes jobs."""
     from workers.worker import Worker
 
-    worker = Worker(problem, robot, worker_id, options, config)
+    worker = Worker(worker_id, options, problem, config, max_tasks)
     stop = stop_on_signals()
     worker.serve(stop, ready=lambda: announce(f"worker {worker_id}"))
     from portal_service.transport import keys
-    report_sent({keys.result_key(robot, worker_id): worker.sent})
+    report_sent({keys.result_key(worker_id): worker.sent})
     return 0
 
 
@@ -156,7 +157,7 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
         parts.append(recorder)
         recorder.wait_ready(30)
         for i in range(workers):
-            parts.append(Part(f"worker w{i + 1}", ["worker", "--robot", robot, "--id", f"w{i + 1}",
+            parts.append(Part(f"worker w{i + 1}", ["worker", "--id", f"w{i + 1}",
                                                   "--planner-config", worker_config, *problem_args, *member],
                               log_dir, run))
         robot_argv = ["robot", "--robot", robot, "--action-time", str(action_time), *problem_args, *member,

@@ -65,9 +65,9 @@ class WorkerPool:
         self.no_worker_grace = no_worker_grace
         self.on_event = on_event or (lambda kind, detail: None)
         self.drops = m.DropCounter("worker_pool")
-        self.roster = worker_roster(session, robot)
+        self.roster = worker_roster(session)
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()
-        self._sub = session.declare_subscriber(keys.results_pattern(robot), self._on_result)
+        self._sub = session.declare_subscriber(keys.results_pattern(), self._on_result)
         self._publishers: dict[str, object] = {}
         self._ids = itertools.count(1)
         self._jobs: dict[str, _Job] = {}  # outstanding, by job id
@@ -91,7 +91,7 @@ class WorkerPool:
     def _publisher(self, worker: str):
         pub = self._publishers.get(worker)
         if pub is None:
-            pub = MessagePublisher(self.session, keys.job_key(self.robot, worker), m.PlanJob)
+            pub = MessagePublisher(self.session, keys.job_key(worker), m.PlanJob)
             self._publishers[worker] = pub
         return pub
 
@@ -179,9 +179,10 @@ class WorkerPool:
         job.attempts += 1
         msg = m.PlanJob(job_id=job.job_id, episode=self.episode,
                         state=tuple(self.problem.task.atoms_of(job.state)), config=self.config,
-                        time_limit=float(self.time_limit), problem_id=self.problem.problem_id, stamp=time.time())
+                        time_limit=float(self.time_limit), task=self.problem.problem_id, robot=self.robot,
+                        stamp=time.time())
         self._publisher(worker).publish(msg)
-        key = keys.job_key(self.robot, worker)
+        key = keys.job_key(worker)
         self.sent[key] = self.sent.get(key, 0) + 1
         self.jobs_sent[worker] = self.jobs_sent.get(worker, 0) + 1
 
@@ -207,8 +208,8 @@ class WorkerPool:
 
     def _handle(self, key: str, payload: bytes) -> tuple[int, PlanResult] | None:
         msg = m.decode_or_drop(payload, m.PlanResult, key, self.drops)
-        if msg is None:
-            return None
+        if msg is None or msg.robot != self.robot or msg.task != self.problem.problem_id:
+            return None  # another task's answer on the shared result keys
         job = self._jobs.get(msg.job_id)
         if job is None:
             self.stats["late_results"] += 1

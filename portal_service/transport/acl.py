@@ -72,9 +72,9 @@ from typing import Any, Iterable, Mapping, Sequence
 import zenoh
 
 from .errors import SessionError, ZenohConfigError
-from .keys import (NAME_PATTERN, action_key, alive_key, alive_pattern, all_keys, event_key,
+from .keys import (NAME_PATTERN, action_key, alive_key, alive_pattern, all_keys, definitions_pattern, event_key,
                    job_key, jobs_pattern, observation_key, result_key, results_pattern, state_key,
-                   stats_key, validate_robot, validate_worker)
+                   stats_key, validate_robot, validate_worker, workers_keys)
 from .session import DEFAULT_ROUTER_ENDPOINT, ZenohOptions, close_session, open_session
 
 __all__ = [
@@ -107,13 +107,17 @@ class Grants:
     ``publish``: keys it may ``put`` on; ``subscribe``: key expressions it may
     subscribe to (and receive samples on); ``tokens``: liveliness tokens it may
     declare; ``watch``: liveliness key expressions it may subscribe to or query
-    (and whose tokens it is told about).
+    (and whose tokens it is told about); ``query``: key expressions it may query
+    (and get replies on); ``answer``: key expressions it may declare a queryable on
+    (and reply to queries of).
     """
 
     publish: tuple[str, ...] = ()
     subscribe: tuple[str, ...] = ()
     tokens: tuple[str, ...] = ()
     watch: tuple[str, ...] = ()
+    query: tuple[str, ...] = ()
+    answer: tuple[str, ...] = ()
 
 
 def _check_role(role: object) -> str:
@@ -131,25 +135,26 @@ def _check_role(role: object) -> str:
 
 
 def grants(robot: str, role: str) -> Grants:
-    """The :class:`Grants` of ``role`` in ``portal/<robot>/...``."""
+    """The :class:`Grants` of ``role`` in ``portal/<robot>/...`` and the shared worker keys."""
     robot = validate_robot(robot)
     role = _check_role(role)
     if role == "coordinator":
         return Grants(
-            publish=(action_key(robot), jobs_pattern(robot), stats_key(robot), event_key(robot)),
-            subscribe=(observation_key(robot), state_key(robot), results_pattern(robot)),
-            watch=(alive_pattern(robot),),
+            publish=(action_key(robot), jobs_pattern(), stats_key(robot), event_key(robot)),
+            subscribe=(observation_key(robot), state_key(robot), results_pattern()),
+            watch=(alive_pattern(),),
+            answer=(definitions_pattern(),),
         )
     if role == "robot":
         return Grants(publish=(observation_key(robot), state_key(robot)), subscribe=(action_key(robot),))
     if role == "worker":
-        return Grants(publish=(results_pattern(robot),), subscribe=(jobs_pattern(robot),),
-                      tokens=(alive_pattern(robot),))
+        return Grants(publish=(results_pattern(),), subscribe=(jobs_pattern(),),
+                      tokens=(alive_pattern(),), query=(definitions_pattern(),))
     if role == "recorder":
-        return Grants(subscribe=(all_keys(robot),))
+        return Grants(subscribe=(all_keys(robot), workers_keys()))
     worker_id = role[len("worker:"):]
-    return Grants(publish=(result_key(robot, worker_id),), subscribe=(job_key(robot, worker_id),),
-                  tokens=(alive_key(robot, worker_id),))
+    return Grants(publish=(result_key(worker_id),), subscribe=(job_key(worker_id),),
+                  tokens=(alive_key(worker_id),), query=(definitions_pattern(),))
 
 
 def _check_users(users: Mapping[str, str]) -> dict[str, str]:
@@ -176,7 +181,7 @@ def _role_rules(robot: str, role: str) -> list[dict[str, Any]]:
     # MessagePublisher.wait_for_subscribers never returns True.  Given to the
     # roles that may not publish too, so that their forbidden puts do reach
     # the router and are refused there, not merely unsent (tests/test_acl.py).
-    rules = [_rule(f"{role} sees subscribers", "egress", ["declare_subscriber"], [all_keys(robot)])]
+    rules = [_rule(f"{role} sees subscribers", "egress", ["declare_subscriber"], [all_keys(robot), workers_keys()])]
     if g.publish:
         rules.append(_rule(f"{role} publishes", "ingress", ["put"], g.publish))
     if g.subscribe:
@@ -188,6 +193,13 @@ def _role_rules(robot: str, role: str) -> list[dict[str, Any]]:
         rules.append(_rule(f"{role} watches tokens", "ingress",
                            ["declare_liveliness_subscriber", "liveliness_query"], g.watch))
         rules.append(_rule(f"{role} sees tokens", "egress", ["liveliness_token"], g.watch))
+    if g.query:
+        rules.append(_rule(f"{role} queries", "ingress", ["query"], g.query))
+        rules.append(_rule(f"{role} gets replies", "egress", ["reply"], g.query))
+    if g.answer:
+        rules.append(_rule(f"{role} declares queryables", "ingress", ["declare_queryable"], g.answer))
+        rules.append(_rule(f"{role} is queried", "egress", ["query"], g.answer))
+        rules.append(_rule(f"{role} replies", "ingress", ["reply"], g.answer))
     return rules
 
 

@@ -9,10 +9,10 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from .errors import MessageError
-from .keys import NAME_PATTERN
+from .keys import NAME_PATTERN, TASK_PATTERN
 
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: shared workers (task and robot on jobs and results), ProblemSource
 
 DEFAULT_MAX_PAYLOAD = 64 * 1024
 LARGE_MAX_PAYLOAD = 1024 * 1024
@@ -27,11 +27,15 @@ MAX_FACTS = 4096
 MAX_HOLDING = 64
 MAX_STATE_ATOMS = 65536
 MAX_PLAN_STEPS = 65536
+MAX_SOURCE_TEXT = 256 * 1024  # each of a ProblemSource's three files, inline
+MAX_INIT_LITERALS = 1024  # a ProblemSource's :init overrides
 
 INT64_MIN = -(2**63)
 INT64_MAX = 2**63 - 1
 
 PLAN_STATUSES = ("plan", "unsolvable", "timeout", "error")
+SOURCE_KINDS = ("builtin", "inline")
+VARIANCES = ("low", "medium", "high")  # the generator's (scenarios.VARIANCES; a test keeps them equal)
 
 ENVELOPE = ("v", "type")
 
@@ -40,7 +44,7 @@ ENVELOPE = ("v", "type")
 class FieldSpec:
     """How one field is checked, normalised and described in JSON Schema."""
 
-    kind: str  # int | float | bool | str | strlist | scalarmap | detailmap | enum
+    kind: str  # int | float | bool | str | task | strlist | scalarmap | detailmap | enum
     minimum: float | None = None
     exclusive_minimum: bool = False
     min_len: int = 1
@@ -61,6 +65,14 @@ def _atom(doc: str) -> FieldSpec:
 
 def _atoms(max_items: int, doc: str) -> FieldSpec:
     return FieldSpec("strlist", max_len=MAX_ATOM_LEN, max_items=max_items, doc=doc)
+
+
+def _task(doc: str) -> FieldSpec:
+    return FieldSpec("task", min_len=16, max_len=16, doc=doc)
+
+
+def _name(doc: str) -> FieldSpec:
+    return FieldSpec("str", max_len=64, name_pattern=True, doc=doc)
 
 
 def _seq(doc: str) -> FieldSpec:
@@ -171,6 +183,11 @@ def check_field(where: str, spec: FieldSpec, value: object) -> Any:
         text = _check_str(where, value, spec.min_len, spec.max_len)
         if spec.name_pattern and NAME_PATTERN.fullmatch(text) is None:
             raise _fail(where, "must be 1..64 characters of [A-Za-z0-9_-]")
+        return text
+    if kind == "task":
+        text = _check_str(where, value, 16, 16)
+        if TASK_PATTERN.fullmatch(text) is None:
+            raise _fail(where, "must be 16 lower-case hex digits (a task's content hash)")
         return text
     if kind == "enum":
         text = _check_str(where, value, 1, MAX_ID_LEN)

@@ -36,6 +36,8 @@ def _spec_schema(spec: FieldSpec) -> dict[str, Any]:
         out = {"type": "string", "minLength": spec.min_len, "maxLength": spec.max_len}
         if spec.name_pattern:
             out["pattern"] = "^[A-Za-z0-9_-]{1,64}$"
+    elif kind == "task":
+        out = {"type": "string", "pattern": "^[0-9a-f]{16}$"}
     elif kind == "enum":
         out = {"type": "string", "enum": list(spec.choices)}
     elif kind == "strlist":

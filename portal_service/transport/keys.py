@@ -1,23 +1,27 @@
 """Zenoh key expressions used by POrTAL.
 
-Every key lives under one namespace per robot, ``portal/<robot>/...``:
+A robot's traffic lives under ``portal/<robot>/...``; the workers are shared by every robot
+and live under ``portal/workers/<worker_id>/...``; task definitions under ``portal/tasks/...``:
 
-====================================================  ==========================  ===============
+====================================================  ==========================  ===================
 key                                                   direction                   message type
-====================================================  ==========================  ===============
+====================================================  ==========================  ===================
 ``portal/<robot>/robot/action``                       coordinator -> robot        ``Action``
 ``portal/<robot>/robot/observation``                  robot -> coordinator        ``Observation``
 ``portal/<robot>/robot/state``                        robot -> anyone             ``RobotState``
-``portal/<robot>/worker/<worker_id>/job``             coordinator -> one worker   ``PlanJob``
-``portal/<robot>/worker/<worker_id>/result``          worker -> coordinator       ``PlanResult``
-``portal/<robot>/worker/<worker_id>/alive``           liveliness token of worker  (none)
 ``portal/<robot>/coordinator/stats``                  coordinator -> anyone       ``Stats``
 ``portal/<robot>/coordinator/event``                  coordinator -> anyone       ``Event``
-``portal/<robot>/**``                                 recorder subscription       (all of the above)
-====================================================  ==========================  ===============
+``portal/workers/<worker_id>/job``                    coordinator -> one worker   ``PlanJob``
+``portal/workers/<worker_id>/result``                 worker -> coordinator       ``PlanResult``
+``portal/workers/<worker_id>/alive``                  liveliness token of worker  (none)
+``portal/tasks/<task>/definition``                    worker -> task owner        query, reply ``ProblemSource``
+``portal/<robot>/**``                                 recorder subscription       a robot's own keys
+``portal/workers/**``                                 recorder subscription       filtered by ``robot``
+====================================================  ==========================  ===================
 
-Robot names and worker ids are restricted to ``[A-Za-z0-9_-]{1,64}`` so that
-they can never inject key-expression syntax (``/``, ``*``, ``$``...) into a key.
+Robot names and worker ids are restricted to ``[A-Za-z0-9_-]{1,64}`` so that they can never
+inject key-expression syntax (``/``, ``*``, ``$``...) into a key; ``workers`` and ``tasks``
+are reserved and cannot be robot names. A task is named by its content hash (16 hex digits).
 """
 
 from __future__ import annotations
@@ -36,6 +40,8 @@ __all__ = [
     "action_key",
     "observation_key",
     "state_key",
+    "TASK_PATTERN",
+    "validate_task",
     "job_key",
     "result_key",
     "alive_key",
@@ -45,12 +51,19 @@ __all__ = [
     "results_pattern",
     "jobs_pattern",
     "alive_pattern",
+    "workers_keys",
+    "definition_key",
+    "definitions_pattern",
     "parse_key",
     "message_type_for_key",
 ]
 
 NAMESPACE = "portal"
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,64}")
+TASK_PATTERN = re.compile(r"[0-9a-f]{16}")
+WORKERS = f"{NAMESPACE}/workers"
+TASKS = f"{NAMESPACE}/tasks"
+RESERVED = frozenset({"workers", "tasks"})  # second-level names that are not robots
 
 
 def validate_name(name: object, what: str = "name") -> str:
@@ -66,8 +79,11 @@ def validate_name(name: object, what: str = "name") -> str:
 
 
 def validate_robot(robot: object) -> str:
-    """Validate a robot name (see :func:`validate_name`)."""
-    return validate_name(robot, "robot name")
+    """Validate a robot name (see :func:`validate_name`); ``workers`` and ``tasks`` are reserved."""
+    name = validate_name(robot, "robot name")
+    if name in RESERVED:
+        raise ValueError(f"invalid robot name {name!r}: reserved for the shared keys")
+    return name
 
 
 def validate_worker(worker_id: object) -> str:
@@ -95,21 +111,6 @@ def state_key(robot: str) -> str:
     return f"{robot_prefix(robot)}/robot/state"
 
 
-def job_key(robot: str, worker_id: str) -> str:
-    """``portal/<robot>/worker/<worker_id>/job`` (coordinator -> that worker)."""
-    return f"{robot_prefix(robot)}/worker/{validate_worker(worker_id)}/job"
-
-
-def result_key(robot: str, worker_id: str) -> str:
-    """``portal/<robot>/worker/<worker_id>/result`` (worker -> coordinator)."""
-    return f"{robot_prefix(robot)}/worker/{validate_worker(worker_id)}/result"
-
-
-def alive_key(robot: str, worker_id: str) -> str:
-    """``portal/<robot>/worker/<worker_id>/alive`` (liveliness token)."""
-    return f"{robot_prefix(robot)}/worker/{validate_worker(worker_id)}/alive"
-
-
 def stats_key(robot: str) -> str:
     """``portal/<robot>/coordinator/stats``."""
     return f"{robot_prefix(robot)}/coordinator/stats"
@@ -125,35 +126,74 @@ def all_keys(robot: str) -> str:
     return f"{robot_prefix(robot)}/**"
 
 
-def results_pattern(robot: str) -> str:
-    """``portal/<robot>/worker/*/result`` -- the coordinator's result subscription."""
-    return f"{robot_prefix(robot)}/worker/*/result"
+def job_key(worker_id: str) -> str:
+    """``portal/workers/<worker_id>/job`` (coordinator -> that worker)."""
+    return f"{WORKERS}/{validate_worker(worker_id)}/job"
 
 
-def jobs_pattern(robot: str) -> str:
-    """``portal/<robot>/worker/*/job`` -- every worker's job key."""
-    return f"{robot_prefix(robot)}/worker/*/job"
+def result_key(worker_id: str) -> str:
+    """``portal/workers/<worker_id>/result`` (worker -> coordinator)."""
+    return f"{WORKERS}/{validate_worker(worker_id)}/result"
 
 
-def alive_pattern(robot: str) -> str:
-    """``portal/<robot>/worker/*/alive`` -- the coordinator's liveliness subscription."""
-    return f"{robot_prefix(robot)}/worker/*/alive"
+def alive_key(worker_id: str) -> str:
+    """``portal/workers/<worker_id>/alive`` (liveliness token)."""
+    return f"{WORKERS}/{validate_worker(worker_id)}/alive"
+
+
+def results_pattern() -> str:
+    """``portal/workers/*/result`` -- the coordinator's result subscription."""
+    return f"{WORKERS}/*/result"
+
+
+def jobs_pattern() -> str:
+    """``portal/workers/*/job`` -- every worker's job key."""
+    return f"{WORKERS}/*/job"
+
+
+def alive_pattern() -> str:
+    """``portal/workers/*/alive`` -- the coordinator's liveliness subscription."""
+    return f"{WORKERS}/*/alive"
+
+
+def workers_keys() -> str:
+    """``portal/workers/**`` -- every job and result (a recorder filters them by robot)."""
+    return f"{WORKERS}/**"
+
+
+def validate_task(task: object) -> str:
+    """A task's content hash: 16 lower-case hex digits. Raises ``ValueError`` otherwise."""
+    if not isinstance(task, str) or TASK_PATTERN.fullmatch(task) is None:
+        raise ValueError(f"invalid task hash {task!r}: expected 16 lower-case hex digits")
+    return task
+
+
+def definition_key(task: str) -> str:
+    """``portal/tasks/<task>/definition`` -- query it for the task's ``ProblemSource``."""
+    return f"{TASKS}/{validate_task(task)}/definition"
+
+
+def definitions_pattern() -> str:
+    """``portal/tasks/*/definition`` -- what a task owner's queryable answers."""
+    return f"{TASKS}/*/definition"
 
 
 @dataclass(frozen=True)
 class KeyInfo:
     """What :func:`parse_key` found in a concrete key.
 
-    ``kind`` is one of ``"action"``, ``"observation"``, ``"state"``, ``"job"``,
-    ``"result"``, ``"alive"``, ``"stats"``, ``"event"``; ``worker_id`` is set for
-    the three worker keys; ``message_type`` is the name of the message type the
-    key carries (``None`` for the liveliness key).
+    ``kind`` is one of ``"action"``, ``"observation"``, ``"state"``, ``"job"``, ``"result"``,
+    ``"alive"``, ``"stats"``, ``"event"``, ``"definition"``; ``robot`` is set for a robot's
+    keys, ``worker_id`` for the three worker keys, ``task`` for a definition key;
+    ``message_type`` is the name of the message type the key carries (``None`` for the
+    liveliness key; a definition key carries a query, answered by a ``ProblemSource``).
     """
 
-    robot: str
+    robot: str | None
     kind: str
     worker_id: str | None
     message_type: str | None
+    task: str | None = None
 
 
 _FIXED = {
@@ -173,22 +213,23 @@ _WORKER = {
 def parse_key(key: str) -> KeyInfo | None:
     """Classify a concrete key; ``None`` if it is not one of POrTAL's keys."""
     parts = key.split("/")
-    if len(parts) < 4 or parts[0] != NAMESPACE:
+    if len(parts) != 4 or parts[0] != NAMESPACE:
         return None
+    if parts[1] == "workers":
+        if parts[3] not in _WORKER or NAME_PATTERN.fullmatch(parts[2]) is None:
+            return None
+        return KeyInfo(None, parts[3], parts[2], _WORKER[parts[3]])
+    if parts[1] == "tasks":
+        if parts[3] != "definition" or TASK_PATTERN.fullmatch(parts[2]) is None:
+            return None
+        return KeyInfo(None, "definition", None, "ProblemSource", parts[2])
     robot = parts[1]
     if NAME_PATTERN.fullmatch(robot) is None:
         return None
-    if len(parts) == 4:
-        found = _FIXED.get((parts[2], parts[3]))
-        if found is None:
-            return None
-        return KeyInfo(robot, found[0], None, found[1])
-    if len(parts) == 5 and parts[2] == "worker" and parts[4] in _WORKER:
-        worker_id = parts[3]
-        if NAME_PATTERN.fullmatch(worker_id) is None:
-            return None
-        return KeyInfo(robot, parts[4], worker_id, _WORKER[parts[4]])
-    return None
+    found = _FIXED.get((parts[2], parts[3]))
+    if found is None:
+        return None
+    return KeyInfo(robot, found[0], None, found[1])
 
 
 def message_type_for_key(key: str) -> str | None:

@@ -21,13 +21,13 @@ def declare_token(session: zenoh.Session, key: str) -> zenoh.LivelinessToken:
     return session.liveliness().declare_token(key)
 
 
-def declare_worker_token(session: zenoh.Session, robot: str, worker_id: str) -> zenoh.LivelinessToken:
-    """Declare ``portal/<robot>/worker/<worker_id>/alive``.
+def declare_worker_token(session: zenoh.Session, worker_id: str) -> zenoh.LivelinessToken:
+    """Declare ``portal/workers/<worker_id>/alive``.
 
     The session should have been opened with ``lease_ms=WORKER_LEASE_MS`` so a
     hung worker disappears within about a second.
     """
-    return declare_token(session, alive_key(robot, worker_id))
+    return declare_token(session, alive_key(worker_id))
 
 
 @dataclass(frozen=True)
@@ -137,6 +137,6 @@ def _worker_of(key: str) -> str | None:
     return info.worker_id
 
 
-def worker_roster(session: zenoh.Session, robot: str) -> LivelinessRoster:
-    """Roster of the workers of ``robot`` (``portal/<robot>/worker/*/alive``)."""
-    return LivelinessRoster(session, alive_pattern(robot), _worker_of)
+def worker_roster(session: zenoh.Session) -> LivelinessRoster:
+    """Roster of the shared workers (``portal/workers/*/alive``)."""
+    return LivelinessRoster(session, alive_pattern(), _worker_of)

@@ -1,4 +1,4 @@
-"""The seven wire message types, one frozen dataclass each, validated when built; the field
+"""The eight wire message types, one frozen dataclass each, validated when built; the field
 table (:func:`field_table`) is generated from their ``SPECS``, the one place it is written.
 """
 
@@ -11,9 +11,10 @@ from typing import Any, ClassVar, Iterable
 import msgpack
 
 from .errors import MessageError
-from .fields import (_atom, _atoms, _id, _seq, _stamp, check_field, DEFAULT_MAX_PAYLOAD, FieldSpec,
-                     LARGE_MAX_PAYLOAD, MAX_ATOM_LEN, MAX_FACTS, MAX_HOLDING, MAX_ID_LEN, MAX_MAP_ENTRIES,
-                     MAX_PLAN_STEPS, MAX_STATE_ATOMS, PLAN_STATUSES, SCHEMA_VERSION)
+from .fields import (_atom, _atoms, _id, _name, _seq, _stamp, _task, check_field, DEFAULT_MAX_PAYLOAD, FieldSpec,
+                     LARGE_MAX_PAYLOAD, MAX_ATOM_LEN, MAX_FACTS, MAX_HOLDING, MAX_ID_LEN, MAX_INIT_LITERALS,
+                     MAX_MAP_ENTRIES, MAX_PLAN_STEPS, MAX_SOURCE_TEXT, MAX_STATE_ATOMS, PLAN_STATUSES,
+                     SCHEMA_VERSION, SOURCE_KINDS, VARIANCES)
 
 
 class Message:
@@ -153,7 +154,8 @@ class PlanJob(Message):
         "state": _atoms(MAX_STATE_ATOMS, "true atoms of the determinized world"),
         "config": _id('Fast Downward configuration name, e.g. "optimal"'),
         "time_limit": FieldSpec("float", minimum=0.0, exclusive_minimum=True, doc="seconds"),
-        "problem_id": _id("content hash of the problem this job belongs to"),
+        "task": _task("content hash of the task; its ProblemSource is at portal/tasks/<task>/definition"),
+        "robot": _name("the robot whose task this is (the recorder of that robot keeps the job)"),
         "stamp": _stamp("sender wall-clock time, seconds"),
     }
 
@@ -162,7 +164,8 @@ class PlanJob(Message):
     state: tuple[str, ...]
     config: str
     time_limit: float
-    problem_id: str
+    task: str
+    robot: str
     stamp: float
 
 
@@ -180,6 +183,8 @@ class PlanResult(Message):
         "cost": FieldSpec("int", minimum=0, doc="plan cost"),
         "search_time": FieldSpec("float", minimum=0.0, doc="seconds spent searching"),
         "cached": FieldSpec("bool", doc="true if served from the worker's cache"),
+        "task": _task("task of the PlanJob answered"),
+        "robot": _name("robot of the PlanJob answered"),
         "stamp": _stamp("sender wall-clock time, seconds"),
     }
 
@@ -190,6 +195,8 @@ class PlanResult(Message):
     cost: int
     search_time: float
     cached: bool
+    task: str
+    robot: str
     stamp: float
 
     def _check_consistency(self) -> None:
@@ -231,9 +238,53 @@ class Event(Message):
     stamp: float
 
 
+@dataclass(frozen=True)
+class ProblemSource(Message):
+    """A problem as it travels: a built-in by its generator settings, or the three files inline,
+    plus literals that override its ``:init`` (the reply to a task-definition query)."""
+
+    TYPE: ClassVar[str] = "ProblemSource"
+    MAX_PAYLOAD: ClassVar[int] = LARGE_MAX_PAYLOAD
+    SPECS: ClassVar[dict[str, FieldSpec]] = {
+        "kind": FieldSpec("enum", choices=SOURCE_KINDS, doc='"builtin": name and generator settings; "inline": the three texts'),
+        "name": FieldSpec("str", min_len=0, max_len=MAX_ID_LEN, doc="built-in scenario name (inline: a label, may be empty)"),
+        "locations": FieldSpec("int", minimum=0, doc="generator: candidate locations per entity (inline: 0)"),
+        "variance": FieldSpec("enum", choices=VARIANCES, doc="generator: probability spread (inline: ignored)"),
+        "seed": FieldSpec("int", minimum=0, doc="generator seed (inline: 0)"),
+        "domain": FieldSpec("str", min_len=0, max_len=MAX_SOURCE_TEXT, doc="domain.pddl text (builtin: empty)"),
+        "problem": FieldSpec("str", min_len=0, max_len=MAX_SOURCE_TEXT, doc="problem.pddl text (builtin: empty)"),
+        "uncertainty": FieldSpec("str", min_len=0, max_len=MAX_SOURCE_TEXT, doc="uncertainty.toml text (builtin: empty)"),
+        "init": _atoms(MAX_INIT_LITERALS, '":init" overrides: "robot-at c3" adds a fact, "not robot-at h0" removes one'),
+    }
+
+    kind: str
+    name: str
+    locations: int
+    variance: str
+    seed: int
+    domain: str
+    problem: str
+    uncertainty: str
+    init: tuple[str, ...]
+
+    def _check_consistency(self) -> None:
+        texts = (self.domain, self.problem, self.uncertainty)
+        if self.kind == "builtin":
+            if not self.name:
+                raise MessageError("ProblemSource.name: a built-in source needs its name")
+            if any(texts):
+                raise MessageError("ProblemSource: a built-in source carries no file texts")
+        elif not all(texts):
+            raise MessageError("ProblemSource: an inline source needs domain, problem and uncertainty texts")
+        for literal in self.init:
+            words = literal.split()
+            if not words or (words[0] == "not" and len(words) < 2):
+                raise MessageError(f"ProblemSource.init: {literal!r} is not a literal")
+
+
 MESSAGE_TYPES: dict[str, type[Message]] = {
     cls.TYPE: cls
-    for cls in (Action, Observation, RobotState, PlanJob, PlanResult, Stats, Event)
+    for cls in (Action, Observation, RobotState, PlanJob, PlanResult, Stats, Event, ProblemSource)
 }
 
 
@@ -255,7 +306,11 @@ def _type_text(spec: FieldSpec) -> str:
     if spec.kind == "str":
         if spec.name_pattern:
             return "name"
-        return {MAX_ID_LEN: "id", MAX_ATOM_LEN: "atom"}.get(spec.max_len, f"str (1..{spec.max_len})")
+        if spec.min_len == 1 and spec.max_len in (MAX_ID_LEN, MAX_ATOM_LEN):
+            return "id" if spec.max_len == MAX_ID_LEN else "atom"
+        return f"str ({spec.min_len}..{spec.max_len})"
+    if spec.kind == "task":
+        return "task (16 hex)"
     if spec.kind == "enum":
         return "one of " + "|".join(spec.choices)
     if spec.kind == "strlist":

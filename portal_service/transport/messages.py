@@ -1,28 +1,30 @@
 """POrTAL wire format: msgpack maps, one frozen dataclass per message type.
 
 Every message is a msgpack map with two envelope fields, ``"v"`` (the schema
-version, an int, currently ``SCHEMA_VERSION == 1``) and ``"type"`` (the
+version, an int, currently ``SCHEMA_VERSION == 2``) and ``"type"`` (the
 message type name below), plus exactly the fields of its type: no field may be
 missing and no unknown field is accepted.  A change to any field is a new
 schema version.  The robot-facing part of the protocol (keys, seq rules) is
 documented in ``PROTOCOL.md`` next to this file. The field table below is generated from
 the types' ``SPECS``, the one place it is written; a test checks PROTOCOL.md against them.
 
-Keys (``<robot>`` and ``<worker_id>``: 1..64 chars of ``[A-Za-z0-9_-]``):
+Keys (``<robot>`` and ``<worker_id>``: 1..64 chars of ``[A-Za-z0-9_-]``; ``<task>``: 16 hex
+digits, a task's content hash):
 
-=================================================  ===============  ==========================
-key                                                message type     direction
-=================================================  ===============  ==========================
-``portal/<robot>/robot/action``                    ``Action``       coordinator -> robot
-``portal/<robot>/robot/observation``               ``Observation``  robot -> coordinator
-``portal/<robot>/robot/state``                     ``RobotState``   robot -> anyone
-``portal/<robot>/worker/<worker_id>/job``          ``PlanJob``      coordinator -> one worker
-``portal/<robot>/worker/<worker_id>/result``       ``PlanResult``   worker -> coordinator
-``portal/<robot>/worker/<worker_id>/alive``        (liveliness)     worker token
-``portal/<robot>/coordinator/stats``               ``Stats``        coordinator -> anyone
-``portal/<robot>/coordinator/event``               ``Event``        coordinator -> anyone
-``portal/<robot>/**``                              (all)            recorder subscription
-=================================================  ===============  ==========================
+=================================================  =================  ==========================
+key                                                message type       direction
+=================================================  =================  ==========================
+``portal/<robot>/robot/action``                    ``Action``         coordinator -> robot
+``portal/<robot>/robot/observation``               ``Observation``    robot -> coordinator
+``portal/<robot>/robot/state``                     ``RobotState``     robot -> anyone
+``portal/<robot>/coordinator/stats``               ``Stats``          coordinator -> anyone
+``portal/<robot>/coordinator/event``               ``Event``          coordinator -> anyone
+``portal/workers/<worker_id>/job``                 ``PlanJob``        coordinator -> one worker
+``portal/workers/<worker_id>/result``              ``PlanResult``     worker -> coordinator
+``portal/workers/<worker_id>/alive``               (liveliness)       worker token
+``portal/tasks/<task>/definition``                 ``ProblemSource``  query reply, owner -> worker
+``portal/<robot>/**``                              (all)              recorder subscription
+=================================================  =================  ==========================
 
 Fields (``id`` = str of 1..128 chars; ``atom`` = str of 1..512 chars;
 ``stamp`` = float seconds of the sender's wall clock, finite, >= 0; every
@@ -33,8 +35,9 @@ bool is never accepted as an int nor an int as a bool):
 FIELD_TABLE
 
 Map string values are at most 4096 chars; Event list values at most 256
-strings of at most 4096 chars.  Payload size limits: 1 MiB for ``PlanJob``
-and ``PlanResult``, 64 KiB for every other type.  :meth:`Message.encode`
+strings of at most 4096 chars.  Payload size limits: 1 MiB for ``PlanJob``,
+``PlanResult`` and ``ProblemSource`` (each of its texts at most 256 KiB), 64 KiB for every
+other type.  :meth:`Message.encode`
 refuses to produce a payload over its limit, and :func:`decode` refuses to
 read one.
 
@@ -50,10 +53,12 @@ from __future__ import annotations
 from .decoding import decode, decode_any, decode_or_drop
 from .errors import MessageError
 from .fields import (DEFAULT_MAX_PAYLOAD, INT64_MAX, INT64_MIN, LARGE_MAX_PAYLOAD, MAX_ATOM_LEN, MAX_DETAIL_LIST,
-                     MAX_FACTS, MAX_HOLDING, MAX_ID_LEN, MAX_MAP_ENTRIES, MAX_MAP_KEY_LEN, MAX_PLAN_STEPS,
+                     MAX_FACTS, MAX_HOLDING, MAX_ID_LEN, MAX_INIT_LITERALS, MAX_MAP_ENTRIES, MAX_MAP_KEY_LEN,
+                     MAX_PLAN_STEPS, MAX_SOURCE_TEXT,
                      MAX_STATE_ATOMS, MAX_TEXT_LEN, PLAN_STATUSES, SCHEMA_VERSION)
 from .json_twins import json_schema, to_json_dict
-from .message_types import (MESSAGE_TYPES, Action, Event, Message, Observation, PlanJob, PlanResult, RobotState,
+from .message_types import (MESSAGE_TYPES, Action, Event, Message, Observation, PlanJob, PlanResult, ProblemSource,
+                            RobotState,
                             Stats, field_table, iter_message_types)
 from .receiving import DropCounter, SeqTracker, SeqVerdict
 
@@ -78,6 +83,8 @@ __all__ = [
     "MAX_HOLDING",
     "MAX_STATE_ATOMS",
     "MAX_PLAN_STEPS",
+    "MAX_SOURCE_TEXT",
+    "MAX_INIT_LITERALS",
     "MessageError",
     "Message",
     "Action",
@@ -85,6 +92,7 @@ __all__ = [
     "RobotState",
     "PlanJob",
     "PlanResult",
+    "ProblemSource",
     "Stats",
     "Event",
     "PLAN_STATUSES",

@@ -1,4 +1,8 @@
-"""MCAP recorder of everything published under ``portal/<robot>/**``.
+"""MCAP recorder of everything published under ``portal/<robot>/**``, and of the shared
+workers' jobs and results (``portal/workers/**``) that belong to that robot's tasks: a
+``PlanJob`` or ``PlanResult`` names its robot, and one of another robot is not written (it is
+counted in ``other_robots``). Worker traffic that does not decode names no robot; it is
+recorded raw, like any undecodable payload, by every recorder that hears it.
 
 Threads: the Zenoh callback (or :meth:`Recorder.record`, for an in-process
 publisher) only puts ``(key, payload bytes, receive time ns)`` on a bounded
@@ -43,7 +47,7 @@ from mcap.writer import CompressionType, Writer
 
 from . import messages as _m
 from .errors import MessageError, RecordingError
-from .keys import all_keys, message_type_for_key, validate_robot
+from .keys import all_keys, message_type_for_key, parse_key, validate_robot, workers_keys
 
 __all__ = ["Recorder", "RecorderStats", "default_recording_path", "JSON_TWIN_SUFFIX"]
 
@@ -78,6 +82,7 @@ class RecorderStats:
     flushes: int             # chunk closes + fsyncs
     flushed_messages: int    # raw messages on disk as of the last flush
     per_key: dict[str, int]  # raw messages written, by key
+    other_robots: int = 0    # shared workers' jobs and results of other robots (not recorded)
 
 
 def _close_chunk(writer: Writer) -> None:
@@ -134,7 +139,9 @@ class Recorder:
         self._flushes = 0
         self._flushed_messages = 0
         self._per_key: dict[str, int] = {}
+        self._other_robots = 0
         self._subscriber: Any = None
+        self._workers_subscriber: Any = None
         self._thread: threading.Thread | None = None
         self._stream: IO[bytes] | None = None
         self._writer: Writer | None = None
@@ -166,7 +173,8 @@ class Recorder:
         self._thread.start()
         if self._session is not None:
             self._subscriber = self._session.declare_subscriber(all_keys(self.robot), self._on_sample)
-        log.info("recording %s to %s", all_keys(self.robot), self.path)
+            self._workers_subscriber = self._session.declare_subscriber(workers_keys(), self._on_sample)
+        log.info("recording %s and its jobs on %s to %s", all_keys(self.robot), workers_keys(), self.path)
         return self
 
     def record(self, key: str, payload: bytes, receive_ns: int | None = None) -> bool:
@@ -182,12 +190,14 @@ class Recorder:
         if self._stopped:
             return self.stats()
         self._stopped = True
-        if self._subscriber is not None:
+        for sub in (self._subscriber, self._workers_subscriber):
+            if sub is None:
+                continue
             try:
-                self._subscriber.undeclare()
+                sub.undeclare()
             except Exception as exc:  # a closed session already undeclared it
                 log.debug("recorder undeclare: %s", exc)
-            self._subscriber = None
+        self._subscriber = self._workers_subscriber = None
         self._accepting = False
         if self._thread is not None:
             deadline = time.monotonic() + timeout
@@ -220,7 +230,7 @@ class Recorder:
                 undecodable=self._undecodable, dropped_queue_full=self._queue_full,
                 dropped_oversize=self._oversize, ignored_deletes=self._deletes,
                 flushes=self._flushes, flushed_messages=self._flushed_messages,
-                per_key=dict(self._per_key))
+                per_key=dict(self._per_key), other_robots=self._other_robots)
 
     @property
     def flushed_messages(self) -> int:
@@ -361,6 +371,12 @@ class Recorder:
             msg = _m.decode(payload, type_name) if type_name else _m.decode_any(payload)
         except MessageError as exc:
             self.drops.record(key, "undecodable_recorded_raw", exc.reason)
+        if msg is not None and getattr(msg, "robot", self.robot) != self.robot:
+            info = parse_key(key)
+            if info is not None and info.robot is None:  # a shared worker's job of another robot
+                with self._lock:
+                    self._other_robots += 1
+                return
         publish_ns = receive_ns
         if msg is not None and msg.stamp_ns is not None:
             publish_ns = msg.stamp_ns
@@ -413,6 +429,7 @@ class Recorder:
                     "ignored_deletes": str(stats.ignored_deletes),
                     "flushes": str(stats.flushes),
                     "per_key": json.dumps(stats.per_key, sort_keys=True),
+                    "other_robots": str(stats.other_robots),
                     "schema_version": str(_m.SCHEMA_VERSION),
                 })
                 writer.finish()

@@ -1,0 +1,107 @@
+"""Task definitions over Zenoh: the owner of a task answers ``portal/tasks/<task>/definition``
+with the task's :class:`ProblemSource`, and a worker that meets an unknown task asks for it.
+
+The owner (a coordinator, or ``portal serve`` for every task it accepted) registers each task it
+plans with one :class:`TaskDefinitions`; a query for a task it does not own gets no reply from
+it (another owner may have it), and a malformed key gets an error reply. The Zenoh callback
+only looks the encoded source up in a dict under a lock and replies.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from pathlib import Path
+
+from portal_service.errors import ProblemError
+from portal_service.model.problem import Problem
+from portal_service.scenarios import BUILTINS
+from portal_service.transport import keys
+from portal_service.transport import messages as m
+
+log = logging.getLogger(__name__)
+
+DEFINITION_TIMEOUT = 5.0  # seconds a worker waits for a definition before answering "error"
+
+
+def source_of(spec: str, locations: int = 4, variance: str = "low", seed: int = 0,
+              init: tuple[str, ...] = ()) -> m.ProblemSource:
+    """The ProblemSource of a problem named as on the command line: a built-in by its generator
+    settings, a folder by its three files inline (MessageError if one is over the size limit)."""
+    if spec in BUILTINS:
+        return m.ProblemSource(kind="builtin", name=spec, locations=locations, variance=variance, seed=seed,
+                               domain="", problem="", uncertainty="", init=tuple(init))
+    folder = Path(spec)
+    texts = []
+    for name in ("domain.pddl", "problem.pddl", "uncertainty.toml"):
+        try:
+            texts.append((folder / name).read_text(encoding="utf-8", errors="replace"))
+        except OSError as exc:
+            raise ProblemError(folder / name, exc.strerror or "cannot be read") from None
+    return m.ProblemSource(kind="inline", name=folder.name[:m.MAX_ID_LEN], locations=0, variance="low", seed=0,
+                           domain=texts[0], problem=texts[1], uncertainty=texts[2], init=tuple(init))
+
+
+class TaskDefinitions:
+    """The queryable that hands out the definitions of the tasks registered with it."""
+
+    def __init__(self, session):
+        self._lock = threading.Lock()
+        self._payloads: dict[str, bytes] = {}
+        self.drops = m.DropCounter("task_definitions")
+        self.answered = 0
+        self._queryable = session.declare_queryable(keys.definitions_pattern(), self._on_query)
+
+    def register(self, task: str, source: m.ProblemSource) -> None:
+        """Answer for ``task`` from now on (its content hash, as :func:`scenarios.sources.load`
+        names the source's problem)."""
+        payload = source.encode()
+        with self._lock:
+            self._payloads[keys.validate_task(task)] = payload
+
+    def register_problem(self, problem: Problem, source: m.ProblemSource) -> None:
+        self.register(problem.problem_id, source)
+
+    def unregister(self, task: str) -> None:
+        with self._lock:
+            self._payloads.pop(task, None)
+
+    def tasks(self) -> list[str]:
+        with self._lock:
+            return sorted(self._payloads)
+
+    def _on_query(self, query) -> None:
+        key = str(query.key_expr)
+        info = keys.parse_key(key)
+        if info is None or info.kind != "definition":
+            self.drops.record(key, "malformed", "not a task definition key")
+            query.reply_err(b"not a task definition key")
+            return
+        with self._lock:
+            payload = self._payloads.get(info.task)
+        if payload is None:
+            return  # not ours: the owner of that task answers
+        query.reply(key, payload)
+        with self._lock:
+            self.answered += 1
+
+    def close(self) -> None:
+        try:
+            self._queryable.undeclare()
+        except Exception:  # undeclaring after the session closed is harmless
+            pass
+
+
+def fetch_definition(session, task: str, drops: m.DropCounter,
+                     timeout: float = DEFINITION_TIMEOUT) -> m.ProblemSource | None:
+    """Ask for ``task``'s definition; the first valid reply, or None (invalid ones are counted)."""
+    key = keys.definition_key(task)
+    for reply in session.get(key, timeout=timeout):
+        sample = reply.ok
+        if sample is None:
+            drops.record(key, "error_reply", bytes(reply.err.payload)[:200].decode("utf-8", "replace"))
+            continue
+        source = m.decode_or_drop(bytes(sample.payload), m.ProblemSource, key, drops)
+        if source is not None:
+            return source
+    return None
