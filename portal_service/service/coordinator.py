@@ -76,7 +76,7 @@ class Coordinator:
     def run(self, stop: threading.Event | None = None) -> dict:
         stop = stop or threading.Event()
         session = open_session(self.options)
-        pool = None
+        pool = shared = None
         try:
             akey, skey, ekey = keys.action_key(self.robot), keys.stats_key(self.robot), keys.event_key(self.robot)
             # Actions and events must not be dropped under congestion; statistics may be.
@@ -94,8 +94,9 @@ class Coordinator:
             self._wait_for_robot(stop)
             planner = None
             if needs_planner(self.algo, self.settings):
-                pool = WorkerPool(session, self.robot, self.problem, self.episode, self.planner_config,
-                                  job_timeout=self.job_timeout, on_event=event)
+                shared = WorkerPool(session, self.planner_config, job_timeout=self.job_timeout)
+                pool = shared.planner_for(self.episode, self.problem, robot=self.robot, episode=self.episode,
+                                          on_event=event)
                 pool.roster.wait_for(lambda alive: len(alive) > 0, timeout=10.0)
                 planner = pool
             solver = build_solver(self.algo, self.problem, planner, self.seed, self.settings, self.budget,
@@ -123,6 +124,8 @@ class Coordinator:
         finally:
             if pool is not None:
                 pool.close()
+            if shared is not None:
+                shared.close()
             close_session(session)
 
     def _register(self, definitions: TaskDefinitions) -> None:
