@@ -43,7 +43,7 @@ SCENARIO = ["--scenario", "office", "--locations", "4", "--variance", "high", "-
 def start_workers(n: int, port: int) -> list[subprocess.Popen]:
     procs = []
     for i in range(n):
-        procs.append(subprocess.Popen([sys.executable, "-m", "portal_service.cli", "worker", "--robot", "bench",
+        procs.append(subprocess.Popen([sys.executable, "-m", "portal_service.cli", "worker",
                                        "--id", f"b{i}", *SCENARIO, "--connect", f"tcp/127.0.0.1:{port}"],
                                       stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True))
     for p in procs:
@@ -61,7 +61,8 @@ def run(n_workers: int, overhead_states: list[int], throughput_states: list[int]
     session = open_session(hub_options(port))
     procs = start_workers(n_workers, port)
     try:
-        pool = WorkerPool(session, "bench", problem, f"bench{n_workers}")
+        shared = WorkerPool(session)
+        pool = shared.planner_for(f"bench{n_workers}", problem, robot="bench")
         pool.roster.wait_for(lambda alive: len(alive) >= n_workers, timeout=30)
         # one at a time, nothing cached anywhere: round trip against the worker's search time
         rtt, search, overhead = [], [], []
@@ -90,6 +91,7 @@ def run(n_workers: int, overhead_states: list[int], throughput_states: list[int]
             done += len(pool.collect(timeout=0.05))
         elapsed = time.perf_counter() - t0
         pool.close()
+        shared.close()
         return {"workers": n_workers, "rtt_median_ms": ms(rtt), "worker_search_median_ms": ms(search),
                 "overhead_median_ms": ms(overhead), "overhead_max_ms": round(1000 * max(overhead), 3),
                 "rtt_cached_median_ms": ms(cached),

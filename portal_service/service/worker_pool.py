@@ -106,6 +106,8 @@ class WorkerPool:
         self._no_worker_since: float | None = None
         self._started = time.perf_counter()
         self.stats = {"late_results": 0, "foreign_results": 0, "sent": 0}
+        # (time, task id, job id, worker) of every send, newest last: how the workers were shared
+        self.dispatched: deque[tuple[float, str, str, str]] = deque(maxlen=100_000)
         self._stop = threading.Event()
         self._sub = session.declare_subscriber(keys.results_pattern(), self._on_result)
         self._thread = threading.Thread(target=self._run, name="worker-pool", daemon=True)
@@ -317,6 +319,7 @@ class WorkerPool:
         if pub is None:
             pub = self._publishers[worker] = MessagePublisher(self.session, keys.job_key(worker), m.PlanJob)
         pub.publish(msg)
+        self.dispatched.append((now, planner.task_id, job.job_id, worker))
         key = keys.job_key(worker)
         planner.sent[key] = planner.sent.get(key, 0) + 1
         planner.jobs_sent[worker] = planner.jobs_sent.get(worker, 0) + 1
