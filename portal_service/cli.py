@@ -554,6 +554,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
     p.add_argument("--max-tasks", type=_positive_int, default=8,
                    help="translated tasks kept (least recently used first out; others are fetched by query)")
+    p.add_argument("--robot", help="only a label: the robot it was started for (portal up names it, so its "
+                                   "processes can be found); a worker serves every robot's jobs")
     add_argparse_flags(p)
     p.set_defaults(func=cmd_worker)
 

@@ -129,7 +129,7 @@ LEGIT_SUBSCRIPTIONS = {
     "robot": [keys.action_key(ROBOT)],
     "worker": [keys.job_key("w1")],
     "worker-w2": [keys.job_key("w2")],
-    "recorder": [keys.all_keys(ROBOT)],
+    "recorder": [keys.all_keys(ROBOT), keys.workers_keys()],
 }
 
 
@@ -490,7 +490,8 @@ def test_acl_config_is_well_formed_and_accepted_by_zenoh(tmp_path):
     assert {u for sub in config["subjects"] for u in sub["usernames"]} == {*USERS, "worker-b"}
     for policy in config["policies"]:
         assert set(policy["rules"]) <= set(rule_ids) and set(policy["subjects"]) <= set(subject_ids)
-    assert all(k.startswith(f"portal/{ROBOT}/") for r in config["rules"] for k in r["key_exprs"])
+    assert all(k.startswith((f"portal/{ROBOT}/", "portal/workers/", "portal/tasks/"))
+               for r in config["rules"] for k in r["key_exprs"])
     assert acl.acl_config(ROBOT, dict(reversed(list(USERS.items())))) == acl.acl_config(ROBOT, USERS)
     made = s.make_config(acl.router_options(ROBOT, _dictionary_of(USERS, tmp_path)))
     assert json.loads(made.get_json("access_control"))["enabled"] is True

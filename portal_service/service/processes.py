@@ -157,7 +157,7 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
         parts.append(recorder)
         recorder.wait_ready(30)
         for i in range(workers):
-            parts.append(Part(f"worker w{i + 1}", ["worker", "--id", f"w{i + 1}",
+            parts.append(Part(f"worker w{i + 1}", ["worker", "--robot", robot, "--id", f"w{i + 1}",
                                                   "--planner-config", worker_config, *problem_args, *member],
                               log_dir, run))
         robot_argv = ["robot", "--robot", robot, "--action-time", str(action_time), *problem_args, *member,
