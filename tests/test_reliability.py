@@ -18,6 +18,7 @@ from portal_service.service.processes import free_port
 from portal_service.testing.link_relay import LinkRelay, isolated_worker_argv
 from portal_service.testing.processes import FAULT_SCENARIO as SCENARIO
 from portal_service.testing.processes import pids, up_argv
+from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport.mcap_reader import Recording
 
@@ -135,7 +136,7 @@ def test_a_worker_joining_mid_episode_gets_work(tmp_path):
     kinds = [(e.kind, e.detail.get("worker")) for e in events(result["recording"])]
     assert ("worker_joined", "late") in kinds
     topics = {r.topic for r in Recording(result["recording"]).messages()}
-    assert "portal/rjoin/worker/late/result" in topics, "the late worker answered no job"
+    assert keys.result_key("late") in topics, "the late worker answered no job"
     assert "SENT" in late_out
 
 

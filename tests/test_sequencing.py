@@ -88,7 +88,7 @@ def test_robot_answers_a_duplicate_once_and_drops_late_and_malformed_actions(hub
         key = keys.action_key(robot)
         session.put(key, b"\xc1 not msgpack")  # malformed bytes
         session.put(key, obs3.encode())  # a valid message of the wrong type for the key
-        session.put(key, msgpack.packb({**action(5, names[3]).wire_dict(), "v": 2}))  # unknown schema version
+        session.put(key, msgpack.packb({**action(5, names[3]).wire_dict(), "v": m.SCHEMA_VERSION + 1}))  # unknown version
 
         actions.publish(action(4, names[3]))
         # The robot takes its inbox in order, so the next answer comes after seq 2 and the garbage were handled:

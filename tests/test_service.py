@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from portal_service.service.replay import verify
+from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport.mcap_reader import Recording
 
@@ -141,7 +142,7 @@ def test_worker_killed_mid_job_loses_no_job(tmp_path):
         # Kill w1 once the recording (flushed every second) shows it has answered a job: the
         # episode is under way and w1 is in the coordinator's roster with work.
         recordings = list(out.glob("*.mcap")) if out.exists() else []
-        answered = recordings and any(r.topic == "portal/rsvckill/worker/w1/result"
+        answered = recordings and any(r.topic == keys.result_key("w1")
                                       for r in Recording(recordings[0]).messages())
         found = subprocess.run(["pgrep", "-f", "portal_service.cli worker .*--robot rsvckill .*--id w1"],
                                capture_output=True, text=True)
