@@ -21,29 +21,30 @@ peer opened itself its ACL sees an anonymous remote and applies
 ``default_permission`` (``deny``: nothing passes; ``allow``: anything does).
 With a router that accepts every link, every remote is authenticated.
 
-What each role may do (``portal/<robot>/...``, see :mod:`.keys`)
-----------------------------------------------------------------
+What each role may do (``portal/<robot>/...`` and the shared ``portal/workers/...``, see :mod:`.keys`)
+------------------------------------------------------------------------------------------------------
 =============== ======================================== ============================================
 role            publishes (``put``)                      subscribes to
 =============== ======================================== ============================================
-coordinator     ``robot/action``, ``worker/*/job``,      ``robot/observation``, ``robot/state``,
-                ``coordinator/stats``, ``coordinator/    ``worker/*/result``; watches the liveliness
-                event``                                  tokens ``worker/*/alive``
+coordinator     ``robot/action``, ``workers/*/job``,     ``robot/observation``, ``robot/state``,
+                ``coordinator/stats``, ``coordinator/    ``workers/*/result``; watches the liveliness
+                event``; answers queries on              tokens ``workers/*/alive``
+                ``tasks/*/definition``
 robot           ``robot/observation``, ``robot/state``   ``robot/action``
-worker          ``worker/*/result``; token               ``worker/*/job``
-                ``worker/*/alive``
-worker:<id>     ``worker/<id>/result``; token            ``worker/<id>/job``
-                ``worker/<id>/alive``
-recorder        nothing                                  ``**`` (everything of the robot)
+worker          ``workers/*/result``; token              ``workers/*/job``; queries
+                ``workers/*/alive``                      ``tasks/*/definition``
+worker:<id>     ``workers/<id>/result``; token           ``workers/<id>/job``; queries
+                ``workers/<id>/alive``                   ``tasks/*/definition``
+recorder        nothing                                  ``<robot>/**`` and ``workers/**``
 =============== ======================================== ============================================
 
 Every role is also told which subscriptions exist in the robot's namespace
 (without that a Zenoh client does not even send its puts).  Everything else
-is refused (``default_permission: deny``): deletes, queries,
-replies, queryables, any key outside the grants, any key of another robot,
+is refused (``default_permission: deny``): deletes, queries, replies and
+queryables other than the task definitions', any key outside the grants, any key of another robot,
 and every message of an authenticated user who has no role.  A subscription
 must be *included* in a granted key expression: the coordinator may declare
-``worker/*/result`` or ``worker/w1/result``, but not ``worker/**``.
+``workers/*/result`` or ``workers/w1/result``, but not ``workers/**``.
 
 How a refusal looks: the router drops the message (and logs it at TRACE
 level, see :func:`main`).  The sender's ``put`` still returns normally (Zenoh
