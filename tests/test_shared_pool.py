@@ -4,6 +4,7 @@ between two tasks. Real Zenoh on 127.0.0.1, real Fast Downward, real worker proc
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 
@@ -301,3 +302,30 @@ def test_two_tasks_share_two_worker_processes_fairly(hub):
         for child in children:
             child.kill()
         definitions.close()
+
+
+@needs_planner
+def test_a_worker_given_no_problem_serves_a_coordinators_episode(hub, tmp_path):
+    """portal worker without a problem, portal robot and portal coordinator: the worker fetches
+    the task from the coordinator's definitions queryable and answers every job."""
+    port, _session = hub
+    problem = ["--scenario", "office", "--locations", "2", "--seed", "3"]
+    connect = ["--connect", loopback(port)]
+    worker = Child(["-m", "portal_service.cli", "worker", "--id", "bare", *connect])
+    robot = Child(["-m", "portal_service.cli", "robot", "--robot", "rbare", *problem, *connect])
+    try:
+        worker.expect("READY worker bare", timeout=60)
+        robot.expect("READY robot", timeout=60)
+        summary = tmp_path / "c.json"
+        coordinator = Child(["-m", "portal_service.cli", "coordinator", "--robot", "rbare", *problem,
+                             "--iterations", "10", "--json", str(summary), *connect])
+        assert coordinator.proc.wait(timeout=300) == 0, coordinator.stderr[-20:]
+        result = json.loads(summary.read_text())
+        assert result["reached_goal"]
+        pool = result["pool"]
+        assert pool["jobs"] > 0 and pool["results"] == pool["jobs"] and pool["local_plans"] == 0
+        assert result["jobs_per_worker"] == {"bare": pool["jobs"]}
+    finally:
+        worker.stop()
+        robot.stop()
+    assert f'"{keys.result_key("bare")}": {pool["jobs"]}' in " ".join(worker.stdout)

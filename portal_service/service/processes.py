@@ -157,6 +157,8 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
         parts.append(recorder)
         recorder.wait_ready(30)
         for i in range(workers):
+            # The problem is only a head start: the worker translates it before READY, so the
+            # first action's budget is not spent translating (any other task it would fetch).
             parts.append(Part(f"worker w{i + 1}", ["worker", "--robot", robot, "--id", f"w{i + 1}",
                                                   "--planner-config", worker_config, *problem_args, *member],
                               log_dir, run))
