@@ -221,7 +221,7 @@ class WorkerPool:
             return
         with self._lock:
             job = self._jobs.get(msg.job_id)
-            if job is None or job.done or job.worker is None:
+            if job is None or job.done:
                 owner = self._planners.get(msg.job_id.rsplit("-", 1)[0])
                 if owner is None:
                     self.stats["foreign_results"] += 1  # another process's task, or a closed one
@@ -232,11 +232,21 @@ class WorkerPool:
             if msg.task != job.planner.problem.problem_id:
                 self.drops.record(key, "invalid", f"result for task {msg.task}, job of {job.planner.problem.problem_id}")
                 return
-            self._unassign(job, answered=True)
+            # The first answer counts, from whichever worker: one re-sent (or waiting to be) may
+            # still be answered by the worker it left, and then need not be planned again.
+            if msg.worker in self._loads:
+                self._loads[msg.worker].answered += 1
+            if job.worker is not None:
+                self._unassign(job)
+            else:
+                try:
+                    job.planner._pending.remove(job.job_id)
+                except ValueError:
+                    pass
             job.done = True  # answered: a second answer is late
             job.planner._inbox.put(("result", job, msg))
 
-    def _unassign(self, job: _Job, answered: bool = False) -> None:
+    def _unassign(self, job: _Job) -> None:
         if job.worker is None:
             return
         load = self._loads.get(job.worker)
@@ -244,8 +254,6 @@ class WorkerPool:
             load.jobs -= 1
             if load.jobs == 0:
                 load.busy += time.perf_counter() - load.since
-            if answered:
-                load.answered += 1
         job.planner._assigned -= 1
         job.worker = None
 
