@@ -297,6 +297,30 @@ def test_queries_are_refused(deployment):
         queryable.undeclare()
 
 
+
+def test_only_workers_query_task_definitions_and_only_the_coordinator_answers(deployment):
+    """Workers fetch a task they have not seen from its owner (portal/tasks/<task>/definition)."""
+    from portal_service.service.task_definitions import TaskDefinitions, fetch_definition, source_of
+    from portal_service.transport import messages as m
+
+    source = source_of("office", 2, "low", 3)
+    task = "0123456789abcdef"
+    owners = {user: TaskDefinitions(deployment.connect(user)) for user in ("coordinator", "robot")}
+    owners["coordinator"].register(task, source)
+    owners["robot"].register("fedcba9876543210", source)  # a robot may not answer
+    try:
+        time.sleep(0.3)
+        drops = m.DropCounter("test")
+        assert fetch_definition(deployment.connect("worker"), task, drops, timeout=3.0) == source
+        assert fetch_definition(deployment.connect("worker-w2"), task, drops, timeout=3.0) == source
+        assert fetch_definition(deployment.connect("worker"), "fedcba9876543210", drops, timeout=1.0) is None
+        for user in ("robot", "recorder"):
+            assert fetch_definition(deployment.connect(user), task, drops, timeout=1.0) is None, user
+        assert owners["robot"].answered == 0
+    finally:
+        for owner in owners.values():
+            owner.close()
+
 # ------------------------------------------------------------ no credentials
 
 

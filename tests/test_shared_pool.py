@@ -117,6 +117,32 @@ def test_definitions_are_answered_by_their_owner_only(hub, peers):
         definitions.close()
 
 
+@pytest.mark.parametrize("reply", [b"\xc1 not msgpack", b"\x81\xa1v\x7f",
+                                   m.ProblemSource("inline", "big", 0, "low", 0, "x" * m.MAX_SOURCE_TEXT,
+                                                   "x" * m.MAX_SOURCE_TEXT, "x" * m.MAX_SOURCE_TEXT, ()).encode()
+                                   + b"x" * (m.LARGE_MAX_PAYLOAD // 4),
+                                   None], ids=["not msgpack", "wrong version", "oversized", "error reply"])
+def test_a_bad_definition_is_dropped_and_counted(hub, peers, reply):
+    _port, session = hub
+    task = "0123456789abcdef"
+
+    def answer(query):
+        if reply is None:
+            query.reply_err(b"no such task")
+        else:
+            query.reply(str(query.key_expr), reply)
+
+    queryable = session.declare_queryable(keys.definition_key(task), answer)
+    try:
+        other = peers()
+        time.sleep(0.3)
+        drops = m.DropCounter("test")
+        assert fetch_definition(other, task, drops, timeout=3.0) is None
+        assert drops.total() == 1
+    finally:
+        queryable.undeclare()
+
+
 @needs_planner
 def test_a_worker_fetches_each_task_once_and_forgets_the_least_recently_used(hub):
     port, session = hub
