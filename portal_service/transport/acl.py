@@ -21,29 +21,30 @@ peer opened itself its ACL sees an anonymous remote and applies
 ``default_permission`` (``deny``: nothing passes; ``allow``: anything does).
 With a router that accepts every link, every remote is authenticated.
 
-What each role may do (``portal/<robot>/...``, see :mod:`.keys`)
-----------------------------------------------------------------
+What each role may do (``portal/<robot>/...`` and the shared ``portal/workers/...``, see :mod:`.keys`)
+------------------------------------------------------------------------------------------------------
 =============== ======================================== ============================================
 role            publishes (``put``)                      subscribes to
 =============== ======================================== ============================================
-coordinator     ``robot/action``, ``worker/*/job``,      ``robot/observation``, ``robot/state``,
-                ``coordinator/stats``, ``coordinator/    ``worker/*/result``; watches the liveliness
-                event``                                  tokens ``worker/*/alive``
+coordinator     ``robot/action``, ``workers/*/job``,     ``robot/observation``, ``robot/state``,
+                ``coordinator/stats``, ``coordinator/    ``workers/*/result``; watches the liveliness
+                event``; answers queries on              tokens ``workers/*/alive``
+                ``tasks/*/definition``
 robot           ``robot/observation``, ``robot/state``   ``robot/action``
-worker          ``worker/*/result``; token               ``worker/*/job``
-                ``worker/*/alive``
-worker:<id>     ``worker/<id>/result``; token            ``worker/<id>/job``
-                ``worker/<id>/alive``
-recorder        nothing                                  ``**`` (everything of the robot)
+worker          ``workers/*/result``; token              ``workers/*/job``; queries
+                ``workers/*/alive``                      ``tasks/*/definition``
+worker:<id>     ``workers/<id>/result``; token           ``workers/<id>/job``; queries
+                ``workers/<id>/alive``                   ``tasks/*/definition``
+recorder        nothing                                  ``<robot>/**`` and ``workers/**``
 =============== ======================================== ============================================
 
 Every role is also told which subscriptions exist in the robot's namespace
 (without that a Zenoh client does not even send its puts).  Everything else
-is refused (``default_permission: deny``): deletes, queries,
-replies, queryables, any key outside the grants, any key of another robot,
+is refused (``default_permission: deny``): deletes, queries, replies and
+queryables other than the task definitions', any key outside the grants, any key of another robot,
 and every message of an authenticated user who has no role.  A subscription
 must be *included* in a granted key expression: the coordinator may declare
-``worker/*/result`` or ``worker/w1/result``, but not ``worker/**``.
+``workers/*/result`` or ``workers/w1/result``, but not ``workers/**``.
 
 How a refusal looks: the router drops the message (and logs it at TRACE
 level, see :func:`main`).  The sender's ``put`` still returns normally (Zenoh
@@ -72,9 +73,9 @@ from typing import Any, Iterable, Mapping, Sequence
 import zenoh
 
 from .errors import SessionError, ZenohConfigError
-from .keys import (NAME_PATTERN, action_key, alive_key, alive_pattern, all_keys, event_key,
+from .keys import (NAME_PATTERN, action_key, alive_key, alive_pattern, all_keys, definitions_pattern, event_key,
                    job_key, jobs_pattern, observation_key, result_key, results_pattern, state_key,
-                   stats_key, validate_robot, validate_worker)
+                   stats_key, validate_robot, validate_worker, workers_keys)
 from .session import DEFAULT_ROUTER_ENDPOINT, ZenohOptions, close_session, open_session
 
 __all__ = [
@@ -107,13 +108,17 @@ class Grants:
     ``publish``: keys it may ``put`` on; ``subscribe``: key expressions it may
     subscribe to (and receive samples on); ``tokens``: liveliness tokens it may
     declare; ``watch``: liveliness key expressions it may subscribe to or query
-    (and whose tokens it is told about).
+    (and whose tokens it is told about); ``query``: key expressions it may query
+    (and get replies on); ``answer``: key expressions it may declare a queryable on
+    (and reply to queries of).
     """
 
     publish: tuple[str, ...] = ()
     subscribe: tuple[str, ...] = ()
     tokens: tuple[str, ...] = ()
     watch: tuple[str, ...] = ()
+    query: tuple[str, ...] = ()
+    answer: tuple[str, ...] = ()
 
 
 def _check_role(role: object) -> str:
@@ -131,25 +136,26 @@ def _check_role(role: object) -> str:
 
 
 def grants(robot: str, role: str) -> Grants:
-    """The :class:`Grants` of ``role`` in ``portal/<robot>/...``."""
+    """The :class:`Grants` of ``role`` in ``portal/<robot>/...`` and the shared worker keys."""
     robot = validate_robot(robot)
     role = _check_role(role)
     if role == "coordinator":
         return Grants(
-            publish=(action_key(robot), jobs_pattern(robot), stats_key(robot), event_key(robot)),
-            subscribe=(observation_key(robot), state_key(robot), results_pattern(robot)),
-            watch=(alive_pattern(robot),),
+            publish=(action_key(robot), jobs_pattern(), stats_key(robot), event_key(robot)),
+            subscribe=(observation_key(robot), state_key(robot), results_pattern()),
+            watch=(alive_pattern(),),
+            answer=(definitions_pattern(),),
         )
     if role == "robot":
         return Grants(publish=(observation_key(robot), state_key(robot)), subscribe=(action_key(robot),))
     if role == "worker":
-        return Grants(publish=(results_pattern(robot),), subscribe=(jobs_pattern(robot),),
-                      tokens=(alive_pattern(robot),))
+        return Grants(publish=(results_pattern(),), subscribe=(jobs_pattern(),),
+                      tokens=(alive_pattern(),), query=(definitions_pattern(),))
     if role == "recorder":
-        return Grants(subscribe=(all_keys(robot),))
+        return Grants(subscribe=(all_keys(robot), workers_keys()))
     worker_id = role[len("worker:"):]
-    return Grants(publish=(result_key(robot, worker_id),), subscribe=(job_key(robot, worker_id),),
-                  tokens=(alive_key(robot, worker_id),))
+    return Grants(publish=(result_key(worker_id),), subscribe=(job_key(worker_id),),
+                  tokens=(alive_key(worker_id),), query=(definitions_pattern(),))
 
 
 def _check_users(users: Mapping[str, str]) -> dict[str, str]:
@@ -176,7 +182,7 @@ def _role_rules(robot: str, role: str) -> list[dict[str, Any]]:
     # MessagePublisher.wait_for_subscribers never returns True.  Given to the
     # roles that may not publish too, so that their forbidden puts do reach
     # the router and are refused there, not merely unsent (tests/test_acl.py).
-    rules = [_rule(f"{role} sees subscribers", "egress", ["declare_subscriber"], [all_keys(robot)])]
+    rules = [_rule(f"{role} sees subscribers", "egress", ["declare_subscriber"], [all_keys(robot), workers_keys()])]
     if g.publish:
         rules.append(_rule(f"{role} publishes", "ingress", ["put"], g.publish))
     if g.subscribe:
@@ -188,6 +194,13 @@ def _role_rules(robot: str, role: str) -> list[dict[str, Any]]:
         rules.append(_rule(f"{role} watches tokens", "ingress",
                            ["declare_liveliness_subscriber", "liveliness_query"], g.watch))
         rules.append(_rule(f"{role} sees tokens", "egress", ["liveliness_token"], g.watch))
+    if g.query:
+        rules.append(_rule(f"{role} queries", "ingress", ["query"], g.query))
+        rules.append(_rule(f"{role} gets replies", "egress", ["reply"], g.query))
+    if g.answer:
+        rules.append(_rule(f"{role} declares queryables", "ingress", ["declare_queryable"], g.answer))
+        rules.append(_rule(f"{role} is queried", "egress", ["query"], g.answer))
+        rules.append(_rule(f"{role} replies", "ingress", ["reply"], g.answer))
     return rules
 
 
