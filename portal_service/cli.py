@@ -312,6 +312,65 @@ def cmd_coordinator(args) -> int:
     return EXIT_OK if result["reached_goal"] else EXIT_FAILED
 
 
+def cmd_serve(args) -> int:
+    from portal_service.service.processes import announce, stop_on_signals
+    from portal_service.service.serve import TaskServer, summary_json
+
+    server = TaskServer(_zenoh(args), args.journal, planner_config=args.planner_config,
+                        job_timeout=args.job_timeout, action_timeout=args.action_timeout)
+    stop = stop_on_signals()
+    summary = server.serve(stop, ready=lambda: announce("serve"))
+    print("SERVED " + summary_json(summary), flush=True)
+    return EXIT_OK
+
+
+def _print_feedback(step) -> None:
+    belief = "; ".join(f"{entity}: " + ", ".join(c for c in cands) for entity, cands in step.belief.items())
+    seen = " ".join(step.facts) if step.facts else ("failed" if step.failed else "nothing")
+    print(f"step {step.seq}: {step.action} -> {seen}"
+          f" (iterations {step.stats.get('iterations', '-')}, tree {step.stats.get('tree_nodes', '-')})"
+          + (f" belief {belief}" if belief else ""), flush=True)
+
+
+def cmd_task(args) -> int:
+    from portal_service.client import TaskClient, TaskRefused
+
+    with TaskClient(_zenoh(args), timeout=args.timeout) as client:
+        if args.task_command == "list":
+            listing = client.list()
+            for task, (robot, status, steps, outcome) in listing.tasks.items():
+                print(f"{task} {robot} {status} {steps} steps {outcome}".rstrip())
+            print("refused: " + ", ".join(f"{k} {v}" for k, v in listing.refused.items()))
+            return EXIT_OK
+        if args.task_command == "cancel":
+            reply = client.cancel(args.robot, args.id)
+            print(f"cancelled {reply.task}" if reply.accepted else f"refused: {reply.reason}")
+            return EXIT_OK if reply.accepted else EXIT_BAD_INPUT
+        from portal_service.solvers.registry import settings_json
+
+        settings = _settings(args, "task submit")
+        try:
+            handle = client.submit(args.robot, args.problem, locations=args.locations or 0,
+                                   variance=args.variance or "", problem_seed=args.problem_seed,
+                                   init=tuple(args.init or ()), algo=args.algo,
+                                   settings=json.loads(settings_json(settings)),
+                                   iterations=args.iterations or 0, seconds=args.time_per_action or 0.0,
+                                   seed=args.seed, max_steps=args.max_steps, preempt=args.preempt)
+        except TaskRefused as exc:
+            print(f"refused: {exc.reason}")
+            return EXIT_BAD_INPUT
+        print(f"accepted {handle.task}", flush=True)
+        if not args.wait:
+            handle.close()
+            return EXIT_OK
+        for step in handle.feedback():
+            _print_feedback(step)
+        result = handle.result()
+        print(f"result: {result.outcome} in {result.steps} steps, cost {result.cost:g} ({result.seconds:.1f} s)"
+              + (f": {result.reason}" if result.reason else ""))
+        return EXIT_OK if result.outcome == "goal" else EXIT_FAILED
+
+
 def cmd_up(args) -> int:
     from portal_service.service.processes import up
     from portal_service.solvers.registry import settings_json
@@ -538,6 +597,42 @@ def build_parser() -> argparse.ArgumentParser:
                                                           "for parts started by hand to --connect to")
     robot_flag(p)
     p.set_defaults(func=cmd_up)
+
+    p = sub.add_parser("serve", help="one long-running coordinator: tasks of many robots over Zenoh, one at a time each")
+    p.add_argument("--journal", required=True, help="file of accepted tasks, actions and observations: "
+                                                    "a serve restarted on it resumes every open task")
+    p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
+    p.add_argument("--job-timeout", type=_positive_float, default=defaults.JOB_TIMEOUT)
+    p.add_argument("--action-timeout", type=_positive_float, default=defaults.ACTION_TIMEOUT)
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_serve)
+
+    p = sub.add_parser("task", help="submit, cancel or list the tasks of portal serve")
+    tasks = p.add_subparsers(dest="task_command", required=True)
+    t = tasks.add_parser("submit", help="submit a task for a robot (--wait: print its feedback and result)")
+    t.add_argument("problem", help="a built-in scenario, or a folder (its three files are sent inline)")
+    t.add_argument("--robot", required=True)
+    t.add_argument("--locations", type=_positive_int)
+    t.add_argument("--variance", choices=("low", "medium", "high"))
+    t.add_argument("--problem-seed", type=_nonnegative_int, default=0, help="the built-in generator's seed")
+    t.add_argument("--init", action="append", metavar="FACT",
+                   help='a fact overriding :init, e.g. "(robot-at kitchen)" (repeatable; replaces every '
+                        ':init fact of its predicate)')
+    t.add_argument("--algo", default="portal", choices=ALGORITHMS)
+    t.add_argument("--setting", action="append", metavar="NAME=VALUE")
+    _add_budget_args(t)
+    t.add_argument("--seed", type=_nonnegative_int, default=0, help="the solver's seed")
+    t.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
+    t.add_argument("--preempt", action="store_true", help="cancel the robot's running task instead of being refused")
+    t.add_argument("--wait", action="store_true", help="print each step's feedback and the result")
+    t = tasks.add_parser("cancel", help="cancel a task: its robot gets no further action of it")
+    t.add_argument("id")
+    t.add_argument("--robot", required=True)
+    tasks.add_parser("list", help="serve's tasks and its refusal counts")
+    for t in tasks.choices.values():
+        t.add_argument("--timeout", type=_positive_float, default=30.0, help="seconds to wait for serve's answer")
+        add_argparse_flags(t)
+    p.set_defaults(func=cmd_task)
 
     p = sub.add_parser("coordinator", help="the coordinator alone (owns the tree; talks to robot and workers)")
     coordinator_flags(p)

@@ -5,9 +5,11 @@ It holds the true world (the coordinator never sees it), subscribes to
 planners use (taking ``action_time`` seconds, during which the coordinator goes on planning),
 and answers with exactly one ``Observation`` carrying the action's seq, then its ``RobotState``.
 A duplicated action (same seq) is answered again from memory, never executed twice; an action
-older than the last one is dropped; until the first action it repeats its state every second so
-a coordinator that joins late learns where it is. A real robot replaces this process by
-speaking the same keys and messages.
+older than the last one is dropped; whenever it has had no action for a second it repeats its
+state, so a coordinator that joins late (or ``portal serve`` with its next task) learns that it
+is there and where. It is long-lived: it serves task after task in one world (each task's
+actions carry the task id as their episode), the state after one task the start of the next. A
+real robot replaces this process by speaking the same keys and messages.
 
 With a journal file, every executed action is appended (and synced) before its observation is
 sent; a restarted robot replays the journal to recover its true state and its answers, so the
@@ -103,8 +105,8 @@ class Robot:
                 try:
                     key, payload = self.inbox.get(timeout=0.1)
                 except queue.Empty:
-                    if self.last is None and time.perf_counter() >= next_heartbeat:
-                        state_pub.publish(self._robot_state("idle"))
+                    if time.perf_counter() >= next_heartbeat:
+                        state_pub.publish(self._robot_state(self.last[0] if self.last else "idle"))
                         self.sent["state"] += 1
                         next_heartbeat = time.perf_counter() + 1.0
                     continue
@@ -124,6 +126,7 @@ class Robot:
                 self.sent["observation"] += 1
                 state_pub.publish(self._robot_state(action.episode))
                 self.sent["state"] += 1
+                next_heartbeat = time.perf_counter() + 1.0
             sub.undeclare()
         finally:
             close_session(session)

@@ -1,0 +1,195 @@
+"""portal serve with real processes over real Zenoh on loopback: robots, workers, a recorder as
+the hub, serve, and the Python client; events are awaited, never slept for."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+
+import msgpack
+import pytest
+
+from portal_service.client import TaskClient, TaskRefused
+from portal_service.service.processes import Part, free_port
+from portal_service.transport import keys, task_keys
+from portal_service.transport import messages as m
+from portal_service.transport import task_messages as tm
+from portal_service.transport.session import ZenohOptions
+
+TEASER = Path(__file__).resolve().parents[1] / "portal_service" / "scenarios" / "teaser"
+
+
+class Cluster:
+    """A recorder as the hub, then workers, robots and serve, each its own process."""
+
+    def __init__(self, tmp: Path):
+        self.tmp = tmp
+        self.port = free_port()
+        self.member = ["--connect", f"tcp/127.0.0.1:{self.port}"]
+        self.parts: list[Part] = []
+        self.journal = tmp / "serve.journal"
+        hub = Part("recorder", ["record", "--robot", "r1", "--path", str(tmp / "r1.mcap"),
+                                "--listen", f"tcp/127.0.0.1:{self.port}"], tmp)
+        self.parts.append(hub)
+        hub.wait_ready(30)
+
+    def start(self, role: str, argv: list[str]) -> Part:
+        part = Part(role, [*argv, *self.member], self.tmp)
+        self.parts.append(part)
+        part.wait_ready(60)
+        return part
+
+    def worker(self, robot: str, wid: str, *problem: str) -> Part:
+        return self.start(f"worker {wid}", ["worker", "--robot", robot, "--id", wid, *problem])
+
+    def robot(self, robot: str, *problem: str, action_time: float = 0.0) -> Part:
+        return self.start(f"robot {robot}", ["robot", "--robot", robot, *problem, "--seed", "1",
+                                             "--action-time", str(action_time),
+                                             "--journal", str(self.tmp / f"{robot}.journal")])
+
+    def serve(self) -> Part:
+        return self.start("serve", ["serve", "--journal", str(self.journal), "--action-timeout", "5"])
+
+    def client(self) -> TaskClient:
+        return TaskClient(ZenohOptions(connect=(f"tcp/127.0.0.1:{self.port}",)))
+
+    def journal_of(self, robot: str) -> list[dict]:
+        path = self.tmp / f"{robot}.journal"
+        return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+
+    def close(self) -> None:
+        for part in reversed(self.parts):
+            part.stop()
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    c = Cluster(tmp_path)
+    yield c
+    c.close()
+
+
+def _actions_of(journal: list[dict], task: str) -> list[tuple[int, str]]:
+    return [(e["seq"], e["action"]) for e in journal if e["episode"] == task]
+
+
+def test_two_robots_served_at_once_then_a_second_task_in_the_same_world(cluster, tmp_path):
+    cluster.worker("r1", "w1", "teaser")
+    cluster.worker("r2", "w2", "office", "--locations", "2", "--seed", "1")
+    cluster.robot("r1", "teaser")
+    cluster.robot("r2", "office", "--locations", "2")
+    cluster.serve()
+    with cluster.client() as client:
+        one = client.submit("r1", "teaser", iterations=10, seed=1)
+        two = client.submit("r2", "office", locations=2, problem_seed=1, iterations=10, seed=1)
+        steps = {one.task: list(one.feedback(timeout=120)), two.task: list(two.feedback(timeout=120))}
+        assert one.result().outcome == "goal" and two.result().outcome == "goal"
+        for handle in (one, two):
+            feedback = steps[handle.task]
+            assert [f.seq for f in feedback] == list(range(1, handle.result().steps + 1))
+            assert feedback[-1].belief and all(float(c.split()[0]) >= 0 for cs in feedback[-1].belief.values()
+                                               for c in cs)
+            journal = cluster.journal_of(handle.robot)
+            assert [a for _s, a in _actions_of(journal, handle.task)] == [f.action for f in feedback]
+        assert _actions_of(cluster.journal_of("r1"), one.task)[-1][1] == "(put cup kitchen)"
+
+        # The same robot, the same world: the next task starts where the last one left it.
+        home = tmp_path / "home"
+        home.mkdir()
+        for name in ("domain.pddl", "uncertainty.toml"):
+            (home / name).write_text((TEASER / name).read_text())
+        (home / "problem.pddl").write_text((TEASER / "problem.pddl").read_text()
+                                           .replace("(at cup kitchen))))", "(robot-at start))))"))
+        again = client.submit("r1", str(home), init=("(robot-at kitchen)",), iterations=5, seed=1)
+        assert again.result(timeout=120).outcome == "goal"
+        second = [a for _s, a in _actions_of(cluster.journal_of("r1"), again.task)]
+        assert second == ["(move kitchen hall)", "(move hall start)"]
+        listing = client.list()
+        assert {listing.tasks[t][1] for t in (one.task, two.task, again.task)} == {"done"}
+
+
+def test_busy_robot_refused_cancel_sends_no_further_action(cluster):
+    cluster.worker("r1", "w1", "teaser")
+    cluster.robot("r1", "teaser", action_time=0.3)
+    cluster.serve()
+    with cluster.client() as client:
+        seen: list[m.Action] = []
+        states: list[m.RobotState] = []
+        sub = client.session.declare_subscriber(keys.action_key("r1"),
+                                                lambda s: seen.append(m.decode(bytes(s.payload), m.Action)))
+        state_sub = client.session.declare_subscriber(
+            keys.state_key("r1"), lambda s: states.append(m.decode(bytes(s.payload), m.RobotState)))
+        task = client.submit("r1", "teaser", iterations=10, seed=1)
+        feedback = task.feedback(timeout=60)
+        first = next(feedback)
+        with pytest.raises(TaskRefused, match="robot busy"):
+            client.submit("r1", "teaser", iterations=10, seed=2)
+        second = next(feedback)  # the running task goes on, untouched
+        assert (first.seq, second.seq) == (1, 2)
+        reply = client.cancel("r1", task.task)
+        assert reply.accepted
+        sent_at_cancel = len([a for a in seen if a.episode == task.task])
+        result = task.result(timeout=60)
+        assert result.outcome == "cancelled" and result.steps < 28
+        # Wait for the robot's idle heartbeat (it comes a second after its last action).
+        heard = len(states)
+        deadline = time.perf_counter() + 10
+        while len(states) <= heard + 1 and time.perf_counter() < deadline:
+            time.sleep(0.05)
+        assert len(states) > heard + 1
+        assert len([a for a in seen if a.episode == task.task]) == sent_at_cancel
+        executed = _actions_of(cluster.journal_of("r1"), task.task)
+        assert len(executed) <= sent_at_cancel
+        sub.undeclare()
+        state_sub.undeclare()
+        assert client.list().tasks[task.task][3] == "cancelled"
+
+
+def test_malformed_oversized_and_wrong_version_requests_are_refused_and_counted(cluster):
+    cluster.serve()
+    with cluster.client() as client:
+        good = tm.TaskSubmit(robot="r9", problem="teaser", locations=0, variance="", problem_seed=0, domain="",
+                             problem_text="", uncertainty="", init=(), algo="portal", settings="{}", iterations=5,
+                             seconds=0.0, seed=0, max_steps=10, preempt=False, stamp=time.time())
+        wrong_version = {**good.wire_dict(), "v": 1}
+        oversized = {**good.wire_dict(), "problem": "", "domain": "x" * (tm.MAX_FILE_TEXT + 1),
+                     "problem_text": "p", "uncertainty": "u"}
+        cases = {"malformed": b"\xc1not msgpack", "version": msgpack.packb(wrong_version),
+                 "oversized": b"\x00" * (tm.TaskSubmit.MAX_PAYLOAD + 1)}
+        for kind, payload in cases.items():
+            reply = client.query(task_keys.SUBMIT, payload, tm.TaskReply)
+            assert not reply.accepted and reply.reason.startswith(kind), reply.reason
+        reply = client.query(task_keys.SUBMIT, msgpack.packb(oversized), tm.TaskReply)
+        assert not reply.accepted and "longer than" in reply.reason
+        reply = client.query(task_keys.SUBMIT, msgpack.packb({**good.wire_dict(), "problem": "nowhere"}), tm.TaskReply)
+        assert not reply.accepted and reply.reason.startswith("bad problem")
+        listing = client.list()
+        assert listing.refused == {"malformed": 2, "version": 1, "oversized": 1, "bad_problem": 1, "total": 5}
+        assert listing.tasks == {}
+
+
+def test_serve_killed_mid_task_resumes_from_its_journal(cluster):
+    cluster.worker("r1", "w1", "teaser")
+    cluster.worker("r2", "w2", "office", "--locations", "2", "--seed", "1")
+    cluster.robot("r1", "teaser", action_time=0.1)
+    cluster.robot("r2", "office", "--locations", "2", action_time=0.1)
+    serve = cluster.serve()
+    with cluster.client() as client:
+        one = client.submit("r1", "teaser", iterations=10, seed=1)
+        two = client.submit("r2", "office", locations=2, problem_seed=1, iterations=10, seed=1)
+        for handle in (one, two):
+            feedback = handle.feedback(timeout=60)
+            for _ in range(3):
+                next(feedback)
+        serve.proc.send_signal(signal.SIGKILL)
+        serve.proc.wait()
+        before = {r: len(cluster.journal_of(r)) for r in ("r1", "r2")}
+        cluster.serve()
+        assert one.result(timeout=120).outcome == "goal"
+        assert two.result(timeout=120).outcome == "goal"
+        for handle in (one, two):
+            executed = _actions_of(cluster.journal_of(handle.robot), handle.task)
+            assert [s for s, _a in executed] == list(range(1, len(executed) + 1))  # once each, in order
+            assert len(executed) == handle.result().steps > before[handle.robot] >= 3
