@@ -333,6 +333,14 @@ def _print_feedback(step) -> None:
 
 
 def cmd_task(args) -> int:
+    try:
+        return _task(args)
+    except TimeoutError as exc:
+        print(f"error: portal task {args.task_command}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _task(args) -> int:
     from portal_service.client import TaskClient, TaskRefused
 
     with TaskClient(_zenoh(args), timeout=args.timeout) as client:

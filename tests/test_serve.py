@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -168,6 +170,13 @@ def test_malformed_oversized_and_wrong_version_requests_are_refused_and_counted(
         listing = client.list()
         assert listing.refused == {"malformed": 2, "version": 1, "oversized": 1, "bad_problem": 1, "total": 5}
         assert listing.tasks == {}
+    refused = subprocess.run([sys.executable, "-m", "portal_service.cli", "task", "submit", "--robot", "r9",
+                              "nowhere", "--iterations", "5", *cluster.member],
+                             capture_output=True, text=True, timeout=60)
+    assert refused.returncode == 2 and "refused: bad problem" in refused.stdout, refused.stdout + refused.stderr
+    listed = subprocess.run([sys.executable, "-m", "portal_service.cli", "task", "list", *cluster.member],
+                            capture_output=True, text=True, timeout=60)
+    assert listed.returncode == 0 and "bad_problem 2" in listed.stdout and "total 6" in listed.stdout
 
 
 def test_serve_killed_mid_task_resumes_from_its_journal(cluster):
