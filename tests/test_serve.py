@@ -202,3 +202,25 @@ def test_serve_killed_mid_task_resumes_from_its_journal(cluster):
             executed = _actions_of(cluster.journal_of(handle.robot), handle.task)
             assert [s for s, _a in executed] == list(range(1, len(executed) + 1))  # once each, in order
             assert len(executed) == handle.result().steps > before[handle.robot] >= 3
+
+
+@pytest.mark.parametrize("cls", list(tm.TASK_MESSAGE_TYPES.values()), ids=lambda c: c.TYPE)
+def test_every_task_message_field_is_in_protocol_md(cls):
+    protocol = (Path(tm.__file__).with_name("PROTOCOL.md")).read_text(encoding="utf-8")
+    section = protocol[protocol.index(f"### `{cls.TYPE}`"):]
+    section = section[:section.find("\n### ", 5) if "\n### " in section[5:] else len(section)]
+    for name in cls.SPECS:
+        assert f"| `{name}` |" in section, f"{cls.TYPE}.{name} not in PROTOCOL.md"
+    decoded = tm.decode_task(cls(**_example(cls)).encode(), cls)
+    assert decoded.wire_dict()["v"] == tm.TASK_SCHEMA_VERSION
+
+
+def _example(cls) -> dict:
+    values = {"int": 1, "float": 1.0, "bool": False, "str": "x", "strlist": ("(a b)",), "scalarmap": {},
+              "detailmap": {}}
+    out = {name: (spec.choices[0] if spec.kind == "enum" else values[spec.kind]) for name, spec in cls.SPECS.items()}
+    if cls is tm.TaskSubmit:
+        out.update(robot="r1", problem="teaser", domain="", problem_text="", uncertainty="")
+    if cls is tm.TaskCancel:
+        out.update(robot="r1")
+    return out
