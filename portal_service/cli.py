@@ -386,6 +386,8 @@ def cmd_up(args) -> int:
     # Parsed and refused here, before any process starts; the coordinator gets the record.
     settings = _settings(args, "up")
     budget = _budget(args, "up")
+    if args.robots > 1:
+        return _up_many(args, settings, budget)
     coordinator_args = ["--algo", args.algo, "--planner-config", args.planner_config,
                         "--max-steps", str(args.max_steps), "--job-timeout", str(args.job_timeout),
                         "--action-timeout", str(args.action_timeout), "--solver-settings", settings_json(settings)]
@@ -408,6 +410,41 @@ def cmd_up(args) -> int:
         print("actions: " + " ".join(result["actions"]))
     print(f"recording: {result.get('recording')}")
     return EXIT_OK if result.get("reached_goal") else EXIT_FAILED
+
+
+def _up_many(args, settings, budget) -> int:
+    """``portal up --robots N``: N robots, each its own variant and true world (seeds S, S+1,
+    ...), served at once by one ``portal serve``."""
+    from portal_service.scenarios import BUILTINS
+    from portal_service.service.processes import up_many
+    from portal_service.solvers.registry import settings_json
+
+    if args.world is not None:
+        raise UsageError("portal up: --world applies to one robot; with --robots each robot draws its own")
+    _resolve_problem(args)
+    robots = [f"robot{i + 1}" for i in range(args.robots)]
+    argvs, submits = [], []
+    for i in range(args.robots):
+        seed = args.seed + i
+        if args.problem in BUILTINS:
+            argvs.append(["--scenario", args.problem, "--locations", str(args.locations), "--variance",
+                          args.variance, "--seed", str(seed)])
+            problem = dict(problem=args.problem, locations=args.locations, variance=args.variance, problem_seed=seed)
+        else:  # a folder: the same files for every robot, each its own world
+            argvs.append(["--scenario", str(Path(args.problem).resolve()), "--seed", str(seed)])
+            problem = dict(problem=str(Path(args.problem).resolve()))
+        submits.append({**problem, "algo": args.algo, "settings": json.loads(settings_json(settings)),
+                        "iterations": budget.iterations or 0, "seconds": float(budget.seconds or 0.0),
+                        "seed": seed, "max_steps": args.max_steps})
+    result = up_many(argvs, robots, args.workers, submits, args.action_time, args.out_dir, args.json,
+                     args.planner_config, args.hub_port, args.action_timeout)
+    for robot, r in result["robots"].items():
+        jobs = ", ".join(f"{w} {n}" for w, n in r["jobs_per_worker"].items())
+        print(f"{robot}: {r['outcome']} in {r['steps']} steps ({r['seconds']:.1f} s; jobs per worker: {jobs}); "
+              f"recording: {r['recording']}")
+    print(f"{args.algo}: {'every robot reached its goal' if result['reached_goal'] else 'NOT every robot reached its goal'}"
+          f" ({result['seconds']:.1f} s for {args.robots} robots served at once)")
+    return EXIT_OK if result["reached_goal"] else EXIT_FAILED
 
 
 def cmd_replay(args) -> int:
@@ -598,6 +635,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("up", help="coordinator, workers, robot and recorder as processes; one episode")
     coordinator_flags(p)
     p.add_argument("--workers", type=_positive_int, default=2)
+    p.add_argument("--robots", type=_positive_int, default=1,
+                   help="simulated robots robot1..N, each its own task and world, served at once by portal serve")
     p.add_argument("--world", type=_nonnegative_int, help="fix the true world")
     p.add_argument("--action-time", type=_nonnegative_float, default=0.0, help="seconds the robot takes per action")
     p.add_argument("--out-dir", default="logs", help="where the MCAP recording goes")

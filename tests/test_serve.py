@@ -224,3 +224,17 @@ def _example(cls) -> dict:
     if cls is tm.TaskCancel:
         out.update(robot="r1")
     return out
+
+
+def test_up_two_robots_one_recording_each_verified_per_task(tmp_path, portal_cli):
+    out = tmp_path / "logs"
+    up = portal_cli("up", "--robots", "2", "office", "--locations", "2", "--seed", "1", "--workers", "1",
+                    "--iterations", "10", "--out-dir", str(out), "--json", str(out / "up.json"), timeout=300)
+    assert up.returncode == 0, up.stdout + up.stderr
+    summary = json.loads((out / "up.json").read_text())
+    assert set(summary["robots"]) == {"robot1", "robot2"}
+    for robot, r in summary["robots"].items():
+        assert r["outcome"] == "goal" and Path(r["recording"]).name.startswith(robot)
+        verify = portal_cli("replay", "--verify", r["recording"])
+        assert verify.returncode == 0 and f"task {r['task']}: verified: all {r['steps']} actions" in verify.stdout, \
+            verify.stdout

@@ -203,3 +203,70 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
             if part.proc.poll() is None:
                 part.proc.kill()
                 part.proc.wait()
+
+
+def up_many(problem_argvs: list[list[str]], robots: list[str], workers: int, submits: list[dict],
+            action_time: float, out_dir: str, json_path: str | None, worker_config: str,
+            hub_port: int | None = None, action_timeout: float = 30.0) -> dict:
+    """``portal up --robots N``: one recorder per robot (the first is the hub), the workers, the
+    robots, one ``portal serve``; one task per robot submitted at once, awaited, reported.
+
+    Today's workers each serve one robot's problem, so each robot gets ``workers`` of its own;
+    serve plans the robots' tasks at once, one thread each."""
+    from portal_service.client import TaskClient
+
+    port = hub_port or free_port()
+    member = ["--connect", f"tcp/127.0.0.1:{port}"]
+    log_dir = Path(out_dir)
+    log_dir.mkdir(parents=True, exist_ok=True)
+    recordings = [default_recording_path(robot, log_dir) for robot in robots]
+    run = recordings[0].name[: -len(".mcap")] + "."
+    parts: list[Part] = []
+    try:
+        for i, (robot, recording) in enumerate(zip(robots, recordings)):
+            where = ["--listen", f"tcp/127.0.0.1:{port}"] if i == 0 else member
+            part = Part(f"recorder {robot}", ["record", "--robot", robot, "--path", str(recording), *where],
+                        log_dir, run)
+            parts.append(part)
+            part.wait_ready(30)
+        for robot, problem_argv in zip(robots, problem_argvs):
+            for w in range(workers):
+                parts.append(Part(f"worker {robot}-w{w + 1}", ["worker", "--robot", robot, "--id", f"{robot}-w{w + 1}",
+                                                               "--planner-config", worker_config, *problem_argv,
+                                                               *member], log_dir, run))
+            parts.append(Part(f"robot {robot}", ["robot", "--robot", robot, "--action-time", str(action_time),
+                                                 *problem_argv, *member,
+                                                 "--journal", str(log_dir / f"{run}{robot}.journal")], log_dir, run))
+        parts.append(Part("serve", ["serve", "--journal", str(log_dir / f"{run}serve.journal"), "--planner-config",
+                                    worker_config, "--action-timeout", str(action_timeout), *member], log_dir, run))
+        for part in parts[len(robots):]:
+            part.wait_ready(60)
+        start = time.perf_counter()
+        with TaskClient(connect=f"tcp/127.0.0.1:{port}") as client:
+            handles = [client.submit(robot, **submit) for robot, submit in zip(robots, submits)]
+            results = [h.result() for h in handles]
+        seconds = round(time.perf_counter() - start, 3)
+        serve = parts[-1]
+        serve.stop()
+        for part in parts[len(robots):-1]:
+            part.stop()
+        for part in parts[:len(robots)]:
+            part.stop()
+        served = json.loads(serve.value("SERVED") or "{}")
+        summary = {"seconds": seconds, "reached_goal": all(r.outcome == "goal" for r in results), "robots": {}}
+        for robot, handle, result, recorder in zip(robots, handles, results, parts[:len(robots)]):
+            task = served.get("tasks", {}).get(handle.task, {})
+            summary["robots"][robot] = {"task": handle.task, "outcome": result.outcome, "steps": result.steps,
+                                        "cost": result.cost, "seconds": result.seconds,
+                                        "jobs_per_worker": task.get("jobs_per_worker", {}),
+                                        "recording": recorder.value("RECORDING")}
+        summary["logs"] = {p.role: str(p.stderr_path) for p in parts}
+        if json_path:
+            Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+            Path(json_path).write_text(json.dumps(summary, indent=2))
+        return summary
+    finally:
+        for part in parts:
+            if part.proc.poll() is None:
+                part.proc.kill()
+                part.proc.wait()

@@ -74,6 +74,9 @@ def check(records, recording: Recording | None = None) -> tuple[Verdict, str]:
     from portal_service.model.simulator import Simulator
 
     gap = _gap_text(recording)
+    if not any(isinstance(r.message, m.Event) and r.message.kind == "episode_start" for r in records) and \
+            any(isinstance(r.message, m.Event) and r.message.kind == "task_start" for r in records):
+        return check_tasks(records, gap)
     start = next((r.message for r in records if isinstance(r.message, m.Event) and r.message.kind == "episode_start"),
                  None)
     if start is None:
@@ -111,6 +114,36 @@ def check(records, recording: Recording | None = None) -> tuple[Verdict, str]:
     later = (f"the steps from {missing} on cannot be checked" if end is not None
              else "no episode_end was read, so later steps may be missing")
     return Verdict.NOT_VERIFIED, f"not verified to the end: {gap}; {done}; {later}{caveat}"
+
+
+def check_tasks(records, gap: str = "") -> tuple[Verdict, str]:
+    """A recording of ``portal serve``: every task it holds verified on its own, one line each;
+    the verdict is the worst of theirs. A task resumed after a restart of serve is not
+    verified: its solver was rebuilt from the journal, with a fresh random stream."""
+    from portal_service import scenarios
+    from portal_service.model.simulator import Simulator
+
+    events = [r.message for r in records if isinstance(r.message, m.Event)]
+    resumed = {e.episode for e in events if e.kind == "task_resumed"}
+    lines, verdicts = [], []
+    for start in (e for e in events if e.kind == "task_start"):
+        d = start.detail
+        if gap:
+            verdict, text = Verdict.NOT_VERIFIED, f"not verified: {gap}"
+        elif start.episode in resumed:
+            verdict, text = Verdict.NOT_VERIFIED, "not verified: resumed after a restart of serve"
+        elif not d.get("iterations"):
+            verdict, text = Verdict.NOT_VERIFIED, "not verified: a time budget; only iteration budgets can be verified"
+        else:
+            problem = scenarios.load_recorded(d)
+            solver_start = m.Event(episode=start.episode, kind=start.kind, stamp=start.stamp,
+                                   detail={**d, "seed": int(d.get("solver_seed", 0))})
+            verdict, text = _replay_actions(problem, Simulator(problem), records, solver_start)
+        verdicts.append(verdict)
+        lines.append(f"task {start.episode}: {text}")
+    worst = Verdict.DIVERGED if Verdict.DIVERGED in verdicts else \
+        Verdict.NOT_VERIFIED if Verdict.NOT_VERIFIED in verdicts else Verdict.VERIFIED
+    return worst, "\n".join(lines)
 
 
 def _gap_text(recording: Recording | None) -> str:

@@ -192,7 +192,8 @@ class TaskRunner:
             self.cost += self.sim.plan_cost([action])
         kind = "task_resumed" if self.resumed else "task_start"
         self.event(kind, {**{k: v for k, v in self.spec.items() if isinstance(v, (str, int, float))},
-                          "task": self.task, "algo": sub.algo, "seed": sub.seed, "iterations": sub.iterations,
+                          # "seed" stays the spec's (the generator's, as load_recorded reads it)
+                          "task": self.task, "algo": sub.algo, "solver_seed": sub.seed, "iterations": sub.iterations,
                           "seconds": float(sub.seconds), "planner_config": self.server.planner_config,
                           "problem_id": self.problem.problem_id, "solver_settings": settings_json(self.settings),
                           "steps": self.steps, "seq": seq})
