@@ -43,8 +43,9 @@ class Cluster:
         part.wait_ready(60)
         return part
 
-    def worker(self, robot: str, wid: str, *problem: str) -> Part:
-        return self.start(f"worker {wid}", ["worker", "--robot", robot, "--id", wid, *problem])
+    def worker(self, wid: str) -> Part:
+        """A worker shared by every robot: it fetches the definition of a task it has not seen."""
+        return self.start(f"worker {wid}", ["worker", "--id", wid])
 
     def robot(self, robot: str, *problem: str, action_time: float = 0.0) -> Part:
         return self.start(f"robot {robot}", ["robot", "--robot", robot, *problem, "--seed", "1",
@@ -78,8 +79,8 @@ def _actions_of(journal: list[dict], task: str) -> list[tuple[int, str]]:
 
 
 def test_two_robots_served_at_once_then_a_second_task_in_the_same_world(cluster, tmp_path):
-    cluster.worker("r1", "w1", "teaser")
-    cluster.worker("r2", "w2", "office", "--locations", "2", "--seed", "1")
+    cluster.worker("w1")
+    cluster.worker("w2")
     cluster.robot("r1", "teaser")
     cluster.robot("r2", "office", "--locations", "2")
     cluster.serve()
@@ -104,7 +105,7 @@ def test_two_robots_served_at_once_then_a_second_task_in_the_same_world(cluster,
             (home / name).write_text((TEASER / name).read_text())
         (home / "problem.pddl").write_text((TEASER / "problem.pddl").read_text()
                                            .replace("(at cup kitchen))))", "(robot-at start))))"))
-        again = client.submit("r1", str(home), init=("(robot-at kitchen)",), iterations=5, seed=1)
+        again = client.submit("r1", str(home), init=("robot-at kitchen", "not robot-at start"), iterations=5, seed=1)
         assert again.result(timeout=120).outcome == "goal"
         second = [a for _s, a in _actions_of(cluster.journal_of("r1"), again.task)]
         assert second == ["(move kitchen hall)", "(move hall start)"]
@@ -113,7 +114,7 @@ def test_two_robots_served_at_once_then_a_second_task_in_the_same_world(cluster,
 
 
 def test_busy_robot_refused_cancel_sends_no_further_action(cluster):
-    cluster.worker("r1", "w1", "teaser")
+    cluster.worker("w1")
     cluster.robot("r1", "teaser", action_time=0.3)
     cluster.serve()
     with cluster.client() as client:
@@ -180,8 +181,8 @@ def test_malformed_oversized_and_wrong_version_requests_are_refused_and_counted(
 
 
 def test_serve_killed_mid_task_resumes_from_its_journal(cluster):
-    cluster.worker("r1", "w1", "teaser")
-    cluster.worker("r2", "w2", "office", "--locations", "2", "--seed", "1")
+    cluster.worker("w1")
+    cluster.worker("w2")
     cluster.robot("r1", "teaser", action_time=0.1)
     cluster.robot("r2", "office", "--locations", "2", action_time=0.1)
     serve = cluster.serve()

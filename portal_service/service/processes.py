@@ -44,14 +44,15 @@ def report_sent(sent: dict) -> None:
     print("SENT " + json.dumps(sent, sort_keys=True), flush=True)
 
 
-def run_worker(problem, robot: str, worker_id: str, options: ZenohOptions, config: str) -> int:
+def run_worker(problem, worker_id: str, options: ZenohOptions, config: str, max_tasks: int) -> int:
+    """A shared worker; ``problem`` (or None) is translated before it takes jobs."""
     from workers.worker import Worker
 
-    worker = Worker(problem, robot, worker_id, options, config)
+    worker = Worker(worker_id, options, problem, config, max_tasks)
     stop = stop_on_signals()
     worker.serve(stop, ready=lambda: announce(f"worker {worker_id}"))
     from portal_service.transport import keys
-    report_sent({keys.result_key(robot, worker_id): worker.sent})
+    report_sent({keys.result_key(worker_id): worker.sent})
     return 0
 
 
@@ -156,7 +157,7 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
         parts.append(recorder)
         recorder.wait_ready(30)
         for i in range(workers):
-            parts.append(Part(f"worker w{i + 1}", ["worker", "--robot", robot, "--id", f"w{i + 1}",
+            parts.append(Part(f"worker w{i + 1}", ["worker", "--id", f"w{i + 1}",
                                                   "--planner-config", worker_config, *problem_args, *member],
                               log_dir, run))
         robot_argv = ["robot", "--robot", robot, "--action-time", str(action_time), *problem_args, *member,
@@ -211,8 +212,7 @@ def up_many(problem_argvs: list[list[str]], robots: list[str], workers: int, sub
     """``portal up --robots N``: one recorder per robot (the first is the hub), the workers, the
     robots, one ``portal serve``; one task per robot submitted at once, awaited, reported.
 
-    Today's workers each serve one robot's problem, so each robot gets ``workers`` of its own;
-    serve plans the robots' tasks at once, one thread each."""
+    serve plans the robots' tasks at once, one thread each, over the same workers."""
     from portal_service.client import TaskClient
 
     port = hub_port or free_port()
@@ -229,11 +229,10 @@ def up_many(problem_argvs: list[list[str]], robots: list[str], workers: int, sub
                         log_dir, run)
             parts.append(part)
             part.wait_ready(30)
+        for w in range(workers):  # shared by every robot: a worker fetches a task it has not seen
+            parts.append(Part(f"worker w{w + 1}", ["worker", "--id", f"w{w + 1}", "--planner-config", worker_config,
+                                                   *member], log_dir, run))
         for robot, problem_argv in zip(robots, problem_argvs):
-            for w in range(workers):
-                parts.append(Part(f"worker {robot}-w{w + 1}", ["worker", "--robot", robot, "--id", f"{robot}-w{w + 1}",
-                                                               "--planner-config", worker_config, *problem_argv,
-                                                               *member], log_dir, run))
             parts.append(Part(f"robot {robot}", ["robot", "--robot", robot, "--action-time", str(action_time),
                                                  *problem_argv, *member,
                                                  "--journal", str(log_dir / f"{run}{robot}.journal")], log_dir, run))

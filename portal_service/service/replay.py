@@ -120,7 +120,6 @@ def check_tasks(records, gap: str = "") -> tuple[Verdict, str]:
     """A recording of ``portal serve``: every task it holds verified on its own, one line each;
     the verdict is the worst of theirs. A task resumed after a restart of serve is not
     verified: its solver was rebuilt from the journal, with a fresh random stream."""
-    from portal_service import scenarios
     from portal_service.model.simulator import Simulator
 
     events = [r.message for r in records if isinstance(r.message, m.Event)]
@@ -134,8 +133,10 @@ def check_tasks(records, gap: str = "") -> tuple[Verdict, str]:
             verdict, text = Verdict.NOT_VERIFIED, "not verified: resumed after a restart of serve"
         elif not d.get("iterations"):
             verdict, text = Verdict.NOT_VERIFIED, "not verified: a time budget; only iteration budgets can be verified"
+        elif d.get("inline"):
+            verdict, text = Verdict.NOT_VERIFIED, "not verified: its problem was sent inline, which the recording lacks"
         else:
-            problem = scenarios.load_recorded(d)
+            problem = _task_problem(d)
             solver_start = m.Event(episode=start.episode, kind=start.kind, stamp=start.stamp,
                                    detail={**d, "seed": int(d.get("solver_seed", 0))})
             verdict, text = _replay_actions(problem, Simulator(problem), records, solver_start)
@@ -144,6 +145,16 @@ def check_tasks(records, gap: str = "") -> tuple[Verdict, str]:
     worst = Verdict.DIVERGED if Verdict.DIVERGED in verdicts else \
         Verdict.NOT_VERIFIED if Verdict.NOT_VERIFIED in verdicts else Verdict.VERIFIED
     return worst, "\n".join(lines)
+
+
+def _task_problem(detail: dict):
+    """A built-in task's problem from its task_start event, its :init overrides applied."""
+    from portal_service.scenarios import sources
+
+    source = m.ProblemSource(kind="builtin", name=str(detail["problem"]), locations=int(detail.get("locations", 4)),
+                             variance=str(detail.get("variance", "low")), seed=int(detail.get("seed", 0)),
+                             domain="", problem="", uncertainty="", init=tuple(detail.get("init", ())))
+    return sources.load(source)
 
 
 def _gap_text(recording: Recording | None) -> str:

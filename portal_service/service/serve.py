@@ -6,9 +6,10 @@ Each accepted task runs on a thread of its own (:class:`TaskRunner`): its solver
 ``plan`` block for a budget or a job, and a thread per task keeps every solver unchanged while
 the tasks of different robots plan at once (the search is Python, so two tasks share the GIL;
 the Fast Downward searches, where the time goes, run in the workers' processes). Jobs go to
-the worker pool (today one :class:`~.worker_pool.WorkerPool` per task, on the robot's worker
-keys; a task with inline files or init overrides, which no worker was started with, plans
-in-process until workers learn tasks by their content hash).
+the one worker pool of the process (:meth:`~.worker_pool.WorkerPool.planner_for`, which shares
+the workers fairly between the tasks); a worker that has not seen a task fetches its
+definition from serve (:class:`~.task_definitions.TaskDefinitions`), by the content hash the
+jobs name it by.
 
 A task's thread journals each action before publishing it and each observation before the
 next decision (:mod:`.journal`); a serve restarted on the same journal rebuilds every open
@@ -32,9 +33,10 @@ from portal_service.errors import ProblemError
 from portal_service.model.belief import WorldFilter
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
-from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward
+from portal_service.planning.fast_downward import DEFAULT_CONFIG
 from portal_service.service.journal import TaskJournal
-from portal_service.service.task_problem import load_task_problem, submit_hash
+from portal_service.service.task_definitions import TaskDefinitions
+from portal_service.service.task_problem import load_task_problem
 from portal_service.service.worker_pool import WorkerPool
 from portal_service.solvers.base import Budget, Ponders
 from portal_service.solvers.registry import SOLVERS, build_solver, needs_planner, settings_from_json, settings_json
@@ -79,13 +81,14 @@ class TaskRunner:
     """One task on its own thread: its solver, its belief, its pool, its actions."""
 
     def __init__(self, server: "TaskServer", task_id: str, submit: tm.TaskSubmit, problem: Problem, spec: dict,
-                 resumed: list[tuple[int, str, dict | None]] | None = None):
+                 source: m.ProblemSource, resumed: list[tuple[int, str, dict | None]] | None = None):
         self.server = server
         self.task = task_id
         self.submit = submit
         self.robot = submit.robot
         self.problem = problem
         self.spec = spec
+        self.source = source
         self.sim = Simulator(problem)
         self.settings = settings_from_json(submit.algo, submit.settings or "{}")
         self.budget = Budget(iterations=submit.iterations) if submit.iterations else Budget(seconds=submit.seconds)
@@ -100,7 +103,7 @@ class TaskRunner:
         self.started = time.perf_counter()
         self.first_action_at: float | None = None
         self.drops = m.DropCounter(f"task {task_id}")
-        self.pool: WorkerPool | None = None
+        self.planner = None  # the task's TaskPlanner on the shared pool
         self.thread = threading.Thread(target=self._run, name=f"task-{task_id}", daemon=True)
 
     def stop(self, why: str) -> None:
@@ -132,8 +135,9 @@ class TaskRunner:
         finally:
             for sub in subs:
                 sub.undeclare()
-            if self.pool is not None:
-                self.pool.close()
+            if self.planner is not None:
+                self.planner.close()
+            self.server.definitions.unregister(self.problem.problem_id, self.task)
         if result is None:
             if self.stopped == "serve stopping":
                 self.status = "interrupted"  # open in the journal: a restart resumes it
@@ -167,16 +171,11 @@ class TaskRunner:
     def _episode(self):
         sub = self.submit
         planner = None
-        if needs_planner(sub.algo, self.settings) and "content_hash" in self.spec:
-            # Inline files or init overrides: today's workers each serve the one problem they were
-            # started with, so such a task plans in-process until workers learn tasks by hash.
-            planner = FastDownward(self.problem, self.server.planner_config)
-        elif needs_planner(sub.algo, self.settings):
-            self.pool = WorkerPool(self.server.session, self.robot, self.problem, self.task,
-                                   self.server.planner_config, job_timeout=self.server.job_timeout,
-                                   on_event=self.event)
-            self.pool.roster.wait_for(lambda alive: len(alive) > 0, timeout=10.0)
-            planner = self.pool
+        self.server.definitions.register(self.problem.problem_id, self.task, self.source)
+        if needs_planner(sub.algo, self.settings):
+            self.planner = planner = self.server.pool.planner_for(self.task, self.problem, robot=self.robot,
+                                                                  on_event=self.event)
+            self.server.pool.roster.wait_for(lambda alive: len(alive) > 0, timeout=10.0)
         solver = build_solver(sub.algo, self.problem, planner, sub.seed, self.settings, self.budget,
                               simulator=self.sim)
         wfilter = WorldFilter(self.problem, self.sim)
@@ -285,12 +284,10 @@ class TaskRunner:
 class TaskServer:
     """The loop that answers submit, cancel and list, and owns the task threads."""
 
-    def __init__(self, options: ZenohOptions, journal: str | Path, workdir: str | Path | None = None,
-                 planner_config: str = DEFAULT_CONFIG, job_timeout: float = JOB_TIMEOUT,
+    def __init__(self, options: ZenohOptions, journal: str | Path, planner_config: str = DEFAULT_CONFIG, job_timeout: float = JOB_TIMEOUT,
                  action_timeout: float = ACTION_TIMEOUT, max_tasks: int = MAX_TASKS):
         self.options = options
         self.journal_path = Path(journal)
-        self.workdir = Path(workdir) if workdir else self.journal_path.parent / (self.journal_path.name + ".tasks")
         self.planner_config = planner_config
         self.job_timeout = job_timeout
         self.action_timeout = action_timeout
@@ -306,6 +303,8 @@ class TaskServer:
         self.first_action_seconds: float | None = None
         self.session = None
         self.journal: TaskJournal | None = None
+        self.pool: WorkerPool | None = None
+        self.definitions: _Definitions | None = None
 
     # ---- called from task threads --------------------------------------------------------------
 
@@ -343,6 +342,8 @@ class TaskServer:
         self.journal = TaskJournal(self.journal_path)
         queryables = []
         try:
+            self.pool = WorkerPool(self.session, self.planner_config, job_timeout=self.job_timeout)
+            self.definitions = _Definitions(TaskDefinitions(self.session))
             states = self.session.declare_subscriber(task_keys.ALL_ROBOT_STATES, self._on_state)
             for kind, key in (("submit", task_keys.SUBMIT), ("cancel", task_keys.CANCEL), ("list", task_keys.LIST)):
                 queryables.append(self.session.declare_queryable(
@@ -366,6 +367,10 @@ class TaskServer:
                 q.undeclare()
             return self.summary()
         finally:
+            if self.definitions is not None:
+                self.definitions.close()
+            if self.pool is not None:
+                self.pool.close()
             self.journal.close()
             close_session(self.session)
 
@@ -373,7 +378,7 @@ class TaskServer:
         return {"accepted": self.accepted, "refused": dict(sorted(self.refused.items())),
                 "first_action_seconds": self.first_action_seconds,
                 "tasks": {t: {"robot": r.robot, "status": r.status, "outcome": r.outcome, "steps": r.steps,
-                              "jobs_per_worker": dict(sorted(r.pool.jobs_sent.items())) if r.pool else {}}
+                              "jobs_per_worker": dict(sorted(r.planner.jobs_sent.items())) if r.planner else {}}
                           for t, r in self.tasks.items()}}
 
     def _handle(self, kind: str, item) -> None:
@@ -416,15 +421,15 @@ class TaskServer:
         if running is None and sum(r.status == "running" for r in self.tasks.values()) >= self.max_tasks:
             return self._refuse("limit", f"over a limit: {self.max_tasks} tasks are running")
         try:
-            problem, spec = load_task_problem(submit, self.workdir)
+            problem, spec, source = load_task_problem(submit)
         except (ProblemError, ValueError, OSError) as exc:
             return self._refuse("bad_problem", f"bad problem: {exc}"[:4000])
         if running is not None:
             running.stop("preempted")
         task_id = uuid.uuid4().hex[:12]
         self.journal.write({"kind": "task", "task": task_id, "submit": submit.wire_dict(),
-                            "hash": submit_hash(submit)})
-        self._start(TaskRunner(self, task_id, submit, problem, spec))
+                            "hash": problem.problem_id})
+        self._start(TaskRunner(self, task_id, submit, problem, spec, source))
         self.accepted += 1
         return tm.TaskReply(accepted=True, task=task_id, reason="", stamp=time.time())
 
@@ -462,13 +467,38 @@ class TaskServer:
             wire = {k: v for k, v in entry.submit.items() if k not in ("v", "type")}
             submit = tm.TaskSubmit(**wire)
             try:
-                problem, spec = load_task_problem(submit, self.workdir)
+                problem, spec, source = load_task_problem(submit)
             except (ProblemError, ValueError, OSError) as exc:
                 log.error("task %s cannot be resumed: %s", entry.task, exc)
                 self.journal.write({"kind": "end", "task": entry.task, "outcome": "failed"})
                 continue
             log.info("resuming task %s of robot %s after %d actions", entry.task, submit.robot, len(entry.actions))
-            self._start(TaskRunner(self, entry.task, submit, problem, spec, resumed=entry.steps()))
+            self._start(TaskRunner(self, entry.task, submit, problem, spec, source, resumed=entry.steps()))
+
+
+class _Definitions:
+    """The definitions queryable, counting the tasks that share a content hash (two robots with
+    the same problem), so the first to end does not take the definition from the other."""
+
+    def __init__(self, definitions: TaskDefinitions):
+        self._definitions = definitions
+        self._users: dict[str, set[str]] = {}
+        self._lock = threading.Lock()
+
+    def register(self, content: str, task: str, source: m.ProblemSource) -> None:
+        with self._lock:
+            self._users.setdefault(content, set()).add(task)
+            self._definitions.register(content, source)
+
+    def unregister(self, content: str, task: str) -> None:
+        with self._lock:
+            users = self._users.get(content, set())
+            users.discard(task)
+            if not users:
+                self._definitions.unregister(content)
+
+    def close(self) -> None:
+        self._definitions.close()
 
 
 def serve_main(options: ZenohOptions, journal: str, stop: threading.Event, ready=None, **kwargs) -> dict:

@@ -8,10 +8,10 @@ Goal, feedback, result and cancel, as ROS 2 actions have them: a robot program s
 ``portal/tasks/cancel`` stops it (reply: a :class:`TaskReply`); a query on
 ``portal/tasks/list`` is answered with a :class:`TaskList`.
 
-These types share the field rules of version 1 (:mod:`.fields`) and add only the envelope
-version 2: the robot and worker messages stay version 1, so a robot or worker written for
-version 1 needs no change. A request of another version, a malformed or an oversized one is
-refused with a reason (see ``PROTOCOL.md``) and counted by serve.
+These types share the field rules of the other messages (:mod:`.fields`) and the schema
+version that added them, 2; they are decoded apart (:func:`decode_task`) so that a refusal
+says its kind. A request of another version, a malformed or an oversized one is refused with
+a reason (see ``PROTOCOL.md``) and counted by serve.
 """
 
 from __future__ import annotations
@@ -23,11 +23,11 @@ import msgpack
 
 from .decoding import _unpack
 from .errors import MessageError
-from .fields import (ENVELOPE, FieldSpec, LARGE_MAX_PAYLOAD, MAX_DETAIL_LIST, MAX_FACTS, MAX_ID_LEN, _atom, _atoms,
+from .fields import (SCHEMA_VERSION, ENVELOPE, FieldSpec, LARGE_MAX_PAYLOAD, MAX_DETAIL_LIST, MAX_FACTS, MAX_ID_LEN, _atom, _atoms,
                      _id, _seq, _stamp, describe_type)
 from .message_types import Message, _plain
 
-TASK_SCHEMA_VERSION = 2
+TASK_SCHEMA_VERSION = SCHEMA_VERSION  # 2: the task interface came with it
 MAX_FILE_TEXT = 256 * 1024  # one inline PDDL or TOML file
 MAX_SETTINGS_TEXT = 4096
 OUTCOMES = ("goal", "cancelled", "failed", "preempted", "not_reached")
