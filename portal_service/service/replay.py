@@ -17,6 +17,8 @@ import sys
 import time
 
 from portal_service.transport import messages as m
+from portal_service.transport import task_messages as tm
+from portal_service.transport.task_keys import task_message_type
 from portal_service.transport.mcap_reader import Recording
 
 
@@ -49,6 +51,16 @@ def timeline(records) -> list[str]:
             lines.append(f"{stamp}  plan {msg.job_id} from {msg.worker}: {msg.status}, {msg.cost} steps")
         elif isinstance(msg, m.PlanJob):
             lines.append(f"{stamp}  job {msg.job_id} -> {rec.topic.split('/')[3]}")
+        elif msg is None and task_message_type(rec.topic):
+            try:
+                task_msg = tm.decode_task(rec.data, getattr(tm, task_message_type(rec.topic)))
+            except tm.TaskMessageError:
+                lines.append(f"{stamp}  (undecodable message on {rec.topic})")
+                continue
+            if isinstance(task_msg, tm.TaskFeedback):
+                lines.append(f"{stamp}  task {task_msg.task} feedback #{task_msg.seq}: {task_msg.action}")
+            else:
+                lines.append(f"{stamp}  task {task_msg.task} result: {task_msg.outcome} in {task_msg.steps} steps")
         elif msg is None:
             lines.append(f"{stamp}  (undecodable message on {rec.topic})")
     return lines

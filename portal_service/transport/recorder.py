@@ -46,6 +46,7 @@ import zenoh
 from mcap.writer import CompressionType, Writer
 
 from . import messages as _m
+from .task_keys import task_message_type
 from .errors import MessageError, RecordingError
 from .keys import all_keys, message_type_for_key, parse_key, validate_robot, workers_keys
 
@@ -368,7 +369,10 @@ class Recorder:
         type_name = message_type_for_key(key)
         msg: _m.Message | None = None
         try:
-            msg = _m.decode(payload, type_name) if type_name else _m.decode_any(payload)
+            if type_name is None and task_message_type(key):
+                pass  # the task interface's feedback and result: recorded raw, replay decodes them
+            else:
+                msg = _m.decode(payload, type_name) if type_name else _m.decode_any(payload)
         except MessageError as exc:
             self.drops.record(key, "undecodable_recorded_raw", exc.reason)
         if msg is not None and getattr(msg, "robot", self.robot) != self.robot:

@@ -19,3 +19,11 @@ def feedback_key(robot: str) -> str:
 def result_key(robot: str) -> str:
     """``portal/<robot>/task/result`` (serve -> anyone): one TaskResult per task."""
     return f"{robot_prefix(robot)}/task/result"
+
+
+def task_message_type(key: str) -> str | None:
+    """``TaskFeedback`` or ``TaskResult`` for a robot's task key, else None."""
+    parts = key.split("/")
+    if len(parts) == 4 and parts[0] == NAMESPACE and parts[2] == "task":
+        return {"feedback": "TaskFeedback", "result": "TaskResult"}.get(parts[3])
+    return None
