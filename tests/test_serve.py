@@ -149,6 +149,16 @@ def test_busy_robot_refused_cancel_sends_no_further_action(cluster):
         state_sub.undeclare()
         assert client.list().tasks[task.task][3] == "cancelled"
 
+        # A submit that asks to preempt ends the running task as preempted and takes the robot.
+        where = states[-1].position  # the robot stays where the cancelled task left it
+        here = ("not robot-at start", f"robot-at {where}") if where != "start" else ()
+        first = client.submit("r1", "teaser", iterations=10, seed=1, init=here)
+        next(first.feedback(timeout=60))
+        second = client.submit("r1", "teaser", iterations=10, seed=1, init=("not robot-at start", "robot-at hall"),
+                               preempt=True)
+        assert first.result(timeout=60).outcome == "preempted"
+        assert second.result(timeout=120).outcome in ("goal", "failed")  # the world moved under it; it ends
+
 
 def test_malformed_oversized_and_wrong_version_requests_are_refused_and_counted(cluster):
     cluster.serve()
@@ -239,3 +249,16 @@ def test_up_two_robots_one_recording_each_verified_per_task(tmp_path, portal_cli
         verify = portal_cli("replay", "--verify", r["recording"])
         assert verify.returncode == 0 and f"task {r['task']}: verified: all {r['steps']} actions" in verify.stdout, \
             verify.stdout
+
+
+def test_task_submit_wait_prints_feedback_and_exits_with_the_outcome(cluster):
+    cluster.worker("w1")
+    cluster.robot("r1", "teaser")
+    cluster.serve()
+    done = subprocess.run([sys.executable, "-m", "portal_service.cli", "task", "submit", "teaser", "--robot", "r1",
+                           "--iterations", "10", "--seed", "1", "--wait", *cluster.member],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("accepted ") and lines[1].startswith("step 1: (move start hall)")
+    assert "belief cup: " in lines[1] and lines[-1].startswith("result: goal in 28 steps")
