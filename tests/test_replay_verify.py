@@ -61,7 +61,7 @@ def test_up_reports_each_workers_job_count(episode):
     result, stdout = episode
     per_worker = result["jobs_per_worker"]
     assert set(per_worker) == {"w1", "w2"}  # an idle worker is listed with 0
-    sent = {k.split("/")[3]: n for k, n in result["sent"].items() if k.endswith("/job")}
+    sent = {k.split("/")[2]: n for k, n in result["sent"].items() if k.endswith("/job")}
     assert sum(per_worker.values()) == sum(sent.values()) == result["pool"]["jobs"] + result["pool"]["resent"] > 0
     assert {w: n for w, n in per_worker.items() if n} == sent
     line = next(line for line in stdout.splitlines() if "jobs per worker:" in line)
