@@ -17,6 +17,8 @@ import sys
 import time
 
 from portal_service.transport import messages as m
+from portal_service.transport import task_messages as tm
+from portal_service.transport.task_keys import task_message_type
 from portal_service.transport.mcap_reader import Recording
 
 
@@ -49,6 +51,16 @@ def timeline(records) -> list[str]:
             lines.append(f"{stamp}  plan {msg.job_id} from {msg.worker}: {msg.status}, {msg.cost} steps")
         elif isinstance(msg, m.PlanJob):
             lines.append(f"{stamp}  job {msg.job_id} -> {rec.topic.split('/')[3]}")
+        elif msg is None and task_message_type(rec.topic):
+            try:
+                task_msg = tm.decode_task(rec.data, getattr(tm, task_message_type(rec.topic)))
+            except tm.TaskMessageError:
+                lines.append(f"{stamp}  (undecodable message on {rec.topic})")
+                continue
+            if isinstance(task_msg, tm.TaskFeedback):
+                lines.append(f"{stamp}  task {task_msg.task} feedback #{task_msg.seq}: {task_msg.action}")
+            else:
+                lines.append(f"{stamp}  task {task_msg.task} result: {task_msg.outcome} in {task_msg.steps} steps")
         elif msg is None:
             lines.append(f"{stamp}  (undecodable message on {rec.topic})")
     return lines
@@ -74,6 +86,9 @@ def check(records, recording: Recording | None = None) -> tuple[Verdict, str]:
     from portal_service.model.simulator import Simulator
 
     gap = _gap_text(recording)
+    if not any(isinstance(r.message, m.Event) and r.message.kind == "episode_start" for r in records) and \
+            any(isinstance(r.message, m.Event) and r.message.kind == "task_start" for r in records):
+        return check_tasks(records, gap)
     start = next((r.message for r in records if isinstance(r.message, m.Event) and r.message.kind == "episode_start"),
                  None)
     if start is None:
@@ -111,6 +126,47 @@ def check(records, recording: Recording | None = None) -> tuple[Verdict, str]:
     later = (f"the steps from {missing} on cannot be checked" if end is not None
              else "no episode_end was read, so later steps may be missing")
     return Verdict.NOT_VERIFIED, f"not verified to the end: {gap}; {done}; {later}{caveat}"
+
+
+def check_tasks(records, gap: str = "") -> tuple[Verdict, str]:
+    """A recording of ``portal serve``: every task it holds verified on its own, one line each;
+    the verdict is the worst of theirs. A task resumed after a restart of serve is not
+    verified: its solver was rebuilt from the journal, with a fresh random stream."""
+    from portal_service.model.simulator import Simulator
+
+    events = [r.message for r in records if isinstance(r.message, m.Event)]
+    resumed = {e.episode for e in events if e.kind == "task_resumed"}
+    lines, verdicts = [], []
+    for start in (e for e in events if e.kind == "task_start"):
+        d = start.detail
+        if gap:
+            verdict, text = Verdict.NOT_VERIFIED, f"not verified: {gap}"
+        elif start.episode in resumed:
+            verdict, text = Verdict.NOT_VERIFIED, "not verified: resumed after a restart of serve"
+        elif not d.get("iterations"):
+            verdict, text = Verdict.NOT_VERIFIED, "not verified: a time budget; only iteration budgets can be verified"
+        elif d.get("inline"):
+            verdict, text = Verdict.NOT_VERIFIED, "not verified: its problem was sent inline, which the recording lacks"
+        else:
+            problem = _task_problem(d)
+            solver_start = m.Event(episode=start.episode, kind=start.kind, stamp=start.stamp,
+                                   detail={**d, "seed": int(d.get("solver_seed", 0))})
+            verdict, text = _replay_actions(problem, Simulator(problem), records, solver_start)
+        verdicts.append(verdict)
+        lines.append(f"task {start.episode}: {text}")
+    worst = Verdict.DIVERGED if Verdict.DIVERGED in verdicts else \
+        Verdict.NOT_VERIFIED if Verdict.NOT_VERIFIED in verdicts else Verdict.VERIFIED
+    return worst, "\n".join(lines)
+
+
+def _task_problem(detail: dict):
+    """A built-in task's problem from its task_start event, its :init overrides applied."""
+    from portal_service.scenarios import sources
+
+    source = m.ProblemSource(kind="builtin", name=str(detail["problem"]), locations=int(detail.get("locations", 4)),
+                             variance=str(detail.get("variance", "low")), seed=int(detail.get("seed", 0)),
+                             domain="", problem="", uncertainty="", init=tuple(detail.get("init", ())))
+    return sources.load(source)
 
 
 def _gap_text(recording: Recording | None) -> str:
