@@ -1,19 +1,22 @@
-"""Expected steps over every world: each planner run in all worlds of a scenario variant, weighted
+"""Expected cost over every world: each planner run in all worlds of a scenario variant, weighted
 by the prior, so that which world the draw picked stops being the noise of the comparison.
 
 A sampled episode measures a planner in one world; at 2 locations the eight worlds' steps differ
 by 20 or more, so 10 sampled episodes leave an SE of 2 steps that is mostly the world draw.
 Here variant i (scenario seed i) is run in each of its worlds w, with solver seed i, and scored
 
-    E_i = sum_w P(w) * steps_i(w)
+    E_i = sum_w P(w) * cost_i(w)
 
-(the quantity the exact optimum minimises, so it is the one to set beside it). The table gives
-the mean ± SE of E_i over the variants, the paired difference of each planner against the
-first, and, with ``--exact-seconds``, the exact optimum's expected steps where it is solved in
-time (the difference to it is paired over the solved variants only; a stopped search's interval
-is in the JSON rows).
+where cost_i(w) is the sum of the costs of the actions the episode executed, failed ones
+included (its steps in a domain without action costs). That is the quantity the exact optimum
+and the clairvoyant bound are in, so it is the one to set beside them; the expected steps
+sum_w P(w) * steps_i(w) are reported too. The table gives the mean ± SE of E_i over the
+variants, the paired difference of each planner against the first, and, with
+``--exact-seconds``, the exact optimum's expected cost where it is solved in time and the
+clairvoyant bound (the difference to the optimum is paired over the solved variants only; a
+stopped search's interval is in the JSON rows).
 
-    python -m bench.expected_steps [--settings office:2:low elevator:2:high ...] [--variants 10]
+    python -m bench.expected_steps [--settings office:2:low ward:2:high ...] [--variants 10]
         [--algos ffreplan portal:25 portal:100 'portal:25:approx=siblings,choose=value' ...]
         [--max-steps 300] [--exact-seconds 120] [--references OUT/bounds.jsonl] [--json PATH]
 
@@ -56,34 +59,45 @@ def parse_contender(text: str) -> Contender:
                      parse_settings(algo, [s for s in settings.split(",") if s]))
 
 
-def expected_steps(problem, contender: Contender, seed: int, planner, max_steps: int) -> dict:
-    expected, goals, worlds = 0.0, 0, 0
+def prior_weighted(episodes) -> dict:
+    """{"expected": sum_w P(w) cost(w), "expected_steps": sum_w P(w) steps(w), "goals", "worlds"}
+    of ``(P(w), EpisodeResult)`` pairs, one per world."""
+    expected, expected_steps, goals, worlds = 0.0, 0.0, 0, 0
+    for p, r in episodes:
+        expected += p * r.cost
+        expected_steps += p * r.steps
+        goals += r.reached_goal
+        worlds += 1
+    return {"expected": expected, "expected_steps": expected_steps, "goals": goals, "worlds": worlds}
+
+
+def expected_cost(problem, contender: Contender, seed: int, planner, max_steps: int) -> dict:
     # FF-Replan and hindsight do not consult their budget; any iteration count will do for them.
     budget = Budget(iterations=contender.iterations or 1)
     shared = planner if needs_planner(contender.algo, contender.settings) else None
-    for world, p, _state in problem.iter_worlds():
-        r = run_episode(problem, contender.algo, budget, seed, world=world, max_steps=max_steps,
-                        settings=contender.settings, planner=shared)
-        expected += p * r.steps
-        goals += r.reached_goal
-        worlds += 1
-    return {"expected": expected, "goals": goals, "worlds": worlds}
+    return prior_weighted(
+        (p, run_episode(problem, contender.algo, budget, seed, world=world, max_steps=max_steps,
+                        settings=contender.settings, planner=shared))
+        for world, p, _state in problem.iter_worlds())
 
 
 def exact_value(problem, seconds: float) -> dict:
-    """The exact optimum's expected steps (``value``, None if the search was stopped) and its
-    interval [lower, upper] (equal when solved), by ``limit.exact.optimum`` within ``seconds``."""
+    """The exact optimum's expected cost (``value``, None if the search was stopped), its interval
+    [lower, upper] (equal when solved) and the clairvoyant bound, all in cost, by
+    ``limit.exact.optimum`` within ``seconds``."""
     from portal_service.limit.exact import optimum
 
     started = time.perf_counter()
     result = optimum(problem, time_limit=seconds)
     return {"value": result.value, "lower": result.lower, "upper": result.upper,
-            "stopped_by": result.stopped_by, "seconds": round(time.perf_counter() - started, 2)}
+            "clairvoyant": result.clairvoyant, "stopped_by": result.stopped_by,
+            "seconds": round(time.perf_counter() - started, 2)}
 
 
 def known_references(path: str) -> dict[tuple[str, int], dict]:
-    """(setting as domain:N:variance, seed) -> {"exact": expected steps or None, "clairvoyant":
-    the clairvoyant bound's expectation over all worlds or None}, from a grid's bounds.jsonl."""
+    """(setting as domain:N:variance, seed) -> {"exact": expected cost or None, "clairvoyant":
+    the clairvoyant bound's expectation over all worlds or None}, from a grid's bounds.jsonl
+    (both in cost since action costs are in the model; in a unit-cost domain cost = steps)."""
     out: dict[tuple[str, int], dict] = {}
     with open(path) as f:
         for line in f:
@@ -120,6 +134,7 @@ def main() -> None:
     for spec in args.settings:
         domain, n, variance = spec.split(":")
         scores: dict[str, list[float]] = {c.label: [] for c in contenders}
+        steps: dict[str, list[float]] = {c.label: [] for c in contenders}
         exact: dict[int, float] = {}
         clairvoyant: list[float] = []
         for seed in range(args.variants):
@@ -129,11 +144,13 @@ def main() -> None:
             planner = FastDownward(problem)
             for c in contenders:
                 t = time.perf_counter()
-                got = expected_steps(problem, c, seed, planner, args.max_steps)
+                got = expected_cost(problem, c, seed, planner, args.max_steps)
                 scores[c.label].append(got["expected"])
+                steps[c.label].append(got["expected_steps"])
                 rows.append({"setting": spec, "variant": seed, "algo": c.label, **got,
                              "seconds": round(time.perf_counter() - t, 2)})
-                print(f"{spec} variant {seed} {c.label}: E = {got['expected']:.2f} "
+                print(f"{spec} variant {seed} {c.label}: E[cost] = {got['expected']:.2f}, "
+                      f"E[steps] = {got['expected_steps']:.2f} "
                       f"(goal in {got['goals']}/{got['worlds']} worlds)", flush=True)
             planner.close()
             ref = found.get((spec, seed), {})
@@ -145,6 +162,8 @@ def main() -> None:
                 got = exact_value(problem, args.exact_seconds)
                 if got["value"] is not None:
                     exact[seed] = got["value"]
+                if ref.get("clairvoyant") is None:
+                    clairvoyant.append(got["clairvoyant"])
                 rows.append({"setting": spec, "variant": seed, "algo": "exact", "expected": got["value"], **got})
                 what = (f"{got['value']:.2f}" if got["value"] is not None else
                         f"[{got['lower']:.2f}, {got['upper']:.2f}] (stopped by {got['stopped_by']})")
@@ -158,6 +177,8 @@ def main() -> None:
         for c in contenders:
             mine = scores[c.label]
             line[c.label] = stat_text(mine, 2)
+            if steps[c.label] != mine:  # a domain with action costs: its expected steps beside
+                line[f"{c.label} steps"] = stat_text(steps[c.label], 2)
             if c.label != base:
                 line[f"{c.label} - {base}"] = stat_text([x - y for x, y in zip(mine, scores[base])], 2, sign=True)
             if exact:

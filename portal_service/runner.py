@@ -37,6 +37,9 @@ class EpisodeResult:
     world_facts: list[str]
     steps: int
     reached_goal: bool
+    # The sum of the executed actions' costs, failed ones included (the simulator charges an
+    # action whether or not it applies); equal to ``steps`` in a domain without action costs.
+    cost: int
     actions: list[str]
     seconds: float
     planner: dict = field(default_factory=dict)
@@ -62,11 +65,13 @@ def run_episode(problem: Problem, algo: str, budget: Budget, seed: int, world: i
         world = draw_world(problem, seed)
     state = problem.initial_state(world)
     actions: list[str] = []
+    cost = 0
     trace: list[StepRecord] = []
     start = time.perf_counter()
     while not sim.is_goal(state) and len(actions) < max_steps:
         action, info = solver.act()
         step = sim.step(state, action)
+        cost += sim.cost(action)
         solver.update(action, step.observation)
         state = step.state
         name = problem.task.actions[action].name
@@ -77,4 +82,4 @@ def run_episode(problem: Problem, algo: str, budget: Budget, seed: int, world: i
             on_step(record)
     planner_stats = dict(getattr(planner, "stats", {}) or {})
     return EpisodeResult(algo, seed, world, problem.world_facts(world), len(actions), sim.is_goal(state),
-                         actions, round(time.perf_counter() - start, 3), planner_stats, trace)
+                         cost, actions, round(time.perf_counter() - start, 3), planner_stats, trace)
