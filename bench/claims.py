@@ -1,9 +1,11 @@
 """The paper's four claims, checked on a `portal bench` results folder with paired episodes.
 
 Episode i of a setting meets the same true world under every algorithm, so each comparison is
-the mean of per-episode differences (steps of A minus steps of B) with its standard error,
-over the episodes both cells have. An episode that hit the step limit counts with the steps it
-took (the limit), which favours the algorithm that failed; the goal-reached rate says how often.
+the mean of per-episode differences (cost of A minus cost of B) with its standard error, over
+the episodes both cells have. An episode's cost is the sum of its executed actions' costs
+(failed ones included), its steps where every action costs 1; the references are in cost too.
+An episode that hit the step limit counts with what it spent until then, which favours the
+algorithm that failed; the goal-reached rate says how often.
 
     python -m bench.claims bench/out/paper [--pair portal/100it,ffreplan/- ...]
 
@@ -29,7 +31,7 @@ def load(folder: Path) -> dict[str, dict[int, dict]]:
     """cell label ("office/N2/low/portal/0.25s") -> episode -> record (the store's first record wins)."""
     cells: dict[str, dict[int, dict]] = defaultdict(dict)
     for r in store.results_file(folder).values():
-        if "steps" in r:
+        if "cost" in r:  # the store gives a record written before action costs its steps
             cells[r["cell"].rsplit("/max", 1)[0]][r["episode"]] = r
     return cells
 
@@ -60,7 +62,7 @@ def paired(cells, a: str, b: str) -> tuple[float, float, int] | None:
     common = sorted(set(ea) & set(eb))
     if not common:
         return None
-    m, se = mean_se([ea[i]["steps"] - eb[i]["steps"] for i in common])
+    m, se = mean_se([ea[i]["cost"] - eb[i]["cost"] for i in common])
     return m, se, len(common)
 
 
@@ -104,25 +106,26 @@ def main() -> None:
                 row.append("-")
                 continue
             goal = sum(1 for r in recs if r["reached_goal"])
-            text = stat_text([r["steps"] for r in recs])
+            text = stat_text([r["cost"] for r in recs])
             if goal < len(recs):
                 text += f" (goal {goal}/{len(recs)})"
             row.append(text)
         print(f"| {s} | " + " | ".join(row) + " |")
     print()
-    print("| setting | cell | episodes | mean steps ± SE | goal reached | move reversals per episode "
-          "| elevator rides per episode |")
-    print("|---|---|---|---|---|---|---|")
+    print("| setting | cell | episodes | mean cost ± SE | mean steps ± SE | goal reached "
+          "| move reversals per episode | elevator rides per episode |")
+    print("|---|---|---|---|---|---|---|---|")
     for s in settings:
         for label in sorted(c for c in cells if c.startswith(s + "/")):
             recs = list(cells[label].values())
-            m, se = mean_se([r["steps"] for r in recs])
+            m, se = mean_se([r["cost"] for r in recs])
+            sm, sse = mean_se([r["steps"] for r in recs])
             goal = sum(1 for r in recs if r["reached_goal"])
             rev = sum(reversals(r.get("actions", [])) for r in recs) / len(recs)
             rides = (f"{sum(elevator_rides(r.get('actions', [])) for r in recs) / len(recs):.1f}"
                      if s.startswith("elevator/") else "-")
-            print(f"| {s} | {label[len(s) + 1:]} | {len(recs)} | {m:.1f} ± {se:.1f} | {goal}/{len(recs)} | {rev:.1f} "
-                  f"| {rides} |")
+            print(f"| {s} | {label[len(s) + 1:]} | {len(recs)} | {m:.1f} ± {se:.1f} | {sm:.1f} ± {sse:.1f} "
+                  f"| {goal}/{len(recs)} | {rev:.1f} | {rides} |")
     print()
     print("| setting | comparison (A - B, paired) | mean difference ± SE | episodes |")
     print("|---|---|---|---|")
@@ -135,8 +138,8 @@ def main() -> None:
     refs = load_references(args.folder)
     if refs:
         print()
-        print("| setting | optimal plan in the true world (clairvoyant, same worlds) | clairvoyant expectation "
-              "over all worlds | exact optimum: expected steps | exact policy's steps in the true world | solved |")
+        print("| setting | optimal plan's cost in the true world (clairvoyant, same worlds) | clairvoyant expectation "
+              "over all worlds | exact optimum: expected cost | exact policy's cost in the true world | solved |")
         print("|---|---|---|---|---|---|")
         for s in settings:
             rs = list(refs.get(s, {}).values())
@@ -150,7 +153,7 @@ def main() -> None:
             solved = sum(1 for r in rs if r.get("exact_status") == "solved")
             tried = sum(1 for r in rs if r.get("exact_status") not in (None, "not attempted"))
             print(f"| {s} | {col('world_optimal')} | {col('clairvoyant')} | {col('exact_value', True)} | "
-                  f"{col('exact_policy_steps', True)} | {solved}/{tried} |")
+                  f"{col('exact_policy_cost', True)} | {solved}/{tried} |")
     budgets = ["0.125s", "0.25s", "0.5s", "1s", "2s"]
     rows = [(s, [cells.get(f"{s}/portal/{b}") for b in budgets]) for s in settings]
     rows = [(s, got) for s, got in rows if sum(1 for g in got if g) >= 3]
@@ -164,7 +167,7 @@ def main() -> None:
                 if not g:
                     cols.append("-")
                     continue
-                m, se = mean_se([r["steps"] for r in g.values()])
+                m, se = mean_se([r["cost"] for r in g.values()])
                 cols.append(f"{m:.1f} ± {se:.1f} ({len(g)})")
             print(f"| {s} | " + " | ".join(cols) + " |")
 

@@ -4,17 +4,20 @@ Both are plain top-level functions of picklable arguments returning a JSON-ready
 ``ProcessPoolExecutor`` can run them; each builds its own problem and planner (no plan cache
 is shared between episodes: an episode's budget buys what it would buy alone).
 
-Reference values, for the variant ``seed`` of a setting (the variant episode ``seed`` plays):
+An episode's measure is its ``cost``: the sum of the costs of the actions it executed, failed
+ones included (its ``steps`` in a domain without action costs; both are recorded). Reference
+values, in cost, for the variant ``seed`` of a setting (the variant episode ``seed`` plays):
 
-- ``world_optimal`` = d*(I_w) for the true world w of that episode: the steps a robot told the
-  world needs. Every policy needs at least that many in that episode, so the mean over the
+- ``world_optimal`` = d*(I_w) for the true world w of that episode: the cost a robot told the
+  world needs. Every policy needs at least that much in that episode, so the mean over the
   same episodes is a paired lower bound on every algorithm's mean (the plots' dashed line).
 - ``clairvoyant`` = sum_w P(w) d*(I_w) over all worlds of the variant (its expectation), when
   the variant has at most ``clairvoyant_max_worlds`` worlds.
-- ``exact_value`` = the expected steps of the optimal policy, and ``exact_policy_steps`` the
-  steps that policy takes in the episode's world, when N <= ``exact_max_locations``. The search
-  runs in a child process of its own session, killed (with its Fast Downward searches) if it
-  overruns its time limit by more than :data:`EXACT_GRACE` seconds.
+- ``exact_value`` = the expected cost of the optimal policy, and ``exact_policy_cost`` (and
+  ``exact_policy_steps``) what that policy spends in the episode's world, when N <=
+  ``exact_max_locations``. The search runs in a child process of its own process group,
+  killed (with its Fast Downward searches) if it overruns its time limit by more than
+  :data:`EXACT_GRACE` seconds.
 """
 
 from __future__ import annotations
@@ -76,6 +79,7 @@ def run_cell_episode(cell: Cell, episode: int, grid: str) -> dict:
         "world": result.world,
         "world_facts": result.world_facts,
         "steps": result.steps,
+        "cost": result.cost,
         "reached_goal": result.reached_goal,
         "seconds": result.seconds,
         "wall_seconds": round(time.perf_counter() - started, 3),
@@ -106,8 +110,10 @@ def _exact_child(conn, setting: Setting, seed: int, world: int, time_limit: floa
         if result is None:
             conn.send({"exact_status": "limit"})
         else:
+            sim = Simulator(problem)
+            actions = result.policy.run(sim, problem, world)
             conn.send({"exact_status": "solved", "exact_value": result.value,
-                       "exact_policy_steps": result.steps_in_world(problem, Simulator(problem), world),
+                       "exact_policy_steps": len(actions), "exact_policy_cost": sim.plan_cost(actions),
                        "exact_expansions": result.expansions, "exact_seconds": round(result.seconds, 3)})
     except Exception as exc:
         conn.send({"exact_status": "error", "exact_error": f"{type(exc).__name__}: {exc}"})
@@ -152,7 +158,8 @@ def compute_references(setting: Setting, seed: int, clairvoyant_max_worlds: int,
               "variance": setting.variance, "seed": seed, "episode": seed, "scenario": problem.files.label,
               "problem_id": problem.problem_id, "world": world, "worlds": problem.n_worlds,
               "world_optimal": dist(problem.initial_state(world)), "clairvoyant": None,
-              "exact_status": "not attempted", "exact_value": None, "exact_policy_steps": None}
+              "exact_status": "not attempted", "exact_value": None, "exact_policy_steps": None,
+              "exact_policy_cost": None}
     if problem.n_worlds <= clairvoyant_max_worlds:
         record["clairvoyant"], _per_world = clairvoyant_bound(problem, planner)
     if setting.locations <= exact_max_locations:

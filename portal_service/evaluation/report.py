@@ -1,16 +1,18 @@
 """Figures and tables from the results files, in the paper's layout.
 
-- ``algorithm_comparison.png``: one panel per (domain, variance), steps to the goal against
+- ``algorithm_comparison.png``: one panel per (domain, variance), cost to the goal against
   the number of candidate locations N, one line per algorithm and budget with a band of one
   standard error of the mean; the dashed line is the clairvoyant bound on the same worlds
   (mean of d*(I_w) over the episodes' true worlds), crosses the exact optimum where known.
-- ``time_comparison.png``: POrTAL's steps against its budget per action, one panel per
+- ``time_comparison.png``: POrTAL's cost against its budget per action, one panel per
   domain, one line per N.
 - ``results.md``: the run's budgets, scale and machine, then mean +- standard error per cell
   with the number of episodes and the goal rate, and the reference values.
 
+The measure is an episode's cost, the sum of its executed actions' costs (failed ones
+included); where actions cost 1 it is its steps, and the tables give the steps beside it.
 Only the episodes 0..K-1 of the grid's cells count (K = the run's episodes per cell). An
-episode that did not reach the goal counts with its step count (the step limit): the goal
+episode that did not reach the goal counts with what it spent until the step limit: the goal
 rate says how often that happened.
 """
 
@@ -65,6 +67,10 @@ class CellResult:
     records: list[dict]
 
     @property
+    def cost(self) -> Stat:
+        return Stat.of([r["cost"] for r in self.records])
+
+    @property
     def steps(self) -> Stat:
         return Stat.of([r["steps"] for r in self.records])
 
@@ -102,8 +108,8 @@ class References:
         return Stat.of([r["exact_value"] for r in self.exact_solved])
 
     @property
-    def exact_policy_steps(self) -> Stat:
-        return Stat.of([r["exact_policy_steps"] for r in self.exact_solved])
+    def exact_policy_cost(self) -> Stat:
+        return Stat.of([r["exact_policy_cost"] for r in self.exact_solved])
 
 
 def collect(grid: Grid, out: Path, episodes: int) -> tuple[dict[str, CellResult], dict[str, References]]:
@@ -195,7 +201,7 @@ def plot_algorithm_comparison(grid: Grid, cells: dict[str, CellResult], refs: di
                 group.sort(key=lambda c: c.locations)
                 budgets = sorted({c.effort for c in panel if c.algo == group[0].algo})
                 xs = [c.locations for c in group]
-                stats = [cells[c.key].steps for c in group]
+                stats = [cells[c.key].cost for c in group]
                 ys = [s.mean for s in stats]
                 lo = [s.mean - (0 if math.isnan(s.se) else s.se) for s in stats]
                 hi = [s.mean + (0 if math.isnan(s.se) else s.se) for s in stats]
@@ -210,7 +216,7 @@ def plot_algorithm_comparison(grid: Grid, cells: dict[str, CellResult], refs: di
                 (h,) = ax.plot([p[0] for p in pts], [p[1] for p in pts], "k--", marker="_", linewidth=1.2,
                                label="clairvoyant bound (same worlds)")
                 handles.setdefault(h.get_label(), h)
-            ex = [(n, r.exact_policy_steps.mean) for n, r in zip(settings, ref) if r is not None and r.exact_solved]
+            ex = [(n, r.exact_policy_cost.mean) for n, r in zip(settings, ref) if r is not None and r.exact_solved]
             if ex:
                 (h,) = ax.plot([p[0] for p in ex], [p[1] for p in ex], "kx", markersize=8, linestyle="none",
                                label="exact optimum (same worlds)")
@@ -218,7 +224,7 @@ def plot_algorithm_comparison(grid: Grid, cells: dict[str, CellResult], refs: di
             ax.set_title(f"{domain}, {variance} variance")
             ax.set_xticks(settings)
             ax.set_xlabel("candidate locations per entity (N)")
-            ax.set_ylabel("steps to the goal")
+            ax.set_ylabel("cost to the goal")
             ax.grid(alpha=0.3)
     fig.legend(list(handles.values()), list(handles.keys()), loc="lower center",
                ncol=min(4, len(handles)), fontsize=8, frameon=False)
@@ -247,7 +253,7 @@ def plot_time_comparison(grid: Grid, cells: dict[str, CellResult], path: Path) -
         for n in sorted({c.locations for c in panel}):
             group = sorted((c for c in panel if c.locations == n), key=_budget_x)
             xs = [_budget_x(c) for c in group]
-            stats = [cells[c.key].steps for c in group]
+            stats = [cells[c.key].cost for c in group]
             ys = [s.mean for s in stats]
             se = [0 if math.isnan(s.se) else s.se for s in stats]
             (h,) = ax.plot(xs, ys, marker="o", markersize=4, label=f"N = {n} ({group[0].variance} variance)")
@@ -264,7 +270,7 @@ def plot_time_comparison(grid: Grid, cells: dict[str, CellResult], path: Path) -
             ax.set_xticklabels([f"{t:g}" for t in ticks])
             ax.set_xlabel("iterations per action")
         ax.minorticks_off()
-        ax.set_ylabel("steps to the goal")
+        ax.set_ylabel("cost to the goal")
         ax.set_title(f"POrTAL, {domain}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
@@ -311,7 +317,7 @@ def _scale_text(grid: Grid) -> str:
 def _summary_cell(cr: CellResult, episodes: int) -> str:
     if not cr.records:
         return "-"
-    text = cr.steps.text()
+    text = cr.cost.text()
     notes = []
     if cr.goal_rate < 1:
         notes.append(f"goal {_pct(cr.goal_rate)}")
@@ -330,8 +336,10 @@ def write_table(grid: Grid, cells: dict[str, CellResult], refs: dict[str, Refere
               f"- Episodes: {episodes} per cell; episode i uses seed i for the scenario variant, the true world "
               "and the solver's RNG, so every algorithm meets the same worlds (paired).",
               f"- Done: {done} of {total} episodes ({len(grid.cells)} cells).",
-              "- Steps: mean ± standard error of the mean over episodes; an episode that did not reach the goal "
-              "counts with the step limit (goal rate below 100% says how often).",
+              "- Cost: the sum of an episode's action costs (failed actions included; its steps where every "
+              "action costs 1), mean ± standard error of the mean over episodes; an episode that did not reach "
+              "the goal counts with what it spent until the step limit (goal rate below 100% says how often). "
+              "The reference values are in cost too.",
               ]
     if run:
         lines.append(f"- Machine: {run.get('cpus')} CPUs, {run.get('system')}, Python {run.get('python')}, "
@@ -346,7 +354,7 @@ def write_table(grid: Grid, cells: dict[str, CellResult], refs: dict[str, Refere
     columns: dict[tuple, str] = {}
     for c in grid.algorithm_comparison:
         columns.setdefault(_line_key(c), c.line)
-    lines += ["## Algorithm Comparison: steps to the goal", "",
+    lines += ["## Algorithm Comparison: cost to the goal", "",
               "| domain | variance | N | " + " | ".join(columns.values())
               + " | clairvoyant (same worlds) | clairvoyant (expectation) | exact optimum (same worlds) |",
               "|" + "---|" * (3 + len(columns) + 3)]
@@ -361,52 +369,53 @@ def write_table(grid: Grid, cells: dict[str, CellResult], refs: dict[str, Refere
         exact = "-"
         if ref and ref.exact_attempted:
             solved = ref.exact_solved
-            exact = (ref.exact_policy_steps.text() if solved else "not solved") + \
+            exact = (ref.exact_policy_cost.text() if solved else "not solved") + \
                 f" ({len(solved)}/{ref.exact_attempted} solved)"
         lines.append(f"| {setting.domain} | {setting.variance} | {setting.locations} | " + " | ".join(values)
                      + f" | {clair} | {expect} | {exact} |")
     lines.append("")
 
     if grid.time_comparison:
-        lines += ["## Time Comparison: POrTAL's steps to the goal against its budget", "",
-                  "| domain | variance | N | budget | paper budget | episodes | goal rate | steps |",
-                  "|---|---|---|---|---|---|---|---|"]
+        lines += ["## Time Comparison: POrTAL's cost to the goal against its budget", "",
+                  "| domain | variance | N | budget | paper budget | episodes | goal rate | cost | steps |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for c in sorted(grid.time_comparison, key=lambda c: (c.domain, c.locations, _budget_x(c))):
             cr = cells[c.key]
             paper = f"{c.paper_seconds:g} s" if c.paper_seconds is not None else "-"
             lines.append(f"| {c.domain} | {c.variance} | {c.locations} | {_budget_text(c)} | {paper} | "
-                         f"{len(cr.records)} | {_pct(cr.goal_rate)} | {cr.steps.text()} |")
+                         f"{len(cr.records)} | {_pct(cr.goal_rate)} | {cr.cost.text()} | {cr.steps.text()} |")
         lines.append("")
 
     lines += ["## Every cell", "",
               "Planner searches: Fast Downward searches actually run (not cache hits) per action; iterations: "
               "tree iterations per action (the first action's 5× included).", "",
-              "| domain | variance | N | algorithm | budget | paper budget | episodes | goal rate | steps | "
+              "| domain | variance | N | algorithm | budget | paper budget | episodes | goal rate | cost | steps | "
               "searches/action | iterations/action | seconds/episode |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in grid.cells:
         cr = cells[c.key]
         paper = f"{c.paper_seconds:g} s" if c.paper_seconds is not None else "-"
         lines.append(f"| {c.domain} | {c.variance} | {c.locations} | {c.name} | "
-                     f"{_budget_text(c)} | {paper} | {len(cr.records)} | {_pct(cr.goal_rate)} | {cr.steps.text()} | "
-                     f"{_num(cr.mean_of('searches_per_action'), 2)} | {_num(cr.mean_of('iterations_per_action'))} | "
+                     f"{_budget_text(c)} | {paper} | {len(cr.records)} | {_pct(cr.goal_rate)} | {cr.cost.text()} | "
+                     f"{cr.steps.text()} | {_num(cr.mean_of('searches_per_action'), 2)} | "
+                     f"{_num(cr.mean_of('iterations_per_action'))} | "
                      f"{_num(cr.mean_of('seconds'))} |")
     lines.append("")
 
     lines += ["## Reference values", "",
-              "Per scenario variant (seed): d*(I_w) of the episode's true world (a lower bound on every policy's "
-              "steps in that episode), the expectation over all worlds where there are at most "
+              "Per scenario variant (seed), in cost: d*(I_w) of the episode's true world (a lower bound on every "
+              "policy's cost in that episode), the expectation over all worlds where there are at most "
               f"{grid.clairvoyant_max_worlds}, and the exact optimum for N ≤ {grid.exact_max_locations} "
               f"(at most {grid.exact_time_limit:g} s each).", "",
               "| domain | variance | N | variants | clairvoyant (same worlds) | clairvoyant (expectation) | "
-              "exact optimum: expected steps | exact optimum: steps in the same worlds | exact: solved/attempted |",
+              "exact optimum: expected cost | exact optimum: cost in the same worlds | exact: solved/attempted |",
               "|---|---|---|---|---|---|---|---|---|"]
     for s in grid.settings:
         ref = refs[s.key]
         lines.append(f"| {s.domain} | {s.variance} | {s.locations} | {len(ref.records)} | "
                      f"{ref.world_optimal.text()} | {ref.clairvoyant.text(2) if ref.clairvoyant.n else '-'} | "
                      f"{ref.exact_value.text(2) if ref.exact_solved else '-'} | "
-                     f"{ref.exact_policy_steps.text() if ref.exact_solved else '-'} | "
+                     f"{ref.exact_policy_cost.text() if ref.exact_solved else '-'} | "
                      f"{len(ref.exact_solved)}/{ref.exact_attempted} |")
     lines.append("")
     Path(path).write_text("\n".join(lines))

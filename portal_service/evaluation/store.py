@@ -3,6 +3,9 @@
 Only the parent process writes (each line with one ``write`` and a flush), so a run killed at
 any moment leaves at most one torn last line; reading skips lines that do not parse (and says
 how many), and the next append starts on a fresh line.
+
+Records written before action costs were in the model have no cost: every domain then had
+unit costs, so their cost is their steps, filled in as they are read (:func:`with_cost`).
 """
 
 from __future__ import annotations
@@ -20,9 +23,10 @@ RUNS = "runs.jsonl"
 class JsonLines:
     """An append-only JSON-lines file keyed by ``key(record)``: the first record of a key wins."""
 
-    def __init__(self, path: Path, key: Callable[[dict], str]):
+    def __init__(self, path: Path, key: Callable[[dict], str], upgrade: Callable[[dict], dict] | None = None):
         self.path = Path(path)
         self.key = key
+        self.upgrade = upgrade or (lambda record: record)
         self.records: dict[str, dict] = {}
         self.bad_lines = 0
         if self.path.exists():
@@ -30,7 +34,7 @@ class JsonLines:
                 if not line.strip():
                     continue
                 try:
-                    record = json.loads(line)
+                    record = self.upgrade(json.loads(line))
                     k = key(record)
                 except (ValueError, KeyError, TypeError):
                     self.bad_lines += 1
@@ -72,6 +76,19 @@ def _finite(value):
     return value
 
 
+# field -> the field it equals in a record of unit-cost actions
+_COST_OF_STEPS = {"cost": "steps", "exact_policy_cost": "exact_policy_steps"}
+
+
+def with_cost(record: dict) -> dict:
+    """``record`` with its cost fields; where one is missing (written before action costs were in
+    the model, when all actions cost 1) it is the matching step count."""
+    for cost, steps in _COST_OF_STEPS.items():
+        if cost not in record and steps in record:
+            record[cost] = record[steps]
+    return record
+
+
 def episode_key(record: dict) -> str:
     """Cell key + episode: what a resumed run looks up."""
     return f"{record['cell']}#{int(record['episode'])}"
@@ -82,11 +99,11 @@ def bounds_key(record: dict) -> str:
 
 
 def results_file(out: Path) -> JsonLines:
-    return JsonLines(Path(out) / RESULTS, episode_key)
+    return JsonLines(Path(out) / RESULTS, episode_key, with_cost)
 
 
 def bounds_file(out: Path) -> JsonLines:
-    return JsonLines(Path(out) / BOUNDS, bounds_key)
+    return JsonLines(Path(out) / BOUNDS, bounds_key, with_cost)
 
 
 def append_run(out: Path, meta: dict) -> None:
