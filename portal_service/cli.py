@@ -207,7 +207,7 @@ def cmd_run(args) -> int:
                          planner_config=args.planner_config, on_step=None if args.quiet else show,
                          settings=settings)
     outcome = "reached the goal" if result.reached_goal else "did NOT reach the goal"
-    print(f"{args.algo}: {outcome} in {result.steps} steps ({result.seconds:.1f} s); "
+    print(f"{args.algo}: {outcome} in {result.steps} steps, cost {result.cost} ({result.seconds:.1f} s); "
           f"world {result.world}: {' '.join(result.world_facts)}")
     if args.json:
         summary = result.summary()
