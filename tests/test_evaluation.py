@@ -47,6 +47,8 @@ def test_smoke_writes_one_record_per_episode(smoke, smoke_grid):
         assert r["grid"] == "smoke" and r["seed"] == r["episode"]
         assert 0 < r["steps"] <= r["max_steps"] and isinstance(r["reached_goal"], bool)
         assert len(r["actions"]) == r["steps"]
+        # The measure: every action costs at least 1, so the cost is at least the steps.
+        assert r["cost"] >= r["steps"] and (r["cost"] == r["steps"]) == (r["domain"] != "ward")
         for field in ("domain", "locations", "variance", "algo", "budget_seconds", "budget_iterations", "world",
                       "seconds", "planner_calls"):
             assert field in r
@@ -92,7 +94,9 @@ def test_smoke_table_has_every_cell(smoke, smoke_grid):
     for row in rows:
         cols = [c.strip() for c in row.strip("|").split("|")]
         assert cols[6] == str(smoke_grid.default_episodes)  # episodes
-        assert cols[7].endswith("%") and "±" in cols[8]  # goal rate; mean ± s.e.
+        assert cols[7].endswith("%") and "±" in cols[8] and "±" in cols[9]  # goal rate; cost, steps: mean ± s.e.
+        if cols[0] == "ward":  # doors cost 3: the cost column is not the steps'
+            assert float(cols[8].split()[0]) > float(cols[9].split()[0])
 
 
 def test_smoke_shows_progress_and_what_it_skipped(smoke, smoke_grid):
