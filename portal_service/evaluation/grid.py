@@ -36,7 +36,7 @@ Every algorithm gets five times its budget for the first action (:class:`Budget`
   comparison at equal budget and the 1:4 and 1:2:4:8:16 ratios are those of the paper; the
   scale moves only the absolute level. POMCP, pure Python simulation, is slowed by the scale
   as much as POrTAL.
-- *Cost.* An episode takes about (5 + steps) x its budget: POrTAL ~10 s at 0.25 s and ~40 s
+- *Run time.* An episode takes about (5 + steps) x its budget: POrTAL ~10 s at 0.25 s and ~40 s
   at 1 s, but an episode that runs to the 300-step limit takes 305 x the budget (76 s and
   305 s; POMCP's episodes did, at the time of writing). One episode of every cell of the paper
   grid is then 1-2 hours on 2 cores, so 10 episodes per cell take most of a day; at the
