@@ -312,15 +312,16 @@ def test_two_tasks_share_two_worker_processes_fairly(hub):
         while done["A"] < len(more_a) or done["B"] < len(more_b):
             done["A"] += len(a.collect(timeout=0.02))
             done["B"] += len(b.collect(timeout=0.02))
-        sends = [d[1] for d in list(pool.dispatched)[before:]]
-        window = sends[:30]
-        print(f"sends while both flooded: {''.join(window)}; figures {pool.figures()}")
-        running = 0
-        worst = 0
-        for who in window:
-            running += 1 if who == "A" else -1
-            worst = max(worst, abs(running))
-        assert worst <= 4, window  # never more than the 4 slots ahead of the other
+        records = list(pool.dispatched)[before:]
+        print(f"sends while both flooded: {''.join(d[1] for d in records[:30])}; figures {pool.figures()}")
+        # The rule, send by send: the slot went to a waiting task with no more jobs on the workers
+        # than any other waiting task. (Counts of sends need not alternate: a task whose jobs
+        # finish sooner frees its slots sooner and rightly gets more of them.)
+        both = [d for d in records if len(d[4]) == 2]
+        assert len(both) >= 10, records  # both had jobs waiting for most of the sends
+        for _t, task, _job, _worker, shares in both:
+            held = dict(shares)
+            assert held[task] <= min(held.values()), (task, shares)
         a.close()
         b.close()
     finally:

@@ -106,8 +106,9 @@ class WorkerPool:
         self._no_worker_since: float | None = None
         self._started = time.perf_counter()
         self.stats = {"late_results": 0, "foreign_results": 0, "sent": 0}
-        # (time, task id, job id, worker) of every send, newest last: how the workers were shared
-        self.dispatched: deque[tuple[float, str, str, str]] = deque(maxlen=100_000)
+        # (time, task id, job id, worker, shares) of every send, newest last: how the workers were
+        # shared; shares are (task id, jobs on the workers) of every task with jobs waiting then
+        self.dispatched: deque[tuple[float, str, str, str, tuple[tuple[str, int], ...]]] = deque(maxlen=100_000)
         self._stop = threading.Event()
         self._sub = session.declare_subscriber(keys.results_pattern(), self._on_result)
         self._thread = threading.Thread(target=self._run, name="worker-pool", daemon=True)
@@ -306,9 +307,9 @@ class WorkerPool:
                 if job is None or job.done:
                     continue
                 planner._last_turn = next(self._turn)
-                self._send(job, worker)
+                self._send(job, worker, tuple((p.task_id, p._assigned) for p in waiting))
 
-    def _send(self, job: _Job, worker: str) -> None:
+    def _send(self, job: _Job, worker: str, shares: tuple[tuple[str, int], ...] = ()) -> None:
         planner = job.planner
         now = time.perf_counter()
         job.worker, job.sent_at = worker, now
@@ -327,7 +328,7 @@ class WorkerPool:
         if pub is None:
             pub = self._publishers[worker] = MessagePublisher(self.session, keys.job_key(worker), m.PlanJob)
         pub.publish(msg)
-        self.dispatched.append((now, planner.task_id, job.job_id, worker))
+        self.dispatched.append((now, planner.task_id, job.job_id, worker, shares))
         key = keys.job_key(worker)
         planner.sent[key] = planner.sent.get(key, 0) + 1
         planner.jobs_sent[worker] = planner.jobs_sent.get(worker, 0) + 1
