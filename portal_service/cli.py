@@ -323,7 +323,7 @@ def cmd_coordinator(args) -> int:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(result, indent=2))
     outcome = "reached the goal" if result["reached_goal"] else "did NOT reach the goal"
-    print(f"{args.algo}: {outcome} in {result['steps']} steps ({result['seconds']:.1f} s)")
+    print(f"{args.algo}: {outcome} in {result['steps']} steps, cost {result['cost']} ({result['seconds']:.1f} s)")
     return EXIT_OK if result["reached_goal"] else EXIT_FAILED
 
 
@@ -417,7 +417,7 @@ def cmd_up(args) -> int:
     outcome = "reached the goal" if result.get("reached_goal") else "did NOT reach the goal"
     per_worker = result.get("jobs_per_worker")
     jobs = ("; jobs per worker: " + ", ".join(f"{w} {n}" for w, n in per_worker.items())) if per_worker else ""
-    print(f"{args.algo}: {outcome} in {result.get('steps', 0)} steps "
+    print(f"{args.algo}: {outcome} in {result.get('steps', 0)} steps, cost {result.get('cost', 0)} "
           f"({result.get('seconds', 0.0):.1f} s, {args.workers} workers{jobs})")
     if per_worker and args.iterations is not None and 0 in per_worker.values():
         print("(an iteration budget awaits each job, for reproducible runs, so one worker can take them all)")
@@ -455,7 +455,8 @@ def _up_many(args, settings, budget) -> int:
                      args.planner_config, args.hub_port, args.action_timeout)
     for robot, r in result["robots"].items():
         jobs = ", ".join(f"{w} {n}" for w, n in r["jobs_per_worker"].items())
-        print(f"{robot}: {r['outcome']} in {r['steps']} steps ({r['seconds']:.1f} s; jobs per worker: {jobs}); "
+        print(f"{robot}: {r['outcome']} in {r['steps']} steps, cost {r['cost']:g} ({r['seconds']:.1f} s; "
+              f"jobs per worker: {jobs}); "
               f"recording: {r['recording']}")
     print(f"{args.algo}: {'every robot reached its goal' if result['reached_goal'] else 'NOT every robot reached its goal'}"
           f" ({result['seconds']:.1f} s for {args.robots} robots served at once)")

@@ -104,6 +104,21 @@ def test_portal_run_says_and_writes_the_cost(doors, doors_folder, portal_cli, tm
     assert (summary["steps"], summary["cost"]) == (3, 7)
 
 
+def test_portal_up_says_and_writes_the_cost(doors_folder, portal_cli, tmp_path):
+    """The distributed episode (coordinator, worker, robot, recorder as processes) charges the
+    same: in the back-door world the failed front door costs 3 as well."""
+    out = tmp_path / "up.json"
+    proc = portal_cli("up", str(doors_folder), "--algo", "portal", "--iterations", "5", "--workers", "1",
+                      "--world", "1", "--out-dir", str(tmp_path / "logs"), "--json", str(out), timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    summary = json.loads(out.read_text())
+    problem = load_problem(doors_folder)
+    sim = Simulator(problem)
+    index = problem.task.action_index
+    assert summary["cost"] == sum(sim.cost(index[a]) for a in summary["actions"]) > summary["steps"]
+    assert f"in {summary['steps']} steps, cost {summary['cost']} " in proc.stdout
+
+
 def test_an_evaluation_record_has_the_cost_the_simulator_charges(load_scenario):
     from portal_service.evaluation.episodes import run_cell_episode
 

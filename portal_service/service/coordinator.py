@@ -108,7 +108,7 @@ class Coordinator:
                                     "settings": self.setting_texts, "solver_settings": settings_json(self.settings),
                                     "workers": sorted(pool.roster.alive()) if pool else []})
             result = self._episode(solver, action_pub, akey, stats_pub, skey, stop)
-            event("episode_end", {"steps": result["steps"], "reached_goal": result["reached_goal"]})
+            event("episode_end", {"steps": result["steps"], "cost": result["cost"], "reached_goal": result["reached_goal"]})
             result["sent"] = dict(self.sent)
             result["dropped"] = self.drops.total()
             if pool is not None:
@@ -157,6 +157,7 @@ class Coordinator:
 
     def _episode(self, solver, action_pub, akey, stats_pub, skey, stop) -> dict:
         actions: list[str] = []
+        cost = 0  # what the executed actions cost, failed ones included, as the simulator charges
         reached = False
         start = time.perf_counter()
         seq = 0
@@ -172,11 +173,12 @@ class Coordinator:
             observation = self.sim.encode_observation(obs.failed, list(obs.facts))
             solver.update(action, observation)
             actions.append(name)
+            cost += self.sim.cost(action)
             reached = obs.reached_goal
             self.trace.append({"step": seq, "action": name,
                                "observation": self.sim.describe_observation(observation), "info": info})
         return {"algo": self.algo, "seed": self.seed, "episode": self.episode, "steps": len(actions),
-                "reached_goal": reached, "actions": actions, "seconds": round(time.perf_counter() - start, 3),
+                "cost": cost, "reached_goal": reached, "actions": actions, "seconds": round(time.perf_counter() - start, 3),
                 "trace": self.trace}
 
     def _await_observation(self, solver, action: m.Action, action_pub, akey, stop):
