@@ -177,11 +177,13 @@ ALL = ("portal", "pomcp", "ffreplan", "hindsight")
 
 def test_paper_grid_sizes_and_budgets():
     g = grids.paper_grid(algorithms=ALL, skipped={})
-    # 3 domains x 5 N x 3 variances x (POrTAL x2, POMCP x2, FF-Replan, hindsight).
-    assert len(g.algorithm_comparison) == 3 * 5 * 3 * 6 == 270
+    # 3 domains x 5 N x 3 variances x (POrTAL x2, POMCP x2, tuned POMCP x2, FF-Replan, hindsight).
+    assert len(g.algorithm_comparison) == 3 * 5 * 3 * 8 == 360
+    tuned = [c for c in g.algorithm_comparison if c.algo == "pomcp" and dict(c.settings).get("exploration") == "auto"]
+    assert len(tuned) == 90 and all(c.name == "POMCP (tuned c)" for c in tuned)
     # POrTAL at 5 budgets x N in {4, 8} x 3 domains; the 4 s and 16 s cells are shared.
     assert len(g.time_comparison) == 30
-    assert len(g.cells) == 270 + 18
+    assert len(g.cells) == 360 + 18
     assert len(g.settings) == 45
     portal = {c.budget_seconds for c in g.algorithm_comparison if c.algo == "portal"}
     assert sorted(portal) == [0.25, 1.0]  # the paper's 4 s and 16 s at the default scale 1/16
@@ -203,8 +205,9 @@ def test_select_keeps_only_the_asked_part_of_the_grid():
                               for c in part.cells)
     assert not any(c.algo == "pomcp" and c.budget_seconds == 1.0 for c in part.cells)
     assert any(c.algo == "portal" and c.budget_seconds == 1.0 for c in part.cells)  # "pomcp/1s" only
-    # 3 domains x 2 N x (POrTAL 0.25 s and 1 s, POMCP 0.25 s), plus POrTAL's N = 8 time budgets 0.125, 0.5, 2 s.
-    assert len(part.cells) == 3 * 2 * 3 + 3 * 3
+    # 3 domains x 2 N x (POrTAL 0.25 s and 1 s, POMCP 0.25 s with the paper's c and tuned), plus POrTAL's
+    # N = 8 time budgets 0.125, 0.5, 2 s ("pomcp/1s" skips both POMCPs at 1 s).
+    assert len(part.cells) == 3 * 2 * 4 + 3 * 3
     assert {c.key for c in part.cells} <= {c.key for c in g.cells}  # same keys: a full run resumes from it
     from portal_service.evaluation.run import tasks_for
     assert part.references and {t.kind for t in tasks_for(part, 2)} == {"episode", "references"}

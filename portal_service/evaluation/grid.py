@@ -258,11 +258,13 @@ def paper_grid(budget_scale: float = DEFAULT_BUDGET_SCALE, algorithms: tuple[str
     for domain in PAPER_DOMAINS:
         for variance in PAPER_VARIANCES:
             for n in PAPER_LOCATIONS:
-                for algo in ("portal", "pomcp"):
+                # POMCP runs with the paper's c and, labelled "POMCP (tuned c)", with its own
+                # paper's rule for c: the paper's is nearly greedy against returns of tens.
+                for algo, settings in (("portal", ()), ("pomcp", ()), ("pomcp", POMCP_TUNED)):
                     if algo in algorithms:
                         for paper in PAPER_ALGORITHM_BUDGETS:
                             comparison.append(Cell(domain, n, variance, algo, _scaled(paper, budget_scale),
-                                                   paper_seconds=paper))
+                                                   paper_seconds=paper, settings=settings))
                 comparison.append(Cell(domain, n, variance, "ffreplan"))
                 if "hindsight" in algorithms:
                     comparison.append(Cell(domain, n, variance, "hindsight",
