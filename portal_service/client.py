@@ -9,6 +9,8 @@
         print(task.result().outcome)
 
 :meth:`TaskClient.submit` raises :class:`TaskRefused` (with the reason) if serve refuses.
+Each submit carries a request id made once for it (a UUID), the same on every retry of its
+query, so a retry whose first reply was lost gets the same task, never a second one.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import json
 import queue
 import time
+import uuid
 from pathlib import Path
 
 import zenoh
@@ -94,7 +97,8 @@ class TaskClient:
         close_session(self.session)
 
     def query(self, key: str, payload: bytes, expected: type[tm.TaskMessage]):
-        """One query and its one reply (TimeoutError if serve does not answer)."""
+        """One query and its one reply (TimeoutError if serve does not answer). A retry sends the
+        same payload: a submit's request id makes serve answer it as it answered the first."""
         deadline = time.perf_counter() + self.timeout
         while True:  # a query sent before the mesh knows serve's queryable gets no reply: ask again
             # No consolidation: the default holds every reply until all peers have answered the
@@ -123,8 +127,9 @@ class TaskClient:
     def submit(self, robot: str, problem: str, *, locations: int = 0, variance: str = "", problem_seed: int = 0,
                init: tuple[str, ...] = (), algo: str = "portal", settings: dict | None = None,
                iterations: int = 0, seconds: float = 0.0, seed: int = 0, max_steps: int = 300,
-               preempt: bool = False) -> TaskHandle:
-        """A built-in scenario's name, or a folder (its three files go inline)."""
+               preempt: bool = False, request: str | None = None) -> TaskHandle:
+        """A built-in scenario's name, or a folder (its three files go inline). ``request``: the
+        submit's request id (default: a new UUID); give the same one to submit the same again."""
         files = {"domain": "", "problem_text": "", "uncertainty": ""}
         if Path(problem).is_dir():
             folder = Path(problem)
@@ -137,7 +142,8 @@ class TaskClient:
         msg = tm.TaskSubmit(robot=robot, problem=problem, locations=locations, variance=variance,
                             problem_seed=problem_seed, **files, init=tuple(init), algo=algo,
                             settings=json.dumps(settings or {}), iterations=iterations, seconds=float(seconds),
-                            seed=seed, max_steps=max_steps, preempt=preempt, stamp=time.time())
+                            seed=seed, max_steps=max_steps, preempt=preempt,
+                            request=uuid.uuid4().hex if request is None else request, stamp=time.time())
         return self.submit_message(msg)
 
     def cancel(self, robot: str, task: str) -> tm.TaskReply:

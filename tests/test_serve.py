@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import msgpack
@@ -160,12 +161,75 @@ def test_busy_robot_refused_cancel_sends_no_further_action(cluster):
         assert second.result(timeout=120).outcome in ("goal", "failed")  # the world moved under it; it ends
 
 
+def test_a_repeated_submit_or_cancel_is_answered_as_the_first_before_and_after_a_restart(cluster):
+    cluster.worker("w1")
+    cluster.robot("r1", "teaser", action_time=0.3)
+    serve = cluster.serve()
+    with cluster.client() as client:
+        submit = tm.TaskSubmit(robot="r1", problem="teaser", locations=0, variance="", problem_seed=0, domain="",
+                               problem_text="", uncertainty="", init=(), algo="portal", settings="{}",
+                               iterations=10, seconds=0.0, seed=1, max_steps=300, preempt=False,
+                               request="a-retried-submit", stamp=time.time())
+        task = client.submit_message(submit)
+        next(task.feedback(timeout=60))
+        # The retry a client sends when its query's reply was lost: the very same bytes.
+        again = client.query(task_keys.SUBMIT, submit.encode(), tm.TaskReply)
+        assert again.accepted and again.task == task.task
+        # The same request id on another submit is an error, not the first task's answer.
+        changed = client.query(task_keys.SUBMIT, replace(submit, seed=2).encode(), tm.TaskReply)
+        assert not changed.accepted and "was used for another submit" in changed.reason
+        with pytest.raises(TaskRefused, match="robot busy"):
+            client.submit("r1", "teaser", iterations=10, seed=1)  # a new request id: a new submit
+        assert [t for t, v in client.list().tasks.items() if v[0] == "r1"] == [task.task]
+
+        serve.proc.send_signal(signal.SIGKILL)
+        serve.proc.wait()
+        serve = cluster.serve()
+        resent = client.query(task_keys.SUBMIT, replace(submit, stamp=time.time()).encode(), tm.TaskReply)
+        assert resent.accepted and resent.task == task.task
+        listing = client.list()
+        assert list(listing.tasks) == [task.task] and listing.tasks[task.task][1] == "running"
+        assert listing.refused == {"total": 0}  # repeats are no refusals, nor is the first run's count kept
+
+        assert client.cancel("r1", task.task).accepted
+        assert client.cancel("r1", task.task).accepted  # the repeat of a cancel whose reply was lost
+        assert task.result(timeout=60).outcome == "cancelled"
+        serve.proc.send_signal(signal.SIGKILL)
+        serve.proc.wait()
+        cluster.serve()
+        assert client.cancel("r1", task.task).accepted  # still, after a restart
+        refused = client.cancel("r1", "nosuchtask")
+        assert not refused.accepted and refused.reason.startswith("no task")
+        executed = _actions_of(cluster.journal_of("r1"), task.task)
+        assert [s for s, _a in executed] == list(range(1, len(executed) + 1))  # one task, each action once
+
+
+def test_a_task_cancelled_just_before_serve_died_is_ended_not_resumed(cluster):
+    # The journal serve leaves when it is killed between journaling a cancel and the task's end.
+    submit = tm.TaskSubmit(robot="r1", problem="teaser", locations=0, variance="", problem_seed=0, domain="",
+                           problem_text="", uncertainty="", init=(), algo="portal", settings="{}", iterations=10,
+                           seconds=0.0, seed=1, max_steps=300, preempt=False, request="req-1", stamp=time.time())
+    entries = [{"kind": "task", "task": "t1", "submit": submit.wire_dict()},
+               {"kind": "action", "task": "t1", "seq": 1, "action": "(move start hall)"},
+               {"kind": "observation", "task": "t1", "seq": 1, "failed": False, "facts": []},
+               {"kind": "cancel", "task": "t1"}]
+    cluster.journal.write_text("".join(json.dumps(e) + "\n" for e in entries))
+    cluster.serve()
+    end = json.loads(cluster.journal.read_text().splitlines()[-1])
+    assert end == {"kind": "end", "task": "t1", "outcome": "cancelled", "steps": 1}
+    with cluster.client() as client:
+        assert client.list().tasks == {}  # nothing resumed
+        assert client.cancel("r1", "t1").accepted
+        again = client.query(task_keys.SUBMIT, submit.encode(), tm.TaskReply)
+        assert again.accepted and again.task == "t1"
+
+
 def test_malformed_oversized_and_wrong_version_requests_are_refused_and_counted(cluster):
     cluster.serve()
     with cluster.client() as client:
         good = tm.TaskSubmit(robot="r9", problem="teaser", locations=0, variance="", problem_seed=0, domain="",
                              problem_text="", uncertainty="", init=(), algo="portal", settings="{}", iterations=5,
-                             seconds=0.0, seed=0, max_steps=10, preempt=False, stamp=time.time())
+                             seconds=0.0, seed=0, max_steps=10, preempt=False, request="", stamp=time.time())
         wrong_version = {**good.wire_dict(), "v": 1}
         oversized = {**good.wire_dict(), "problem": "", "domain": "x" * (tm.MAX_FILE_TEXT + 1),
                      "problem_text": "p", "uncertainty": "u"}

@@ -4,7 +4,8 @@ each robot executed.
 
 Entries: ``{"kind": "task", "task", "submit"}`` (the TaskSubmit's fields),
 ``{"kind": "action", "task", "seq", "action"}`` (written before the action is published),
-``{"kind": "observation", "task", "seq", "failed", "facts"}`` and ``{"kind": "end", "task",
+``{"kind": "observation", "task", "seq", "failed", "facts"}``, ``{"kind": "cancel", "task"}``
+(written before serve answers that it cancelled the task) and ``{"kind": "end", "task",
 "outcome"}``. A torn last line (the process died while writing it) is ignored: everything
 before it is complete.
 """
@@ -28,6 +29,8 @@ class JournaledTask:
     actions: list[tuple[int, str]] = field(default_factory=list)
     observations: dict[int, dict] = field(default_factory=dict)
     ended: bool = False
+    outcome: str = ""
+    cancelled: bool = False
 
     def steps(self) -> list[tuple[int, str, dict | None]]:
         """(seq, action, observation or None) in order; only the last may lack its observation."""
@@ -71,8 +74,11 @@ class TaskJournal:
                     tasks[task].actions.append((int(entry["seq"]), str(entry["action"])))
                 elif kind == "observation":
                     tasks[task].observations[int(entry["seq"])] = entry
+                elif kind == "cancel":
+                    tasks[task].cancelled = True
                 elif kind == "end":
                     tasks[task].ended = True
+                    tasks[task].outcome = str(entry.get("outcome", ""))
             except (ValueError, KeyError, TypeError):
                 log.warning("%s: line %d is torn or unknown; ignoring it and what follows", path, number)
                 break

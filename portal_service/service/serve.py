@@ -16,6 +16,13 @@ next decision (:mod:`.journal`); a serve restarted on the same journal rebuilds 
 task's belief from it (the exact world filter and the solver's own update), publishes the
 action that was in flight again with its seq (the robot answers a duplicate from memory, never
 executing it twice) and carries on with the next seq.
+
+A submit is answered once per request id: a client whose query timed out asks again with the
+same ``TaskSubmit.request``, and serve answers the repeat with the reply it gave (the task it
+accepted, or the refusal) instead of starting a second task, as an action server does with a
+goal id. The accepted ones hold across a restart (the journal has each task's submit, its
+request id with it); a cancel is journaled before it is answered, so a repeated cancel, and
+one after a restart, answers as the first did.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import json
 import logging
 import queue
 import threading
+from collections import OrderedDict
 import time
 import uuid
 from pathlib import Path
@@ -50,6 +58,7 @@ from portal_service.transport.session import ZenohOptions, close_session, open_s
 log = logging.getLogger(__name__)
 
 MAX_TASKS = 32  # tasks running at once; a submit past it is refused ("over a limit")
+MAX_REQUESTS = 4096  # submit request ids remembered, the oldest forgotten first
 ROBOT_FRESH = 3.0  # a robot heard from within this many seconds is there: its first action goes out at once
 
 
@@ -297,6 +306,9 @@ class TaskServer:
         self.by_robot: dict[str, TaskRunner] = {}  # the robot's running task
         self.refused: dict[str, int] = {}
         self.accepted = 0
+        self.repeats = 0  # submits answered from memory (a retry of one already answered)
+        self.answered: OrderedDict[str, tuple[str, tm.TaskReply]] = OrderedDict()  # request -> (fingerprint, reply)
+        self.finished: dict[str, tuple[str, str]] = {}  # journaled before this start: task -> (robot, outcome)
         self.robot_seen: dict[str, float] = {}
         self._seen_cond = threading.Condition()
         self.started_at = time.perf_counter()
@@ -375,7 +387,7 @@ class TaskServer:
             close_session(self.session)
 
     def summary(self) -> dict:
-        return {"accepted": self.accepted, "refused": dict(sorted(self.refused.items())),
+        return {"accepted": self.accepted, "refused": dict(sorted(self.refused.items())), "repeats": self.repeats,
                 "first_action_seconds": self.first_action_seconds,
                 "tasks": {t: {"robot": r.robot, "status": r.status, "outcome": r.outcome, "steps": r.steps,
                               "jobs_per_worker": dict(sorted(r.planner.jobs_sent.items())) if r.planner else {}}
@@ -407,6 +419,27 @@ class TaskServer:
             submit = tm.decode_task(bytes(payload) if payload is not None else b"", tm.TaskSubmit)
         except tm.TaskMessageError as exc:
             return self._refuse(exc.kind, f"{exc.kind}: {exc.reason}")
+        if not submit.request:
+            return self._decide(submit)
+        fingerprint = submit.fingerprint()
+        known = self.answered.get(submit.request)
+        if known is not None:
+            if known[0] != fingerprint:
+                return self._refuse("bad_request", f"bad request: request id {submit.request} was used for "
+                                                   "another submit")
+            self.repeats += 1
+            log.info("submit %s again: answered as before (task %s)", submit.request, known[1].task or "-")
+            return known[1]
+        reply = self._decide(submit)
+        self._remember(submit.request, fingerprint, reply)
+        return reply
+
+    def _remember(self, request: str, fingerprint: str, reply: tm.TaskReply) -> None:
+        self.answered[request] = (fingerprint, reply)
+        while len(self.answered) > MAX_REQUESTS:
+            self.answered.popitem(last=False)
+
+    def _decide(self, submit: tm.TaskSubmit) -> tm.TaskReply:
         if submit.algo not in SOLVERS:
             return self._refuse("bad_request", f"unknown algorithm {submit.algo!r} (choose from {', '.join(SOLVERS)})")
         try:
@@ -444,13 +477,22 @@ class TaskServer:
         except tm.TaskMessageError as exc:
             return self._refuse(exc.kind, f"{exc.kind}: {exc.reason}")
         runner = self.tasks.get(cancel.task)
-        if runner is None or runner.robot != cancel.robot:
+        if runner is not None:
+            robot, outcome = runner.robot, runner.outcome or runner.stopped or ""
+        else:
+            robot, outcome = self.finished.get(cancel.task, ("", ""))
+        if robot != cancel.robot:
             return self._refuse("unknown_task", f"no task {cancel.task} of robot {cancel.robot}", cancel.task)
-        if runner.status != "running" or runner.stopped:
-            return self._refuse("not_running", f"task {cancel.task} is not running ({runner.outcome or runner.status})",
-                                cancel.task)
+        accepted = tm.TaskReply(accepted=True, task=cancel.task, reason="", stamp=time.time())
+        if outcome == "cancelled":  # a repeat (its reply was lost, or it was asked twice): the same answer
+            return accepted
+        if runner is None or runner.status != "running" or runner.stopped:
+            return self._refuse("not_running", f"task {cancel.task} is not running "
+                                               f"({outcome or (runner.status if runner else 'done')})", cancel.task)
+        # Journaled before it is answered: a serve restarted after the reply does not resume it.
+        self.journal.write({"kind": "cancel", "task": cancel.task})
         runner.stop("cancelled")  # under the runner's lock: no action of it goes out after this
-        return tm.TaskReply(accepted=True, task=cancel.task, reason="", stamp=time.time())
+        return accepted
 
     def _list(self) -> tm.TaskList:
         recent = list(self.tasks.values())[-m.MAX_MAP_ENTRIES:]
@@ -462,10 +504,18 @@ class TaskServer:
     def _resume(self) -> None:
         """Every task the journal has open: its belief rebuilt, its thread started again."""
         for entry in TaskJournal.read(self.journal_path).values():
-            if entry.ended:
-                continue
             wire = {k: v for k, v in entry.submit.items() if k not in ("v", "type")}
+            wire.setdefault("request", "")  # journaled before submits carried one
             submit = tm.TaskSubmit(**wire)
+            if submit.request:  # a retry after the restart gets the task it was given before
+                self._remember(submit.request, submit.fingerprint(),
+                               tm.TaskReply(accepted=True, task=entry.task, reason="", stamp=time.time()))
+            if entry.ended or entry.cancelled:
+                outcome = entry.outcome or "cancelled"
+                self.finished[entry.task] = (submit.robot, outcome)
+                if not entry.ended:  # cancelled, and serve died before the task's thread ended it
+                    self._end_cancelled(entry, submit)
+                continue
             try:
                 problem, spec, source = load_task_problem(submit)
             except (ProblemError, ValueError, OSError) as exc:
@@ -474,6 +524,18 @@ class TaskServer:
                 continue
             log.info("resuming task %s of robot %s after %d actions", entry.task, submit.robot, len(entry.actions))
             self._start(TaskRunner(self, entry.task, submit, problem, spec, source, resumed=entry.steps()))
+
+    def _end_cancelled(self, entry, submit: tm.TaskSubmit) -> None:
+        executed = [name for _seq, name, obs in entry.steps() if obs is not None]
+        try:
+            problem = load_task_problem(submit)[0]
+            cost = Simulator(problem).plan_cost([problem.task.action_index[name] for name in executed])
+        except (ProblemError, ValueError, OSError, KeyError):
+            cost = 0.0  # the problem no longer loads: the steps are still known
+        self.journal.write({"kind": "end", "task": entry.task, "outcome": "cancelled", "steps": len(executed)})
+        result = tm.TaskResult(task=entry.task, outcome="cancelled", reason="", steps=len(executed),
+                               cost=float(cost), seconds=0.0, stamp=time.time())
+        MessagePublisher(self.session, task_keys.result_key(submit.robot), tm.TaskResult).publish(result)
 
 
 class _Definitions:

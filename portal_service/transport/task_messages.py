@@ -1,4 +1,4 @@
-"""The task interface's messages (schema version 2): a task is a ROS 2 action over Zenoh.
+"""The task interface's messages (schema version 3): a task is a ROS 2 action over Zenoh.
 
 Goal, feedback, result and cancel, as ROS 2 actions have them: a robot program sends a
 :class:`TaskSubmit` as a query on ``portal/tasks/submit`` and gets a :class:`TaskReply`
@@ -8,14 +8,16 @@ Goal, feedback, result and cancel, as ROS 2 actions have them: a robot program s
 ``portal/tasks/cancel`` stops it (reply: a :class:`TaskReply`); a query on
 ``portal/tasks/list`` is answered with a :class:`TaskList`.
 
-These types share the field rules of the other messages (:mod:`.fields`) and the schema
-version that added them, 2; they are decoded apart (:func:`decode_task`) so that a refusal
-says its kind. A request of another version, a malformed or an oversized one is refused with
+These types share the field rules of the other messages (:mod:`.fields`); they are decoded
+apart (:func:`decode_task`) so that a refusal says its kind, and carry a version of their
+own: 2 added them, 3 added ``TaskSubmit.request`` (the robot and worker messages stay at
+2: a change to the fields is a new version, and only this interface changed). A request of another version, a malformed or an oversized one is refused with
 a reason (see ``PROTOCOL.md``) and counted by serve.
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
@@ -23,11 +25,12 @@ import msgpack
 
 from .decoding import _unpack
 from .errors import MessageError
-from .fields import (SCHEMA_VERSION, ENVELOPE, FieldSpec, LARGE_MAX_PAYLOAD, MAX_DETAIL_LIST, MAX_FACTS, MAX_ID_LEN, _atom, _atoms,
+from .fields import (ENVELOPE, FieldSpec, LARGE_MAX_PAYLOAD, MAX_DETAIL_LIST, MAX_FACTS, MAX_ID_LEN, _atom, _atoms,
                      _id, _seq, _stamp, describe_type)
 from .message_types import Message, _plain
 
-TASK_SCHEMA_VERSION = SCHEMA_VERSION  # 2: the task interface came with it
+TASK_SCHEMA_VERSION = 3  # 2 added the task interface, 3 TaskSubmit.request; the robot and worker messages stay at 2
+MAX_REQUEST_LEN = 64
 MAX_FILE_TEXT = 256 * 1024  # one inline PDDL or TOML file
 MAX_SETTINGS_TEXT = 4096
 OUTCOMES = ("goal", "cancelled", "failed", "preempted", "not_reached")
@@ -38,7 +41,7 @@ def _text(max_len: int, doc: str) -> FieldSpec:
 
 
 class TaskMessage(Message):
-    """A message of the task interface: version 2 on the wire."""
+    """A message of the task interface: version 3 on the wire."""
 
     def wire_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"v": TASK_SCHEMA_VERSION, "type": self.TYPE}
@@ -70,6 +73,7 @@ class TaskSubmit(TaskMessage):
         "seed": FieldSpec("int", minimum=0, doc="the solver's random seed"),
         "max_steps": FieldSpec("int", minimum=1, doc="give up after this many actions"),
         "preempt": FieldSpec("bool", doc="cancel the robot's running task instead of being refused"),
+        "request": _text(MAX_REQUEST_LEN, 'client-chosen id of this submit, the same on every retry ("": none)'),
         "stamp": _stamp("sender wall-clock time, seconds"),
     }
 
@@ -89,7 +93,15 @@ class TaskSubmit(TaskMessage):
     seed: int
     max_steps: int
     preempt: bool
+    request: str
     stamp: float
+
+    def fingerprint(self) -> str:
+        """The request without its stamp: a retry has the same one, another submit reusing
+        the request id has not."""
+        wire = self.wire_dict()
+        del wire["stamp"]
+        return hashlib.sha256(msgpack.packb(wire, use_bin_type=True)).hexdigest()
 
     def _check_consistency(self) -> None:
         inline = (self.domain, self.problem_text, self.uncertainty)
