@@ -30,14 +30,14 @@ import child_process
 import pytest
 import zenoh
 
-from portal_service.transport import acl, keys
+from portal_service.transport import acl, keys, task_keys
 from portal_service.transport import session as s
 from portal_service.transport.errors import SessionError, ZenohConfigError
 
 REPO = Path(__file__).resolve().parents[1]
 ROBOT = "r1"
 USERS = {"coordinator": "coordinator", "robot": "robot", "worker": "worker",
-         "worker-w2": "worker:w2", "recorder": "recorder"}
+         "worker-w2": "worker:w2", "recorder": "recorder", "client": "client"}
 GUEST = "guest"  # in the dictionary, so it can connect, but without a role
 # The router logs each ACL decision at TRACE level (zenoh writes its log to stdout).
 ACL_TRACE = {"RUST_LOG": "zenoh::net::routing::interceptor::access_control=trace"}
@@ -130,6 +130,7 @@ LEGIT_SUBSCRIPTIONS = {
     "worker": [keys.job_key("w1")],
     "worker-w2": [keys.job_key("w2")],
     "recorder": [keys.all_keys(ROBOT), keys.workers_keys()],
+    "client": [task_keys.feedback_key(ROBOT), task_keys.result_key(ROBOT)],
 }
 
 
@@ -173,6 +174,8 @@ ALLOWED = [
     ("worker", keys.result_key("w1"), "coordinator"),
     ("worker", keys.result_key("w7"), "coordinator"),  # an unbound worker may take any id
     ("worker-w2", keys.result_key("w2"), "coordinator"),
+    ("coordinator", task_keys.feedback_key(ROBOT), "client"),  # portal serve logs in as the coordinator
+    ("coordinator", task_keys.result_key(ROBOT), "client"),
 ]
 
 
@@ -202,6 +205,10 @@ REFUSED = [
     ("recorder", keys.job_key("w2"), "worker-w2", "coordinator"),
     ("robot", keys.stats_key(ROBOT), "recorder", "coordinator"),
     ("worker", keys.event_key(ROBOT), "recorder", "coordinator"),
+    ("client", task_keys.result_key(ROBOT), "client", "coordinator"),
+    ("robot", task_keys.feedback_key(ROBOT), "client", "coordinator"),
+    ("worker", task_keys.result_key(ROBOT), "recorder", "coordinator"),
+    ("client", keys.action_key(ROBOT), "robot", "coordinator"),
 ]
 
 
@@ -425,6 +432,53 @@ def test_an_episode_runs_through_the_access_controlled_router(tmp_path):
         router.stop()
 
 
+def test_a_client_submits_through_the_access_controlled_router_and_a_worker_cannot(tmp_path):
+    """portal serve (as the coordinator) and a robot as clients of the ACL router; a client's task
+    runs through it, feedback and result included; a worker's and a robot's submit get no answer."""
+    from portal_service.client import TaskClient
+
+    users = {"coordinator": "coordinator", "robot": "robot", "worker": "worker", "client": "client"}
+    files = acl.write_credentials(tmp_path / "creds", users)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = Child(["-m", "portal_service.transport.acl", "router", "--robot", ROBOT, "--listen", endpoint,
+                    "--dictionary", str(files["dictionary"]), *[f"--user={u}={r}" for u, r in users.items()]])
+    parts: list[Child] = []
+
+    def login(user: str) -> list[str]:
+        return ["--mode", "client", "--connect", endpoint, "--user", user, "--password-file", str(files[user])]
+
+    def client(user: str, timeout: float) -> TaskClient:
+        return TaskClient(acl.client_options(endpoint, user, files[user].read_text().strip()), timeout=timeout)
+
+    try:
+        router.expect("READY")
+        for argv, ready in [(["robot", "--scenario", "teaser", "--robot", ROBOT], "READY robot"),
+                            (["serve", "--journal", str(tmp_path / "serve.journal")], "READY serve")]:
+            parts.append(Child(["-m", "portal_service.cli", *argv, *login(argv[0] == "robot" and "robot"
+                                                                          or "coordinator")]))
+            parts[-1].expect(ready, timeout=30)
+        for user in ("worker", "robot"):
+            with client(user, timeout=2.0) as refused:
+                with pytest.raises(TimeoutError):
+                    refused.list()
+                with pytest.raises(TimeoutError):
+                    refused.submit(ROBOT, "teaser", algo="pomcp", iterations=20, max_steps=3)
+        with client("client", timeout=30.0) as allowed:
+            # pomcp plans without workers: serve's actions, the robot's observations and state, and
+            # the feedback and result all cross the router
+            task = allowed.submit(ROBOT, "teaser", algo="pomcp", iterations=20, seed=1, max_steps=3)
+            feedback = list(task.feedback(timeout=60))
+            result = task.result()
+            assert result.outcome in ("goal", "not_reached") and result.steps == len(feedback) > 0
+            assert [f.seq for f in feedback] == list(range(1, result.steps + 1))
+            listing = allowed.list()
+            assert list(listing.tasks) == [task.task] and listing.tasks[task.task][1] == "done"
+    finally:
+        for part in parts:
+            part.stop()
+        router.stop()
+
+
 # ------------------------------------------------------------ why a router
 
 
@@ -484,7 +538,7 @@ def test_who_may_publish_what():
         for key in [keys.action_key(ROBOT), keys.observation_key(ROBOT), keys.state_key(ROBOT),
                     keys.job_key("w1"), keys.result_key("w1"), keys.result_key("w2"),
                     keys.stats_key(ROBOT), keys.event_key(ROBOT), keys.action_key("r2"),
-                    keys.alive_key("w1")]
+                    keys.alive_key("w1"), task_keys.feedback_key(ROBOT), task_keys.result_key(ROBOT)]
     }
     assert publishers == {
         keys.action_key(ROBOT): ["coordinator"],
@@ -497,9 +551,29 @@ def test_who_may_publish_what():
         keys.event_key(ROBOT): ["coordinator"],
         keys.action_key("r2"): [],
         keys.alive_key("w1"): [],  # a token, not a put
+        task_keys.feedback_key(ROBOT): ["coordinator"],
+        task_keys.result_key(ROBOT): ["coordinator"],
     }
     assert acl.grants(ROBOT, "recorder").publish == ()
     assert [r for r in roles if acl.grants(ROBOT, r).tokens] == ["worker", "worker:w1"]
+
+
+def test_who_may_ask_and_answer_the_task_interface():
+    roles = [*acl.ROLES, "worker:w1"]
+    task_queries = [task_keys.SUBMIT, task_keys.CANCEL, task_keys.LIST]
+    assert {k: [r for r in roles if _includes(acl.grants(ROBOT, r).query, k)] for k in task_queries} == \
+        {k: ["client"] for k in task_queries}
+    assert {k: [r for r in roles if _includes(acl.grants(ROBOT, r).answer, k)] for k in task_queries} == \
+        {k: ["coordinator"] for k in task_queries}
+    followers = {k: sorted(r for r in roles if _includes(acl.grants(ROBOT, r).subscribe, k))
+                 for k in (task_keys.feedback_key(ROBOT), task_keys.result_key(ROBOT), task_keys.feedback_key("r2"))}
+    assert followers == {task_keys.feedback_key(ROBOT): ["client", "recorder"],
+                         task_keys.result_key(ROBOT): ["client", "recorder"], task_keys.feedback_key("r2"): []}
+    # serve's one subscription to every robot's state may be declared; only this robot's is passed to it
+    rules = {r["id"]: r for r in acl.acl_config(ROBOT)["rules"]}
+    assert task_keys.ALL_ROBOT_STATES in rules["coordinator subscribes"]["key_exprs"]
+    assert not _includes(tuple(rules["coordinator receives"]["key_exprs"]), task_keys.ALL_ROBOT_STATES)
+    assert [r for r in roles if acl.grants(ROBOT, r).subscribe_wide] == ["coordinator"]
 
 
 def test_acl_config_is_well_formed_and_accepted_by_zenoh(tmp_path):
@@ -515,7 +589,7 @@ def test_acl_config_is_well_formed_and_accepted_by_zenoh(tmp_path):
     for policy in config["policies"]:
         assert set(policy["rules"]) <= set(rule_ids) and set(policy["subjects"]) <= set(subject_ids)
     assert all(k.startswith((f"portal/{ROBOT}/", "portal/workers/", "portal/tasks/"))
-               for r in config["rules"] for k in r["key_exprs"])
+               or k == task_keys.ALL_ROBOT_STATES for r in config["rules"] for k in r["key_exprs"])
     assert acl.acl_config(ROBOT, dict(reversed(list(USERS.items())))) == acl.acl_config(ROBOT, USERS)
     made = s.make_config(acl.router_options(ROBOT, _dictionary_of(USERS, tmp_path)))
     assert json.loads(made.get_json("access_control"))["enabled"] is True

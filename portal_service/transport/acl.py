@@ -21,8 +21,8 @@ peer opened itself its ACL sees an anonymous remote and applies
 ``default_permission`` (``deny``: nothing passes; ``allow``: anything does).
 With a router that accepts every link, every remote is authenticated.
 
-What each role may do (``portal/<robot>/...`` and the shared ``portal/workers/...``, see :mod:`.keys`)
-------------------------------------------------------------------------------------------------------
+What each role may do (``portal/<robot>/...``, the shared ``portal/workers/...`` and ``portal/tasks/...``)
+--------------------------------------------------------------------------------------------------------
 =============== ======================================== ============================================
 role            publishes (``put``)                      subscribes to
 =============== ======================================== ============================================
@@ -36,12 +36,21 @@ worker          ``workers/*/result``; token              ``workers/*/job``; quer
 worker:<id>     ``workers/<id>/result``; token           ``workers/<id>/job``; queries
                 ``workers/<id>/alive``                   ``tasks/*/definition``
 recorder        nothing                                  ``<robot>/**`` and ``workers/**``
+client          nothing; queries ``tasks/submit``,       ``task/feedback``, ``task/result``
+                ``tasks/cancel``, ``tasks/list``
 =============== ======================================== ============================================
+
+``portal serve`` logs in as the coordinator: the coordinator also publishes
+``task/feedback`` and ``task/result``, answers queries on ``tasks/submit``,
+``tasks/cancel`` and ``tasks/list``, and may declare its one subscriber to
+every robot's state (``portal/*/robot/state``), of which the router passes it
+only this robot's.  The robot submits no task: a program on the robot that
+does logs in as a client.
 
 Every role is also told which subscriptions exist in the robot's namespace
 (without that a Zenoh client does not even send its puts).  Everything else
 is refused (``default_permission: deny``): deletes, queries, replies and
-queryables other than the task definitions', any key outside the grants, any key of another robot,
+queryables other than the task definitions' and serve's, any key outside the grants, any key of another robot,
 and every message of an authenticated user who has no role.  A subscription
 must be *included* in a granted key expression: the coordinator may declare
 ``workers/*/result`` or ``workers/w1/result``, but not ``workers/**``.
@@ -76,6 +85,8 @@ from .errors import SessionError, ZenohConfigError
 from .keys import (NAME_PATTERN, action_key, alive_key, alive_pattern, all_keys, definitions_pattern, event_key,
                    job_key, jobs_pattern, observation_key, result_key, results_pattern, state_key,
                    stats_key, validate_robot, validate_worker, workers_keys)
+from .task_keys import ALL_ROBOT_STATES, CANCEL, LIST, SUBMIT, feedback_key
+from .task_keys import result_key as task_result_key
 from .session import DEFAULT_ROUTER_ENDPOINT, ZenohOptions, close_session, open_session
 
 __all__ = [
@@ -94,7 +105,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-ROLES = ("coordinator", "robot", "worker", "recorder")
+ROLES = ("coordinator", "robot", "worker", "recorder", "client")
 """The plain roles; ``"worker:<id>"`` is a worker bound to one worker id."""
 
 DEFAULT_USERS: Mapping[str, str] = {role: role for role in ROLES}
@@ -110,7 +121,10 @@ class Grants:
     declare; ``watch``: liveliness key expressions it may subscribe to or query
     (and whose tokens it is told about); ``query``: key expressions it may query
     (and get replies on); ``answer``: key expressions it may declare a queryable on
-    (and reply to queries of).
+    (and reply to queries of); ``subscribe_wide``: key expressions it may
+    declare a subscriber on though it receives only what ``subscribe`` grants
+    (serve's one subscription to every robot's state: the router passes it
+    this robot's).
     """
 
     publish: tuple[str, ...] = ()
@@ -119,6 +133,7 @@ class Grants:
     watch: tuple[str, ...] = ()
     query: tuple[str, ...] = ()
     answer: tuple[str, ...] = ()
+    subscribe_wide: tuple[str, ...] = ()
 
 
 def _check_role(role: object) -> str:
@@ -139,13 +154,17 @@ def grants(robot: str, role: str) -> Grants:
     """The :class:`Grants` of ``role`` in ``portal/<robot>/...`` and the shared worker keys."""
     robot = validate_robot(robot)
     role = _check_role(role)
-    if role == "coordinator":
+    if role == "coordinator":  # portal coordinator, or portal serve (which answers the task queries)
         return Grants(
-            publish=(action_key(robot), jobs_pattern(), stats_key(robot), event_key(robot)),
+            publish=(action_key(robot), jobs_pattern(), stats_key(robot), event_key(robot),
+                     feedback_key(robot), task_result_key(robot)),
             subscribe=(observation_key(robot), state_key(robot), results_pattern()),
             watch=(alive_pattern(),),
-            answer=(definitions_pattern(),),
+            answer=(definitions_pattern(), SUBMIT, CANCEL, LIST),
+            subscribe_wide=(ALL_ROBOT_STATES,),
         )
+    if role == "client":  # submits, cancels and lists tasks; follows its robot's
+        return Grants(subscribe=(feedback_key(robot), task_result_key(robot)), query=(SUBMIT, CANCEL, LIST))
     if role == "robot":
         return Grants(publish=(observation_key(robot), state_key(robot)), subscribe=(action_key(robot),))
     if role == "worker":
@@ -182,11 +201,14 @@ def _role_rules(robot: str, role: str) -> list[dict[str, Any]]:
     # MessagePublisher.wait_for_subscribers never returns True.  Given to the
     # roles that may not publish too, so that their forbidden puts do reach
     # the router and are refused there, not merely unsent (tests/test_acl.py).
-    rules = [_rule(f"{role} sees subscribers", "egress", ["declare_subscriber"], [all_keys(robot), workers_keys()])]
+    # serve's subscriber to every robot's state too: a robot whose only listener it is would
+    # otherwise never send its state, and serve would wait for it in vain.
+    rules = [_rule(f"{role} sees subscribers", "egress", ["declare_subscriber"],
+                   [all_keys(robot), workers_keys(), ALL_ROBOT_STATES])]
     if g.publish:
         rules.append(_rule(f"{role} publishes", "ingress", ["put"], g.publish))
     if g.subscribe:
-        rules.append(_rule(f"{role} subscribes", "ingress", ["declare_subscriber"], g.subscribe))
+        rules.append(_rule(f"{role} subscribes", "ingress", ["declare_subscriber"], g.subscribe + g.subscribe_wide))
         rules.append(_rule(f"{role} receives", "egress", ["put"], g.subscribe))
     if g.tokens:
         rules.append(_rule(f"{role} declares tokens", "ingress", ["liveliness_token"], g.tokens))
