@@ -347,6 +347,14 @@ def _print_feedback(step) -> None:
           + (f" belief {belief}" if belief else ""), flush=True)
 
 
+def _request_id(text: str) -> str:
+    from portal_service.transport.task_messages import MAX_REQUEST_LEN
+
+    if not 1 <= len(text) <= MAX_REQUEST_LEN:
+        raise argparse.ArgumentTypeError(f"a request id is 1..{MAX_REQUEST_LEN} characters")
+    return text
+
+
 def cmd_task(args) -> int:
     try:
         return _task(args)
@@ -378,7 +386,8 @@ def _task(args) -> int:
                                    init=tuple(args.init or ()), algo=args.algo,
                                    settings=json.loads(settings_json(settings)),
                                    iterations=args.iterations or 0, seconds=args.time_per_action or 0.0,
-                                   seed=args.seed, max_steps=args.max_steps, preempt=args.preempt)
+                                   seed=args.seed, max_steps=args.max_steps, preempt=args.preempt,
+                                   request=args.request)
         except TaskRefused as exc:
             print(f"refused: {exc.reason}")
             return EXIT_BAD_INPUT
@@ -699,6 +708,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
     t.add_argument("--preempt", action="store_true", help="cancel the robot's running task instead of being refused")
     t.add_argument("--wait", action="store_true", help="print each step's feedback and the result")
+    t.add_argument("--request", type=_request_id, metavar="ID",
+                   help="the submit's request id (default: a new one); a script that retries a submit whose "
+                        "answer it never saw passes the same ID, and serve answers with the same task")
     t = tasks.add_parser("cancel", help="cancel a task: its robot gets no further action of it")
     t.add_argument("id")
     t.add_argument("--robot", required=True)

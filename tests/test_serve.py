@@ -319,10 +319,15 @@ def test_task_submit_wait_prints_feedback_and_exits_with_the_outcome(cluster):
     cluster.worker("w1")
     cluster.robot("r1", "teaser")
     cluster.serve()
-    done = subprocess.run([sys.executable, "-m", "portal_service.cli", "task", "submit", "teaser", "--robot", "r1",
-                           "--iterations", "10", "--seed", "1", "--wait", *cluster.member],
-                          capture_output=True, text=True, timeout=120)
+    submit = [sys.executable, "-m", "portal_service.cli", "task", "submit", "teaser", "--robot", "r1",
+              "--iterations", "10", "--seed", "1", "--request", "from-a-script", *cluster.member]
+    done = subprocess.run([*submit, "--wait"], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
     lines = done.stdout.splitlines()
     assert lines[0].startswith("accepted ") and lines[1].startswith("step 1: (move start hall)")
     assert "belief cup: " in lines[1] and lines[-1].startswith("result: goal in 28 steps")
+    # The script runs it again (it never saw the answer): the same task, not a second one.
+    again = subprocess.run(submit, capture_output=True, text=True, timeout=60)
+    assert again.returncode == 0 and again.stdout.splitlines()[0] == lines[0], again.stdout + again.stderr
+    with cluster.client() as client:
+        assert len(client.list().tasks) == 1
