@@ -31,9 +31,9 @@ import json
 import logging
 import queue
 import threading
-from collections import OrderedDict
 import time
 import uuid
+from collections import OrderedDict
 from pathlib import Path
 
 from portal_service.defaults import ACTION_TIMEOUT, JOB_TIMEOUT
