@@ -1,8 +1,8 @@
 """Simulator steps per second against unified-planning's SequentialSimulator, on the same walks.
 
-The scenarios are office and elevator (STRIPS: four masks per action) and ``bench/domains/ward``
-(sensing by conditional effects under forall, a quantified effect, action costs: the general
-path), in one run, so ward's figures against office's say what the general path costs.
+The scenarios are office and elevator (STRIPS: four masks per action) and the built-in ward
+(sensing by conditional effects under forall, a quantified effect, action costs: its sensing
+actions take the general path), in one run, so ward's figures against office's say what the general path costs.
 
 For each scenario, one world (drawn with seed 0) is the initial state of a classical problem,
 written with ``pddl_problem_text`` and parsed by unified-planning's ``PDDLReader`` together with
@@ -44,7 +44,6 @@ from portal_service.model.simulator import Simulator
 from portal_service.planning.determinize import pddl_problem_text
 
 RESTART = 200
-WARD = Path(__file__).resolve().parent / "domains" / "ward"
 
 
 def up_problem(problem, state: int, folder: Path):
@@ -207,7 +206,7 @@ def one_scenario(name: str, locations: int, steps: int, up_steps: int, up_walk_s
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenario", nargs="+", default=["office", "elevator", str(WARD)],
+    ap.add_argument("--scenario", nargs="+", default=["office", "elevator", "ward"],
                     help="built-in names or problem folders")
     ap.add_argument("--locations", type=int, default=4)
     ap.add_argument("--steps", type=int, default=200_000, help="steps of our walk")
