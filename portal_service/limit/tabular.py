@@ -20,15 +20,13 @@ actions do not express as masks.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import itertools
 import math
 
 import numpy as np
 
 from portal_service.limit.statespace import action_costs
-from portal_service.model.grounding import load_fd_task, parse_atom, set_translator_options
+from portal_service.model.grounding import load_fd_task, parse_atom
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 
@@ -53,8 +51,9 @@ def _sas_atom(value_name: str):
 
 def _groups(problem: Problem) -> list[tuple[list[tuple[int, int]], int | None, int]]:
     """Per SAS+ variable: ([(atom bit, value)], the value meaning 'none of them' or None, size)."""
-    from fast_downward.translate import main as fd_translate
-    from fast_downward.translate import normalize, pddl
+    from fast_downward.translate import pddl
+
+    from portal_service.planning.determinize import translate_quietly
 
     files = problem.files
     task = load_fd_task(files.domain, files.problem)
@@ -63,12 +62,8 @@ def _groups(problem: Problem) -> list[tuple[list[tuple[int, int]], int | None, i
         pred, args = parse_atom(fact)
         if (pred, args) not in present:
             task.init.append(pddl.Atom(pred, list(args)))
-    set_translator_options(files.domain, files.problem)
-    sink = io.StringIO()
     try:
-        with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
-            normalize.normalize(task)
-            sas = fd_translate.pddl_to_sas(task)
+        sas = translate_quietly(task, files.domain, files.problem)
     except Exception as exc:  # the translator signals trouble with assorted exception types
         raise TableUnavailable(f"translation failed: {type(exc).__name__}: {exc}") from exc
     index = problem.task.atom_index

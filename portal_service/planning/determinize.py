@@ -83,6 +83,17 @@ def pddl_problem_text(problem: Problem, state: int) -> str:
     raise PlannerError(f"{problem.files.problem}: no :init section to replace")
 
 
+def translate_quietly(task, domain_path, problem_path):
+    """Fast Downward's translation of ``task`` (normalised in place) to SAS+, with its chatter on
+    stdout and stderr swallowed. The translator's own exceptions propagate: it signals trouble
+    with assorted types, so each caller says in its own terms what could not be translated."""
+    set_translator_options(domain_path, problem_path)
+    sink = io.StringIO()
+    with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+        normalize.normalize(task)
+        return fd_translate.pddl_to_sas(task)
+
+
 def _sas_value_atom(value_name: str) -> tuple[bool, str] | None:
     """'Atom at(cup, t1)' -> (True, '(at cup t1)'); 'NegatedAtom ...' -> (False, ...); else None."""
     if value_name.startswith("Atom "):
@@ -111,12 +122,8 @@ class SasTemplate:
         preds = sorted({parse_atom(f)[0] for f in union})
         task = load_fd_task(files.domain, files.problem)
         prepare_union_task(task, union, preds)
-        set_translator_options(files.domain, files.problem)
-        sink = io.StringIO()
         try:
-            with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
-                normalize.normalize(task)
-                sas_task = fd_translate.pddl_to_sas(task)
+            sas_task = translate_quietly(task, files.domain, files.problem)
         except Exception as exc:  # the translator signals trouble with assorted exception types
             raise PlannerError(f"translating {files.domain} failed: {type(exc).__name__}: {exc}") from exc
         out = io.StringIO()
