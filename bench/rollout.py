@@ -33,8 +33,6 @@ from __future__ import annotations
 import argparse
 import time
 
-import sys
-from pathlib import Path
 
 import numpy as np
 from bench import machine

@@ -20,7 +20,6 @@ import argparse
 import sys
 import time
 
-import numpy as np
 from bench import machine
 
 from portal_service import scenarios

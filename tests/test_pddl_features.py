@@ -321,7 +321,6 @@ def test_fast_downward_plans_with_axioms(lamps, config):
 
 
 def test_the_determinized_problem_leaves_derived_atoms_to_the_domain(lamps):
-    task = lamps.task
     text = pddl_problem_text(lamps, lamps.initial_state(0))
     init = text[text.index("(:init"):text.index("(:goal")]
     assert "(dark)" not in init and "(mains)" in init and "(broken l1)" in init

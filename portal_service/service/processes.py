@@ -143,7 +143,7 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
        hub_port: int | None = None) -> dict:
     """Start every part as its own process, run one episode, stop everything, report."""
     port = hub_port or free_port()
-    hub = [f"--listen", f"tcp/127.0.0.1:{port}"]
+    hub = ["--listen", f"tcp/127.0.0.1:{port}"]
     member = ["--connect", f"tcp/127.0.0.1:{port}"]
     log_dir = Path(out_dir)
     log_dir.mkdir(parents=True, exist_ok=True)

@@ -39,7 +39,7 @@ import queue
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from portal_service.defaults import JOB_TIMEOUT, PLANNER_TIME_LIMIT
 from portal_service.model.problem import Problem

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import msgpack
 
@@ -11,6 +11,9 @@ from .errors import MessageError
 from .fields import (describe_type, ENVELOPE, LARGE_MAX_PAYLOAD, MAX_DETAIL_LIST, MAX_MAP_ENTRIES,
                      SCHEMA_VERSION)
 from .message_types import MESSAGE_TYPES, Message
+
+if TYPE_CHECKING:  # receiving imports the decoders; the counter is only named here
+    from .receiving import DropCounter
 
 
 def _reject_ext(code: int, data: bytes) -> Any:
