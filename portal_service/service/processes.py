@@ -197,15 +197,10 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
                     sent[key] = sent.get(key, 0) + n
         result["sent"] = sent
         result["logs"] = {p.role: str(p.stderr_path) for p in parts}
-        if json_path:
-            Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-            Path(json_path).write_text(json.dumps(result, indent=2))
+        _write_summary(json_path, result)
         return result
     finally:
-        for part in parts:
-            if part.proc.poll() is None:
-                part.proc.kill()
-                part.proc.wait()
+        _kill_left(parts)
 
 
 def up_many(problem_argvs: list[list[str]], robots: list[str], workers: int, submits: list[dict],
@@ -262,12 +257,21 @@ def up_many(problem_argvs: list[list[str]], robots: list[str], workers: int, sub
                                         "jobs_per_worker": task.get("jobs_per_worker", {}),
                                         "recording": recorder.value("RECORDING")}
         summary["logs"] = {p.role: str(p.stderr_path) for p in parts}
-        if json_path:
-            Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-            Path(json_path).write_text(json.dumps(summary, indent=2))
+        _write_summary(json_path, summary)
         return summary
     finally:
-        for part in parts:
-            if part.proc.poll() is None:
-                part.proc.kill()
-                part.proc.wait()
+        _kill_left(parts)
+
+
+def _write_summary(json_path: str | None, summary: dict) -> None:
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(summary, indent=2))
+
+
+def _kill_left(parts) -> None:
+    """Kill whatever part is still running (after a failure, or one that would not stop)."""
+    for part in parts:
+        if part.proc.poll() is None:
+            part.proc.kill()
+            part.proc.wait()
