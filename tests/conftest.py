@@ -52,3 +52,27 @@ def play(solver, problem: Problem, sim, world: int, limit: int):
         actions.append(a)
         infos.append(info)
     return sim.is_goal(state), actions, infos
+
+
+# A robot that moves between cells, senses the cell it is in and grabs an item it has sensed
+# there: the hand-worked problems of several test files share it.
+_SENSE_GRAB_DOMAIN = """
+(define (domain {name})
+  (:requirements :strips :typing :negative-preconditions)
+  (:types cell item)
+  (:predicates (robot-at ?c - cell) (connected ?a ?b - cell) (at ?i - item ?c - cell)
+               (holding ?i - item) (hand-empty) (sensed-here))
+  (:action move :parameters (?a ?b - cell)
+    :precondition (and (robot-at ?a) (connected ?a ?b))
+    :effect (and (not (robot-at ?a)) (robot-at ?b) (not (sensed-here))))
+  (:action sense :parameters (?c - cell)
+    :precondition (and (robot-at ?c) (not (sensed-here))) :effect (sensed-here))
+  (:action grab :parameters (?i - item ?c - cell)
+    :precondition (and (robot-at ?c) (sensed-here) (at ?i ?c) (hand-empty))
+    :effect (and (not (at ?i ?c)) (not (hand-empty)) (holding ?i))))
+"""
+
+
+def sense_grab_domain(name: str) -> str:
+    """The sense-and-grab domain's PDDL, named ``name`` (its problem says ``(:domain name)``)."""
+    return _SENSE_GRAB_DOMAIN.replace("{name}", name)

@@ -42,22 +42,9 @@ from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.runner import run_episode
 from portal_service.solvers.base import Budget
+from conftest import sense_grab_domain
 
-STAR_DOMAIN = """
-(define (domain star)
-  (:requirements :strips :typing :negative-preconditions)
-  (:types cell item)
-  (:predicates (robot-at ?c - cell) (connected ?a ?b - cell) (at ?i - item ?c - cell)
-               (holding ?i - item) (hand-empty) (sensed-here))
-  (:action move :parameters (?a ?b - cell)
-    :precondition (and (robot-at ?a) (connected ?a ?b))
-    :effect (and (not (robot-at ?a)) (robot-at ?b) (not (sensed-here))))
-  (:action sense :parameters (?c - cell)
-    :precondition (and (robot-at ?c) (not (sensed-here))) :effect (sensed-here))
-  (:action grab :parameters (?i - item ?c - cell)
-    :precondition (and (robot-at ?c) (sensed-here) (at ?i ?c) (hand-empty))
-    :effect (and (not (at ?i ?c)) (not (hand-empty)) (holding ?i))))
-"""
+STAR_DOMAIN = sense_grab_domain("star")
 STAR_PROBLEM = """
 (define (problem star) (:domain star)
   (:objects s t1 t2 t3 - cell cup - item)

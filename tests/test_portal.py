@@ -13,22 +13,9 @@ from portal_service.runner import run_episode
 from portal_service.solvers.base import Budget, Context
 from portal_service.solvers.portal import ObservationNode, Portal, PortalSettings
 from portal_service.testing.planners import JobQueue
+from conftest import sense_grab_domain
 
-TINY_DOMAIN = """
-(define (domain tiny)
-  (:requirements :strips :typing :negative-preconditions)
-  (:types cell item)
-  (:predicates (robot-at ?c - cell) (connected ?a ?b - cell) (at ?i - item ?c - cell)
-               (holding ?i - item) (hand-empty) (sensed-here))
-  (:action move :parameters (?a ?b - cell)
-    :precondition (and (robot-at ?a) (connected ?a ?b))
-    :effect (and (not (robot-at ?a)) (robot-at ?b) (not (sensed-here))))
-  (:action sense :parameters (?c - cell)
-    :precondition (and (robot-at ?c) (not (sensed-here))) :effect (sensed-here))
-  (:action grab :parameters (?i - item ?c - cell)
-    :precondition (and (robot-at ?c) (sensed-here) (at ?i ?c) (hand-empty))
-    :effect (and (not (at ?i ?c)) (not (hand-empty)) (holding ?i))))
-"""
+TINY_DOMAIN = sense_grab_domain("tiny")
 # s is joined to t1 and t2 (not to each other); the cup is at t1 or t2, 50/50.
 TINY_PROBLEM = """
 (define (problem tiny) (:domain tiny)
