@@ -29,6 +29,7 @@ class Message:
     TYPE: ClassVar[str] = ""
     MAX_PAYLOAD: ClassVar[int] = DEFAULT_MAX_PAYLOAD
     SPECS: ClassVar[dict[str, FieldSpec]] = {}
+    VERSION: ClassVar[int] = SCHEMA_VERSION  # the "v" this type carries on the wire
 
     def __post_init__(self) -> None:
         for f in fields(self):  # type: ignore[arg-type]
@@ -42,7 +43,7 @@ class Message:
 
     def wire_dict(self) -> dict[str, Any]:
         """The map that is packed on the wire (envelope included)."""
-        out: dict[str, Any] = {"v": SCHEMA_VERSION, "type": self.TYPE}
+        out: dict[str, Any] = {"v": self.VERSION, "type": self.TYPE}
         for f in fields(self):  # type: ignore[arg-type]
             out[f.name] = _plain(getattr(self, f.name))
         return out

@@ -18,8 +18,8 @@ a reason (see ``PROTOCOL.md``) and counted by serve.
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, fields
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import ClassVar
 
 import msgpack
 
@@ -27,7 +27,7 @@ from .decoding import _unpack
 from .errors import MessageError
 from .fields import (ENVELOPE, FieldSpec, LARGE_MAX_PAYLOAD, MAX_DETAIL_LIST, MAX_FACTS, MAX_ID_LEN, _atom, _atoms,
                      _id, _seq, _stamp, describe_type)
-from .message_types import Message, _plain
+from .message_types import Message
 
 TASK_SCHEMA_VERSION = 3  # 2 added the task interface, 3 TaskSubmit.request; the robot and worker messages stay at 2
 MAX_REQUEST_LEN = 64
@@ -43,11 +43,7 @@ def _text(max_len: int, doc: str) -> FieldSpec:
 class TaskMessage(Message):
     """A message of the task interface: version 3 on the wire."""
 
-    def wire_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"v": TASK_SCHEMA_VERSION, "type": self.TYPE}
-        for f in fields(self):  # type: ignore[arg-type]
-            out[f.name] = _plain(getattr(self, f.name))
-        return out
+    VERSION: ClassVar[int] = TASK_SCHEMA_VERSION
 
 
 @dataclass(frozen=True)
