@@ -273,8 +273,15 @@ def test_two_tasks_share_two_worker_processes_fairly(hub):
 
         a_states, more_a = a_all[4:44], a_all[44:64]
         b_states, more_b = b_all[4:10], b_all[10:30]
+        mark = len(pool.dispatched)
         for s in a_states:
             a.submit(s)  # far more than the 4 slots
+        # the pool's thread fills the 4 slots with A's jobs on its own time: let it, or those
+        # first sends would count as A overtaking B's first job
+        deadline = time.monotonic() + 30
+        while len(pool.dispatched) - mark < 4 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert len(pool.dispatched) - mark >= 4
         a_done = []
         stop = threading.Event()
 
@@ -290,7 +297,7 @@ def test_two_tasks_share_two_worker_processes_fairly(hub):
             t0 = time.perf_counter()
             assert b.plan(s).status.value == "plan"
             b_waits.append(time.perf_counter() - t0)
-            sends = list(pool.dispatched)[before:]
+            sends = [d for d in list(pool.dispatched)[before:] if d[0] >= t0]
             first_b = next(i for i, d in enumerate(sends) if d[1] == "B")
             overtaken.append(first_b)  # A's jobs sent after B asked and before B's
         a_left_when_b_was_done = len(a_states) - len(a_done)
