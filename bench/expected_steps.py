@@ -18,7 +18,7 @@ stopped search's interval is in the JSON rows).
 
     python -m bench.expected_steps [--settings office:2:low ward:2:high ...] [--variants 10]
         [--algos ffreplan portal:25 portal:100 'portal:25:approx=siblings,choose=value' ...]
-        [--max-steps 300] [--exact-seconds 120] [--references OUT/bounds.jsonl] [--json PATH]
+        [--first-variant 0] [--max-steps 300] [--exact-seconds 120] [--references OUT/bounds.jsonl] [--json PATH]
 
 An algorithm is ``ALGO[:ITERATIONS[:NAME=VALUE,...]]``; the settings are typed and checked as
 ``--setting`` is. One Fast Downward planner serves every run on a variant: its plans depend on
@@ -115,6 +115,8 @@ def main() -> None:
     ap.add_argument("--settings", nargs="+", default=["office:2:low", "office:2:high", "elevator:2:low",
                                                        "elevator:2:high"])
     ap.add_argument("--variants", type=int, default=10)
+    ap.add_argument("--first-variant", type=int, default=0,
+                    help="start at this variant (to add variants to rows already kept)")
     ap.add_argument("--algos", nargs="+", default=["ffreplan", "portal:25", "portal:100"])
     ap.add_argument("--max-steps", type=int, default=MAX_STEPS)
     ap.add_argument("--max-worlds", type=int, default=64, help="skip variants with more worlds than this")
@@ -137,7 +139,7 @@ def main() -> None:
         steps: dict[str, list[float]] = {c.label: [] for c in contenders}
         exact: dict[int, float] = {}
         clairvoyant: list[float] = []
-        for seed in range(args.variants):
+        for seed in range(args.first_variant, args.variants):
             problem = scenarios.load(domain, int(n), variance, seed)
             if problem.n_worlds > args.max_worlds:
                 ap.error(f"{spec} has {problem.n_worlds} worlds, more than --max-worlds {args.max_worlds}")
@@ -172,7 +174,7 @@ def main() -> None:
         line = {"setting": spec}
         if exact:
             line["exact"] = stat_text(list(exact.values()), 2) + f" ({len(exact)} solved)"
-        if len(clairvoyant) == args.variants:
+        if len(clairvoyant) == args.variants - args.first_variant:
             line["clairvoyant"] = stat_text(clairvoyant, 2)
         for c in contenders:
             mine = scores[c.label]
@@ -191,7 +193,8 @@ def main() -> None:
     print("|" + "---|" * len(columns))
     for line in table:
         print("| " + " | ".join(line.get(k, "") for k in columns) + " |")
-    machine.write("expected_steps", {"variants": args.variants, "max_steps": args.max_steps,
+    machine.write("expected_steps", {"variants": args.variants, "first_variant": args.first_variant,
+                                    "max_steps": args.max_steps,
                                     "table": table, "rows": rows}, started, args.json)
 
 
