@@ -1,0 +1,250 @@
+"""docs/limit.md's tables, made from the committed rows: the prose is hand-written, every table of
+numbers is this script's (between the markers of :mod:`bench.generated_doc`).
+
+    python -m bench.limit_doc [--check] [--doc docs/limit.md] [--results docs/results]
+
+Blocks, each named in its marker:
+
+- ``LIMIT-TIMES N=K`` (one per file ``limit-times*.jsonl`` and N in it; the teaser counts as
+  N = 2): the exact search's time per setting (solved fraction, median and largest time of the
+  solved variants) and per variant (value or [lower, upper] and what stopped it);
+- ``expected-cost against-exact``: from ``expected-cost-*.jsonl``, each planner's prior-weighted
+  expected cost minus the exact optimum, per setting and algorithm, paired by variant over the
+  variants whose optimum was solved: mean ± SE, mean percentage, variants, goals reached;
+- ``expected-cost exact-solved``: how often and how fast the exact optimum solved there, per
+  domain, N and variance.
+
+A (setting, variant, algo) row that appears more than once (a later run adding variants, or
+rerunning some) counts once: the newest, files in name order (their names carry the date) and
+lines in order.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import statistics
+from collections import defaultdict
+from pathlib import Path
+
+from bench import generated_doc as gd
+from bench.claims import stat_text
+
+MODULE = "bench.limit_doc"
+VARIANCES = ("low", "medium", "high")
+ALGO_ORDER = ("ffreplan", "portal", "hindsight", "pomcp")
+ALGO_NAMES = {"ffreplan": "FF-Replan", "portal": "POrTAL", "hindsight": "hindsight", "pomcp": "POMCP"}
+
+
+def read_rows(path: Path) -> list[dict]:
+    rows = []
+    for i, line in enumerate(path.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            rows.append(json.loads(line))
+        except ValueError:
+            raise gd.DocError(f"{path.name} line {i}: not JSON") from None
+    return rows
+
+
+# ---- limit-times --------------------------------------------------------------------------
+
+def _variant_parts(label: str) -> tuple[str, int, str, int]:
+    """("office", 2, "low", 1) of "office:2:low:1"; the teaser is N = 2 with variance "fixed"."""
+    if label == "teaser":
+        return ("teaser", 2, "fixed", 0)
+    try:
+        domain, n, variance, seed = label.split(":")
+        return (domain, int(n), variance, int(seed))
+    except ValueError:
+        raise gd.DocError(f"variant {label!r} is not DOMAIN:N:VARIANCE:SEED") from None
+
+
+def _setting_name(domain: str, n: int, variance: str) -> str:
+    return "teaser" if domain == "teaser" else f"{domain} N{n} {variance}"
+
+
+def _order(domain: str, n: int, variance: str) -> tuple:
+    rank = {"teaser": 0, "office": 1, "elevator": 2}
+    return (rank.get(domain, 3), domain, n, VARIANCES.index(variance) if variance in VARIANCES else -1)
+
+
+def times_blocks(path: Path) -> dict[str, str]:
+    rows: dict[str, dict] = {}
+    for r in read_rows(path):
+        for field in ("variant", "worlds", "solved", "lower", "upper", "clairvoyant", "seconds", "expansions"):
+            if field not in r:
+                raise gd.DocError(f"{path.name}: a row has no {field!r}")
+        rows[r["variant"]] = r  # the newest row of a variant wins
+    by_n: dict[int, list[dict]] = defaultdict(list)
+    for r in rows.values():
+        by_n[_variant_parts(r["variant"])[1]].append(r)
+    return {f"{path.stem} N={n}": _times_block(sorted(rs, key=lambda r: _order(*_variant_parts(r["variant"])[:3])
+                                                      + (_variant_parts(r["variant"])[3],)))
+            for n, rs in sorted(by_n.items())}
+
+
+def _times_block(rows: list[dict]) -> str:
+    settings: dict[str, list[dict]] = {}
+    for r in rows:
+        d, n, v, _ = _variant_parts(r["variant"])
+        settings.setdefault(_setting_name(d, n, v), []).append(r)
+    # The teaser is one variant of its own: the sentence is about the settings' variants.
+    variants = [r for r in rows if r["variant"] != "teaser"]
+    solved = [r["seconds"] for r in variants if r["solved"]]
+    limits = sorted({r["time_limit"] for r in rows if r.get("time_limit") is not None})
+    aside = " (the teaser aside)" if len(variants) < len(rows) else ""
+    lines = [f"{len(solved)} of the {len(variants)} variants{aside} solved"
+             + (f", each in at most {max(solved):.2f} s (median {statistics.median(solved):.2f} s over the "
+                f"{len(solved)})" if solved else "")
+             + (f"; time limit {', '.join(f'{t:g}' for t in limits)} s" if limits else "") + ".", ""]
+    summary = []
+    for name, rs in settings.items():
+        secs = [r["seconds"] for r in rs if r["solved"]]
+        summary.append([name, f"{len(secs)}/{len(rs)}", gd.fmt(statistics.median(secs), 2) if secs else "-",
+                        gd.fmt(max(secs), 2) if secs else "-"])
+    lines += gd.table(["setting", "solved", "median s (solved)", "max s (solved)"], summary) + [""]
+    per = []
+    for r in rows:
+        if r["solved"]:
+            value = f"{r['upper']:.4f}"
+        else:
+            value = f"[{r['lower']:.2f}, {r['upper']:.2f}] (stopped by {r.get('stopped_by') or 'a limit'})"
+        per.append([r["variant"], str(r["worlds"]), value, f"{r['clairvoyant']:.2f}", f"{r['seconds']:.2f}",
+                    str(r["expansions"]), (r.get("distances") or {}).get("method", "-")])
+    lines += gd.table(["variant", "worlds", "exact optimum (or interval)", "clairvoyant", "seconds", "expansions",
+                       "distances"], per)
+    return "\n".join(lines)
+
+
+# ---- expected cost against the exact optimum -----------------------------------------------
+
+def newest_rows(paths: list[Path]) -> dict[tuple[str, int, str], dict]:
+    """(setting, variant, algo) -> its newest row, over ``paths`` in name order."""
+    out: dict[tuple[str, int, str], dict] = {}
+    for path in sorted(paths, key=lambda p: p.name):
+        for r in read_rows(path):
+            try:
+                out[(r["setting"], int(r["variant"]), r["algo"])] = r
+            except (KeyError, TypeError, ValueError):
+                raise gd.DocError(f"{path.name}: a row lacks setting, variant or algo") from None
+    return out
+
+
+def _setting_key(setting: str) -> tuple:
+    try:
+        domain, n, variance = setting.split(":")
+        return _order(domain, int(n), variance)
+    except ValueError:
+        raise gd.DocError(f"setting {setting!r} is not DOMAIN:N:VARIANCE") from None
+
+
+def _setting_label(setting: str) -> str:
+    domain, n, variance = setting.split(":")
+    return _setting_name(domain, int(n), variance)
+
+
+def _algo_key(algo: str) -> tuple:
+    name, _, rest = algo.partition(":")
+    iterations, _, settings = rest.partition(":")
+    rank = ALGO_ORDER.index(name) if name in ALGO_ORDER else len(ALGO_ORDER)
+    return (rank, name, int(iterations) if iterations.isdigit() else 0, settings)
+
+
+def algo_label(algo: str) -> str:
+    """"POrTAL 100 it", "POMCP 100 it, rollout=plan", "hindsight, samples=16", "FF-Replan"."""
+    name, _, rest = algo.partition(":")
+    iterations, _, settings = rest.partition(":")
+    text = ALGO_NAMES.get(name, name)
+    # FF-Replan and hindsight do not consult an iteration budget; saying one would mislead.
+    if iterations and name not in ("ffreplan", "hindsight"):
+        text += f" {iterations} it"
+    if settings:
+        text += ", " + settings.replace(",", ", ")
+    return text
+
+
+def against_exact(rows: dict[tuple[str, int, str], dict]) -> list[dict]:
+    """Per (setting, algo): the paired differences from the exact optimum, as numbers."""
+    exact = {(s, v): r["value"] for (s, v, a), r in rows.items() if a == "exact" and r.get("value") is not None}
+    out = []
+    for setting in sorted({s for s, _, _ in rows}, key=_setting_key):
+        for algo in sorted({a for s, _, a in rows if s == setting and a != "exact"}, key=_algo_key):
+            variants = sorted(v for s, v, a in rows if s == setting and a == algo)
+            paired = [v for v in variants if (setting, v) in exact]
+            mine = [rows[(setting, v, algo)] for v in paired]
+            out.append({"setting": setting, "algo": algo, "variants": len(variants), "paired": len(paired),
+                        "exact": [exact[(setting, v)] for v in paired],
+                        "diff": [r["expected"] - exact[(setting, v)] for v, r in zip(paired, mine)],
+                        "percent": [100 * (r["expected"] - exact[(setting, v)]) / exact[(setting, v)]
+                                    for v, r in zip(paired, mine)],
+                        "goals": sum(r["goals"] for r in mine), "worlds": sum(r["worlds"] for r in mine)})
+    return out
+
+
+def against_exact_block(rows) -> str:
+    lines = []
+    for g in against_exact(rows):
+        variants = str(g["paired"]) if g["paired"] == g["variants"] else f"{g['paired']} of {g['variants']}"
+        if g["paired"]:
+            exact, diff = stat_text(g["exact"], 2), stat_text(g["diff"], 2, sign=True)
+            pct = f"{statistics.fmean(g['percent']):.1f} %"
+            goals = f"{g['goals']}/{g['worlds']}"
+        else:
+            exact = diff = pct = goals = "-"
+        lines.append([_setting_label(g["setting"]), algo_label(g["algo"]), variants, exact, diff, pct, goals])
+    return "\n".join(gd.table(["setting", "algorithm", "variants (paired with a solved optimum)",
+                               "exact optimum", "algorithm - exact", "mean %", "goals reached (worlds)"], lines))
+
+
+def _exact_limit(command: str | None) -> str | None:
+    m = re.search(r"--exact-seconds\s+(\S+)", command or "")
+    return m.group(1) if m else None
+
+
+def exact_solved_block(rows) -> str:
+    lines = []
+    for setting in sorted({s for s, _, a in rows if a == "exact"}, key=_setting_key):
+        mine = [r for (s, _, a), r in sorted(rows.items()) if s == setting and a == "exact"]
+        solved = [r for r in mine if r.get("value") is not None]
+        secs = [r["seconds"] for r in solved]
+        stopped = [r for r in mine if r.get("value") is None]
+        why = ", ".join(f"[{r['lower']:.2f}, {r['upper']:.2f}] by {r.get('stopped_by') or 'a limit'}" for r in stopped)
+        limits = sorted({x for x in (_exact_limit(r.get("command")) for r in mine) if x}, key=float)
+        lines.append([_setting_label(setting), f"{len(solved)}/{len(mine)}",
+                      gd.fmt(statistics.median(secs), 2) if secs else "-", gd.fmt(max(secs), 2) if secs else "-",
+                      ", ".join(limits) or "-", why or "-"])
+    return "\n".join(gd.table(["setting", "exact optimum solved", "median s (solved)", "max s (solved)",
+                               "time limit s", "stopped (interval, by)"], lines))
+
+
+def blocks(results: Path) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for path in sorted(results.glob("limit-times*.jsonl")):
+        out.update(times_blocks(path))
+    expected = sorted(results.glob("expected-cost-*.jsonl"))
+    if expected:
+        rows = newest_rows(expected)
+        out["expected-cost against-exact"] = against_exact_block(rows)
+        out["expected-cost exact-solved"] = exact_solved_block(rows)
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--check", action="store_true", help="exit 1 if the doc differs from what the rows give")
+    ap.add_argument("--doc", type=Path, default=gd.REPO / "docs" / "limit.md")
+    ap.add_argument("--results", type=Path, default=gd.REPO / "docs" / "results")
+    args = ap.parse_args()
+    if not args.doc.is_file():
+        raise gd.DocError(f"{args.doc}: no such file")
+    if not args.results.is_dir():
+        raise gd.DocError(f"{args.results}: no such folder")
+    text = gd.fill_blocks(args.doc.read_text(), MODULE, blocks(args.results), args.doc.name)
+    return gd.write_or_check(args.doc, text, args.check)
+
+
+if __name__ == "__main__":
+    gd.run(main)
