@@ -1,0 +1,97 @@
+"""The generated docs: the committed ones match the committed data, and the generators compute what
+their fixtures say."""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bench import generated_doc, limit_doc, results_doc
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("module", ["bench.results_doc", "bench.limit_doc"])
+def test_committed_doc_is_what_the_committed_data_give(module):
+    got = subprocess.run([sys.executable, "-m", module, "--check"], cwd=REPO, capture_output=True, text=True,
+                         timeout=120)
+    assert got.returncode == 0, f"{module} --check: {got.stderr.strip()} (run `python -m {module}` and commit)"
+
+
+def _episode(cell: str, episode: int, cost: int, goal: bool = True) -> dict:
+    return {"cell": f"office/N2/low/{cell}/max300", "episode": episode, "seed": episode, "steps": cost, "cost": cost,
+            "reached_goal": goal, "seconds": 1.0, "wall_seconds": 1.5, "actions": []}
+
+
+def _sample_se(xs: list[float]) -> float:
+    return statistics.stdev(xs) / math.sqrt(len(xs))
+
+
+def test_results_doc_pairs_the_episodes_of_a_tiny_grid(tmp_path):
+    portal, ffreplan = [20, 30], [25, 31]
+    folder = tmp_path / "paper"
+    folder.mkdir()
+    rows = [_episode("portal/0.25s", i, c) for i, c in enumerate(portal)]
+    rows += [_episode("ffreplan/-", i, c) for i, c in enumerate(ffreplan)]
+    (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+
+    diffs = [a - b for a, b in zip(portal, ffreplan)]
+    want = f"| office N=2 low | {statistics.fmean(diffs):+.1f} ± {_sample_se(diffs):.1f} (2) | within 2 SE |"
+    assert want in text
+    # Coverage counts the two episodes of each cell against the 10 planned, and leaves no cell out.
+    cover = next(line for line in text.splitlines() if line.startswith("| office | low | 2 |"))
+    assert cover.count("2/10") == 2 and cover.count("0/10") == 7
+    assert f"{len(rows)} of {len(results_doc.planned_grid().cells) * 10} episodes have run" in text
+    # One paired episode is not judged.
+    (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows if r["episode"] == 0))
+    text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+    assert f"| office N=2 low | {portal[0] - ffreplan[0]:+.1f} (1 episode) | not judged yet: 1 paired episode |" in text
+
+
+def _cost_row(setting, variant, algo, expected, **more):
+    return {"setting": setting, "variant": variant, "algo": algo, "expected": expected, "expected_steps": expected,
+            "goals": 8, "worlds": 8, "seconds": 1.0, "command": "python -m bench.expected_steps", **more}
+
+
+def test_limit_doc_takes_each_variant_once_the_newest(tmp_path):
+    results = tmp_path / "results"
+    results.mkdir()
+    exact = [10.0, 20.0]
+    older = [_cost_row("office:2:low", v, "exact", x, value=x, lower=x, upper=x, clairvoyant=x - 1, stopped_by=None)
+             for v, x in enumerate(exact)] + [_cost_row("office:2:low", 0, "portal:100", 11.0)]
+    newer = [_cost_row("office:2:low", 0, "portal:100", 12.0), _cost_row("office:2:low", 1, "portal:100", 21.0)]
+    (results / "expected-cost-2026-01-01.jsonl").write_text("".join(json.dumps(r) + "\n" for r in older))
+    (results / "expected-cost-2026-01-02.jsonl").write_text("".join(json.dumps(r) + "\n" for r in newer))
+    blocks = limit_doc.blocks(results)
+
+    diffs = [12.0 - exact[0], 21.0 - exact[1]]
+    pct = statistics.fmean([100 * d / x for d, x in zip(diffs, exact)])
+    want = (f"| office N2 low | POrTAL 100 it | 2 | {statistics.fmean(exact):.2f} ± {_sample_se(exact):.2f} | "
+            f"{statistics.fmean(diffs):+.2f} ± {_sample_se(diffs):.2f} | {pct:.1f} % | 16/16 |")
+    assert want in blocks["expected-cost against-exact"]
+
+    # A doc whose block the data no longer give is stale; --check says so with exit 1.
+    begin = generated_doc.begin(limit_doc.MODULE, "expected-cost against-exact")
+    other = generated_doc.begin(limit_doc.MODULE, "expected-cost exact-solved")
+    doc = tmp_path / "limit.md"
+    doc.write_text(f"prose\n{begin}\n{generated_doc.END}\nmore\n{other}\n{generated_doc.END}\n")
+    filled = generated_doc.fill_blocks(doc.read_text(), limit_doc.MODULE, blocks, "limit.md")
+    assert filled.startswith("prose\n") and want in filled
+    assert generated_doc.write_or_check(doc, filled, check=True) == 1
+    generated_doc.write_or_check(doc, filled, check=False)
+    assert generated_doc.write_or_check(doc, filled, check=True) == 0
+
+
+def test_generators_refuse_a_missing_folder_in_one_line(tmp_path):
+    for module in ("bench.results_doc", "bench.limit_doc"):
+        got = subprocess.run([sys.executable, "-m", module, "--check", "--results", str(tmp_path / "none")],
+                             cwd=REPO, capture_output=True, text=True, timeout=120)
+        assert got.returncode == 2, got.stderr
+        assert len(got.stderr.strip().splitlines()) == 1 and "none" in got.stderr
