@@ -19,6 +19,7 @@ stopped search's interval is in the JSON rows).
     python -m bench.expected_steps [--settings office:2:low ward:2:high ...] [--variants 10]
         [--algos ffreplan portal:25 portal:100 'portal:25:approx=siblings,choose=value' ...]
         [--first-variant 0] [--max-steps 300] [--exact-seconds 120] [--references OUT/bounds.jsonl] [--json PATH]
+        [--rows docs/results/expected-cost-DATE.jsonl]
 
 An algorithm is ``ALGO[:ITERATIONS[:NAME=VALUE,...]]``; the settings are typed and checked as
 ``--setting`` is. One Fast Downward planner serves every run on a variant: its plans depend on
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from dataclasses import dataclass
 
@@ -110,6 +112,19 @@ def known_references(path: str) -> dict[tuple[str, int], dict]:
     return out
 
 
+def _measured_args(argv: list[str]) -> list[str]:
+    """The arguments that say what was measured: the output files (--json, --rows) dropped."""
+    out, skip = [], False
+    for arg in argv:
+        if skip:
+            skip = False
+        elif arg in ("--json", "--rows"):
+            skip = True
+        elif not arg.startswith(("--json=", "--rows=")):
+            out.append(arg)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--settings", nargs="+", default=["office:2:low", "office:2:high", "elevator:2:low",
@@ -125,6 +140,9 @@ def main() -> None:
     ap.add_argument("--references", metavar="BOUNDS_JSONL",
                     help="the exact optima and clairvoyant bounds a grid run already found")
     ap.add_argument("--json", metavar="PATH")
+    ap.add_argument("--rows", metavar="JSONL",
+                    help="append each row, with its command, to this file as soon as it is measured "
+                         "(a stopped run keeps what it measured; docs/results/expected-cost-*.jsonl are such files)")
     args = ap.parse_args()
     found = known_references(args.references) if args.references else {}
     try:
@@ -132,7 +150,15 @@ def main() -> None:
     except ValueError as exc:
         ap.error(f"--algos: {exc}")
     started = machine.machine()
+    command = " ".join(["python", "-m", "bench.expected_steps", *_measured_args(sys.argv[1:])])
     rows, table = [], []
+
+    def keep(row: dict) -> None:
+        rows.append(row)
+        if args.rows:
+            with open(args.rows, "a") as f:
+                f.write(json.dumps({**row, "command": command}) + "\n")
+
     for spec in args.settings:
         domain, n, variance = spec.split(":")
         scores: dict[str, list[float]] = {c.label: [] for c in contenders}
@@ -149,8 +175,8 @@ def main() -> None:
                 got = expected_cost(problem, c, seed, planner, args.max_steps)
                 scores[c.label].append(got["expected"])
                 steps[c.label].append(got["expected_steps"])
-                rows.append({"setting": spec, "variant": seed, "algo": c.label, **got,
-                             "seconds": round(time.perf_counter() - t, 2)})
+                keep({"setting": spec, "variant": seed, "algo": c.label, **got,
+                      "seconds": round(time.perf_counter() - t, 2)})
                 print(f"{spec} variant {seed} {c.label}: E[cost] = {got['expected']:.2f}, "
                       f"E[steps] = {got['expected_steps']:.2f} "
                       f"(goal in {got['goals']}/{got['worlds']} worlds)", flush=True)
@@ -166,7 +192,7 @@ def main() -> None:
                     exact[seed] = got["value"]
                 if ref.get("clairvoyant") is None:
                     clairvoyant.append(got["clairvoyant"])
-                rows.append({"setting": spec, "variant": seed, "algo": "exact", "expected": got["value"], **got})
+                keep({"setting": spec, "variant": seed, "algo": "exact", "expected": got["value"], **got})
                 what = (f"{got['value']:.2f}" if got["value"] is not None else
                         f"[{got['lower']:.2f}, {got['upper']:.2f}] (stopped by {got['stopped_by']})")
                 print(f"{spec} variant {seed} exact: {what} in {got['seconds']} s", flush=True)
