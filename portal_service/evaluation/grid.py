@@ -7,15 +7,16 @@ cell uses seed i for the scenario variant, the true world and the solver's RNG (
 **paper** (Section IV):
 
 - *Algorithm Comparison*: office and elevator x N in {2, 4, 6, 8, 10} x low/medium/high, with
-  POrTAL and POMCP at two budgets per action in the ratio 1:4 (the paper's 4 s and 16 s),
+  POrTAL and POMCP at two budgets per action in the ratio 1:4 (the paper's 4 s and 16 s), POMCP
+  twice (the paper's c and, labelled "POMCP (tuned c)", c from the range of returns),
   FF-Replan (no budget: it plans once per surprise) and hindsight optimization at the small
-  budget. 2 x 5 x 3 = 30 settings x 6 algorithm/budget pairs = 180 cells. The ward (not in
-  the paper: conditional effects, quantified effects and action costs) is run as a third
-  domain the same way: 270 cells.
+  budget: 8 algorithm/budget cells per setting. The ward (not in the paper: conditional
+  effects, quantified effects and action costs) is run as a third domain the same way:
+  3 x 5 x 3 = 45 settings, 360 cells.
 - *Time Comparison*: POrTAL at the paper's 2, 4, 8, 16 and 32 s per action (1:2:4:8:16),
   N in {4, 8}, high variance. The paper does not say which domain; all are run. 10 cells per
   domain, of which the 4 s and 16 s ones are Algorithm Comparison cells already (a cell is run
-  once and shared): 6 new per domain, 288 distinct cells in all.
+  once and shared): 6 new per domain, 378 distinct cells in all.
 
 Every algorithm gets five times its budget for the first action (:class:`Budget`).
 
