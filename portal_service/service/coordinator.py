@@ -21,9 +21,10 @@ from portal_service.defaults import ACTION_TIMEOUT, JOB_TIMEOUT, MAX_STEPS
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG
+from portal_service.service.exchange import ActionExchange
 from portal_service.service.task_definitions import TaskDefinitions, source_of
 from portal_service.service.worker_pool import WorkerPool
-from portal_service.solvers.base import Budget, Ponders
+from portal_service.solvers.base import Budget
 from portal_service.solvers.registry import as_settings, build_solver, needs_planner, settings_json
 from portal_service.transport import keys
 from portal_service.transport import messages as m
@@ -35,6 +36,11 @@ log = logging.getLogger(__name__)
 
 class EpisodeAborted(Exception):
     pass
+
+
+def _check_stop(stop: threading.Event) -> None:
+    if stop.is_set():
+        raise EpisodeAborted("stopped")
 
 
 def _scalar_info(info: dict) -> dict:
@@ -161,13 +167,16 @@ class Coordinator:
         reached = False
         start = time.perf_counter()
         seq = 0
+        exchange = ActionExchange(self.inbox, self.robot, self.episode, self.problem.task.atom_index, self.drops,
+                                  self.action_timeout, resend=lambda action: self._put(action_pub, akey, action),
+                                  check_stop=lambda: _check_stop(stop), log=log)
         while not reached and len(actions) < self.max_steps and not stop.is_set():
             action, info = solver.act()
             seq += 1
             name = self.problem.task.actions[action].name
             msg = m.Action(seq=seq, episode=self.episode, action=name, stamp=time.time())
             self._put(action_pub, akey, msg)
-            obs, pondered = self._await_observation(solver, msg, action_pub, akey, stop)
+            obs, pondered = exchange.await_observation(solver, msg)
             info = {**info, "pondered": pondered}
             self._put(stats_pub, skey, m.Stats(seq=seq, episode=self.episode, payload=_scalar_info(info)))
             observation = self.sim.encode_observation(obs.failed, list(obs.facts))
@@ -180,37 +189,3 @@ class Coordinator:
         return {"algo": self.algo, "seed": self.seed, "episode": self.episode, "steps": len(actions),
                 "cost": cost, "reached_goal": reached, "actions": actions, "seconds": round(time.perf_counter() - start, 3),
                 "trace": self.trace}
-
-    def _await_observation(self, solver, action: m.Action, action_pub, akey, stop):
-        """The robot's observation of this action; plans meanwhile; re-sends if unanswered."""
-        sent_at = time.perf_counter()
-        pondered = 0
-        index = self.problem.task.atom_index
-        ponders = isinstance(solver, Ponders) and solver.ponders_while_acting()
-        while not stop.is_set():
-            try:
-                key, payload = self.inbox.get_nowait()
-            except queue.Empty:
-                if ponders:
-                    pondered += solver.ponder(0.02)
-                else:
-                    time.sleep(0.005)
-                if time.perf_counter() - sent_at > self.action_timeout:
-                    log.warning("no observation of action %d within %.0f s; sending it again",
-                                action.seq, self.action_timeout)
-                    self._put(action_pub, akey, action)
-                    sent_at = time.perf_counter()
-                continue
-            if key != keys.observation_key(self.robot):
-                continue  # robot states are recorded; the coordinator needs only observations
-            obs = m.decode_or_drop(payload, m.Observation, key, self.drops)
-            if obs is None:
-                continue
-            if obs.episode != self.episode or obs.seq != action.seq or obs.action != action.action:
-                self.drops.record(key, "unexpected", f"seq {obs.seq} while waiting for {action.seq}")
-                continue
-            if any(f not in index for f in obs.facts):
-                self.drops.record(key, "invalid", "observation names an unknown atom")
-                continue
-            return obs, pondered
-        raise EpisodeAborted("stopped")

@@ -42,11 +42,12 @@ from portal_service.model.belief import WorldFilter
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG
+from portal_service.service.exchange import ActionExchange
 from portal_service.service.journal import TaskJournal
 from portal_service.service.task_definitions import TaskDefinitions
 from portal_service.service.task_problem import load_task_problem
 from portal_service.service.worker_pool import WorkerPool
-from portal_service.solvers.base import Budget, Ponders
+from portal_service.solvers.base import Budget
 from portal_service.solvers.registry import SOLVERS, build_solver, needs_planner, settings_from_json, settings_json
 from portal_service.transport import keys
 from portal_service.transport import messages as m
@@ -120,6 +121,19 @@ class TaskRunner:
         with self.lock:
             if self.stopped is None:
                 self.stopped = why
+
+    def _check_stop(self) -> None:
+        if self.stopped:
+            raise TaskStopped(self.stopped)
+
+    def _publish(self, msg: m.Action, journal: bool = False) -> None:
+        """Publish an action unless the task is stopped (checked under the lock :meth:`stop`
+        takes); journaled first if ``journal`` (a new action; not the same seq again)."""
+        with self.lock:
+            self._check_stop()
+            if journal:
+                self.server.journal.write({"kind": "action", "task": self.task, "seq": msg.seq, "action": msg.action})
+            self.action_pub.publish(msg)
 
     # ---- the task's thread ---------------------------------------------------------------------
 
@@ -206,6 +220,9 @@ class TaskRunner:
                           "problem_id": self.problem.problem_id, "solver_settings": settings_json(self.settings),
                           "steps": self.steps, "seq": seq})
         self.server.wait_for_robot(self.robot, self)
+        exchange = ActionExchange(self.inbox, self.robot, self.task, self.problem.task.atom_index, self.drops,
+                                  self.server.action_timeout, resend=self._publish, check_stop=self._check_stop,
+                                  log=log, label=f"task {self.task}: ", count_other_episodes=False)
         last_obs = None
         while True:
             if pending is None:
@@ -217,22 +234,15 @@ class TaskRunner:
                 seq += 1
                 name = self.problem.task.actions[action_index].name
                 msg = m.Action(seq=seq, episode=self.task, action=name, stamp=time.time())
-                with self.lock:
-                    if self.stopped:
-                        raise TaskStopped(self.stopped)
-                    self.server.journal.write({"kind": "action", "task": self.task, "seq": seq, "action": name})
-                    self.action_pub.publish(msg)
+                self._publish(msg, journal=True)
             else:  # the action in flight when serve died: the same seq again
                 msg, pending, info = pending, None, {"resumed": True}
                 action_index = self.problem.task.action_index[msg.action]
-                with self.lock:
-                    if self.stopped:
-                        raise TaskStopped(self.stopped)
-                    self.action_pub.publish(msg)
+                self._publish(msg)
             if self.first_action_at is None:
                 self.first_action_at = time.perf_counter()
                 self.server.first_action(self)
-            obs, pondered = self._await_observation(solver, msg)
+            obs, pondered = exchange.await_observation(solver, msg)
             self.server.journal.write({"kind": "observation", "task": self.task, "seq": obs.seq,
                                        "failed": obs.failed, "facts": list(obs.facts)})
             observation = self.sim.encode_observation(obs.failed, list(obs.facts))
@@ -246,48 +256,6 @@ class TaskRunner:
             self.feedback_pub.publish(tm.TaskFeedback(
                 task=self.task, seq=seq, action=msg.action, failed=obs.failed, facts=obs.facts, stats=info,
                 belief=belief_by_entity(self.problem, wfilter), stamp=time.time()))
-
-    def _await_observation(self, solver, action: m.Action):
-        """The robot's observation of this action; plans meanwhile; re-sends if unanswered."""
-        sent_at = time.perf_counter()
-        pondered = 0
-        index = self.problem.task.atom_index
-        ponders = isinstance(solver, Ponders) and solver.ponders_while_acting()
-        okey = keys.observation_key(self.robot)
-        while True:
-            if self.stopped:
-                raise TaskStopped(self.stopped)
-            try:
-                key, payload = self.inbox.get_nowait()
-            except queue.Empty:
-                if ponders:
-                    pondered += solver.ponder(0.02)
-                else:
-                    try:
-                        key, payload = self.inbox.get(timeout=0.02)
-                    except queue.Empty:
-                        key = None
-                if key is None:
-                    if time.perf_counter() - sent_at > self.server.action_timeout:
-                        log.warning("task %s: no observation of action %d within %.0f s; sending it again",
-                                    self.task, action.seq, self.server.action_timeout)
-                        with self.lock:
-                            if self.stopped:
-                                raise TaskStopped(self.stopped)
-                            self.action_pub.publish(action)
-                        sent_at = time.perf_counter()
-                    continue
-            obs = m.decode_or_drop(payload, m.Observation, key, self.drops)
-            if obs is None:
-                continue
-            if obs.episode != self.task or obs.seq != action.seq or obs.action != action.action:
-                if obs.episode == self.task:
-                    self.drops.record(okey, "unexpected", f"seq {obs.seq} while waiting for {action.seq}")
-                continue
-            if any(f not in index for f in obs.facts):
-                self.drops.record(okey, "invalid", "observation names an unknown atom")
-                continue
-            return obs, pondered
 
 
 class TaskServer:
