@@ -114,6 +114,20 @@ def test_two_robots_served_at_once_then_a_second_task_in_the_same_world(cluster,
         assert {listing.tasks[t][1] for t in (one.task, two.task, again.task)} == {"done"}
 
 
+def test_a_task_with_a_time_budget_ponders_while_the_robot_acts(cluster):
+    # POrTAL ponders under a time budget by default: serve's wait for each observation plans meanwhile.
+    cluster.worker("w1")
+    cluster.robot("r1", "teaser", action_time=0.2)
+    cluster.serve()
+    with cluster.client() as client:
+        handle = client.submit("r1", "teaser", seconds=0.1, seed=1)
+        feedback = list(handle.feedback(timeout=120))
+        result = handle.result()
+    assert result.outcome == "goal", result.reason
+    assert [f.seq for f in feedback] == list(range(1, result.steps + 1))
+    assert sum(int(f.stats["pondered"]) for f in feedback) > 0
+
+
 def test_busy_robot_refused_cancel_sends_no_further_action(cluster):
     cluster.worker("w1")
     cluster.robot("r1", "teaser", action_time=0.3)
