@@ -3,10 +3,11 @@
 One episode: wait until the robot is heard from; then, per step, choose an action (planning
 jobs go to the worker pool), publish it with the next seq, keep planning while the robot
 executes it (if the solver ponders: POrTAL's ``ponder`` setting, by default under a time
-budget), and take the robot's observation of that seq. An action not
-answered within ``action_timeout`` is published again with the same seq: the robot answers a
-duplicate from memory and never executes it twice. Observations with another seq or episode
-are counted and dropped. The solver never sees the transport: it gets the pool as its planner.
+budget), and take the robot's observation of that seq. An action not answered within
+``action_timeout`` is published again with the same seq: the robot answers a duplicate from
+memory and never executes it twice. Observations with another seq or episode are counted and
+dropped. That wait is :mod:`.exchange`'s, shared with serve. The solver never sees the
+transport: it gets the pool as its planner.
 """
 
 from __future__ import annotations
