@@ -116,21 +116,24 @@ def test_verify_exit_codes_tell_a_pass_from_a_divergence_and_from_no_verify(epis
     assert proc.returncode == 2 and proc.stderr.startswith("error:"), proc.stdout + proc.stderr
 
 
-def _chunks(path: Path) -> list[tuple[int, int, list[int], bool]]:
-    """(start, end, seqs of the actions inside, holds anything the re-run reads) of every chunk."""
+def _chunks(path: Path) -> list[tuple[int, int, list[int], list[int], bool]]:
+    """(start, end, seqs of the actions inside, seqs of the observations inside, holds anything
+    the re-run reads) of every chunk."""
     out = []
     with open(path, "rb") as fh:
         summary = make_reader(fh).get_summary()
         topics = {cid: c.topic for cid, c in summary.channels.items() if c.message_encoding == "msgpack"}
         for index in summary.chunk_indexes:
             fh.seek(index.chunk_start_offset + 9)
-            seqs, read = [], False
+            seqs, observed, read = [], [], False
             for r in breakup_chunk(Chunk.read(ReadDataStream(fh))):
                 topic = topics.get(getattr(r, "channel_id", None), "") if isinstance(r, McapMessage) else ""
                 if topic.endswith("/robot/action"):
                     seqs.append(m.decode(r.data, m.Action).seq)
+                if topic.endswith("/robot/observation"):
+                    observed.append(m.decode(r.data, m.Observation).seq)
                 read |= topic.endswith(("/robot/action", "/robot/observation", "/coordinator/event"))
-            out.append((index.chunk_start_offset, index.chunk_start_offset + index.chunk_length, seqs, read))
+            out.append((index.chunk_start_offset, index.chunk_start_offset + index.chunk_length, seqs, observed, read))
     return out
 
 
@@ -148,10 +151,12 @@ def test_a_damaged_chunk_is_reported_as_a_gap_not_a_divergence(episode, tmp_path
     records = list(Recording(result["recording"]).messages())
     path = rerecord(records, tmp_path / "small-chunks.mcap", chunk_size=4096)
     chunks = _chunks(path)
-    # a chunk in the middle of the episode, with actions before and after it
-    k = next(k for k, (_s, _e, seqs, _r) in enumerate(chunks)
-             if seqs and min(seqs) > 1 and any(c[2] for c in chunks[k + 1:]))
-    start, end, lost_seqs, _ = chunks[k]
+    # a chunk in the middle of the episode, with actions before and after it; the first step it
+    # takes away may be an observation's (a chunk can end between an action and its observation)
+    k = next(k for k, (_s, _e, seqs, observed, _r) in enumerate(chunks)
+             if seqs and min(seqs + observed) > 1 and any(c[2] for c in chunks[k + 1:]))
+    start, end, lost_seqs, lost_observations, _ = chunks[k]
+    first_lost = min(lost_seqs + lost_observations)
     damaged = _damage(path, start, end, tmp_path / "damaged.mcap")
 
     proc = portal("replay", str(damaged))
@@ -163,10 +168,10 @@ def test_a_damaged_chunk_is_reported_as_a_gap_not_a_divergence(episode, tmp_path
     proc = portal("replay", str(damaged), "--verify")
     assert proc.returncode == Verdict.NOT_VERIFIED, proc.stdout + proc.stderr
     assert "gap" in proc.stdout and "divergence" not in proc.stdout
-    assert f"before step {min(lost_seqs)} were chosen again" in proc.stdout
+    assert f"before step {first_lost} were chosen again" in proc.stdout
 
     # A lost chunk of statistics, jobs and states only: every step is still there to verify.
-    k = next((k for k, c in enumerate(chunks) if not c[3]), None)
+    k = next((k for k, c in enumerate(chunks) if not c[4]), None)
     assert k is not None, chunks
     damaged = _damage(path, chunks[k][0], chunks[k][1], tmp_path / "damaged-stats.mcap")
     proc = portal("replay", str(damaged), "--verify")
