@@ -133,7 +133,15 @@ def newest_rows(paths: list[Path]) -> dict[tuple[str, int, str], dict]:
     return out
 
 
-def _setting_key(setting: str) -> tuple:
+EXPECTED_COST = "expected-cost-*.jsonl"
+
+
+def expected_rows(results: Path) -> dict[tuple[str, int, str], dict]:
+    """The expected-cost rows of the folder ``results``, each (setting, variant, algo) its newest."""
+    return newest_rows(sorted(results.glob(EXPECTED_COST)))
+
+
+def setting_key(setting: str) -> tuple:
     try:
         domain, n, variance = setting.split(":")
         return _order(domain, int(n), variance)
@@ -141,12 +149,12 @@ def _setting_key(setting: str) -> tuple:
         raise gd.DocError(f"setting {setting!r} is not DOMAIN:N:VARIANCE") from None
 
 
-def _setting_label(setting: str) -> str:
+def setting_label(setting: str) -> str:
     domain, n, variance = setting.split(":")
     return _setting_name(domain, int(n), variance)
 
 
-def _algo_key(algo: str) -> tuple:
+def algo_key(algo: str) -> tuple:
     name, _, rest = algo.partition(":")
     iterations, _, settings = rest.partition(":")
     rank = ALGO_ORDER.index(name) if name in ALGO_ORDER else len(ALGO_ORDER)
@@ -170,8 +178,8 @@ def against_exact(rows: dict[tuple[str, int, str], dict]) -> list[dict]:
     """Per (setting, algo): the paired differences from the exact optimum, as numbers."""
     exact = {(s, v): r["value"] for (s, v, a), r in rows.items() if a == "exact" and r.get("value") is not None}
     out = []
-    for setting in sorted({s for s, _, _ in rows}, key=_setting_key):
-        for algo in sorted({a for s, _, a in rows if s == setting and a != "exact"}, key=_algo_key):
+    for setting in sorted({s for s, _, _ in rows}, key=setting_key):
+        for algo in sorted({a for s, _, a in rows if s == setting and a != "exact"}, key=algo_key):
             variants = sorted(v for s, v, a in rows if s == setting and a == algo)
             paired = [v for v in variants if (setting, v) in exact]
             mine = [rows[(setting, v, algo)] for v in paired]
@@ -194,7 +202,7 @@ def against_exact_block(rows) -> str:
             goals = f"{g['goals']}/{g['worlds']}"
         else:
             exact = diff = pct = goals = "-"
-        lines.append([_setting_label(g["setting"]), algo_label(g["algo"]), variants, exact, diff, pct, goals])
+        lines.append([setting_label(g["setting"]), algo_label(g["algo"]), variants, exact, diff, pct, goals])
     return "\n".join(gd.table(["setting", "algorithm", "variants (paired with a solved optimum)",
                                "exact optimum", "algorithm - exact", "mean %", "goals reached (worlds)"], lines))
 
@@ -206,14 +214,14 @@ def _exact_limit(command: str | None) -> str | None:
 
 def exact_solved_block(rows) -> str:
     lines = []
-    for setting in sorted({s for s, _, a in rows if a == "exact"}, key=_setting_key):
+    for setting in sorted({s for s, _, a in rows if a == "exact"}, key=setting_key):
         mine = [r for (s, _, a), r in sorted(rows.items()) if s == setting and a == "exact"]
         solved = [r for r in mine if r.get("value") is not None]
         secs = [r["seconds"] for r in solved]
         stopped = [r for r in mine if r.get("value") is None]
         why = ", ".join(f"[{r['lower']:.2f}, {r['upper']:.2f}] by {r.get('stopped_by') or 'a limit'}" for r in stopped)
         limits = sorted({x for x in (_exact_limit(r.get("command")) for r in mine) if x}, key=float)
-        lines.append([_setting_label(setting), f"{len(solved)}/{len(mine)}",
+        lines.append([setting_label(setting), f"{len(solved)}/{len(mine)}",
                       gd.fmt(statistics.median(secs), 2) if secs else "-", gd.fmt(max(secs), 2) if secs else "-",
                       ", ".join(limits) or "-", why or "-"])
     return "\n".join(gd.table(["setting", "exact optimum solved", "median s (solved)", "max s (solved)",
@@ -224,9 +232,8 @@ def blocks(results: Path) -> dict[str, str]:
     out: dict[str, str] = {}
     for path in sorted(results.glob("limit-times*.jsonl")):
         out.update(times_blocks(path))
-    expected = sorted(results.glob("expected-cost-*.jsonl"))
-    if expected:
-        rows = newest_rows(expected)
+    rows = expected_rows(results)
+    if rows:
         out["expected-cost against-exact"] = against_exact_block(rows)
         out["expected-cost exact-solved"] = exact_solved_block(rows)
     return out

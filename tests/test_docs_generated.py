@@ -95,3 +95,39 @@ def test_generators_refuse_a_missing_folder_in_one_line(tmp_path):
                              cwd=REPO, capture_output=True, text=True, timeout=120)
         assert got.returncode == 2, got.stderr
         assert len(got.stderr.strip().splitlines()) == 1 and "none" in got.stderr
+
+
+def test_results_doc_judges_the_claims_over_every_world_from_the_newest_rows(tmp_path):
+    folder = tmp_path / "paper"
+    folder.mkdir()
+    (folder / "results.jsonl").write_text("")  # no grid episode yet: the expected-cost rows beside it judge
+    costs = {"ffreplan": [40.0, 44.5, 39.25], "portal:25": [36.0, 41.0, 38.5], "portal:100": [35.5, 41.0, 38.0],
+             "pomcp:100:rollout=plan": [50.0, 55.25, 60.0]}
+    high_pomcp, high_portal = [45.0, 47.5, 52.0], [39.0, 43.0, 40.5]
+    rows = [_cost_row("office:2:low", v, algo, x) for algo, xs in costs.items() for v, x in enumerate(xs)]
+    rows += [_cost_row("office:2:high", v, "pomcp:100:rollout=plan", x) for v, x in enumerate(high_pomcp)]
+    rows += [_cost_row("office:2:high", v, "portal:100", x) for v, x in enumerate(high_portal)]
+    (tmp_path / "expected-cost-2026-01-01.jsonl").write_text(json.dumps(_cost_row("office:2:low", 0, "portal:25", 99.0))
+                                                             + "\n")
+    (tmp_path / "expected-cost-2026-01-02.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+    section = text[text.index(generated_doc.begin("bench.results_doc", "claims over every world")):]
+    section = section[:section.index(generated_doc.END)]
+
+    # Claim 1: POrTAL 25 it − FF-Replan paired by variant, the newer row of variant 0 (36, not 99).
+    diffs = [a - b for a, b in zip(costs["portal:25"], costs["ffreplan"])]
+    mean, se = statistics.fmean(diffs), _sample_se(diffs)
+    assert mean + 2 * se < 0
+    assert f"| office N2 low | {mean:+.2f} ± {se:.2f} (3) | POrTAL 25 it cheaper (≥ 2 SE) |" in section
+    # Claim 2: POrTAL's margin over POMCP at low variance against high, their SEs in quadrature.
+    low = [a - b for a, b in zip(costs["pomcp:100:rollout=plan"], costs["portal:100"])]
+    high = [a - b for a, b in zip(high_pomcp, high_portal)]
+    d, d_se = statistics.fmean(low) - statistics.fmean(high), math.hypot(_sample_se(low), _sample_se(high))
+    assert f"| {d:+.2f} ± {d_se:.2f} | {'stronger at low' if d - 2 * d_se > 0 else 'within 2 SE'} |" in section
+
+    # One variant is not judged.
+    (tmp_path / "expected-cost-2026-01-02.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows
+                                                                     if r["variant"] == 0))
+    section = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+    assert (f"| office N2 low | {costs['portal:25'][0] - costs['ffreplan'][0]:+.2f} (1 variant) | "
+            "not judged yet: 1 paired variant |") in section
