@@ -17,6 +17,7 @@ from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward
 from portal_service.seeding import draw_world
 from portal_service.solvers.base import Budget
 from portal_service.solvers.registry import as_settings, build_solver, needs_planner
+from portal_service.solvers import registry
 
 DEFAULT_MAX_STEPS = MAX_STEPS
 
@@ -59,7 +60,7 @@ def run_episode(problem: Problem, algo: str, budget: Budget, seed: int, world: i
     sim = Simulator(problem)
     settings = as_settings(algo, settings)
     if planner is None and needs_planner(algo, settings):
-        planner = FastDownward(problem, planner_config)
+        planner = FastDownward(problem, registry.planner_config(algo, settings, planner_config))
     solver = build_solver(algo, problem, planner, seed, settings, budget, simulator=sim)
     if world is None:
         world = draw_world(problem, seed)

@@ -115,3 +115,19 @@ def test_reaches_the_goal_in_sampled_worlds_four_locations(name, variance):
     for w in sorted({problem.sample_world(rng) for _ in range(6)}):
         done, _actions, _infos = run(problem, sim, planner, w, w)
         assert done, f"world {w}: no goal in {STEP_LIMIT} steps"
+
+
+def test_run_episode_gives_hindsight_the_optimal_planner_it_searches_with():
+    """The builders plan hindsight's jobs with the configuration it needs, so the planner whose
+    searches an episode reports (and a worker pool's jobs) are the ones it used; a satisficing
+    planner built beside it would report none."""
+    from portal_service.runner import run_episode
+    from portal_service.solvers.registry import planner_config
+
+    problem = scenarios.load("teaser")
+    assert planner_config("hindsight", None, "satisficing") == "optimal"
+    assert planner_config("portal", None, "satisficing") == "satisficing"
+    result = run_episode(problem, "hindsight", Budget(iterations=1), seed=0, world=0, max_steps=40,
+                         planner_config="satisficing")
+    assert result.reached_goal
+    assert result.planner.get("fast", 0) + result.planner.get("driver", 0) > 0, result.planner

@@ -26,6 +26,7 @@ from portal_service.service.exchange import ActionExchange
 from portal_service.service.task_definitions import TaskDefinitions, source_of
 from portal_service.service.worker_pool import WorkerPool
 from portal_service.solvers.base import Budget
+from portal_service.solvers import registry
 from portal_service.solvers.registry import as_settings, build_solver, needs_planner, settings_json
 from portal_service.transport import keys
 from portal_service.transport import messages as m
@@ -65,7 +66,7 @@ class Coordinator:
         self.budget = budget
         self.seed = seed
         self.spec = spec
-        self.planner_config = planner_config
+        self.planner_config = registry.planner_config(algo, self.settings, planner_config)
         self.max_steps = max_steps
         self.job_timeout = job_timeout
         self.action_timeout = action_timeout

@@ -48,7 +48,8 @@ from portal_service.service.task_definitions import TaskDefinitions
 from portal_service.service.task_problem import load_task_problem
 from portal_service.service.worker_pool import WorkerPool
 from portal_service.solvers.base import Budget
-from portal_service.solvers.registry import SOLVERS, build_solver, needs_planner, settings_from_json, settings_json
+from portal_service.solvers.registry import (SOLVERS, build_solver, needs_planner, planner_config, settings_from_json,
+                                             settings_json)
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport import task_keys
@@ -101,6 +102,7 @@ class TaskRunner:
         self.source = source
         self.sim = Simulator(problem)
         self.settings = settings_from_json(submit.algo, submit.settings or "{}")
+        self.planner_config = planner_config(submit.algo, self.settings, server.planner_config)
         self.budget = Budget(iterations=submit.iterations) if submit.iterations else Budget(seconds=submit.seconds)
         self.resumed = resumed or []
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
@@ -197,7 +199,7 @@ class TaskRunner:
         self.server.definitions.register(self.problem.problem_id, self.task, self.source)
         if needs_planner(sub.algo, self.settings):
             self.planner = planner = self.server.pool.planner_for(self.task, self.problem, robot=self.robot,
-                                                                  on_event=self.event)
+                                                                  config=self.planner_config, on_event=self.event)
             self.server.pool.roster.wait_for(lambda alive: len(alive) > 0, timeout=10.0)
         solver = build_solver(sub.algo, self.problem, planner, sub.seed, self.settings, self.budget,
                               simulator=self.sim)
@@ -216,7 +218,7 @@ class TaskRunner:
         self.event(kind, {**{k: v for k, v in self.spec.items() if isinstance(v, (str, int, float))},
                           # "seed" stays the spec's (the generator's, as load_recorded reads it)
                           "task": self.task, "algo": sub.algo, "solver_seed": sub.seed, "iterations": sub.iterations,
-                          "seconds": float(sub.seconds), "planner_config": self.server.planner_config,
+                          "seconds": float(sub.seconds), "planner_config": self.planner_config,
                           "problem_id": self.problem.problem_id, "solver_settings": settings_json(self.settings),
                           "steps": self.steps, "seq": seq})
         self.server.wait_for_robot(self.robot, self)

@@ -45,6 +45,9 @@ class SolverSpec:
     """Why it takes no budget and what bounds its work instead (said when a budget is refused)."""
     planner_when: Callable[[Any], bool] | None = None
     """For a solver that needs a planner only with some settings: whether these do."""
+    planner_config: Callable[[Any], str] | None = None
+    """For a solver that needs a particular Fast Downward configuration (hindsight: shortest
+    plans), the one its settings name; None: whichever the caller's (``--planner-config``)."""
 
     def classes(self) -> tuple[type, type]:
         """(solver class, settings class); the module's import errors propagate."""
@@ -59,7 +62,8 @@ SOLVERS: dict[str, SolverSpec] = {spec.name: spec for spec in (
     SolverSpec("ffreplan", "portal_service.solvers.ffreplan", "FFReplan", "FFReplanSettings",
                budgets=frozenset(), no_budget="it plans once per surprise, with the planner's own time limit"),
     SolverSpec("hindsight", "portal_service.solvers.hindsight", "Hindsight", "HindsightSettings",
-               budgets=frozenset(), no_budget="its work per decision is its samples (--setting samples=N, default 8)"),
+               budgets=frozenset(), no_budget="its work per decision is its samples (--setting samples=N, default 8)",
+               planner_config=lambda settings: settings.config),
     SolverSpec("optimal", "portal_service.solvers.optimal", "Optimal", "OptimalSettings", needs=frozenset(),
                budgets=frozenset(), no_budget="it executes the exact search's policy (--policy FILE, or computed "
                                               "when it starts within --setting time_limit=S)"),
@@ -193,6 +197,14 @@ def needs_planner(algo: str, settings=None) -> bool:
     if entry.planner_when is None:
         return False
     return bool(entry.planner_when(as_settings(algo, settings)))
+
+
+def planner_config(algo: str, settings, default: str) -> str:
+    """The Fast Downward configuration to plan ``algo``'s jobs with: the one it needs, else ``default``.
+    A planner built with another would go unused (hindsight would build its own optimal one in-process,
+    beside the workers, and its searches would be counted nowhere)."""
+    entry = spec(algo)
+    return entry.planner_config(as_settings(algo, settings)) if entry.planner_config else default
 
 
 def build_solver(algo: str, problem: Problem, planner: Planner | None, seed: int, settings=None,
