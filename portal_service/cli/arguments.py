@@ -1,0 +1,156 @@
+"""What every ``portal`` command shares: exit codes, the one-line usage error, argument types, and
+the problem, budget, solver-settings and Zenoh arguments turned into what the commands use."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class UsageError(Exception):
+    """A command-line value is wrong."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2 (argparse prints usage too)
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, not {text!r}")
+    return value
+
+
+def _nonnegative_float(text: str) -> float:
+    if text.strip() in ("0", "0.0"):
+        return 0.0
+    return _positive_float(text)
+
+
+def _int_at_least(minimum: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, not {text!r}")
+        return value
+    return parse
+
+
+_positive_int = _int_at_least(1)
+_nonnegative_int = _int_at_least(0)
+
+
+def _add_problem_args(p: argparse.ArgumentParser, positional: bool) -> None:
+    """PROBLEM (a built-in name or a folder), given as the first argument or as --scenario.
+
+    Every command that takes a problem takes both forms; ``positional`` commands (check,
+    export) require one, the others default to office.
+    """
+    from portal_service.scenarios import BUILTINS, MAX_LOCATIONS, MIN_LOCATIONS, VARIANCES
+
+    what = f"a built-in scenario ({', '.join(BUILTINS)}) or a problem folder"
+    p.add_argument("problem", nargs="?", metavar="PROBLEM", help=what)
+    p.add_argument("--scenario", metavar="PROBLEM", help=f"the same as PROBLEM: {what}")
+    p.add_argument("--locations", type=int, choices=range(MIN_LOCATIONS, MAX_LOCATIONS + 1), metavar="N",
+                   help=f"built-ins: candidate locations per entity ({MIN_LOCATIONS}-{MAX_LOCATIONS}, default 4)")
+    p.add_argument("--variance", choices=VARIANCES, help="built-ins: low (default), medium or high")
+    p.add_argument("--seed", type=_nonnegative_int, default=0, help="scenario variant, true world and solver RNG")
+    p.set_defaults(problem_required=positional)
+
+
+def _resolve_problem(args) -> None:
+    """Settle args.problem (one name, either form) and the generator options it allows."""
+    from portal_service.scenarios import BUILTINS
+
+    if getattr(args, "problem_resolved", False):
+        return
+    command = f"portal {args.command}"
+    if args.problem is not None and args.scenario is not None and args.problem != args.scenario:
+        raise UsageError(f"{command}: two problems given ({args.problem!r} and --scenario {args.scenario!r}); "
+                         "name one")
+    name = args.problem if args.problem is not None else args.scenario
+    if name is None:
+        if args.problem_required:
+            raise UsageError(f"{command}: name a problem: a built-in ({', '.join(BUILTINS)}) or a folder")
+        name = "office"
+    if name not in BUILTINS:
+        given = [flag for flag, value in (("--locations", args.locations), ("--variance", args.variance))
+                 if value is not None]
+        if given:
+            raise UsageError(f"{command}: {' and '.join(given)}: generator options apply to built-in scenarios "
+                             f"only; {name} is a folder, whose uncertainty.toml says what is hidden")
+    args.problem = name
+    args.locations = 4 if args.locations is None else args.locations
+    args.variance = "low" if args.variance is None else args.variance
+    args.problem_resolved = True
+
+
+def _load(args):
+    from portal_service import scenarios
+
+    _resolve_problem(args)
+    return scenarios.load(args.problem, args.locations, args.variance, args.seed)
+
+
+def _add_budget_args(p: argparse.ArgumentParser) -> None:
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--time-per-action", type=_positive_float, metavar="SECONDS",
+                       help="planning time per action (the first action gets 5x)")
+    group.add_argument("--iterations", type=_positive_int, metavar="N",
+                       help="iterations per action, for reproducible runs (the first gets 5x)")
+
+
+def _budget(args, command: str):
+    """The budget of --iterations or --time-per-action (default 1 s); an option the solver does
+    not consult is refused, by the registry's one rule for every solver."""
+    from portal_service.solvers.base import Budget
+    from portal_service.solvers.registry import ITERATIONS, SECONDS, refused_budget
+
+    given = ITERATIONS if args.iterations is not None else SECONDS if args.time_per_action is not None else None
+    why = refused_budget(args.algo, given) if given else None
+    if why:
+        flag = "--iterations" if given == ITERATIONS else "--time-per-action"
+        raise UsageError(f"portal {command}: {flag}: {why}")
+    if args.iterations is not None:
+        return Budget(iterations=args.iterations)
+    return Budget(seconds=args.time_per_action if args.time_per_action is not None else 1.0)
+
+
+def _settings(args, command: str, record: str | None = None, **fields):
+    """--algo's settings record: ``--solver-settings`` (the record a parent process sent), or
+    ``--setting NAME=VALUE`` (repeatable) and ``fields`` over its defaults; parsed here, once."""
+    from portal_service.solvers.registry import parse_settings, settings_from_json, settings_record
+
+    try:
+        if record:
+            return settings_from_json(args.algo, record)
+        return settings_record(args.algo, {**parse_settings(args.algo, args.setting or []), **fields})
+    except ValueError as exc:
+        raise UsageError(f"portal {command}: --setting: {exc}") from None
+
+
+def _zenoh(args, role: str = "member"):
+    from portal_service.transport.session import options_from_args
+
+    return options_from_args(args, role=role)
+
+
+def _problem_argv(args) -> list[str]:
+    """The problem arguments of a child process: the same problem, named as the user named it."""
+    from portal_service.scenarios import BUILTINS
+
+    _resolve_problem(args)
+    if args.problem not in BUILTINS:  # a folder: no generator options; its path from any cwd
+        return ["--scenario", str(Path(args.problem).resolve()), "--seed", str(args.seed)]
+    return ["--scenario", args.problem, "--locations", str(args.locations), "--variance", args.variance,
+            "--seed", str(args.seed)]

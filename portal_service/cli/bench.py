@@ -1,0 +1,110 @@
+"""bench: the paper's evaluation grid (or a smoke grid), run in parallel and resumable."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from portal_service.cli.arguments import EXIT_FAILED, EXIT_OK, UsageError
+
+
+def cmd_bench(args) -> int:
+    import os
+    import time
+
+    from portal_service import evaluation
+
+    def hms(seconds: float) -> str:
+        seconds = int(round(seconds))
+        return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+    grid = evaluation.make_grid(args.grid, args.budget_scale)
+    from portal_service.solvers.registry import ALGORITHMS
+
+    def listed(flag: str, text: str | None, choices, kind=str):
+        if text is None:
+            return None
+        items = [t.strip() for t in text.split(",") if t.strip()]
+        try:
+            values = [kind(t) for t in items]
+        except ValueError:
+            raise UsageError(f"portal bench: {flag}: expected a comma-separated list, got {text!r}") from None
+        bad = [v for v in values if v not in choices]
+        if bad or not values:
+            raise UsageError(f"portal bench: {flag}: unknown value {bad[0] if bad else text!r} "
+                             f"(choose from {', '.join(map(str, choices))})")
+        return tuple(values)
+
+    grid = grid.select(
+        algorithms=listed("--algos", args.algos, tuple(ALGORITHMS)),
+        domains=listed("--domains", args.domains, tuple(dict.fromkeys(c.domain for c in grid.cells))),
+        locations=listed("--locations", args.locations, tuple(dict.fromkeys(c.locations for c in grid.cells)), int),
+        variances=listed("--variances", args.variances, tuple(dict.fromkeys(c.variance for c in grid.cells))),
+        skip=tuple(args.skip))
+    if not grid.cells:
+        raise UsageError("portal bench: the filters leave no cell to run")
+    if args.budget_scale is not None and grid.budget_scale is None:
+        raise UsageError(f"portal bench: --budget-scale scales time budgets; grid {grid.name} has iteration budgets")
+    episodes = args.episodes or grid.default_episodes
+    cpus = os.cpu_count() or 1
+    jobs = args.jobs or cpus
+    out = Path(args.out or Path("bench/out") / grid.name)
+    for algo, why in grid.skipped.items():
+        print(f"bench: skipping {algo}: {why}", file=sys.stderr)
+    if grid.budget_scale is not None and jobs > cpus:
+        print(f"bench: warning: {jobs} jobs on {cpus} CPUs: time budgets would buy less than they say", file=sys.stderr)
+    try:
+        from portal_service.evaluation.report import check_plotting
+
+        check_plotting()  # before the episodes run, not after
+        plan = evaluation.plan_run(grid, out, episodes)
+    except evaluation.EvaluationError as exc:
+        raise UsageError(f"portal bench: {exc}") from None
+    pool = None
+    if args.cluster is not None and plan.todo:
+        try:
+            pool = evaluation.connect(args.cluster, jobs)
+        except evaluation.EvaluationError as exc:
+            raise UsageError(f"portal bench: --cluster: {exc}") from None
+        if grid.budget_scale is not None and pool.threads_per_worker > 1:
+            print(f"bench: warning: workers with {pool.threads_per_worker} threads: episodes sharing a process "
+                  "would get less than their time budget (start workers with --nthreads 1)", file=sys.stderr)
+    where = pool.where if pool is not None else f"{jobs} processes"
+    scale = "iteration budgets" if grid.budget_scale is None else f"budget scale {grid.budget_scale:g}"
+    refs = (f"the references of {len(grid.settings)} settings" if grid.references
+            else "no references (skipped)")
+    print(f"bench: grid {grid.name} ({scale}): {len(grid.cells)} cells x {episodes} episodes and {refs}: "
+          f"{plan.total} tasks, {plan.already} already done, {len(plan.todo)} "
+          f"to run on {where}; results in {out}", file=sys.stderr)
+    if plan.bad_lines:
+        print(f"bench: ignored {plan.bad_lines} unreadable lines in {out}/*.jsonl", file=sys.stderr)
+
+    def show(p) -> None:
+        if p.error is not None:
+            what = f"FAILED: {p.error}"
+        elif p.task.cell is not None:
+            r = p.record
+            what = f"{r['steps']} steps{'' if r['reached_goal'] else ' (goal NOT reached)'}, {r['seconds']:.1f} s"
+        else:
+            r = p.record
+            what = f"d*={r['world_optimal']}, clairvoyant {r['clairvoyant']}, exact {r['exact_status']}"
+        left = "?" if p.left is None else hms(p.left)
+        print(f"[{p.done}/{p.total}] {hms(p.elapsed)} elapsed, ~{left} left  {p.task.label}: {what}",
+              file=sys.stderr, flush=True)
+
+    started = time.perf_counter()
+    try:
+        summary = evaluation.execute(plan, jobs, show, pool)
+        paths = evaluation.write_report(grid, out, episodes)
+    except evaluation.EvaluationError as exc:
+        print(f"error: portal bench: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    for path in paths:
+        print(path)
+    print(f"bench: ran {summary.ran} tasks in {hms(time.perf_counter() - started)}", file=sys.stderr)
+    if summary.failed:
+        task, error = summary.failed[0]
+        print(f"bench: {len(summary.failed)} tasks failed (they run again next time); first: {task.label}: {error}",
+              file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK

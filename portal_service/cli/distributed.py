@@ -1,0 +1,149 @@
+"""The distributed episode's parts, each a process: up (starts them all), coordinator, worker,
+robot, record, and router."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, _budget, _load, _problem_argv,
+                                          _resolve_problem, _settings, _zenoh)
+
+
+def cmd_worker(args) -> int:
+    from portal_service.service.processes import run_worker
+
+    given = args.problem is not None or args.scenario is not None
+    return run_worker(_load(args) if given else None, args.id, _zenoh(args), args.planner_config, args.max_tasks)
+
+
+def cmd_robot(args) -> int:
+    from portal_service.seeding import draw_world
+    from portal_service.service.processes import run_robot
+
+    problem = _load(args)
+    world = draw_world(problem, args.seed) if args.world is None else args.world
+    if not 0 <= world < problem.n_worlds:
+        raise UsageError(f"portal robot: --world {world} is out of range 0..{problem.n_worlds - 1}")
+    return run_robot(problem, args.robot, world, _zenoh(args), args.action_time, args.journal)
+
+
+def cmd_record(args) -> int:
+    from portal_service.service.processes import run_recorder
+
+    return run_recorder(args.robot, _zenoh(args, role="hub"), args.out_dir, args.path)
+
+
+def cmd_coordinator(args) -> int:
+    from portal_service.service.coordinator import Coordinator, EpisodeAborted
+    from portal_service.service.processes import announce, report_sent, stop_on_signals
+
+    from portal_service import scenarios
+
+    problem = _load(args)
+    spec = scenarios.problem_spec(args.problem, args.locations, args.variance, problem)
+    coordinator = Coordinator(problem, args.robot, _zenoh(args), args.algo, _budget(args, "coordinator"), args.seed,
+                              spec, planner_config=args.planner_config, max_steps=args.max_steps,
+                              job_timeout=args.job_timeout, action_timeout=args.action_timeout,
+                              settings=_settings(args, "coordinator", args.solver_settings),
+                              setting_texts=tuple(args.setting or ()))
+    stop = stop_on_signals()
+    announce("coordinator")
+    try:
+        result = coordinator.run(stop)
+    except EpisodeAborted as exc:
+        print(f"error: coordinator: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    report_sent(result.get("sent", {}))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=2))
+    outcome = "reached the goal" if result["reached_goal"] else "did NOT reach the goal"
+    print(f"{args.algo}: {outcome} in {result['steps']} steps, cost {result['cost']} ({result['seconds']:.1f} s)")
+    return EXIT_OK if result["reached_goal"] else EXIT_FAILED
+
+
+def cmd_up(args) -> int:
+    from portal_service.service.processes import up
+    from portal_service.solvers.registry import settings_json
+
+    # Parsed and refused here, before any process starts; the coordinator gets the record.
+    settings = _settings(args, "up")
+    budget = _budget(args, "up")
+    if args.robots > 1:
+        return _up_many(args, settings, budget)
+    coordinator_args = ["--algo", args.algo, "--planner-config", args.planner_config,
+                        "--max-steps", str(args.max_steps), "--job-timeout", str(args.job_timeout),
+                        "--action-timeout", str(args.action_timeout), "--solver-settings", settings_json(settings)]
+    for text in args.setting or []:
+        coordinator_args += ["--setting", text]  # recorded as given, beside the record
+    if args.iterations is not None:
+        coordinator_args += ["--iterations", str(budget.iterations)]
+    elif args.time_per_action is not None:
+        coordinator_args += ["--time-per-action", str(budget.seconds)]
+    result = up(_problem_argv(args), args.robot, args.workers, coordinator_args, args.action_time, args.world,
+                args.out_dir, args.json, args.planner_config, args.hub_port)
+    outcome = "reached the goal" if result.get("reached_goal") else "did NOT reach the goal"
+    per_worker = result.get("jobs_per_worker")
+    jobs = ("; jobs per worker: " + ", ".join(f"{w} {n}" for w, n in per_worker.items())) if per_worker else ""
+    print(f"{args.algo}: {outcome} in {result.get('steps', 0)} steps, cost {result.get('cost', 0)} "
+          f"({result.get('seconds', 0.0):.1f} s, {args.workers} workers{jobs})")
+    if per_worker and args.iterations is not None and 0 in per_worker.values():
+        print("(an iteration budget awaits each job, for reproducible runs, so one worker can take them all)")
+    if result.get("actions"):
+        print("actions: " + " ".join(result["actions"]))
+    print(f"recording: {result.get('recording')}")
+    return EXIT_OK if result.get("reached_goal") else EXIT_FAILED
+
+
+def _up_many(args, settings, budget) -> int:
+    """``portal up --robots N``: N robots, each its own variant and true world (seeds S, S+1,
+    ...), served at once by one ``portal serve``."""
+    from portal_service.scenarios import BUILTINS
+    from portal_service.service.processes import up_many
+    from portal_service.solvers.registry import settings_json
+
+    if args.world is not None:
+        raise UsageError("portal up: --world applies to one robot; with --robots each robot draws its own")
+    _resolve_problem(args)
+    robots = [f"robot{i + 1}" for i in range(args.robots)]
+    argvs, submits = [], []
+    for i in range(args.robots):
+        seed = args.seed + i
+        if args.problem in BUILTINS:
+            argvs.append(["--scenario", args.problem, "--locations", str(args.locations), "--variance",
+                          args.variance, "--seed", str(seed)])
+            problem = dict(problem=args.problem, locations=args.locations, variance=args.variance, problem_seed=seed)
+        else:  # a folder: the same files for every robot, each its own world
+            argvs.append(["--scenario", str(Path(args.problem).resolve()), "--seed", str(seed)])
+            problem = dict(problem=str(Path(args.problem).resolve()))
+        submits.append({**problem, "algo": args.algo, "settings": json.loads(settings_json(settings)),
+                        "iterations": budget.iterations or 0, "seconds": float(budget.seconds or 0.0),
+                        "seed": seed, "max_steps": args.max_steps})
+    result = up_many(argvs, robots, args.workers, submits, args.action_time, args.out_dir, args.json,
+                     args.planner_config, args.hub_port, args.action_timeout)
+    for robot, r in result["robots"].items():
+        jobs = ", ".join(f"{w} {n}" for w, n in r["jobs_per_worker"].items())
+        print(f"{robot}: {r['outcome']} in {r['steps']} steps, cost {r['cost']:g} ({r['seconds']:.1f} s; "
+              f"jobs per worker: {jobs}); "
+              f"recording: {r['recording']}")
+    print(f"{args.algo}: {'every robot reached its goal' if result['reached_goal'] else 'NOT every robot reached its goal'}"
+          f" ({result['seconds']:.1f} s for {args.robots} robots served at once)")
+    return EXIT_OK if result["reached_goal"] else EXIT_FAILED
+
+
+def cmd_router(args) -> int:
+    import threading
+
+    from portal_service.service.processes import announce, stop_on_signals
+    from portal_service.transport.session import run_router
+
+    stop = stop_on_signals()
+    ready = threading.Event()
+    thread = threading.Thread(target=run_router, args=(_zenoh(args), stop, ready), daemon=True)
+    thread.start()
+    if ready.wait(10):
+        announce("router")
+    thread.join()
+    return EXIT_OK

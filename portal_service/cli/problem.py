@@ -1,0 +1,116 @@
+"""Commands on one problem, in this process: check, export, run (one episode) and bounds."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, UsageError, _budget, _load,
+                                          _resolve_problem, _settings)
+from portal_service.errors import ProblemError
+
+
+def cmd_check(args) -> int:
+    problem = _load(args)
+    d = problem.describe()
+    print(f"problem      {problem.files.label}")
+    print(f"domain       {d['domain']}")
+    print(f"objects      {d['objects']}")
+    print(f"fluent atoms {d['fluent_atoms']}")
+    print(f"ground actions {d['ground_actions']}")
+    print("uncertain entities " + ", ".join(f"{e['name']} ({e['candidates']} candidates)"
+                                            for e in d["uncertain_entities"]))
+    print(f"possible worlds {d['worlds']}")
+    from portal_service.planning.checks import unreachable_world, worlds_to_check
+    from portal_service.planning.fast_downward import FastDownward
+
+    bad = unreachable_world(problem, FastDownward(problem), args.max_worlds)
+    if bad is not None:
+        raise ProblemError(problem.files.problem, f"the goal is unreachable in world {bad} "
+                                                  f"({' '.join(problem.world_facts(bad))}): Fast Downward finds no plan")
+    checked = len(worlds_to_check(problem, args.max_worlds))
+    print(f"goal reachable: yes (delete-relaxed in every world; Fast Downward plans from {checked} worlds)")
+    if args.worlds:
+        for index, p, _state in problem.iter_worlds():
+            print(f"{index}\t{p:.6g}\t{' '.join(problem.world_facts(index))}")
+    from portal_service.model.modelling_checks import modelling_warnings
+
+    warnings = modelling_warnings(problem)
+    print(f"modelling warnings {len(warnings)}")
+    for warning in warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    return EXIT_BAD_INPUT if warnings and args.strict else EXIT_OK
+
+
+def cmd_export(args) -> int:
+    from portal_service import scenarios
+
+    _resolve_problem(args)
+    files = scenarios.problem_files(args.problem, args.locations, args.variance, args.seed)
+    scenarios.Problem(files)  # validate before writing
+    out = scenarios.write_folder(files, Path(args.out))
+    print(f"wrote {out}/domain.pddl, problem.pddl, uncertainty.toml")
+    return EXIT_OK
+
+
+def cmd_run(args) -> int:
+    from portal_service.runner import run_episode
+    from portal_service.solvers.registry import settings_fields
+
+    problem = _load(args)
+    if args.world is not None and not 0 <= args.world < problem.n_worlds:
+        raise UsageError(f"portal run: --world {args.world} is out of range 0..{problem.n_worlds - 1}")
+    budget = _budget(args, "run")
+    if args.no_shaping and args.algo != "pomcp":
+        raise UsageError("portal run: --no-shaping is a POMCP setting (use it with --algo pomcp)")
+    if args.policy and args.algo != "optimal":
+        raise UsageError("portal run: --policy is the optimal solver's (use it with --algo optimal)")
+    fields = {"shaping": False} if args.no_shaping else {}
+    if args.policy:
+        fields["policy"] = args.policy
+    settings = _settings(args, "run", **fields)
+
+    def show(rec):
+        info = " ".join(f"{k}={v}" for k, v in rec.info.items())
+        print(f"{rec.step:3d}  {rec.action:32s} -> {rec.observation:40s} {info}", flush=True)
+
+    result = run_episode(problem, args.algo, budget, args.seed, world=args.world, max_steps=args.max_steps,
+                         planner_config=args.planner_config, on_step=None if args.quiet else show,
+                         settings=settings)
+    outcome = "reached the goal" if result.reached_goal else "did NOT reach the goal"
+    print(f"{args.algo}: {outcome} in {result.steps} steps, cost {result.cost} ({result.seconds:.1f} s); "
+          f"world {result.world}: {' '.join(result.world_facts)}")
+    if args.json:
+        summary = result.summary()
+        summary.update({"scenario": problem.files.label, "budget": {"seconds": budget.seconds,
+                                                                   "iterations": budget.iterations},
+                        "settings": settings_fields(settings)})
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(summary, indent=2))
+    return EXIT_OK if result.reached_goal else EXIT_FAILED
+
+
+def cmd_bounds(args) -> int:
+    from portal_service.limit.exact import optimum
+
+    problem = _load(args)
+    result = optimum(problem, max_nodes=args.max_nodes, time_limit=args.time_limit,
+                     memory_limit=args.memory_limit, max_states=args.max_states)
+    print(f"clairvoyant bound (expected optimal cost knowing the world): {result.clairvoyant:.4f}")
+    how = (f"{result.seconds:.2f} s, {result.expansions} expansions, distances by "
+           f"{result.distances['method']}")
+    if result.solved:
+        print(f"exact optimum (expected cost of the best policy): {result.upper:.4f} ({how})")
+    else:
+        limit = {"time": f"the time limit of {args.time_limit:g} s", "nodes": f"the limit of {args.max_nodes} "
+                 "expansions", "memory": f"the memory limit of {args.memory_limit:g} MB"}[result.stopped_by]
+        print(f"exact optimum: in [{result.lower:.4f}, {result.upper:.4f}] (stopped by {limit}; raise it with "
+              f"{result.flag}; {how}); the upper end is the best policy found, evaluated over every world")
+    if args.policy:
+        from portal_service.model.simulator import Simulator
+
+        result.policy.write(args.policy, problem, Simulator(problem), lower=result.lower)
+        print(f"wrote the {'optimal' if result.solved else 'best-found'} policy to {args.policy} "
+              f"({len(result.policy.nodes)} nodes)")
+    return EXIT_OK
