@@ -7,8 +7,9 @@ import json
 import sys
 from pathlib import Path
 
-from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, _budget, _load, _problem_argv,
-                                          _resolve_problem, _settings, _zenoh)
+from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, _add_budget_args, _add_problem_args,
+                                          _budget, _load, _nonnegative_float, _nonnegative_int, _positive_float,
+                                          _positive_int, _problem_argv, _resolve_problem, _settings, _zenoh)
 
 
 def cmd_worker(args) -> int:
@@ -147,3 +148,104 @@ def cmd_router(args) -> int:
         announce("router")
     thread.join()
     return EXIT_OK
+
+
+# ---- parsers ------------------------------------------------------------------------------
+
+def _robot_flag(p) -> None:
+    p.add_argument("--robot", default="robot1", help="robot name: the key namespace portal/<robot>/...")
+
+
+def _coordinator_flags(p) -> None:
+    from portal_service import defaults
+    from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG
+    from portal_service.runner import DEFAULT_MAX_STEPS
+    from portal_service.solvers.registry import ALGORITHMS
+
+    _add_problem_args(p, positional=False)
+    p.add_argument("--algo", default="portal", choices=ALGORITHMS)
+    _add_budget_args(p)
+    p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
+    p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
+    p.add_argument("--job-timeout", type=_positive_float, default=defaults.JOB_TIMEOUT,
+                   help="re-send a planning job not answered within this many seconds")
+    p.add_argument("--action-timeout", type=_positive_float, default=defaults.ACTION_TIMEOUT,
+                   help="re-send an action (same seq) the robot has not answered within this many seconds")
+    p.add_argument("--json", metavar="PATH", help="write the episode's summary")
+    p.add_argument("--setting", action="append", metavar="NAME=VALUE",
+                   help="a solver setting, e.g. choose=value (repeatable; see README, Solver settings)")
+
+
+def add_up(sub) -> None:
+    p = sub.add_parser("up", help="coordinator, workers, robot and recorder as processes; one episode")
+    _coordinator_flags(p)
+    p.add_argument("--workers", type=_positive_int, default=2)
+    p.add_argument("--robots", type=_positive_int, default=1,
+                   help="simulated robots robot1..N, each its own task and world, served at once by portal serve")
+    p.add_argument("--world", type=_nonnegative_int, help="fix the true world")
+    p.add_argument("--action-time", type=_nonnegative_float, default=0.0, help="seconds the robot takes per action")
+    p.add_argument("--out-dir", default="logs", help="where the MCAP recording goes")
+    p.add_argument("--hub-port", type=_positive_int, help="loopback port of the hub (default: a free one), "
+                                                          "for parts started by hand to --connect to")
+    _robot_flag(p)
+    p.set_defaults(func=cmd_up)
+
+
+def add_coordinator(sub) -> None:
+    from portal_service.transport.session import add_argparse_flags
+
+    p = sub.add_parser("coordinator", help="the coordinator alone (owns the tree; talks to robot and workers)")
+    _coordinator_flags(p)
+    p.add_argument("--solver-settings", metavar="JSON",
+                   help="the solver's whole settings record, as JSON of its fields (what portal up sends)")
+    _robot_flag(p)
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_coordinator)
+
+
+def add_worker(sub) -> None:
+    from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG
+    from portal_service.transport.session import add_argparse_flags
+
+    p = sub.add_parser("worker", help="a Fast Downward planning worker, shared by every robot")
+    _add_problem_args(p, positional=False)  # optional: a task to translate before the first job
+    p.add_argument("--id", required=True, help="unique worker id")
+    p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
+    p.add_argument("--max-tasks", type=_positive_int, default=8,
+                   help="translated tasks kept (least recently used first out; others are fetched by query)")
+    p.add_argument("--robot", help="only a label: the robot it was started for (portal up names it, so its "
+                                   "processes can be found); a worker serves every robot's jobs")
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_worker)
+
+
+def add_robot(sub) -> None:
+    from portal_service.transport.session import add_argparse_flags
+
+    p = sub.add_parser("robot", help="the simulated robot holding the true world")
+    _add_problem_args(p, positional=False)
+    p.add_argument("--world", type=_nonnegative_int, help="fix the true world (else drawn from --seed)")
+    p.add_argument("--action-time", type=_nonnegative_float, default=0.0, help="seconds per action")
+    p.add_argument("--journal", help="file of executed actions: a restarted robot resumes from it")
+    _robot_flag(p)
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_robot)
+
+
+def add_record(sub) -> None:
+    from portal_service.transport.session import add_argparse_flags
+
+    p = sub.add_parser("record", help="record every message of a robot's namespace to MCAP")
+    p.add_argument("--out-dir", default="logs")
+    p.add_argument("--path", help="exact file to write (default: logs/<robot>-<UTC time>.mcap)")
+    _robot_flag(p)
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_record)
+
+
+def add_router(sub) -> None:
+    from portal_service.transport.session import add_argparse_flags
+
+    p = sub.add_parser("router", help="run a Zenoh router from the Python package (no zenohd needed)")
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_router, mode="router")

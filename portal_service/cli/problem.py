@@ -6,8 +6,9 @@ import json
 import sys
 from pathlib import Path
 
-from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, UsageError, _budget, _load,
-                                          _resolve_problem, _settings)
+from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, UsageError, _add_budget_args,
+                                          _add_problem_args, _budget, _load, _nonnegative_int, _positive_float,
+                                          _positive_int, _resolve_problem, _settings)
 from portal_service.errors import ProblemError
 
 
@@ -114,3 +115,60 @@ def cmd_bounds(args) -> int:
         print(f"wrote the {'optimal' if result.solved else 'best-found'} policy to {args.policy} "
               f"({len(result.policy.nodes)} nodes)")
     return EXIT_OK
+
+
+# ---- parsers ------------------------------------------------------------------------------
+
+def add_check(sub) -> None:
+    p = sub.add_parser("check", help="validate a problem folder or built-in scenario and summarise it")
+    _add_problem_args(p, positional=True)
+    p.add_argument("--worlds", action="store_true", help="list every possible world: index, probability, atoms")
+    p.add_argument("--strict", action="store_true", help="exit 2 if there is any modelling warning")
+    p.add_argument("--max-worlds", type=_positive_int, default=256,
+                   help="plan from at most this many worlds to check the goal is reachable (default 256)")
+    p.set_defaults(func=cmd_check)
+
+
+def add_export(sub) -> None:
+    p = sub.add_parser("export", help="write a built-in scenario variant as a folder you can edit")
+    _add_problem_args(p, positional=True)
+    p.add_argument("--out", required=True, help="folder to write")
+    p.set_defaults(func=cmd_export)
+
+
+def add_run(sub) -> None:
+    from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG
+    from portal_service.runner import DEFAULT_MAX_STEPS
+    from portal_service.solvers.registry import ALGORITHMS
+
+    p = sub.add_parser("run", help="run one episode in-process")
+    _add_problem_args(p, positional=False)
+    p.add_argument("--algo", default="portal", choices=ALGORITHMS)
+    _add_budget_args(p)
+    p.add_argument("--world", type=_nonnegative_int, help="fix the true world (index from 'portal check --worlds')")
+    p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
+    p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
+    p.add_argument("--json", metavar="PATH", help="write a summary (steps, reached_goal, actions, ...)")
+    p.add_argument("--quiet", action="store_true", help="print only the outcome")
+    p.add_argument("--no-shaping", action="store_true", help="POMCP: reward -1 per step only, no [shaping]")
+    p.add_argument("--policy", metavar="FILE",
+                   help="--algo optimal: execute this policy file of 'portal bounds --policy' (without it, "
+                        "the policy is computed first)")
+    p.add_argument("--setting", action="append", metavar="NAME=VALUE",
+                   help="a solver setting, e.g. choose=value (repeatable; see README, Solver settings)")
+    p.set_defaults(func=cmd_run)
+
+
+def add_bounds(sub) -> None:
+    p = sub.add_parser("bounds", help="clairvoyant bound and, where feasible, the exact optimum")
+    _add_problem_args(p, positional=False)
+    p.add_argument("--time-limit", type=_positive_float, default=120.0, help="seconds for the exact optimum")
+    p.add_argument("--max-nodes", type=_positive_int, default=10_000_000,
+                   help="A* expansions for the exact optimum (default 10000000)")
+    p.add_argument("--memory-limit", type=_positive_float, default=4096.0,
+                   help="peak resident memory in MB for the exact optimum (default 4096)")
+    p.add_argument("--max-states", type=_positive_int, default=150_000,
+                   help="enumerate a known world's state space up to this many states for its distances; "
+                        "beyond, Fast Downward computes them (default 150000)")
+    p.add_argument("--policy", metavar="FILE", help="write the optimal (or best-found) policy tree as JSON")
+    p.set_defaults(func=cmd_bounds)

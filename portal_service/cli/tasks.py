@@ -7,7 +7,8 @@ import argparse
 import json
 import sys
 
-from portal_service.cli.arguments import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, _settings, _zenoh
+from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, _add_budget_args,
+                                          _nonnegative_int, _positive_float, _positive_int, _settings, _zenoh)
 
 
 def cmd_serve(args) -> int:
@@ -84,3 +85,56 @@ def _task(args) -> int:
         print(f"result: {result.outcome} in {result.steps} steps, cost {result.cost:g} ({result.seconds:.1f} s)"
               + (f": {result.reason}" if result.reason else ""))
         return EXIT_OK if result.outcome == "goal" else EXIT_FAILED
+
+
+# ---- parsers ------------------------------------------------------------------------------
+
+def add_serve(sub) -> None:
+    from portal_service import defaults
+    from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG
+    from portal_service.transport.session import add_argparse_flags
+
+    p = sub.add_parser("serve", help="one long-running coordinator: tasks of many robots over Zenoh, one at a time each")
+    p.add_argument("--journal", required=True, help="file of accepted tasks, actions and observations: "
+                                                    "a serve restarted on it resumes every open task")
+    p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
+    p.add_argument("--job-timeout", type=_positive_float, default=defaults.JOB_TIMEOUT)
+    p.add_argument("--action-timeout", type=_positive_float, default=defaults.ACTION_TIMEOUT)
+    add_argparse_flags(p)
+    p.set_defaults(func=cmd_serve)
+
+
+def add_task(sub) -> None:
+    from portal_service.runner import DEFAULT_MAX_STEPS
+    from portal_service.solvers.registry import ALGORITHMS
+    from portal_service.transport.session import add_argparse_flags
+
+    p = sub.add_parser("task", help="submit, cancel or list the tasks of portal serve")
+    tasks = p.add_subparsers(dest="task_command", required=True)
+    t = tasks.add_parser("submit", help="submit a task for a robot (--wait: print its feedback and result)")
+    t.add_argument("problem", help="a built-in scenario, or a folder (its three files are sent inline)")
+    t.add_argument("--robot", required=True)
+    t.add_argument("--locations", type=_positive_int)
+    t.add_argument("--variance", choices=("low", "medium", "high"))
+    t.add_argument("--problem-seed", type=_nonnegative_int, default=0, help="the built-in generator's seed")
+    t.add_argument("--init", action="append", metavar="FACT",
+                   help='a fact overriding :init, e.g. "(robot-at kitchen)" (repeatable; replaces every '
+                        ':init fact of its predicate)')
+    t.add_argument("--algo", default="portal", choices=ALGORITHMS)
+    t.add_argument("--setting", action="append", metavar="NAME=VALUE")
+    _add_budget_args(t)
+    t.add_argument("--seed", type=_nonnegative_int, default=0, help="the solver's seed")
+    t.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
+    t.add_argument("--preempt", action="store_true", help="cancel the robot's running task instead of being refused")
+    t.add_argument("--wait", action="store_true", help="print each step's feedback and the result")
+    t.add_argument("--request", type=_request_id, metavar="ID",
+                   help="the submit's request id (default: a new one); a script that retries a submit whose "
+                        "answer it never saw passes the same ID, and serve answers with the same task")
+    t = tasks.add_parser("cancel", help="cancel a task: its robot gets no further action of it")
+    t.add_argument("id")
+    t.add_argument("--robot", required=True)
+    tasks.add_parser("list", help="serve's tasks and its refusal counts")
+    for t in tasks.choices.values():
+        t.add_argument("--timeout", type=_positive_float, default=30.0, help="seconds to wait for serve's answer")
+        add_argparse_flags(t)
+    p.set_defaults(func=cmd_task)
