@@ -15,15 +15,15 @@ import os
 import sys
 
 from portal_service.cli import bench, distributed, problem, replay, tasks
-from portal_service.cli.arguments import EXIT_BAD_INPUT, EXIT_FAILED, UsageError, _Parser
+from portal_service.cli.arguments import EXIT_BAD_INPUT, EXIT_FAILED, Parser, UsageError
 from portal_service.errors import PlannerError, ProblemError
 from portal_service.transport.errors import TransportError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="portal", description="POrTAL: anytime planning under partial observability")
+    parser = Parser(prog="portal", description="POrTAL: anytime planning under partial observability")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     # portal --help lists the commands in this order.
     for add in (problem.add_check, problem.add_export, problem.add_run, problem.add_bounds, distributed.add_up,
                 tasks.add_serve, tasks.add_task, distributed.add_coordinator, distributed.add_worker,

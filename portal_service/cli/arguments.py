@@ -13,12 +13,12 @@ class UsageError(Exception):
     """A command-line value is wrong."""
 
 
-class _Parser(argparse.ArgumentParser):
+class Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2 (argparse prints usage too)
         raise UsageError(f"{self.prog}: {message}")
 
 
-def _positive_float(text: str) -> float:
+def positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
@@ -28,10 +28,10 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _nonnegative_float(text: str) -> float:
+def nonnegative_float(text: str) -> float:
     if text.strip() in ("0", "0.0"):
         return 0.0
-    return _positive_float(text)
+    return positive_float(text)
 
 
 def _int_at_least(minimum: int):
@@ -46,11 +46,11 @@ def _int_at_least(minimum: int):
     return parse
 
 
-_positive_int = _int_at_least(1)
-_nonnegative_int = _int_at_least(0)
+positive_int = _int_at_least(1)
+nonnegative_int = _int_at_least(0)
 
 
-def _add_problem_args(p: argparse.ArgumentParser, positional: bool) -> None:
+def add_problem_args(p: argparse.ArgumentParser, positional: bool) -> None:
     """PROBLEM (a built-in name or a folder), given as the first argument or as --scenario.
 
     Every command that takes a problem takes both forms; ``positional`` commands (check,
@@ -64,11 +64,11 @@ def _add_problem_args(p: argparse.ArgumentParser, positional: bool) -> None:
     p.add_argument("--locations", type=int, choices=range(MIN_LOCATIONS, MAX_LOCATIONS + 1), metavar="N",
                    help=f"built-ins: candidate locations per entity ({MIN_LOCATIONS}-{MAX_LOCATIONS}, default 4)")
     p.add_argument("--variance", choices=VARIANCES, help="built-ins: low (default), medium or high")
-    p.add_argument("--seed", type=_nonnegative_int, default=0, help="scenario variant, true world and solver RNG")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="scenario variant, true world and solver RNG")
     p.set_defaults(problem_required=positional)
 
 
-def _resolve_problem(args) -> None:
+def resolve_problem(args) -> None:
     """Settle args.problem (one name, either form) and the generator options it allows."""
     from portal_service.scenarios import BUILTINS
 
@@ -95,22 +95,22 @@ def _resolve_problem(args) -> None:
     args.problem_resolved = True
 
 
-def _load(args):
+def load_problem(args):
     from portal_service import scenarios
 
-    _resolve_problem(args)
+    resolve_problem(args)
     return scenarios.load(args.problem, args.locations, args.variance, args.seed)
 
 
-def _add_budget_args(p: argparse.ArgumentParser) -> None:
+def add_budget_args(p: argparse.ArgumentParser) -> None:
     group = p.add_mutually_exclusive_group()
-    group.add_argument("--time-per-action", type=_positive_float, metavar="SECONDS",
+    group.add_argument("--time-per-action", type=positive_float, metavar="SECONDS",
                        help="planning time per action (the first action gets 5x)")
-    group.add_argument("--iterations", type=_positive_int, metavar="N",
+    group.add_argument("--iterations", type=positive_int, metavar="N",
                        help="iterations per action, for reproducible runs (the first gets 5x)")
 
 
-def _budget(args, command: str):
+def budget_from_args(args, command: str):
     """The budget of --iterations or --time-per-action (default 1 s); an option the solver does
     not consult is refused, by the registry's one rule for every solver."""
     from portal_service.solvers.base import Budget
@@ -126,7 +126,7 @@ def _budget(args, command: str):
     return Budget(seconds=args.time_per_action if args.time_per_action is not None else 1.0)
 
 
-def _settings(args, command: str, record: str | None = None, **fields):
+def settings_from_args(args, command: str, record: str | None = None, **fields):
     """--algo's settings record: ``--solver-settings`` (the record a parent process sent), or
     ``--setting NAME=VALUE`` (repeatable) and ``fields`` over its defaults; parsed here, once."""
     from portal_service.solvers.registry import parse_settings, settings_from_json, settings_record
@@ -139,17 +139,17 @@ def _settings(args, command: str, record: str | None = None, **fields):
         raise UsageError(f"portal {command}: --setting: {exc}") from None
 
 
-def _zenoh(args, role: str = "member"):
+def zenoh_options(args, role: str = "member"):
     from portal_service.transport.session import options_from_args
 
     return options_from_args(args, role=role)
 
 
-def _problem_argv(args) -> list[str]:
+def problem_argv(args) -> list[str]:
     """The problem arguments of a child process: the same problem, named as the user named it."""
     from portal_service.scenarios import BUILTINS
 
-    _resolve_problem(args)
+    resolve_problem(args)
     if args.problem not in BUILTINS:  # a folder: no generator options; its path from any cwd
         return ["--scenario", str(Path(args.problem).resolve()), "--seed", str(args.seed)]
     return ["--scenario", args.problem, "--locations", str(args.locations), "--variance", args.variance,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from portal_service.cli.arguments import EXIT_FAILED, EXIT_OK, UsageError, _positive_float, _positive_int
+from portal_service.cli.arguments import EXIT_FAILED, EXIT_OK, UsageError, positive_float, positive_int
 
 
 def cmd_bench(args) -> int:
@@ -118,7 +118,7 @@ def add_bench(sub) -> None:
     from portal_service.evaluation.grid import GRID_NAMES
 
     p.add_argument("--grid", required=True, choices=GRID_NAMES)
-    p.add_argument("--episodes", type=_positive_int, help="episodes per cell (default: paper 10, smoke 2)")
+    p.add_argument("--episodes", type=positive_int, help="episodes per cell (default: paper 10, smoke 2)")
     p.add_argument("--algos", help="only these algorithms, comma-separated (a later full run resumes from them)")
     p.add_argument("--domains", help="only these domains, comma-separated")
     p.add_argument("--locations", help="only these numbers of candidate locations N, comma-separated")
@@ -126,12 +126,12 @@ def add_bench(sub) -> None:
     p.add_argument("--skip", action="append", default=[], metavar="ALGO/BUDGET",
                    help="leave out cells whose algo/budget label starts with this, e.g. pomcp/1s, or "
                         "'references' for the bounds (repeatable)")
-    p.add_argument("--jobs", type=_positive_int, help="parallel processes (default: the number of CPUs; "
+    p.add_argument("--jobs", type=positive_int, help="parallel processes (default: the number of CPUs; "
                                                       "with --cluster the workers' threads decide)")
     p.add_argument("--cluster", metavar="tcp://HOST:8786",
                    help="run the episodes on this dask.distributed scheduler's workers instead of local "
                         "processes (needs the cluster extra; see README, Evaluation)")
     p.add_argument("--out", help="results folder (default bench/out/<grid>); a rerun resumes there")
-    p.add_argument("--budget-scale", type=_positive_float, metavar="S",
+    p.add_argument("--budget-scale", type=positive_float, metavar="S",
                    help="paper grid: seconds per action = the paper's x S (default 0.0625: 4 s -> 0.25 s)")
     p.set_defaults(func=cmd_bench)

@@ -7,33 +7,35 @@ import json
 import sys
 from pathlib import Path
 
-from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, _add_budget_args, _add_problem_args,
-                                          _budget, _load, _nonnegative_float, _nonnegative_int, _positive_float,
-                                          _positive_int, _problem_argv, _resolve_problem, _settings, _zenoh)
+from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, add_budget_args, add_problem_args,
+                                          budget_from_args, load_problem, nonnegative_float, nonnegative_int,
+                                          positive_float, positive_int, problem_argv, resolve_problem,
+                                          settings_from_args, zenoh_options)
 
 
 def cmd_worker(args) -> int:
     from portal_service.service.processes import run_worker
 
     given = args.problem is not None or args.scenario is not None
-    return run_worker(_load(args) if given else None, args.id, _zenoh(args), args.planner_config, args.max_tasks)
+    return run_worker(load_problem(args) if given else None, args.id, zenoh_options(args), args.planner_config,
+                      args.max_tasks)
 
 
 def cmd_robot(args) -> int:
     from portal_service.seeding import draw_world
     from portal_service.service.processes import run_robot
 
-    problem = _load(args)
+    problem = load_problem(args)
     world = draw_world(problem, args.seed) if args.world is None else args.world
     if not 0 <= world < problem.n_worlds:
         raise UsageError(f"portal robot: --world {world} is out of range 0..{problem.n_worlds - 1}")
-    return run_robot(problem, args.robot, world, _zenoh(args), args.action_time, args.journal)
+    return run_robot(problem, args.robot, world, zenoh_options(args), args.action_time, args.journal)
 
 
 def cmd_record(args) -> int:
     from portal_service.service.processes import run_recorder
 
-    return run_recorder(args.robot, _zenoh(args, role="hub"), args.out_dir, args.path)
+    return run_recorder(args.robot, zenoh_options(args, role="hub"), args.out_dir, args.path)
 
 
 def cmd_coordinator(args) -> int:
@@ -42,12 +44,13 @@ def cmd_coordinator(args) -> int:
 
     from portal_service import scenarios
 
-    problem = _load(args)
+    problem = load_problem(args)
     spec = scenarios.problem_spec(args.problem, args.locations, args.variance, problem)
-    coordinator = Coordinator(problem, args.robot, _zenoh(args), args.algo, _budget(args, "coordinator"), args.seed,
-                              spec, planner_config=args.planner_config, max_steps=args.max_steps,
+    coordinator = Coordinator(problem, args.robot, zenoh_options(args), args.algo,
+                              budget_from_args(args, "coordinator"), args.seed, spec,
+                              planner_config=args.planner_config, max_steps=args.max_steps,
                               job_timeout=args.job_timeout, action_timeout=args.action_timeout,
-                              settings=_settings(args, "coordinator", args.solver_settings),
+                              settings=settings_from_args(args, "coordinator", args.solver_settings),
                               setting_texts=tuple(args.setting or ()))
     stop = stop_on_signals()
     announce("coordinator")
@@ -70,8 +73,8 @@ def cmd_up(args) -> int:
     from portal_service.solvers.registry import settings_json
 
     # Parsed and refused here, before any process starts; the coordinator gets the record.
-    settings = _settings(args, "up")
-    budget = _budget(args, "up")
+    settings = settings_from_args(args, "up")
+    budget = budget_from_args(args, "up")
     if args.robots > 1:
         return _up_many(args, settings, budget)
     coordinator_args = ["--algo", args.algo, "--planner-config", args.planner_config,
@@ -83,7 +86,7 @@ def cmd_up(args) -> int:
         coordinator_args += ["--iterations", str(budget.iterations)]
     elif args.time_per_action is not None:
         coordinator_args += ["--time-per-action", str(budget.seconds)]
-    result = up(_problem_argv(args), args.robot, args.workers, coordinator_args, args.action_time, args.world,
+    result = up(problem_argv(args), args.robot, args.workers, coordinator_args, args.action_time, args.world,
                 args.out_dir, args.json, args.planner_config, args.hub_port)
     outcome = "reached the goal" if result.get("reached_goal") else "did NOT reach the goal"
     per_worker = result.get("jobs_per_worker")
@@ -107,7 +110,7 @@ def _up_many(args, settings, budget) -> int:
 
     if args.world is not None:
         raise UsageError("portal up: --world applies to one robot; with --robots each robot draws its own")
-    _resolve_problem(args)
+    resolve_problem(args)
     robots = [f"robot{i + 1}" for i in range(args.robots)]
     argvs, submits = [], []
     for i in range(args.robots):
@@ -142,7 +145,7 @@ def cmd_router(args) -> int:
 
     stop = stop_on_signals()
     ready = threading.Event()
-    thread = threading.Thread(target=run_router, args=(_zenoh(args), stop, ready), daemon=True)
+    thread = threading.Thread(target=run_router, args=(zenoh_options(args), stop, ready), daemon=True)
     thread.start()
     if ready.wait(10):
         announce("router")
@@ -162,14 +165,14 @@ def _coordinator_flags(p) -> None:
     from portal_service.runner import DEFAULT_MAX_STEPS
     from portal_service.solvers.registry import ALGORITHMS
 
-    _add_problem_args(p, positional=False)
+    add_problem_args(p, positional=False)
     p.add_argument("--algo", default="portal", choices=ALGORITHMS)
-    _add_budget_args(p)
-    p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
+    add_budget_args(p)
+    p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS)
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
-    p.add_argument("--job-timeout", type=_positive_float, default=defaults.JOB_TIMEOUT,
+    p.add_argument("--job-timeout", type=positive_float, default=defaults.JOB_TIMEOUT,
                    help="re-send a planning job not answered within this many seconds")
-    p.add_argument("--action-timeout", type=_positive_float, default=defaults.ACTION_TIMEOUT,
+    p.add_argument("--action-timeout", type=positive_float, default=defaults.ACTION_TIMEOUT,
                    help="re-send an action (same seq) the robot has not answered within this many seconds")
     p.add_argument("--json", metavar="PATH", help="write the episode's summary")
     p.add_argument("--setting", action="append", metavar="NAME=VALUE",
@@ -179,13 +182,13 @@ def _coordinator_flags(p) -> None:
 def add_up(sub) -> None:
     p = sub.add_parser("up", help="coordinator, workers, robot and recorder as processes; one episode")
     _coordinator_flags(p)
-    p.add_argument("--workers", type=_positive_int, default=2)
-    p.add_argument("--robots", type=_positive_int, default=1,
+    p.add_argument("--workers", type=positive_int, default=2)
+    p.add_argument("--robots", type=positive_int, default=1,
                    help="simulated robots robot1..N, each its own task and world, served at once by portal serve")
-    p.add_argument("--world", type=_nonnegative_int, help="fix the true world")
-    p.add_argument("--action-time", type=_nonnegative_float, default=0.0, help="seconds the robot takes per action")
+    p.add_argument("--world", type=nonnegative_int, help="fix the true world")
+    p.add_argument("--action-time", type=nonnegative_float, default=0.0, help="seconds the robot takes per action")
     p.add_argument("--out-dir", default="logs", help="where the MCAP recording goes")
-    p.add_argument("--hub-port", type=_positive_int, help="loopback port of the hub (default: a free one), "
+    p.add_argument("--hub-port", type=positive_int, help="loopback port of the hub (default: a free one), "
                                                           "for parts started by hand to --connect to")
     _robot_flag(p)
     p.set_defaults(func=cmd_up)
@@ -208,10 +211,10 @@ def add_worker(sub) -> None:
     from portal_service.transport.session import add_argparse_flags
 
     p = sub.add_parser("worker", help="a Fast Downward planning worker, shared by every robot")
-    _add_problem_args(p, positional=False)  # optional: a task to translate before the first job
+    add_problem_args(p, positional=False)  # optional: a task to translate before the first job
     p.add_argument("--id", required=True, help="unique worker id")
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
-    p.add_argument("--max-tasks", type=_positive_int, default=8,
+    p.add_argument("--max-tasks", type=positive_int, default=8,
                    help="translated tasks kept (least recently used first out; others are fetched by query)")
     p.add_argument("--robot", help="only a label: the robot it was started for (portal up names it, so its "
                                    "processes can be found); a worker serves every robot's jobs")
@@ -223,9 +226,9 @@ def add_robot(sub) -> None:
     from portal_service.transport.session import add_argparse_flags
 
     p = sub.add_parser("robot", help="the simulated robot holding the true world")
-    _add_problem_args(p, positional=False)
-    p.add_argument("--world", type=_nonnegative_int, help="fix the true world (else drawn from --seed)")
-    p.add_argument("--action-time", type=_nonnegative_float, default=0.0, help="seconds per action")
+    add_problem_args(p, positional=False)
+    p.add_argument("--world", type=nonnegative_int, help="fix the true world (else drawn from --seed)")
+    p.add_argument("--action-time", type=nonnegative_float, default=0.0, help="seconds per action")
     p.add_argument("--journal", help="file of executed actions: a restarted robot resumes from it")
     _robot_flag(p)
     add_argparse_flags(p)

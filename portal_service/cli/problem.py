@@ -6,14 +6,14 @@ import json
 import sys
 from pathlib import Path
 
-from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, UsageError, _add_budget_args,
-                                          _add_problem_args, _budget, _load, _nonnegative_int, _positive_float,
-                                          _positive_int, _resolve_problem, _settings)
+from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, UsageError, add_budget_args,
+                                          add_problem_args, budget_from_args, load_problem, nonnegative_int,
+                                          positive_float, positive_int, resolve_problem, settings_from_args)
 from portal_service.errors import ProblemError
 
 
 def cmd_check(args) -> int:
-    problem = _load(args)
+    problem = load_problem(args)
     d = problem.describe()
     print(f"problem      {problem.files.label}")
     print(f"domain       {d['domain']}")
@@ -47,7 +47,7 @@ def cmd_check(args) -> int:
 def cmd_export(args) -> int:
     from portal_service import scenarios
 
-    _resolve_problem(args)
+    resolve_problem(args)
     files = scenarios.problem_files(args.problem, args.locations, args.variance, args.seed)
     scenarios.Problem(files)  # validate before writing
     out = scenarios.write_folder(files, Path(args.out))
@@ -59,10 +59,10 @@ def cmd_run(args) -> int:
     from portal_service.runner import run_episode
     from portal_service.solvers.registry import settings_fields
 
-    problem = _load(args)
+    problem = load_problem(args)
     if args.world is not None and not 0 <= args.world < problem.n_worlds:
         raise UsageError(f"portal run: --world {args.world} is out of range 0..{problem.n_worlds - 1}")
-    budget = _budget(args, "run")
+    budget = budget_from_args(args, "run")
     if args.no_shaping and args.algo != "pomcp":
         raise UsageError("portal run: --no-shaping is a POMCP setting (use it with --algo pomcp)")
     if args.policy and args.algo != "optimal":
@@ -70,7 +70,7 @@ def cmd_run(args) -> int:
     fields = {"shaping": False} if args.no_shaping else {}
     if args.policy:
         fields["policy"] = args.policy
-    settings = _settings(args, "run", **fields)
+    settings = settings_from_args(args, "run", **fields)
 
     def show(rec):
         info = " ".join(f"{k}={v}" for k, v in rec.info.items())
@@ -95,7 +95,7 @@ def cmd_run(args) -> int:
 def cmd_bounds(args) -> int:
     from portal_service.limit.exact import optimum
 
-    problem = _load(args)
+    problem = load_problem(args)
     result = optimum(problem, max_nodes=args.max_nodes, time_limit=args.time_limit,
                      memory_limit=args.memory_limit, max_states=args.max_states)
     print(f"clairvoyant bound (expected optimal cost knowing the world): {result.clairvoyant:.4f}")
@@ -121,17 +121,17 @@ def cmd_bounds(args) -> int:
 
 def add_check(sub) -> None:
     p = sub.add_parser("check", help="validate a problem folder or built-in scenario and summarise it")
-    _add_problem_args(p, positional=True)
+    add_problem_args(p, positional=True)
     p.add_argument("--worlds", action="store_true", help="list every possible world: index, probability, atoms")
     p.add_argument("--strict", action="store_true", help="exit 2 if there is any modelling warning")
-    p.add_argument("--max-worlds", type=_positive_int, default=256,
+    p.add_argument("--max-worlds", type=positive_int, default=256,
                    help="plan from at most this many worlds to check the goal is reachable (default 256)")
     p.set_defaults(func=cmd_check)
 
 
 def add_export(sub) -> None:
     p = sub.add_parser("export", help="write a built-in scenario variant as a folder you can edit")
-    _add_problem_args(p, positional=True)
+    add_problem_args(p, positional=True)
     p.add_argument("--out", required=True, help="folder to write")
     p.set_defaults(func=cmd_export)
 
@@ -142,11 +142,11 @@ def add_run(sub) -> None:
     from portal_service.solvers.registry import ALGORITHMS
 
     p = sub.add_parser("run", help="run one episode in-process")
-    _add_problem_args(p, positional=False)
+    add_problem_args(p, positional=False)
     p.add_argument("--algo", default="portal", choices=ALGORITHMS)
-    _add_budget_args(p)
-    p.add_argument("--world", type=_nonnegative_int, help="fix the true world (index from 'portal check --worlds')")
-    p.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
+    add_budget_args(p)
+    p.add_argument("--world", type=nonnegative_int, help="fix the true world (index from 'portal check --worlds')")
+    p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS)
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
     p.add_argument("--json", metavar="PATH", help="write a summary (steps, reached_goal, actions, ...)")
     p.add_argument("--quiet", action="store_true", help="print only the outcome")
@@ -161,13 +161,13 @@ def add_run(sub) -> None:
 
 def add_bounds(sub) -> None:
     p = sub.add_parser("bounds", help="clairvoyant bound and, where feasible, the exact optimum")
-    _add_problem_args(p, positional=False)
-    p.add_argument("--time-limit", type=_positive_float, default=120.0, help="seconds for the exact optimum")
-    p.add_argument("--max-nodes", type=_positive_int, default=10_000_000,
+    add_problem_args(p, positional=False)
+    p.add_argument("--time-limit", type=positive_float, default=120.0, help="seconds for the exact optimum")
+    p.add_argument("--max-nodes", type=positive_int, default=10_000_000,
                    help="A* expansions for the exact optimum (default 10000000)")
-    p.add_argument("--memory-limit", type=_positive_float, default=4096.0,
+    p.add_argument("--memory-limit", type=positive_float, default=4096.0,
                    help="peak resident memory in MB for the exact optimum (default 4096)")
-    p.add_argument("--max-states", type=_positive_int, default=150_000,
+    p.add_argument("--max-states", type=positive_int, default=150_000,
                    help="enumerate a known world's state space up to this many states for its distances; "
                         "beyond, Fast Downward computes them (default 150000)")
     p.add_argument("--policy", metavar="FILE", help="write the optimal (or best-found) policy tree as JSON")

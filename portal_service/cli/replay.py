@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from portal_service.cli.arguments import _positive_float
+from portal_service.cli.arguments import positive_float
 
 
 def cmd_replay(args) -> int:
@@ -19,7 +19,7 @@ def add_replay(sub) -> None:
     p = sub.add_parser("replay", help="print, re-publish or verify an MCAP recording")
     p.add_argument("file")
     p.add_argument("--publish", action="store_true", help="send the recorded traffic again over Zenoh")
-    p.add_argument("--speed", type=_positive_float, default=1.0)
+    p.add_argument("--speed", type=positive_float, default=1.0)
     p.add_argument("--verify", action="store_true", help="re-run the coordinator against the recorded observations")
     add_argparse_flags(p)
     p.set_defaults(func=cmd_replay)

@@ -7,15 +7,15 @@ import argparse
 import json
 import sys
 
-from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, _add_budget_args,
-                                          _nonnegative_int, _positive_float, _positive_int, _settings, _zenoh)
+from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, add_budget_args, nonnegative_int,
+                                          positive_float, positive_int, settings_from_args, zenoh_options)
 
 
 def cmd_serve(args) -> int:
     from portal_service.service.processes import announce, stop_on_signals
     from portal_service.service.serve import TaskServer, summary_json
 
-    server = TaskServer(_zenoh(args), args.journal, planner_config=args.planner_config,
+    server = TaskServer(zenoh_options(args), args.journal, planner_config=args.planner_config,
                         job_timeout=args.job_timeout, action_timeout=args.action_timeout)
     stop = stop_on_signals()
     summary = server.serve(stop, ready=lambda: announce("serve"))
@@ -50,7 +50,7 @@ def cmd_task(args) -> int:
 def _task(args) -> int:
     from portal_service.client import TaskClient, TaskRefused
 
-    with TaskClient(_zenoh(args), timeout=args.timeout) as client:
+    with TaskClient(zenoh_options(args), timeout=args.timeout) as client:
         if args.task_command == "list":
             listing = client.list()
             for task, (robot, status, steps, outcome) in listing.tasks.items():
@@ -63,7 +63,7 @@ def _task(args) -> int:
             return EXIT_OK if reply.accepted else EXIT_BAD_INPUT
         from portal_service.solvers.registry import settings_json
 
-        settings = _settings(args, "task submit")
+        settings = settings_from_args(args, "task submit")
         try:
             handle = client.submit(args.robot, args.problem, locations=args.locations or 0,
                                    variance=args.variance or "", problem_seed=args.problem_seed,
@@ -98,8 +98,8 @@ def add_serve(sub) -> None:
     p.add_argument("--journal", required=True, help="file of accepted tasks, actions and observations: "
                                                     "a serve restarted on it resumes every open task")
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
-    p.add_argument("--job-timeout", type=_positive_float, default=defaults.JOB_TIMEOUT)
-    p.add_argument("--action-timeout", type=_positive_float, default=defaults.ACTION_TIMEOUT)
+    p.add_argument("--job-timeout", type=positive_float, default=defaults.JOB_TIMEOUT)
+    p.add_argument("--action-timeout", type=positive_float, default=defaults.ACTION_TIMEOUT)
     add_argparse_flags(p)
     p.set_defaults(func=cmd_serve)
 
@@ -114,17 +114,17 @@ def add_task(sub) -> None:
     t = tasks.add_parser("submit", help="submit a task for a robot (--wait: print its feedback and result)")
     t.add_argument("problem", help="a built-in scenario, or a folder (its three files are sent inline)")
     t.add_argument("--robot", required=True)
-    t.add_argument("--locations", type=_positive_int)
+    t.add_argument("--locations", type=positive_int)
     t.add_argument("--variance", choices=("low", "medium", "high"))
-    t.add_argument("--problem-seed", type=_nonnegative_int, default=0, help="the built-in generator's seed")
+    t.add_argument("--problem-seed", type=nonnegative_int, default=0, help="the built-in generator's seed")
     t.add_argument("--init", action="append", metavar="FACT",
                    help='a fact overriding :init, e.g. "(robot-at kitchen)" (repeatable; replaces every '
                         ':init fact of its predicate)')
     t.add_argument("--algo", default="portal", choices=ALGORITHMS)
     t.add_argument("--setting", action="append", metavar="NAME=VALUE")
-    _add_budget_args(t)
-    t.add_argument("--seed", type=_nonnegative_int, default=0, help="the solver's seed")
-    t.add_argument("--max-steps", type=_positive_int, default=DEFAULT_MAX_STEPS)
+    add_budget_args(t)
+    t.add_argument("--seed", type=nonnegative_int, default=0, help="the solver's seed")
+    t.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS)
     t.add_argument("--preempt", action="store_true", help="cancel the robot's running task instead of being refused")
     t.add_argument("--wait", action="store_true", help="print each step's feedback and the result")
     t.add_argument("--request", type=_request_id, metavar="ID",
@@ -135,6 +135,6 @@ def add_task(sub) -> None:
     t.add_argument("--robot", required=True)
     tasks.add_parser("list", help="serve's tasks and its refusal counts")
     for t in tasks.choices.values():
-        t.add_argument("--timeout", type=_positive_float, default=30.0, help="seconds to wait for serve's answer")
+        t.add_argument("--timeout", type=positive_float, default=30.0, help="seconds to wait for serve's answer")
         add_argparse_flags(t)
     p.set_defaults(func=cmd_task)
