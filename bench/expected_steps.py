@@ -210,7 +210,7 @@ def main() -> None:
             if c.label != base:
                 line[f"{c.label} - {base}"] = stat_text([x - y for x, y in zip(mine, scores[base])], 2, sign=True)
             if exact:
-                gap = [mine[s] - v for s, v in exact.items()]
+                gap = [mine[s - args.first_variant] - v for s, v in exact.items()]  # mine[0] is the first variant
                 line[f"{c.label} - exact"] = stat_text(gap, 2, sign=True) + f" ({len(exact)} solved)"
         table.append(line)
     print()
