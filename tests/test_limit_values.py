@@ -1,0 +1,102 @@
+"""limit.values: J* and Q* at any belief, against a brute force over every belief the teaser can
+reach, and the regret identity that bench/lost_steps.py relies on.
+
+The brute force shares nothing with the exact search but the simulator: it enumerates every
+belief reachable from the start under every applicable action, then runs value iteration
+J(b) <- min_a [W(b) c(a) + sum_o J(b_ao)] from J = 0 to its fixed point (integer costs, so it
+gets there; with positive costs the fixed point is J*).
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import pytest
+
+from portal_service import scenarios
+from portal_service.limit.values import ExactValues
+from portal_service.model.simulator import Simulator
+
+
+@pytest.fixture(scope="module")
+def teaser():
+    return scenarios.load("teaser")
+
+
+def reachable_values(problem):
+    """Every reachable belief -> (J in probability units, {action: Q})."""
+    sim = Simulator(problem)
+    prior = [Fraction(p) for _w, p, _s in problem.iter_worlds()]
+    start = tuple((w, s) for w, _p, s in problem.iter_worlds())
+    edges, todo = {}, [start]
+    while todo:
+        belief = todo.pop()
+        if not belief or belief in edges:
+            continue
+        weight = sum(prior[w] for w, _s in belief)
+        out = {}
+        for a in range(len(problem.task.actions)):
+            if not any(sim.is_applicable(s, a) for _w, s in belief):
+                continue
+            groups: dict[int, list] = {}
+            for w, s in belief:
+                step = sim.step(s, a)
+                group = groups.setdefault(step.observation, [])
+                if not sim.is_goal(step.state):
+                    group.append((w, step.state))
+            children = [tuple(g) for g in groups.values() if g]
+            out[a] = (weight * sim.cost(a), children)
+            todo.extend(children)
+        edges[belief] = out
+    value = {b: Fraction(0) for b in edges}
+    value[()] = Fraction(0)
+
+    def q(belief, a):
+        c, children = edges[belief][a]
+        return c + sum(value[x] for x in children)
+
+    changed = True
+    while changed:
+        changed = False
+        for belief, out in edges.items():
+            best = min(q(belief, a) for a in out)
+            if best != value[belief]:
+                value[belief], changed = best, True
+    return {b: (value[b], {a: q(b, a) for a in edges[b]}) for b in edges}
+
+
+def test_values_and_q_values_match_a_brute_force_at_every_reachable_belief(teaser):
+    brute = reachable_values(teaser)
+    assert len(brute) > 500  # the teaser's corridor gives hundreds of beliefs, not a handful
+    values = ExactValues(teaser, time_limit=60)
+    scale = values.scale  # the search's weights are the priors times this
+    for belief, (j, qs) in brute.items():
+        weight = values.weight(belief)
+        assert values.weighted_value(belief) == j * scale, belief
+        assert values.value(belief) == j * scale / weight
+        got = values.q_values(belief)
+        for a, q in qs.items():
+            assert got[a] == q * scale / weight, (belief, teaser.task.actions[a].name)
+    assert values.value(values.start) == Fraction(238, 10)  # the hand computation of test_bounds
+
+
+def test_optimal_course_has_no_regret_and_regrets_telescope(teaser):
+    """Desk first costs 25.6 against the optimum's 23.8: its regrets along the way sum to 1.8,
+    and the optimal course's first action has none."""
+    values = ExactValues(teaser, time_limit=60)
+    start = values.start
+    best = values.optimal_course(start)
+    assert values.weighted_q(start, best[0]) == values.weighted_value(start)
+    index = teaser.task.action_index
+    to_desk = [index[a] for a in ["(move start hall)", "(move hall kitchen)", "(move kitchen corridor1)"]
+               + [f"(move corridor{i} corridor{i + 1})" for i in range(1, 8)]
+               + ["(move corridor8 office)", "(move office desk)", "(sense desk)"]]
+    belief, regret = start, 0
+    for a in to_desk:
+        regret += values.weighted_q(belief, a) - values.weighted_value(belief)
+        children = [c for c in values.successors(belief, a).values() if c]
+        assert len(children) == (1 if a != to_desk[-1] else 2)
+        belief = children[0]
+    # After the sense the world is known and every world acts optimally: no more regret.
+    assert Fraction(regret, values.total) == Fraction(18, 10)
+    assert values.value(()) == 0
