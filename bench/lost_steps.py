@@ -17,6 +17,8 @@ optimal course from b), and the costliest decisions are listed with their belief
 
     python -m bench.lost_steps --setting elevator:4:high --variants 0 1 2 --algos portal:100 \
         [portal:400 'portal:100:choose=value' ...] [--top 8] [--max-steps 300] [--jsonl PATH]
+        [--save-runs PATH | --from-runs PATH]
+    python -m bench.lost_steps --table ROWS.jsonl       # the markdown tables of docs/limit.md
 
 Several algorithms on one variant share the exact search (its memo grows with every belief valued).
 """
@@ -317,8 +319,45 @@ def print_report(label: str, got: dict) -> None:
               f"\n      planner: {t['planner']}\n      optimal: {t['optimal']}")
 
 
+def markdown(path: str) -> str:
+    """The tables of docs/limit.md's section on lost steps, from the rows --jsonl kept: per
+    row the gap and where its regret went (the kinds of choice, and whether any world's plan
+    offered the optimal action)."""
+    rows = [json.loads(line) for line in open(path)]
+    out = ["| setting | variant | algo | exact | planner - exact | regrets summed | optimal action in no plan "
+           "| in a plan | decisions with regret |", "|" + "---|" * 9]
+    for r in rows:
+        offer = r.get("by_offer", {})
+        none = sum(v["regret"] for k, v in offer.items() if "no FD plan" in k)
+        some = sum(v["regret"] for k, v in offer.items() if "begins FD's plan" in k)
+        out.append(f"| {r['setting']} | {r['variant']} | {r['algo']} | {r['exact']:.2f} | {r['gap']:+.2f} "
+                   f"({100 * r['gap'] / r['exact']:.1f} %) | {r['regret_sum']:+.2f}"
+                   f"{'' if r['identity'] else ' (identity fails)'} | "
+                   + (f"{none:.2f} | {some:.2f}" if offer else "- | -") + f" | {r['decisions_with_regret']} |")
+    kinds: dict[str, dict] = defaultdict(lambda: defaultdict(float))
+    for r in rows:
+        for k, v in r["by_kind"].items():
+            kinds[k][(r["setting"], r["algo"])] += v["regret"]
+    cols = list(dict.fromkeys((r["setting"], r["algo"]) for r in rows))
+    count = {c: sum(1 for r in rows if (r["setting"], r["algo"]) == c) for c in cols}
+    out += ["", "| kind of choice (regret per variant, mean) | " + " | ".join(f"{s} {a}" for s, a in cols) + " |",
+            "|" + "---|" * (len(cols) + 1)]
+    for k, v in sorted(kinds.items(), key=lambda kv: -sum(kv[1].values())):
+        out.append(f"| {k} | " + " | ".join(f"{v.get(c, 0.0) / count[c]:.2f}" for c in cols) + " |")
+    return "\n".join(out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    if sys.argv[1:2] == ["--table"]:
+        if len(sys.argv) != 3:
+            ap.error("--table takes one JSONL file (rows of --jsonl)")
+        try:
+            print(markdown(sys.argv[2]))
+        except (OSError, ValueError, KeyError) as exc:
+            print(f"{sys.argv[2]}: not rows of bench.lost_steps --jsonl ({exc})", file=sys.stderr)
+            raise SystemExit(2)
+        return
     ap.add_argument("--setting", required=True, help="domain:N:variance, e.g. elevator:4:high")
     ap.add_argument("--variants", type=int, nargs="+", default=[0])
     ap.add_argument("--algos", nargs="+", default=["portal:100"])
