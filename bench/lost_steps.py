@@ -184,6 +184,23 @@ def offered(values: ExactValues, planner, belief, action: int) -> dict:
     return {"fd_plan": fd, "cheapest_plan": cheapest}
 
 
+def clairvoyant_course(values: ExactValues, belief, actions) -> float:
+    """The value a planner whose leaves are determinized plans gives a course from ``belief``
+    up to its split: its cost, then each child's clairvoyant bound sum_w P(w) d*(s_w) (the world
+    told at the split), per unit weight of b. Such leaves give information no value."""
+    weight, paid = values.weight(belief), 0
+    for i, action in enumerate(actions):
+        paid += values.weight(belief) * values.sim.cost(action)
+        children = [c for c in values.successors(belief, action).values() if c]
+        if i == len(actions) - 1 or len(children) != 1:
+            break
+        belief = children[0]
+    else:
+        children = [belief]
+    bound = sum(values.weighted_clairvoyant(c) for c in children)
+    return (paid + bound) / weight
+
+
 def describe_belief(problem, values: ExactValues, belief) -> dict:
     """The robot's cell, what it holds, and each still uncertain entity's candidates with their
     probabilities given b."""
@@ -220,7 +237,7 @@ def analyse(problem, values: ExactValues, runs, top: int, planner=None) -> dict:
     unfinished = tuple(sorted((w, s) for w, _p, r in runs if not r.reached_goal
                               for s in [replay(problem, sim, w, r.actions)]))
     regrets = 0
-    by_depth, by_worlds, by_kind, by_entity, by_offer = (defaultdict(lambda: [0, 0]) for _ in range(5))
+    by_depth, by_worlds, by_kind, by_entity, by_offer, by_blind = (defaultdict(lambda: [0, 0]) for _ in range(6))
     costly = []
     for d in decisions:
         if len(d.actions) != 1:
@@ -239,10 +256,15 @@ def analyse(problem, values: ExactValues, runs, top: int, planner=None) -> dict:
         offer_key = ("an optimal action begins " + ("FD's plan" if offer["fd_plan"] else "no FD plan")
                      + " of a world of b" + (", and a cheapest plan of one" if offer["cheapest_plan"]
                                                else ", and no cheapest plan of any")) if offer else "not checked"
+        mine_a, best_a = course(d), values.optimal_course(d.belief)
+        clair = clairvoyant_course(values, d.belief, mine_a) - clairvoyant_course(values, d.belief, best_a)
+        blind = "clairvoyant leaves prefer the planner's course" if clair < 0 else \
+            ("clairvoyant leaves tie" if clair == 0 else "clairvoyant leaves prefer the optimal course")
         uncertain = [e.name for i, e in enumerate(problem.uncertainty.entities)
                      if len({problem.world_choice(w)[i] for w, _s in d.belief}) > 1] or ["none"]
         for table, key in ((by_depth, bucket(d.depth, DEPTH_BUCKETS)), (by_worlds, bucket(len(d.belief), WORLD_BUCKETS)),
-                           (by_kind, kind), (by_entity, "+".join(uncertain)), (by_offer, offer_key)):
+                           (by_kind, kind), (by_entity, "+".join(uncertain)), (by_offer, offer_key),
+                           (by_blind, blind)):
             table[key][0] += d.regret
             table[key][1] += 1
         costly.append((d.regret, d, mine, best, kind, offer))
@@ -264,6 +286,7 @@ def analyse(problem, values: ExactValues, runs, top: int, planner=None) -> dict:
         "goals": sum(r.reached_goal for _w, _p, r in runs), "worlds": len(runs),
         "by_depth": table(by_depth), "by_worlds": table(by_worlds), "by_kind": table(by_kind),
         "by_uncertain": table(by_entity), "by_offer": table(by_offer),
+        "by_clairvoyant_leaves": table(by_blind),
         "top": [{"regret": round(r / total, 4), "p_belief": round(values.weight(d.belief) / total, 4),
                  "regret_given_belief": round(r / values.weight(d.belief), 3), "step": d.depth,
                  "worlds": len(d.belief), "kind": kind, **describe_belief(problem, values, d.belief),
@@ -308,7 +331,7 @@ def print_report(label: str, got: dict) -> None:
           f"{'holds' if got['identity'] else 'FAILS'} ({got['decisions']} decisions, "
           f"{got['decisions_with_regret']} with regret, {got['diverged']} diverged, "
           f"goal in {got['goals']}/{got['worlds']})")
-    for name in ("by_depth", "by_worlds", "by_uncertain", "by_kind", "by_offer"):
+    for name in ("by_depth", "by_worlds", "by_uncertain", "by_kind", "by_offer", "by_clairvoyant_leaves"):
         parts = ", ".join(f"{k}: {v['regret']:.2f} ({v['decisions']})" for k, v in got[name].items())
         print(f"  {name}: {parts}")
     for i, t in enumerate(got["top"], 1):

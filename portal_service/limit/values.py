@@ -89,6 +89,10 @@ class ExactValues:
         return (self.weight(belief) * self._search.cost[action]
                 + sum(self.weighted_value(child) for child in self.successors(belief, action).values()))
 
+    def weighted_clairvoyant(self, belief: Belief) -> int | float:
+        """The clairvoyant bound of b in weight units: sum_{w in b} P(w) d*(s_w)."""
+        return self._search.h([self.prior[w] for w, _s in belief], [s for _w, s in belief])
+
     def optimal_course(self, belief: Belief) -> tuple[int, ...]:
         """An optimal course from ``belief``: the actions that keep its worlds together, then the
         one that splits them by observation or finishes one (the whole plan for one world)."""
