@@ -359,8 +359,8 @@ def markdown(path: str) -> str:
                    + (f"{none:.2f} | {some:.2f}" if offer else "- | -") + f" | {r['decisions_with_regret']} |")
     kinds: dict[str, dict] = defaultdict(lambda: defaultdict(float))
     for r in rows:
-        for k, v in r["by_kind"].items():
-            kinds[k][(r["setting"], r["algo"])] += v["regret"]
+        for k, v in r["by_kind"].items():  # what the robot's cell is a candidate of: in the top rows
+            kinds[k.split(" (")[0]][(r["setting"], r["algo"])] += v["regret"]
     cols = list(dict.fromkeys((r["setting"], r["algo"]) for r in rows))
     count = {c: sum(1 for r in rows if (r["setting"], r["algo"]) == c) for c in cols}
     out += ["", "| kind of choice (regret per variant, mean) | " + " | ".join(f"{s} {a}" for s, a in cols) + " |",
