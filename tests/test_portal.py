@@ -236,3 +236,63 @@ def test_command_line_settings_are_typed_and_checked_by_the_solvers_settings():
         with pytest.raises(ValueError) as err:
             parse_settings(algo, texts)
         assert all(w in str(err.value) for w in words), str(err.value)
+
+
+# The tiny problem plus a pen at s or t2 (50/50, independent of the cup): no plan for the goal
+# (holding cup) senses s, yet sense s splits the worlds by where the pen is.
+PEN_PROBLEM = TINY_PROBLEM.replace("cup - item", "cup pen - item")
+PEN_UNCERTAINTY = TINY_UNCERTAINTY + """
+[[entity]]
+name = "pen"
+candidates = [{ facts = ["(at pen s)"], p = 0.5 }, { facts = ["(at pen t2)"], p = 0.5 }]
+"""
+
+
+@pytest.fixture(scope="module")
+def pen(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("pen")
+    (folder / "domain.pddl").write_text(TINY_DOMAIN)
+    (folder / "problem.pddl").write_text(PEN_PROBLEM)
+    (folder / "uncertainty.toml").write_text(PEN_UNCERTAINTY)
+    return Problem(ProblemFiles.folder(folder))
+
+
+def _grow_root(problem: Problem, iterations: int, **settings) -> ObservationNode:
+    portal = _portal(problem, seed=4, particles=200, **settings)
+    for _ in range(iterations):
+        portal.traverse(portal.root.belief.sample(portal.rng), portal.root)
+    return portal.root
+
+
+def test_inform_splits_offers_a_sense_that_no_plan_holds(pen):
+    sense_s = pen.task.action_index["(sense s)"]
+    plans = _grow_root(pen, 30)
+    assert plans.belief.distinct() == 4  # cup x pen
+    assert sense_s not in plans.children  # Algorithm 1: only the plans' first actions
+    assert plans.splits is None
+
+    splits = _grow_root(pen, 30, inform="splits")
+    # Of the actions applicable at s (two moves, sense s) only the sense splits the particles.
+    assert splits.splits == (sense_s,)
+    ha = splits.children[sense_s]
+    assert set(plans.children) < set(splits.children)
+    # Pen at s or not: two children, each holding about half the particles, each meaningful (no
+    # plan runs through them), each valued by a plan from it (approx="plan"): its value is
+    # -1 (the sense) - 3 (move, sense, grab), the same in both, since the pen does not matter.
+    assert len(ha.children) == 2 and sum(c.belief.total for c in ha.children.values()) == 200
+    assert all(c.meaningful for c in ha.children.values())
+    assert ha.n > 0 and ha.value < -3.0
+
+
+def test_inform_plans_is_the_default_and_splits_changes_the_tree():
+    problem = scenarios.load("elevator", 2, "medium", 3)
+    default = run_episode(problem, "portal", Budget(iterations=10), seed=2)
+    plans = run_episode(problem, "portal", Budget(iterations=10), seed=2, settings={"inform": "plans"})
+    splits = run_episode(problem, "portal", Budget(iterations=10), seed=2, settings={"inform": "splits"})
+    assert default.reached_goal and splits.reached_goal
+    assert default.actions == plans.actions
+    assert [t.info["tree_nodes"] for t in default.trace] == [t.info["tree_nodes"] for t in plans.trace]
+    # Not a no-op: the senses it offers grow the tree at some step.
+    assert [t.info["tree_nodes"] for t in splits.trace] != [t.info["tree_nodes"] for t in default.trace]
+    with pytest.raises(ValueError, match="inform"):
+        PortalSettings(inform="all")

@@ -50,6 +50,10 @@ Where the paper leaves a choice open, the choice is a setting (see :class:`Porta
   the most visited action, ties by value: the usual final choice of MCTS, since the visits are
   what UCT concluded over all iterations. ``approx="siblings", choose="value"`` is Algorithm 1
   as printed (:data:`PAPER_SETTINGS`).
+- ``inform``: Algorithm 1 offers at an observation node only the actions of the plans inserted
+  through it (``"plans"``, the default). ``"splits"`` also offers, once per node (the first time
+  UCT chooses there), the actions that split its particles by their observation; such an
+  action node is valued and visited like a plan's (see :class:`PortalSettings`).
 - ``pipeline`` and ``ponder``: whether jobs are pipelined on a worker pool and whether the
   tree grows while the robot acts (both by default under a time budget only).
 
@@ -59,6 +63,7 @@ paper leaves one open") and ``docs/planners-table.md``.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 import time
@@ -74,6 +79,11 @@ log = logging.getLogger(__name__)
 
 # The choices of PortalSettings.pipeline and .ponder: under which budget to do it.
 WHEN = ("time", "always", "never")
+
+# inform="splits" looks for informative actions among this many distinct particles of a node
+# (the first in belief order, which is the order they were sampled in): enough to see a split
+# any entity's candidate shows in a few percent of the worlds, and cheap (one step_all each).
+SPLIT_STATES = 64
 
 # How long an action may wait, past its budget, for the first plan of a root that has none.
 PLAN_WAIT_SECONDS = 120.0
@@ -108,6 +118,14 @@ class PortalSettings:
     ponder: str = "time"
     """When to go on planning while the robot executes an action: "time" under a time budget,
     "always" or "never"."""
+    inform: str = "plans"
+    """Which actions an observation node offers: "plans" (Algorithm 1) only those of the plans
+    inserted through it; "splits" also, once UCT first chooses there, every action applicable in
+    all its particles (the first ``SPLIT_STATES`` distinct ones) whose observation differs
+    between two of them. A plan for one known world senses only where it then acts, so a sense
+    the optimum makes for a later subgoal (on elevator, standing on a candidate cell of the
+    recipient while still looking for the package) is in no plan and Algorithm 1 can never pick
+    it: most of POrTAL's gap to the exact optimum on elevator N = 4 (docs/limit.md)."""
 
     def __post_init__(self):
         if self.approx not in ("siblings", "plan", "zero"):
@@ -122,6 +140,8 @@ class PortalSettings:
             raise ValueError("c must be non-negative")
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError("gamma must be in (0, 1]")
+        if self.inform not in ("plans", "splits"):
+            raise ValueError("inform must be 'plans' or 'splits'")
         for name in ("pipeline", "ponder"):
             if getattr(self, name) not in WHEN:
                 raise ValueError(f"{name} must be one of {', '.join(WHEN)}")
@@ -146,7 +166,8 @@ class Portal:
         self.budget = budget
         self.filter: WorldFilter = ctx.world_filter()
         self.steps_taken = 0
-        self.stats = {"planner_calls": 0, "plans_inserted": 0, "dead_ends": 0, "refills": 0, "approx_plans": 0}
+        self.stats = {"planner_calls": 0, "plans_inserted": 0, "dead_ends": 0, "refills": 0, "approx_plans": 0,
+                      "splits_offered": 0}
         self._waiting: dict[int, list[ObservationNode]] = {}  # state -> nodes awaiting its plan
         self._approx_waiting: dict[int, list[ObservationNode]] = {}  # state -> leaves awaiting its plan's cost
         self.root = self._new_root()
@@ -309,6 +330,8 @@ class Portal:
             return
         if not h.children:
             return  # leaf == "stop"
+        if self.settings.inform == "splits" and h.splits is None:
+            self._offer_splits(h)
         a = self._ucb(h)
         ha = h.children[a]
         ha.n += 1
@@ -407,6 +430,43 @@ class Portal:
         for child in ha.children.values():
             self._mark_terminal(child)  # new children start at value 0 (Approx comes below)
         return ha
+
+    def _offer_splits(self, h: ObservationNode) -> None:
+        """inform="splits": give h an action node for each informative action it lacks, valued
+        as a new plan step's is (rewards, then Approx for every child); every child is
+        meaningful, since no plan runs through it, so a visit there inserts its particle's plan."""
+        h.splits = self._informative(h)
+        added = False
+        for a in h.splits:
+            if a in h.children:
+                continue
+            ha = self._insert_action_node(h, a, planned=None)
+            if self.settings.approx != "zero":
+                by_plan = self._approx_plans(h, ha, None) if self.settings.approx == "plan" else ()
+                self._approx_siblings(h, ha, skip=by_plan)
+            added = True
+        if added:
+            self.stats["splits_offered"] += 1
+            h.value = self._best_value(h)
+
+    def _informative(self, h: ObservationNode) -> tuple[int, ...]:
+        """The actions applicable in each of h's first SPLIT_STATES distinct particles under
+        which two of them observe differently (a failing action would split them on its
+        failure, not on what it reveals, so it is left out), in index order."""
+        states = list(itertools.islice(h.belief.counts, SPLIT_STATES))
+        if len(states) < 2:
+            return ()
+        applicable = set(self.sim.applicable_actions(states[0]))
+        for s in states[1:]:
+            applicable.intersection_update(self.sim.applicable_actions(s))
+            if not applicable:
+                return ()
+        found = []
+        for a in sorted(applicable):
+            _successors, observations = self.sim.step_all(states, a)
+            if any(o != observations[0] for o in observations):
+                found.append(a)
+        return tuple(found)
 
     def _approx_siblings(self, h: ObservationNode, ha: ActionNode, skip=()) -> None:
         """Give each still-unvalued new leaf the mean value of its valued neighbours."""

@@ -11,7 +11,7 @@ from portal_service.model.belief import ParticleBelief
 
 class ObservationNode:
     __slots__ = ("parent", "observation", "belief", "n", "n_sim", "value", "children",
-                 "meaningful", "terminal", "valued", "depth")
+                 "meaningful", "terminal", "valued", "depth", "splits")
 
     def __init__(self, parent: "ActionNode | None", observation: int | None, depth: int, meaningful: bool):
         self.parent = parent
@@ -25,6 +25,7 @@ class ObservationNode:
         self.terminal = False
         self.valued = False  # has a value of its own (children or terminal), not Approx
         self.depth = depth
+        self.splits: tuple[int, ...] | None = None  # inform="splits": its informative actions, once offered
 
 
 class ActionNode:
