@@ -284,6 +284,17 @@ def test_inform_splits_offers_a_sense_that_no_plan_holds(pen):
     assert ha.n > 0 and ha.value < -3.0
 
 
+def test_inform_root_offers_the_splits_at_the_root_only(pen):
+    root = _grow_root(pen, 30, inform="root")
+    assert root.splits == (pen.task.action_index["(sense s)"],)
+    below, stack = [], [c for ha in root.children.values() for c in ha.children.values()]
+    while stack:
+        node = stack.pop()
+        below.append(node)
+        stack.extend(c for ha in node.children.values() for c in ha.children.values())
+    assert below and all(node.splits is None for node in below)
+
+
 def test_inform_plans_is_the_default_and_splits_changes_the_tree():
     problem = scenarios.load("elevator", 2, "medium", 3)
     default = run_episode(problem, "portal", Budget(iterations=10), seed=2)

@@ -125,7 +125,9 @@ class PortalSettings:
     between two of them. A plan for one known world senses only where it then acts, so a sense
     the optimum makes for a later subgoal (on elevator, standing on a candidate cell of the
     recipient while still looking for the package) is in no plan and Algorithm 1 can never pick
-    it: most of POrTAL's gap to the exact optimum on elevator N = 4 (docs/limit.md)."""
+    it: most of POrTAL's gap to the exact optimum on elevator N = 4 (docs/limit.md). "root"
+    offers them at the root only (each node as it becomes the root), so the real decision can
+    be a sense while the tree below stays Algorithm 1's."""
 
     def __post_init__(self):
         if self.approx not in ("siblings", "plan", "zero"):
@@ -140,8 +142,8 @@ class PortalSettings:
             raise ValueError("c must be non-negative")
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError("gamma must be in (0, 1]")
-        if self.inform not in ("plans", "splits"):
-            raise ValueError("inform must be 'plans' or 'splits'")
+        if self.inform not in ("plans", "splits", "root"):
+            raise ValueError("inform must be 'plans', 'splits' or 'root'")
         for name in ("pipeline", "ponder"):
             if getattr(self, name) not in WHEN:
                 raise ValueError(f"{name} must be one of {', '.join(WHEN)}")
@@ -330,7 +332,8 @@ class Portal:
             return
         if not h.children:
             return  # leaf == "stop"
-        if self.settings.inform == "splits" and h.splits is None:
+        if h.splits is None and (self.settings.inform == "splits"
+                                 or (self.settings.inform == "root" and h is self.root)):
             self._offer_splits(h)
         a = self._ucb(h)
         ha = h.children[a]
