@@ -57,6 +57,47 @@ def stat_text(xs: list[float], digits: int = 1, sign: bool = False) -> str:
     return f"{mean} ± {se:.{digits}f}" if len(xs) > 1 else mean
 
 
+def plural(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
+class PairedJudgement:
+    """How a claim judges a paired difference A − B (negative: A cheaper): from 2 pairs on, A or
+    B is cheaper where the mean is 2 SE or more from 0, else a tie. A subclass gives ``mean``,
+    ``se`` and ``n``, the ``unit`` paired and the ``digits`` shown."""
+
+    unit = "episode"
+    digits = 1
+
+    @property
+    def judged(self) -> bool:
+        return self.n >= 2
+
+    @property
+    def outcome(self) -> str | None:
+        """"A" (A cheaper by 2 SE or more), "B", "tie" (within 2 SE), None (not judged)."""
+        if not self.judged:
+            return None
+        if self.mean + 2 * self.se < 0:
+            return "A"
+        if self.mean - 2 * self.se > 0:
+            return "B"
+        return "tie"
+
+    def text(self) -> str:
+        d = self.digits
+        if self.n == 0:
+            return "-"
+        if self.n == 1:
+            return f"{self.mean:+.{d}f} (1 {self.unit})"
+        return f"{self.mean:+.{d}f} ± {self.se:.{d}f} ({self.n})"
+
+    def verdict(self, a_name: str, b_name: str) -> str:
+        if not self.judged:
+            return f"not judged yet: {plural(self.n, 'paired ' + self.unit)}"
+        return {"A": f"{a_name} cheaper (≥ 2 SE)", "B": f"{b_name} cheaper (≥ 2 SE)", "tie": "within 2 SE"}[self.outcome]
+
+
 def paired(cells, a: str, b: str) -> tuple[float, float, int] | None:
     ea, eb = cells.get(a, {}), cells.get(b, {})
     common = sorted(set(ea) & set(eb))

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from bench import generated_doc as gd
 from bench import limit_doc
-from bench.claims import mean_se
+from bench.claims import PairedJudgement, mean_se, plural
 
 BLOCK = "claims over every world"
 FFREPLAN, SMALL, LARGE = "ffreplan", "portal:25", "portal:100"
@@ -39,18 +39,17 @@ def name(algo: str) -> str:
     return limit_doc.algo_label(algo)
 
 
-def plural(n: int, word: str) -> str:
-    return f"{n} {word}" + ("" if n == 1 else "s")
-
-
 def value(row: dict) -> float | None:
     """A planner's expected cost; the exact optimum's only where its search solved it."""
     return row.get("value") if row["algo"] == EXACT else row["expected"]
 
 
 @dataclass(frozen=True)
-class Diff:
+class Diff(PairedJudgement):
     """A − B in expected cost over the variants both have (negative: A cheaper)."""
+
+    unit = "variant"
+    digits = 2
 
     setting: str
     a: str
@@ -69,33 +68,6 @@ class Diff:
     def se(self) -> float:
         return mean_se(list(self.values))[1] if self.n > 1 else math.nan
 
-    @property
-    def judged(self) -> bool:
-        return self.n >= 2
-
-    @property
-    def outcome(self) -> str | None:
-        """"A" (A cheaper by 2 SE or more), "B", "tie" (within 2 SE), None (not judged)."""
-        if not self.judged:
-            return None
-        if self.mean + 2 * self.se < 0:
-            return "A"
-        if self.mean - 2 * self.se > 0:
-            return "B"
-        return "tie"
-
-    def text(self) -> str:
-        if self.n == 0:
-            return "-"
-        if self.n == 1:
-            return f"{self.mean:+.2f} (1 variant)"
-        return f"{self.mean:+.2f} ± {self.se:.2f} ({self.n})"
-
-    def verdict(self, a_name: str, b_name: str) -> str:
-        if not self.judged:
-            return f"not judged yet: {plural(self.n, 'paired variant')}"
-        return {"A": f"{a_name} cheaper (≥ 2 SE)", "B": f"{b_name} cheaper (≥ 2 SE)",
-                "tie": "within 2 SE"}[self.outcome]
 
 
 def diff(rows: Rows, setting: str, a: str, b: str) -> Diff:

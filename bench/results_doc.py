@@ -72,8 +72,7 @@ def setting_order(s: Setting) -> tuple:
             PAPER_VARIANCES.index(s.variance) if s.variance in PAPER_VARIANCES else 9, s.locations)
 
 
-def plural(n: int, word: str) -> str:
-    return f"{n} {word}" + ("" if n == 1 else "s")
+plural = claims.plural
 
 
 def hours(seconds: float) -> str:
@@ -114,7 +113,7 @@ def load(folder: Path) -> Data:
 # ---- comparisons ---------------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class Comparison:
+class Comparison(claims.PairedJudgement):
     """A − B over the episodes both cells have, in cost (negative: A cheaper)."""
 
     setting: Setting
@@ -124,32 +123,6 @@ class Comparison:
     se: float
     n: int
 
-    @property
-    def judged(self) -> bool:
-        return self.n >= 2
-
-    @property
-    def outcome(self) -> str | None:
-        """"A" (A cheaper by 2 SE or more), "B", "tie" (within 2 SE), None (not judged)."""
-        if not self.judged:
-            return None
-        if self.mean + 2 * self.se < 0:
-            return "A"
-        if self.mean - 2 * self.se > 0:
-            return "B"
-        return "tie"
-
-    def text(self) -> str:
-        if self.n == 0:
-            return "-"
-        if self.n == 1:
-            return f"{self.mean:+.1f} (1 episode)"
-        return f"{self.mean:+.1f} ± {self.se:.1f} ({self.n})"
-
-    def verdict(self, a_name: str, b_name: str) -> str:
-        if not self.judged:
-            return f"not judged yet: {plural(self.n, 'paired episode')}"
-        return {"A": f"{a_name} cheaper (≥ 2 SE)", "B": f"{b_name} cheaper (≥ 2 SE)", "tie": "within 2 SE"}[self.outcome]
 
 
 def compare(data: Data, setting: Setting, a: str, b: str) -> Comparison:
