@@ -164,6 +164,9 @@ def _pyplot():
     return plt
 
 
+LEGEND_COLUMNS = 3  # four of the grid's long labels side by side ran past the figure's edges
+
+
 def _line_key(cell: Cell) -> tuple:
     return (cell.algo, cell.budget_seconds, cell.budget_iterations, cell.paper_seconds, cell.settings)
 
@@ -171,7 +174,9 @@ def _line_key(cell: Cell) -> tuple:
 def _style(cell: Cell, budgets: list) -> dict:
     light, dark = _COLOURS.get(cell.algo, ("#777777", "#333333"))
     big = len(budgets) > 1 and cell.effort == max(budgets)
-    return {"color": dark if big else light, "marker": "s" if big else "o", "linewidth": 1.8 if big else 1.4}
+    # a variant of an algorithm (tuned POMCP, Algorithm 1 as printed) shares its colours: dashed
+    return {"color": dark if big else light, "marker": "s" if big else "o", "linewidth": 1.8 if big else 1.4,
+            "linestyle": "--" if cell.settings else "-"}
 
 
 def plot_algorithm_comparison(grid: Grid, cells: dict[str, CellResult], refs: dict[str, References],
@@ -227,9 +232,9 @@ def plot_algorithm_comparison(grid: Grid, cells: dict[str, CellResult], refs: di
             ax.set_ylabel("cost to the goal")
             ax.grid(alpha=0.3)
     fig.legend(list(handles.values()), list(handles.keys()), loc="lower center",
-               ncol=min(4, len(handles)), fontsize=8, frameon=False)
+               ncol=min(LEGEND_COLUMNS, len(handles)), fontsize=8, frameon=False)
     fig.suptitle(f"Algorithm Comparison (grid {grid.name}; lower is better; bands: ±1 s.e.)", fontsize=11)
-    rows_of_legend = math.ceil(len(handles) / 4)
+    rows_of_legend = math.ceil(len(handles) / LEGEND_COLUMNS)
     fig.tight_layout(rect=(0, 0.04 + 0.035 * rows_of_legend, 1, 0.96))
     fig.savefig(path, dpi=110)
     plt.close(fig)
