@@ -98,6 +98,14 @@ class PairedJudgement:
         return {"A": f"{a_name} cheaper (≥ 2 SE)", "B": f"{b_name} cheaper (≥ 2 SE)", "tie": "within 2 SE"}[self.outcome]
 
 
+def tally(judgements: list[PairedJudgement]) -> dict:
+    """How the judged ones fell: "judged" (how many), "most" (pairs of the best covered), and the
+    judged ones by outcome under "A", "B" and "tie"."""
+    judged = [j for j in judgements if j.judged]
+    return {"judged": len(judged), "most": max((j.n for j in judgements), default=0),
+            **{side: [j for j in judged if j.outcome == side] for side in ("A", "B", "tie")}}
+
+
 def paired(cells, a: str, b: str) -> tuple[float, float, int] | None:
     ea, eb = cells.get(a, {}), cells.get(b, {})
     common = sorted(set(ea) & set(eb))

@@ -16,8 +16,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from bench import claims, limit_doc
 from bench import generated_doc as gd
-from bench import limit_doc
 from bench.claims import PairedJudgement, mean_se, plural
 
 BLOCK = "claims over every world"
@@ -94,10 +94,7 @@ def where(diffs: list[Diff]) -> str:
 def tally(diffs: list[Diff]) -> dict:
     """How the judged ones fell; "all" counts the settings with a paired variant (the others lack
     one of the two algorithms' rows, and the tables say which)."""
-    judged = [d for d in diffs if d.judged]
-    return {"all": sum(1 for d in diffs if d.n), "judged": len(judged), "most": max((d.n for d in diffs), default=0),
-            "A": [d for d in judged if d.outcome == "A"], "B": [d for d in judged if d.outcome == "B"],
-            "tie": [d for d in judged if d.outcome == "tie"]}
+    return {"all": sum(1 for d in diffs if d.n), **claims.tally(diffs)}
 
 
 def tally_text(t: dict, a_name: str, b_name: str) -> str:

@@ -140,10 +140,7 @@ def settings_of(data: Data, domains=None, variances=None) -> list[Setting]:
 
 
 def tally(comparisons: list[Comparison]) -> dict:
-    judged = [c for c in comparisons if c.judged]
-    return {"all": len(comparisons), "judged": len(judged), "most": max((c.n for c in comparisons), default=0),
-            "A": [c for c in judged if c.outcome == "A"], "B": [c for c in judged if c.outcome == "B"],
-            "tie": [c for c in judged if c.outcome == "tie"]}
+    return {"all": len(comparisons), **claims.tally(comparisons)}
 
 
 def where(comparisons: list[Comparison]) -> str:
