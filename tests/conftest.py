@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 from typing import Callable
 
 import pytest
@@ -38,6 +39,15 @@ def portal_cli() -> Callable[..., subprocess.CompletedProcess]:
                               capture_output=True, text=True, timeout=timeout)
 
     return run
+
+
+def write_problem(folder: Path, domain: str, problem: str, uncertainty: str) -> Path:
+    """A problem folder as a user brings it: the three files written into ``folder`` (made here)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "domain.pddl").write_text(domain)
+    (folder / "problem.pddl").write_text(problem)
+    (folder / "uncertainty.toml").write_text(uncertainty)
+    return folder
 
 
 def play(solver, problem: Problem, sim, world: int, limit: int):

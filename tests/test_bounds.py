@@ -42,7 +42,7 @@ from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.runner import run_episode
 from portal_service.solvers.base import Budget
-from conftest import sense_grab_domain
+from conftest import sense_grab_domain, write_problem
 
 STAR_DOMAIN = sense_grab_domain("star")
 STAR_PROBLEM = """
@@ -65,10 +65,7 @@ reveals = ["(at ?x ?c)"]
 
 @pytest.fixture(scope="module")
 def star(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("star")
-    (folder / "domain.pddl").write_text(STAR_DOMAIN)
-    (folder / "problem.pddl").write_text(STAR_PROBLEM)
-    (folder / "uncertainty.toml").write_text(STAR_UNCERTAINTY)
+    folder = write_problem(tmp_path_factory.mktemp("star"), STAR_DOMAIN, STAR_PROBLEM, STAR_UNCERTAINTY)
     return Problem(ProblemFiles.folder(folder))
 
 
@@ -283,11 +280,11 @@ def test_costs_in_place_of_steps_with_conditional_sensing(tmp_path):
     3 (move, look, take), b costs 4 (round by a; the corridor, 1 step, costs 5 + 2): clairvoyant
     3.5 (by steps it would be 3). Best: to a and look (2); there, take (3); else on to b, look,
     take (5): 0.5 * 3 + 0.5 * 5 = 4.0; b first costs 0.5 * 4 + 0.5 * 7 = 5.5."""
-    from test_pddl_features import WARD_DOMAIN, WARD_PROBLEM, WARD_UNCERTAINTY, write
+    from test_pddl_features import WARD_DOMAIN, WARD_PROBLEM, WARD_UNCERTAINTY
 
     from portal_service.model.problem import load_problem
 
-    ward = load_problem(write(tmp_path / "ward", WARD_DOMAIN, WARD_PROBLEM, WARD_UNCERTAINTY))
+    ward = load_problem(write_problem(tmp_path / "ward", WARD_DOMAIN, WARD_PROBLEM, WARD_UNCERTAINTY))
     sim = Simulator(ward)
     with pytest.raises(TableUnavailable, match="four masks"):
         TabularDistances(ward, sim)

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import pytest
+from conftest import write_problem
 
 from portal_service.evaluation import report, store
 from portal_service.evaluation.grid import Cell
@@ -62,12 +63,7 @@ EXPECTED_COST, EXPECTED_STEPS, CLAIRVOYANT = 4.75, 2.25, 4.0
 
 @pytest.fixture(scope="module")
 def doors_folder(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("doors") / "doors"
-    folder.mkdir()
-    (folder / "domain.pddl").write_text(DOORS_DOMAIN)
-    (folder / "problem.pddl").write_text(DOORS_PROBLEM)
-    (folder / "uncertainty.toml").write_text(DOORS_UNCERTAINTY)
-    return folder
+    return write_problem(tmp_path_factory.mktemp("doors") / "doors", DOORS_DOMAIN, DOORS_PROBLEM, DOORS_UNCERTAINTY)
 
 
 @pytest.fixture(scope="module")

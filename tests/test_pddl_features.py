@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import write_problem
 
 from portal_service.model.belief import WorldFilter
 from portal_service.model.problem import load_problem
@@ -130,23 +131,16 @@ reveals = ["(dark)"]
 """
 
 
-def write(folder: Path, domain: str, problem: str, uncertainty: str) -> Path:
-    folder.mkdir()
-    (folder / "domain.pddl").write_text(domain)
-    (folder / "problem.pddl").write_text(problem)
-    (folder / "uncertainty.toml").write_text(uncertainty)
-    return folder
-
-
 @pytest.fixture(scope="module")
 def ward(tmp_path_factory):
-    return load_problem(write(tmp_path_factory.mktemp("ward") / "ward", WARD_DOMAIN, WARD_PROBLEM, WARD_UNCERTAINTY))
+    return load_problem(write_problem(tmp_path_factory.mktemp("ward") / "ward", WARD_DOMAIN, WARD_PROBLEM,
+                                      WARD_UNCERTAINTY))
 
 
 @pytest.fixture(scope="module")
 def lamps(tmp_path_factory):
-    return load_problem(write(tmp_path_factory.mktemp("lamps") / "lamps", LAMPS_DOMAIN, LAMPS_PROBLEM,
-                              LAMPS_UNCERTAINTY))
+    return load_problem(write_problem(tmp_path_factory.mktemp("lamps") / "lamps", LAMPS_DOMAIN, LAMPS_PROBLEM,
+                                      LAMPS_UNCERTAINTY))
 
 
 def world_of(problem, facts: set[str]) -> int:
@@ -410,7 +404,7 @@ def test_a_goal_unreachable_in_a_world_is_refused_with_conditional_effects(tmp_p
     from portal_service.errors import ProblemError
     problem = WARD_PROBLEM.replace("(carrying pill)", "(carrying syrup)").replace(
         "(link home b) (link b home)", "").replace("(link a b) (link b a)", "")
-    folder = write(tmp_path / "w", WARD_DOMAIN, problem, WARD_UNCERTAINTY)
+    folder = write_problem(tmp_path / "w", WARD_DOMAIN, problem, WARD_UNCERTAINTY)
     with pytest.raises(ProblemError, match="unreachable in world"):
         load_problem(folder)
 
@@ -454,8 +448,9 @@ def test_solvers_value_the_expensive_corridor_by_its_cost(ward, tmp_path):
     step = sim.step(state, home_b)
     assert pomcp.reward(state, home_b, step.state, step.observation, 0, 0)[0] == -5.0
 
-    corridor_only = load_problem(write(tmp_path / "corridor", WARD_DOMAIN,
-                                       WARD_PROBLEM.replace("(link home a) (link a home) ", ""), WARD_UNCERTAINTY))
+    corridor_only = load_problem(write_problem(tmp_path / "corridor", WARD_DOMAIN,
+                                               WARD_PROBLEM.replace("(link home a) (link a home) ", ""),
+                                               WARD_UNCERTAINTY))
     sim = Simulator(corridor_only)
     planner = FastDownward(corridor_only)
     try:
@@ -475,8 +470,9 @@ def test_a_disjunctive_and_existential_goal(tmp_path):
     axiom). With l1 broken: (switch-on l2) reaches it; (switch-on l1), look raises the alarm
     first, so only after switch-off l1 and reset."""
     goal = "(:goal (and (not (alarm)) (or (exists (?l - lamp) (and (on ?l) (not (broken ?l)))) (looked))))"
-    problem = load_problem(write(tmp_path / "or-goal", LAMPS_DOMAIN,
-                                 LAMPS_PROBLEM.replace("(:goal (and (lit) (not (alarm))))", goal), LAMPS_UNCERTAINTY))
+    problem = load_problem(write_problem(tmp_path / "or-goal", LAMPS_DOMAIN,
+                                         LAMPS_PROBLEM.replace("(:goal (and (lit) (not (alarm))))", goal),
+                                         LAMPS_UNCERTAINTY))
     sim = Simulator(problem)
     s0 = problem.initial_state(world_of(problem, {"(broken l1)"}))
     assert not sim.is_goal(s0)

@@ -15,6 +15,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import write_problem
 
 from portal_service import scenarios
 from portal_service.planning.fast_downward import FastDownward, PlanStatus, planner_available, wait_for_exit
@@ -140,7 +141,7 @@ def model(request, tmp_path_factory):
         import test_pddl_features as features
         texts = {"ward": (features.WARD_DOMAIN, features.WARD_PROBLEM, features.WARD_UNCERTAINTY),
                  "lamps": (features.LAMPS_DOMAIN, features.LAMPS_PROBLEM, features.LAMPS_UNCERTAINTY)}[name]
-        problem = load_problem(features.write(tmp_path_factory.mktemp(name) / name, *texts))
+        problem = load_problem(write_problem(tmp_path_factory.mktemp(name) / name, *texts))
     else:
         problem = scenarios.load(name, locations, "high", 0)
     return problem, Simulator(problem)

@@ -25,7 +25,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import play
+from conftest import play, write_problem
 
 from portal_service import scenarios
 from portal_service.model.problem import Problem, ProblemFiles
@@ -100,10 +100,7 @@ candidates = [{ facts = ["(at box x)"], p = 0.5 }, { facts = ["(at box y)"], p =
 
 @pytest.fixture(scope="module")
 def fork(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("fork")
-    (folder / "domain.pddl").write_text(FORK_DOMAIN)
-    (folder / "problem.pddl").write_text(FORK_PROBLEM)
-    (folder / "uncertainty.toml").write_text(FORK_UNCERTAINTY)
+    folder = write_problem(tmp_path_factory.mktemp("fork"), FORK_DOMAIN, FORK_PROBLEM, FORK_UNCERTAINTY)
     problem = Problem(ProblemFiles.folder(folder))
     return problem, Simulator(problem)
 

@@ -13,7 +13,7 @@ from portal_service.runner import run_episode
 from portal_service.solvers.base import Budget, Context
 from portal_service.solvers.portal import ObservationNode, Portal, PortalSettings
 from portal_service.testing.planners import JobQueue
-from conftest import sense_grab_domain
+from conftest import sense_grab_domain, write_problem
 
 TINY_DOMAIN = sense_grab_domain("tiny")
 # s is joined to t1 and t2 (not to each other); the cup is at t1 or t2, 50/50.
@@ -35,10 +35,7 @@ reveals = ["(at ?x ?c)"]
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("tiny")
-    (folder / "domain.pddl").write_text(TINY_DOMAIN)
-    (folder / "problem.pddl").write_text(TINY_PROBLEM)
-    (folder / "uncertainty.toml").write_text(TINY_UNCERTAINTY)
+    folder = write_problem(tmp_path_factory.mktemp("tiny"), TINY_DOMAIN, TINY_PROBLEM, TINY_UNCERTAINTY)
     return Problem(ProblemFiles.folder(folder))
 
 
@@ -250,10 +247,7 @@ candidates = [{ facts = ["(at pen s)"], p = 0.5 }, { facts = ["(at pen t2)"], p 
 
 @pytest.fixture(scope="module")
 def pen(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("pen")
-    (folder / "domain.pddl").write_text(TINY_DOMAIN)
-    (folder / "problem.pddl").write_text(PEN_PROBLEM)
-    (folder / "uncertainty.toml").write_text(PEN_UNCERTAINTY)
+    folder = write_problem(tmp_path_factory.mktemp("pen"), TINY_DOMAIN, PEN_PROBLEM, PEN_UNCERTAINTY)
     return Problem(ProblemFiles.folder(folder))
 
 
