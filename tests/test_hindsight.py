@@ -82,6 +82,27 @@ def test_info_reports_planner_work(teaser):
     assert {"samples", "q", "planner_calls", "cache_hits", "seconds"} <= set(infos[0])
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_state_space_distances_give_the_planners_actions(teaser, seed):
+    """Same d*, same pruning of the maximal actions, same ties: the same run to the action, in
+    every world, with no Fast Downward search once the teaser's state space is enumerated."""
+    problem, sim, planner = teaser
+    by_space = HindsightSettings(distances="state-space")
+    for w in range(problem.n_worlds):
+        _done, planned, _infos = run(problem, sim, planner, w, seed)
+        _done, enumerated, infos = run(problem, sim, planner, w, seed, by_space)
+        assert enumerated == planned
+        assert sum(i["planner_calls"] for i in infos) == 0
+
+
+def test_state_space_distances_on_elevator_need_no_planner():
+    problem = scenarios.load("elevator", 2, "high", 0)
+    sim = Simulator(problem)
+    done, actions, infos = run(problem, sim, None, 3, 0, HindsightSettings(samples=4, distances="state-space"))
+    assert done and len(actions) < STEP_LIMIT
+    assert sum(i["planner_calls"] for i in infos) == 0
+
+
 def test_satisficing_context_planner_is_replaced(teaser):
     problem, sim, _planner = teaser
     solver = Hindsight(HindsightSettings(), Context(problem, sim, FastDownward(problem, "satisficing"),

@@ -90,6 +90,11 @@ class OptimalDistances:
         self._record(state, self.planners[0].plan(state))
         return self._d[state]
 
+    @property
+    def planner_searches(self) -> int:
+        """The planner calls made (the name :class:`StateSpaceDistances` gives them too)."""
+        return self.searches
+
     def known(self, state: int) -> int | float | None:
         """d*(state) if already cached, without searching."""
         return self._d.get(state)

@@ -49,9 +49,10 @@ class StateSpaceDistances:
         self._fallback = None
         self._d: dict[int, int | float] = {}
         self._first: dict[int, int] = {}
-        self.searches = 0  # planner calls (after an overflow) plus state-space enumerations
+        self.searches = 0  # state-space enumerations (the planner's, after an overflow: planner_searches)
         self.enumerated = 0  # states enumerated
         self.lookups = 0
+        self.hits = 0  # lookups answered by a d* already known
         self.seconds = 0.0
         self.overflowed = False
 
@@ -69,6 +70,7 @@ class StateSpaceDistances:
         self.lookups += 1
         d = self.known(state)
         if d is not None:
+            self.hits += 1
             return d
         if self.sim.is_goal(state):
             self._d[state] = 0

@@ -43,6 +43,17 @@ below the best Q found so far (strictly below, so every tie is still evaluated a
 the RNG). The decision is exactly the one full evaluation would give. Distances are cached per
 state (with every state along each plan), across decisions (what a decision costs:
 docs/PERFORMANCE.md, "Search").
+
+**Where d* comes from** (``distances``). By default Fast Downward's optimal search (the workers,
+in the service). With ``"state-space"``, a backward Dijkstra over the simulator's reachable
+states of the world (:class:`~portal_service.limit.statespace.StateSpaceDistances`) gives the
+d* of every state of it at once; where that space does not close within its state cap (the
+office domain), it falls back to the planner. d* is the same number either way, the bounds
+prune only strictly and ties are broken over the same maximal actions, so the decisions are the
+same to the action (``tests/test_hindsight.py``); only the time differs: on elevator, where a
+whole world's space is a few thousand states, one enumeration replaces hundreds of searches,
+which is what makes hindsight in every world of a variant (``bench/expected_steps.py``)
+affordable.
 """
 
 from __future__ import annotations
@@ -54,6 +65,7 @@ from dataclasses import dataclass
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.solvers.base import Budget, Context, argmax_random
 from portal_service.limit.bounds import OptimalDistances, is_optimal
+from portal_service.limit.statespace import StateSpaceDistances
 
 @dataclass(frozen=True)
 class HindsightSettings:
@@ -61,10 +73,15 @@ class HindsightSettings:
     """Determinizations (worlds drawn from the exact posterior) per decision."""
     config: str = "optimal"
     """Fast Downward configuration for d* when the context brings no optimal planner."""
+    distances: str = "planner"
+    """Where d* comes from: "planner" (Fast Downward) or "state-space" (Dijkstra in the
+    simulator's state space, the planner where that space is too large); same decisions."""
 
     def __post_init__(self):
         if self.samples < 1:
             raise ValueError("samples must be at least 1")
+        if self.distances not in ("planner", "state-space"):
+            raise ValueError("distances must be 'planner' or 'state-space'")
         if not self.config.startswith("optimal"):
             raise ValueError(f"hindsight needs shortest plans: config {self.config!r} is not an optimal one")
 
@@ -85,11 +102,14 @@ class Hindsight:
         planner = ctx.planner
         if planner is None or not is_optimal(planner):  # a satisficing planner gives no d*
             planner = FastDownward(self.problem, settings.config)
-        self.dist = OptimalDistances(self.problem, planner, self.sim)
+        if settings.distances == "state-space":
+            self.dist = StateSpaceDistances(self.problem, self.sim, planner)
+        else:
+            self.dist = OptimalDistances(self.problem, planner, self.sim)
 
     def act(self) -> tuple[int, dict]:
         started = time.perf_counter()
-        searches0, lookups0, hits0 = self.dist.searches, self.dist.lookups, self.dist.hits
+        searches0, lookups0, hits0 = self.dist.planner_searches, self.dist.lookups, self.dist.hits
         belief = self.filter.sample(self.settings.samples, self.rng)
         states = list(belief.counts)  # distinct sampled states, in draw order
         weights = [belief.counts[s] for s in states]
@@ -138,7 +158,7 @@ class Hindsight:
             "samples": k,
             "distinct_states": len(states),
             "q": q,
-            "planner_calls": self.dist.searches - searches0,
+            "planner_calls": self.dist.planner_searches - searches0,
             "cache_hits": self.dist.hits - hits0,
             "distance_lookups": self.dist.lookups - lookups0,
             "seconds": time.perf_counter() - started,
