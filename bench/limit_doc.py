@@ -30,6 +30,7 @@ from pathlib import Path
 
 from bench import generated_doc as gd
 from bench.claims import stat_text
+from portal_service.solvers.registry import SOLVERS
 
 MODULE = "bench.limit_doc"
 VARIANCES = ("low", "medium", "high")
@@ -121,13 +122,26 @@ def _times_block(rows: list[dict]) -> str:
 
 # ---- expected cost against the exact optimum -----------------------------------------------
 
+def planner_of(algo: str) -> str:
+    """The label ``ALGO[:ITERATIONS[:NAME=VALUE,...]]`` without the settings that change no
+    decision (``SolverSpec.same_decisions``): hindsight with d* from the state space is the
+    same planner as with d* from Fast Downward."""
+    name, _, rest = algo.partition(":")
+    iterations, _, settings = rest.partition(":")
+    if not settings or name not in SOLVERS:
+        return algo
+    kept = [s for s in settings.split(",") if s.partition("=")[0] not in SOLVERS[name].same_decisions]
+    return ":".join([name, iterations] + ([",".join(kept)] if kept else []))
+
+
 def newest_rows(paths: list[Path]) -> dict[tuple[str, int, str], dict]:
-    """(setting, variant, algo) -> its newest row, over ``paths`` in name order."""
+    """(setting, variant, planner) -> its newest row, over ``paths`` in name order (the planner
+    as :func:`planner_of` names it)."""
     out: dict[tuple[str, int, str], dict] = {}
     for path in sorted(paths, key=lambda p: p.name):
         for r in read_rows(path):
             try:
-                out[(r["setting"], int(r["variant"]), r["algo"])] = r
+                out[(r["setting"], int(r["variant"]), planner_of(r["algo"]))] = r
             except (KeyError, TypeError, ValueError):
                 raise gd.DocError(f"{path.name}: a row lacks setting, variant or algo") from None
     return out

@@ -89,6 +89,21 @@ def test_limit_doc_takes_each_variant_once_the_newest(tmp_path):
     assert generated_doc.write_or_check(doc, filled, check=True) == 0
 
 
+def test_limit_doc_counts_a_setting_that_changes_no_decision_as_the_same_planner(tmp_path):
+    results = tmp_path / "results"
+    results.mkdir()
+    rows = [_cost_row("elevator:2:low", 0, "exact", 10.0, value=10.0, lower=10.0, upper=10.0, clairvoyant=9.0,
+                      stopped_by=None),
+            _cost_row("elevator:2:low", 0, "hindsight:1:samples=16", 13.0),
+            _cost_row("elevator:2:low", 0, "hindsight:1:samples=16,distances=state-space", 12.0),
+            _cost_row("elevator:2:low", 0, "portal:100:inform=splits", 11.0)]
+    (results / "expected-cost-2026-01-01.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    table = limit_doc.blocks(results)["expected-cost against-exact"]
+    hindsight = [line for line in table.splitlines() if "hindsight" in line]
+    assert len(hindsight) == 1 and "+2.00" in hindsight[0] and "distances" not in hindsight[0]
+    assert "POrTAL 100 it, inform=splits" in table  # a setting that changes decisions stays in the name
+
+
 def test_generators_refuse_a_missing_folder_in_one_line(tmp_path):
     for module in ("bench.results_doc", "bench.limit_doc"):
         got = subprocess.run([sys.executable, "-m", module, "--check", "--results", str(tmp_path / "none")],

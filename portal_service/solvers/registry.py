@@ -48,6 +48,10 @@ class SolverSpec:
     planner_config: Callable[[Any], str] | None = None
     """For a solver that needs a particular Fast Downward configuration (hindsight: shortest
     plans), the one its settings name; None: whichever the caller's (``--planner-config``)."""
+    same_decisions: frozenset[str] = frozenset()
+    """Settings that change how a decision is computed, never which one (hindsight's source of
+    d*, checked action by action in its tests): results that differ only in these are the same
+    planner's (``bench/limit_doc.py`` counts them as one)."""
 
     def classes(self) -> tuple[type, type]:
         """(solver class, settings class); the module's import errors propagate."""
@@ -63,7 +67,7 @@ SOLVERS: dict[str, SolverSpec] = {spec.name: spec for spec in (
                budgets=frozenset(), no_budget="it plans once per surprise, with the planner's own time limit"),
     SolverSpec("hindsight", "portal_service.solvers.hindsight", "Hindsight", "HindsightSettings",
                budgets=frozenset(), no_budget="its work per decision is its samples (--setting samples=N, default 8)",
-               planner_config=lambda settings: settings.config),
+               planner_config=lambda settings: settings.config, same_decisions=frozenset({"distances"})),
     SolverSpec("optimal", "portal_service.solvers.optimal", "Optimal", "OptimalSettings", needs=frozenset(),
                budgets=frozenset(), no_budget="it executes the exact search's policy (--policy FILE, or computed "
                                               "when it starts within --setting time_limit=S)"),
