@@ -105,6 +105,13 @@ class PortalSettings:
     """A new root holding fewer is refilled from the exact posterior."""
     approx: str = "plan"
     """A new leaf's value: "plan" (a plan from the leaf), "siblings" (mean of valued neighbours) or "zero"."""
+    approx_particle: str = "mode"
+    """With approx="plan", whose plan values a new leaf: "mode" (its most frequent particle) or
+    "sample" (a particle drawn from the leaf's belief with the solver's RNG). The mode of a leaf
+    holding many worlds is the world with every entity at its likeliest place, whose plan is
+    shorter than the leaf's mean where those places are near: an optimistic value, and the
+    more worlds a leaf holds the larger the bias; a sampled particle's plan is an unbiased
+    estimate of the mean, with its noise."""
     leaf: str = "plan"
     """At a non-expandable leaf: "plan" from it, or "stop"."""
     dead_end_value: float = -1000.0
@@ -132,6 +139,8 @@ class PortalSettings:
     def __post_init__(self):
         if self.approx not in ("siblings", "plan", "zero"):
             raise ValueError("approx must be 'siblings', 'plan' or 'zero'")
+        if self.approx_particle not in ("mode", "sample"):
+            raise ValueError("approx_particle must be 'mode' or 'sample'")
         if self.leaf not in ("plan", "stop"):
             raise ValueError("leaf must be 'plan' or 'stop'")
         if self.choose not in ("value", "visits"):
@@ -484,7 +493,8 @@ class Portal:
 
     def _approx_plans(self, h: ObservationNode, ha: ActionNode, planned: int) -> set[int]:
         """approx="plan": value each new leaf off the plan's branch by a plan from its most
-        frequent particle (ties: the first added, so runs repeat); returns their observations.
+        frequent particle (ties: the first added, so runs repeat), or with
+        ``approx_particle="sample"`` from one drawn by the RNG; returns their observations.
         Pipelined, a plan not in the cache is submitted and the leaf is left to the siblings'
         mean until it returns (see ``_collect``)."""
         planner = self.ctx.planner
@@ -492,7 +502,10 @@ class Portal:
         for observation, child in ha.children.items():
             if observation == planned or child.valued or child.children:
                 continue
-            s = max(child.belief.items(), key=lambda item: item[1])[0]
+            if self.settings.approx_particle == "sample":
+                s = child.belief.sample(self.rng)
+            else:
+                s = max(child.belief.items(), key=lambda item: item[1])[0]
             if self._pipelined():
                 result = planner.cached(s)
                 if result is None:
