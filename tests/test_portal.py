@@ -143,6 +143,31 @@ def test_approx_plan_with_a_pool_revalues_the_leaf_when_its_plan_returns(tiny):
     assert portal.stats["approx_plans"] == 1 and queue.pending == []
 
 
+def _leaf_value_after_moving_to_t1(tiny, seed: int, **settings) -> float:
+    """A root of 3 particles with the cup at t1 and 1 with it at t2; the move to t1 observes
+    nothing, so its one child holds both worlds: Approx values it by one particle's plan."""
+    portal = _portal(tiny, seed, **settings)
+    root = ObservationNode(None, None, 0, meaningful=True)
+    root.belief.add(tiny.initial_state(0), 3)
+    root.belief.add(tiny.initial_state(1), 1)
+    portal.root = root
+    ha = portal._insert_action_node(root, tiny.task.action_index["(move s t1)"], planned=None)
+    (leaf,) = ha.children.values()
+    portal._approx_plans(root, ha, None)
+    return leaf.value
+
+
+def test_approx_particle_mode_or_a_sampled_particle(tiny):
+    # From t1: sense, grab (2) with the cup at t1; back through s to t2, sense, grab (4) otherwise.
+    assert {_leaf_value_after_moving_to_t1(tiny, seed) for seed in range(20)} == {-2.0}  # the mode's
+    sampled = [_leaf_value_after_moving_to_t1(tiny, seed, approx_particle="sample") for seed in range(40)]
+    assert set(sampled) == {-2.0, -4.0}
+    assert sampled == [_leaf_value_after_moving_to_t1(tiny, seed, approx_particle="sample") for seed in range(40)]
+    assert sum(sampled) / len(sampled) == pytest.approx(-2.5, abs=0.4)  # the belief's mean, 3:1
+    with pytest.raises(ValueError, match="approx_particle"):
+        PortalSettings(approx_particle="mean")
+
+
 def test_choose_takes_the_best_value_or_the_most_visited_action(tiny):
     from portal_service.solvers.portal import ActionNode
 
