@@ -12,7 +12,10 @@ Blocks, each named in its marker:
   expected cost minus the exact optimum, per setting and algorithm, paired by variant over the
   variants whose optimum was solved: mean ± SE, mean percentage, variants, goals reached;
 - ``expected-cost exact-solved``: how often and how fast the exact optimum solved there, per
-  domain, N and variance.
+  domain, N and variance;
+- ``expected-cost against-defaults``: each planner run with settings (``portal:100:inform=splits``)
+  against the same planner and budget with the defaults (``portal:100``), paired by the variants
+  both ran: mean ± SE of the difference in expected cost, and per variant.
 
 A (setting, variant, algo) row that appears more than once (a later run adding variants, or
 rerunning some) counts once: the newest, files in name order (their names carry the date) and
@@ -221,6 +224,41 @@ def against_exact_block(rows) -> str:
                                "exact optimum", "algorithm - exact", "mean %", "goals reached (worlds)"], lines))
 
 
+def _defaults_of(algo: str) -> str | None:
+    """``portal:100`` of ``portal:100:inform=splits,approx_particle=sample``; None without settings."""
+    name, _, rest = algo.partition(":")
+    iterations, _, settings = rest.partition(":")
+    return f"{name}:{iterations}" if settings else None
+
+
+def against_defaults(rows: dict[tuple[str, int, str], dict]) -> list[dict]:
+    """Per (setting, algo with settings): its expected cost minus that of the same algorithm and
+    budget with the default settings, paired by the variants both ran."""
+    out = []
+    for setting in sorted({s for s, _, _ in rows}, key=setting_key):
+        for algo in sorted({a for s, _, a in rows if s == setting and _defaults_of(a)}, key=algo_key):
+            base = _defaults_of(algo)
+            paired = sorted(v for s, v, a in rows if s == setting and a == algo and (s, v, base) in rows)
+            if paired:
+                out.append({"setting": setting, "algo": algo, "base": base, "variants": paired,
+                            "diff": [rows[(setting, v, algo)]["expected"] - rows[(setting, v, base)]["expected"]
+                                     for v in paired]})
+    return out
+
+
+def against_defaults_block(rows) -> str:
+    lines = []
+    for g in against_defaults(rows):
+        better = sum(d < -1e-9 for d in g["diff"])
+        worse = sum(d > 1e-9 for d in g["diff"])
+        lines.append([setting_label(g["setting"]), algo_label(g["algo"]), algo_label(g["base"]),
+                      str(len(g["variants"])), stat_text(g["diff"], 2, sign=True),
+                      f"{better} / {len(g['diff']) - better - worse} / {worse}",
+                      ", ".join(f"{v}: {d:+.2f}" for v, d in zip(g["variants"], g["diff"]))])
+    return "\n".join(gd.table(["setting", "algorithm", "against", "variants (both ran)", "difference",
+                               "fewer / same / more", "per variant"], lines))
+
+
 def _exact_limit(command: str | None) -> str | None:
     m = re.search(r"--exact-seconds\s+(\S+)", command or "")
     return m.group(1) if m else None
@@ -250,6 +288,7 @@ def blocks(results: Path) -> dict[str, str]:
     if rows:
         out["expected-cost against-exact"] = against_exact_block(rows)
         out["expected-cost exact-solved"] = exact_solved_block(rows)
+        out["expected-cost against-defaults"] = against_defaults_block(rows)
     return out
 
 

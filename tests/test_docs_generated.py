@@ -79,9 +79,10 @@ def test_limit_doc_takes_each_variant_once_the_newest(tmp_path):
 
     # A doc whose block the data no longer give is stale; --check says so with exit 1.
     begin = generated_doc.begin(limit_doc.MODULE, "expected-cost against-exact")
-    other = generated_doc.begin(limit_doc.MODULE, "expected-cost exact-solved")
+    others = "".join(f"more\n{generated_doc.begin(limit_doc.MODULE, name)}\n{generated_doc.END}\n"
+                     for name in ("expected-cost exact-solved", "expected-cost against-defaults"))
     doc = tmp_path / "limit.md"
-    doc.write_text(f"prose\n{begin}\n{generated_doc.END}\nmore\n{other}\n{generated_doc.END}\n")
+    doc.write_text(f"prose\n{begin}\n{generated_doc.END}\n{others}")
     filled = generated_doc.fill_blocks(doc.read_text(), limit_doc.MODULE, blocks, "limit.md")
     assert filled.startswith("prose\n") and want in filled
     assert generated_doc.write_or_check(doc, filled, check=True) == 1
@@ -102,6 +103,22 @@ def test_limit_doc_counts_a_setting_that_changes_no_decision_as_the_same_planner
     hindsight = [line for line in table.splitlines() if "hindsight" in line]
     assert len(hindsight) == 1 and "+2.00" in hindsight[0] and "distances" not in hindsight[0]
     assert "POrTAL 100 it, inform=splits" in table  # a setting that changes decisions stays in the name
+
+
+def test_limit_doc_pairs_a_planners_settings_against_its_defaults(tmp_path):
+    results = tmp_path / "results"
+    results.mkdir()
+    rows = [_cost_row("elevator:4:low", 0, "portal:100", 50.0), _cost_row("elevator:4:low", 1, "portal:100", 40.0),
+            _cost_row("elevator:4:low", 2, "portal:100", 45.0),
+            _cost_row("elevator:4:low", 0, "portal:100:approx_particle=sample", 49.0),
+            _cost_row("elevator:4:low", 1, "portal:100:approx_particle=sample", 40.0),
+            _cost_row("elevator:4:low", 3, "portal:100:approx_particle=sample", 1.0),  # no default row: unpaired
+            _cost_row("elevator:4:low", 0, "portal:25:approx_particle=sample", 60.0)]  # its default never ran
+    (results / "expected-cost-2026-01-01.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    table = limit_doc.blocks(results)["expected-cost against-defaults"]
+    want = "| elevator N4 low | POrTAL 100 it, approx_particle=sample | POrTAL 100 it | 2 | -0.50 ± 0.50 | 1 / 1 / 0 | 0: -1.00, 1: +0.00 |"
+    assert want in table
+    assert "POrTAL 25 it" not in table
 
 
 def test_generators_refuse_a_missing_folder_in_one_line(tmp_path):
