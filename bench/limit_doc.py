@@ -125,12 +125,19 @@ def _times_block(rows: list[dict]) -> str:
 
 # ---- expected cost against the exact optimum -----------------------------------------------
 
+def label_parts(algo: str) -> tuple[str, str, str]:
+    """(name, iterations, settings) of the label ``ALGO[:ITERATIONS[:NAME=VALUE,...]]``, each
+    text ("" where absent)."""
+    name, _, rest = algo.partition(":")
+    iterations, _, settings = rest.partition(":")
+    return name, iterations, settings
+
+
 def planner_of(algo: str) -> str:
     """The label ``ALGO[:ITERATIONS[:NAME=VALUE,...]]`` without the settings that change no
     decision (``SolverSpec.same_decisions``): hindsight with d* from the state space is the
     same planner as with d* from Fast Downward."""
-    name, _, rest = algo.partition(":")
-    iterations, _, settings = rest.partition(":")
+    name, iterations, settings = label_parts(algo)
     if not settings or name not in SOLVERS:
         return algo
     kept = [s for s in settings.split(",") if s.partition("=")[0] not in SOLVERS[name].same_decisions]
@@ -172,16 +179,14 @@ def setting_label(setting: str) -> str:
 
 
 def algo_key(algo: str) -> tuple:
-    name, _, rest = algo.partition(":")
-    iterations, _, settings = rest.partition(":")
+    name, iterations, settings = label_parts(algo)
     rank = ALGO_ORDER.index(name) if name in ALGO_ORDER else len(ALGO_ORDER)
     return (rank, name, int(iterations) if iterations.isdigit() else 0, settings)
 
 
 def algo_label(algo: str) -> str:
     """"POrTAL 100 it", "POMCP 100 it, rollout=plan", "hindsight, samples=16", "FF-Replan"."""
-    name, _, rest = algo.partition(":")
-    iterations, _, settings = rest.partition(":")
+    name, iterations, settings = label_parts(algo)
     text = ALGO_NAMES.get(name, name)
     # FF-Replan and hindsight do not consult an iteration budget; saying one would mislead.
     if iterations and name not in ("ffreplan", "hindsight"):
@@ -226,8 +231,7 @@ def against_exact_block(rows) -> str:
 
 def _defaults_of(algo: str) -> str | None:
     """``portal:100`` of ``portal:100:inform=splits,approx_particle=sample``; None without settings."""
-    name, _, rest = algo.partition(":")
-    iterations, _, settings = rest.partition(":")
+    name, iterations, settings = label_parts(algo)
     return f"{name}:{iterations}" if settings else None
 
 
