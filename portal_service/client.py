@@ -28,6 +28,10 @@ from portal_service.transport import task_messages as tm
 from portal_service.transport.session import ZenohOptions, close_session, open_session
 
 
+# How long the result waits for the feedback of its last steps (see TaskHandle._late_feedback).
+LATE_FEEDBACK_SECONDS = 2.0
+
+
 class TaskRefused(Exception):
     def __init__(self, reason: str):
         super().__init__(reason)
@@ -41,6 +45,7 @@ class TaskHandle:
         self.client, self.robot, self.task = client, robot, task
         self._subs, self._inbox = subs, inbox
         self._result: tm.TaskResult | None = None
+        self._last_seq = 0  # the highest step whose feedback was yielded
 
     def _next(self, timeout: float | None):
         deadline = None if timeout is None else time.perf_counter() + timeout
@@ -63,9 +68,29 @@ class TaskHandle:
             msg = self._next(timeout)
             if isinstance(msg, tm.TaskResult):
                 self._result = msg
+                yield from self._late_feedback()
                 self.close()
                 return
+            self._last_seq = max(self._last_seq, msg.seq)
             yield msg
+
+    def _late_feedback(self):
+        """Feedback and result come through two subscribers, and Zenoh runs each subscriber's
+        callback on a thread of its own, so the last steps' feedback can reach the inbox after
+        the result. Wait for the steps the result counts, at most LATE_FEEDBACK_SECONDS: feedback
+        of steps made before this client subscribed (after a restart of serve) never comes."""
+        deadline = time.perf_counter() + LATE_FEEDBACK_SECONDS
+        while self._last_seq < self._result.steps:
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                return
+            try:
+                msg = self._next(left)
+            except TimeoutError:
+                return
+            if isinstance(msg, tm.TaskFeedback) and msg.seq > self._last_seq:
+                self._last_seq = msg.seq
+                yield msg
 
     def result(self, timeout: float | None = None) -> tm.TaskResult:
         for _ in self.feedback(timeout):
