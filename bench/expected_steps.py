@@ -23,7 +23,10 @@ stopped search's interval is in the JSON rows).
 
 An algorithm is ``ALGO[:ITERATIONS[:NAME=VALUE,...]]``; the settings are typed and checked as
 ``--setting`` is. One Fast Downward planner serves every run on a variant: its plans depend on
-the state alone, so sharing the plan cache changes no action under an iteration budget.
+the state alone, so sharing the plan cache changes no action under an iteration budget. The
+worlds of a variant run together as a tree of histories (``runner.run_every_world``: one solver
+per group of worlds that have observed the same, forked where they observe differently), the
+same actions in each world as one episode per world, in far fewer decisions.
 """
 
 from __future__ import annotations
@@ -39,7 +42,7 @@ from bench.claims import stat_text
 from portal_service import scenarios
 from portal_service.defaults import MAX_STEPS
 from portal_service.planning.fast_downward import FastDownward
-from portal_service.runner import run_episode
+from portal_service.runner import run_every_world
 from portal_service.solvers.registry import needs_planner, parse_settings
 from portal_service.solvers.base import Budget
 
@@ -63,7 +66,7 @@ def parse_contender(text: str) -> Contender:
 
 def prior_weighted(episodes) -> dict:
     """{"expected": sum_w P(w) cost(w), "expected_steps": sum_w P(w) steps(w), "goals", "worlds"}
-    of ``(P(w), EpisodeResult)`` pairs, one per world."""
+    of ``(P(w), run)`` pairs, one per world (a run has ``cost``, ``steps`` and ``reached_goal``)."""
     expected, expected_steps, goals, worlds = 0.0, 0.0, 0, 0
     for p, r in episodes:
         expected += p * r.cost
@@ -77,10 +80,9 @@ def expected_cost(problem, contender: Contender, seed: int, planner, max_steps: 
     # FF-Replan and hindsight do not consult their budget; any iteration count will do for them.
     budget = Budget(iterations=contender.iterations or 1)
     shared = planner if needs_planner(contender.algo, contender.settings) else None
-    return prior_weighted(
-        (p, run_episode(problem, contender.algo, budget, seed, world=world, max_steps=max_steps,
-                        settings=contender.settings, planner=shared))
-        for world, p, _state in problem.iter_worlds())
+    runs = run_every_world(problem, contender.algo, budget, seed, max_steps=max_steps, settings=contender.settings,
+                           planner=shared)
+    return prior_weighted((run.probability, run) for run in runs)
 
 
 def exact_value(problem, seconds: float) -> dict:

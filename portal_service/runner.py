@@ -1,7 +1,8 @@
-"""Run one episode in-process: the true world, a solver, and the simulator as the robot.
+"""Run episodes in-process: the true world, a solver, and the simulator as the robot.
 
-Seeding is :mod:`portal_service.seeding`'s; the solver comes from
-:func:`portal_service.solvers.registry.build_solver`, like everywhere else.
+:func:`run_episode` runs one world; :func:`run_every_world` runs a solver in every world of a
+problem at once, as a tree of histories. Seeding is :mod:`portal_service.seeding`'s; the solver
+comes from :func:`portal_service.solvers.registry.build_solver`, like everywhere else.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward
 from portal_service.seeding import draw_world
-from portal_service.solvers.base import Budget
+from portal_service.solvers.base import Budget, fork
 from portal_service.solvers.registry import as_settings, build_solver, needs_planner
 from portal_service.solvers import registry
 
@@ -84,3 +85,63 @@ def run_episode(problem: Problem, algo: str, budget: Budget, seed: int, world: i
     planner_stats = dict(getattr(planner, "stats", {}) or {})
     return EpisodeResult(algo, seed, world, problem.world_facts(world), len(actions), sim.is_goal(state),
                          cost, actions, round(time.perf_counter() - start, 3), planner_stats, trace)
+
+
+@dataclass
+class WorldRun:
+    """One world's episode in :func:`run_every_world`: what :class:`EpisodeResult` says of it,
+    without the per-step trace and seconds (the steps are shared with other worlds)."""
+    world: int
+    probability: float
+    steps: int
+    reached_goal: bool
+    cost: int
+    actions: list[str]
+
+
+def run_every_world(problem: Problem, algo: str, budget: Budget, seed: int, max_steps: int = DEFAULT_MAX_STEPS,
+                    planner_config: str = DEFAULT_CONFIG, settings=None, planner=None) -> list[WorldRun]:
+    """The episode of solver seed ``seed`` in each world of ``problem``, in world order: the
+    same actions as :func:`run_episode` in each world, for far fewer decisions.
+
+    A solver sees only actions and observations, so the runs in worlds that have observed the
+    same so far hold the same solver: one solver serves the group, and where the worlds of a
+    group observe differently it is forked (:func:`~portal_service.solvers.base.fork`), one
+    copy per observation. On a variant of 64 worlds that is a few hundred decisions in place of
+    64 episodes'. Only under an iteration budget is each run the one :func:`run_episode` makes:
+    under a time budget both are samples.
+    """
+    sim = Simulator(problem)
+    settings = as_settings(algo, settings)
+    if planner is None and needs_planner(algo, settings):
+        planner = FastDownward(problem, registry.planner_config(algo, settings, planner_config))
+    solver = build_solver(algo, problem, planner, seed, settings, budget, simulator=sim)
+    runs: dict[int, WorldRun] = {}
+    # (solver, the worlds (index, P(w), state) that share its history, the history's actions, its cost)
+    groups = [(solver, [(w, p, state) for w, p, state in problem.iter_worlds()], [], 0)]
+    while groups:
+        solver, members, actions, cost = groups.pop()
+        while True:
+            running = []
+            for w, p, state in members:
+                if sim.is_goal(state) or len(actions) >= max_steps:
+                    runs[w] = WorldRun(w, p, len(actions), sim.is_goal(state), cost, list(actions))
+                else:
+                    running.append((w, p, state))
+            if not running:
+                break
+            action, _info = solver.act()
+            by_observation: dict[int, list] = {}
+            for w, p, state in running:
+                step = sim.step(state, action)
+                by_observation.setdefault(step.observation, []).append((w, p, step.state))
+            actions = actions + [problem.task.actions[action].name]
+            cost += sim.cost(action)
+            observations = list(by_observation)
+            for observation in observations[1:]:
+                other = fork(solver)
+                other.update(action, observation)
+                groups.append((other, by_observation[observation], actions, cost))
+            solver.update(action, observations[0])
+            members = by_observation[observations[0]]
+    return [runs[w] for w in sorted(runs)]

@@ -15,6 +15,8 @@ several jobs at once (:class:`PipelinedPlanner`).
 
 from __future__ import annotations
 
+import copy
+import sys
 import time
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
@@ -123,6 +125,29 @@ class OnlineSolver(Protocol):
     def act(self) -> tuple[int, dict]: ...
 
     def update(self, action: int, observation: int) -> None: ...
+
+
+# Deep copying a search tree recurses once per level of it (several frames a node); a plan of
+# a hundred steps inserted as a branch is deeper than Python's default limit allows.
+_FORK_RECURSION_LIMIT = 100_000
+
+
+def fork(solver):
+    """An independent copy of ``solver`` at its current history: what a run in another world
+    that shared this history so far would hold. Its tree, belief, RNG and counters are copied,
+    so the copy and the original go on alike from the same updates; the model, the planner and
+    the attributes the solver names in its ``FORK_SHARES`` (caches of functions of the state
+    alone, such as d*) are shared, since they answer the same whichever copy asks."""
+    ctx = solver.ctx
+    shared = [ctx.problem, ctx.simulator, ctx.planner,
+              *(getattr(solver, name) for name in getattr(solver, "FORK_SHARES", ()))]
+    memo = {id(obj): obj for obj in shared if obj is not None}
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, _FORK_RECURSION_LIMIT))
+    try:
+        return copy.deepcopy(solver, memo)
+    finally:
+        sys.setrecursionlimit(limit)
 
 
 @runtime_checkable

@@ -91,6 +91,7 @@ class Hindsight:
     """The planner: owns the RNG (the context's), the world filter and the distance cache."""
 
     name = "hindsight"
+    FORK_SHARES = ("dist",)  # d* depends on the state alone (see base.fork)
 
     def __init__(self, settings: HindsightSettings, ctx: Context, budget: Budget):
         self.settings = settings

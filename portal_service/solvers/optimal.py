@@ -31,6 +31,7 @@ class OptimalSettings:
 
 class Optimal:
     name = "optimal"
+    FORK_SHARES = ("tree",)  # the policy is read, never changed (see base.fork)
 
     def __init__(self, settings: OptimalSettings, ctx: Context, budget: Budget | None = None):
         from portal_service.limit.exact import optimum

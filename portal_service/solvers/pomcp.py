@@ -143,6 +143,7 @@ class POMCP:
     """The planner: owns its RNG (the context's), its tree, and an exact world filter."""
 
     name = "pomcp"
+    FORK_SHARES = ("_transition_cache",)  # what a state leads to, by the model alone (see base.fork)
 
     @staticmethod
     def uses_planner(settings: POMCPSettings) -> bool:

@@ -1,0 +1,73 @@
+"""run_every_world: every world of a problem at once, as a tree of histories with forked solvers,
+must give each world the episode run_episode gives it (same actions, cost, goal) under an
+iteration budget: real Fast Downward, real solvers, no fakes."""
+
+import pytest
+
+from bench.expected_steps import parse_contender
+from portal_service import scenarios
+from portal_service.limit.exact import optimum
+from portal_service.model.simulator import Simulator
+from portal_service.planning.fast_downward import FastDownward
+from portal_service.runner import run_episode, run_every_world
+from portal_service.solvers.base import Budget, fork
+from portal_service.solvers.registry import as_settings, build_solver, needs_planner
+
+MAX_STEPS = 40  # POMCP with random rollouts rarely reaches the goal: the cut is part of the check
+
+
+@pytest.fixture(scope="module")
+def elevator():
+    return scenarios.load("elevator", 2, "low", 0)
+
+
+@pytest.mark.parametrize("text,max_steps", [("ffreplan", MAX_STEPS), ("portal:25", MAX_STEPS), ("pomcp:20", MAX_STEPS),
+                                            ("pomcp:10:rollout=plan", 15),
+                                            ("hindsight:1:samples=2,distances=state-space", MAX_STEPS)])
+def test_every_world_at_once_is_each_world_on_its_own(elevator, text, max_steps):
+    c = parse_contender(text)
+    budget = Budget(iterations=c.iterations or 1)
+
+    def planner():  # each way its own, so neither finds the other's plans cached
+        return FastDownward(elevator) if needs_planner(c.algo, c.settings) else None
+
+    together = run_every_world(elevator, c.algo, budget, 3, max_steps=max_steps, settings=c.settings,
+                               planner=planner())
+    alone = [run_episode(elevator, c.algo, budget, 3, world=w, max_steps=max_steps, settings=c.settings,
+                         planner=planner()) for w, _p, _s in elevator.iter_worlds()]
+    assert [r.world for r in together] == list(range(elevator.n_worlds))
+    assert len(together) == len(alone) == elevator.n_worlds
+    for run, episode in zip(together, alone):
+        assert (run.actions, run.cost, run.steps, run.reached_goal) == \
+            (episode.actions, episode.cost, episode.steps, episode.reached_goal), f"world {run.world}"
+    # The worlds do not all act alike, or the tree would never have forked.
+    assert len({tuple(r.actions) for r in together}) > 1
+
+
+def test_the_optimal_policy_run_in_every_world_costs_the_exact_optimum(elevator):
+    """Its policy is shared by the forks (FORK_SHARES), and each world follows its own branch."""
+    runs = run_every_world(elevator, "optimal", Budget(iterations=1), 0)
+    expected = sum(r.probability * r.cost for r in runs)
+    assert all(r.reached_goal for r in runs)
+    assert expected == pytest.approx(optimum(elevator).value, abs=1e-9)
+
+
+def test_a_fork_goes_on_alone(elevator):
+    """Updating a fork leaves the original as it was: its next action is the one a copy made
+    before the update chooses."""
+    sim = Simulator(elevator)
+    settings = as_settings("portal", {})
+    solver = build_solver("portal", elevator, FastDownward(elevator), 5, settings, Budget(iterations=20),
+                          simulator=sim)
+    action, _ = solver.act()
+    state = elevator.initial_state(0)
+    observation = sim.step(state, action).observation
+    reference = fork(solver)
+    other = fork(solver)
+    other.update(action, observation)
+    other.act()
+    solver.update(action, observation)
+    reference.update(action, observation)
+    assert solver.act()[0] == reference.act()[0]
+    assert solver.rng is not other.rng and solver.root is not other.root
+    assert solver.ctx.planner is other.ctx.planner  # plans depend on the state alone: shared
