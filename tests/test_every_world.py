@@ -1,17 +1,17 @@
 """run_every_world: every world of a problem at once, as a tree of histories with forked solvers,
 must give each world the episode run_episode gives it (same actions, cost, goal) under an
-iteration budget: real Fast Downward, real solvers, no fakes."""
+iteration budget (bench.every_world.compare runs both): real Fast Downward, real solvers."""
 
 import pytest
 
-from bench.expected_steps import parse_contender
+from bench.every_world import compare
 from portal_service import scenarios
 from portal_service.limit.exact import optimum
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
-from portal_service.runner import run_episode, run_every_world
+from portal_service.runner import run_every_world
 from portal_service.solvers.base import Budget, fork
-from portal_service.solvers.registry import as_settings, build_solver, needs_planner
+from portal_service.solvers.registry import as_settings, build_solver
 
 MAX_STEPS = 40  # POMCP with random rollouts rarely reaches the goal: the cut is part of the check
 
@@ -25,23 +25,11 @@ def elevator():
                                             ("pomcp:10:rollout=plan", 15),
                                             ("hindsight:1:samples=2,distances=state-space", MAX_STEPS)])
 def test_every_world_at_once_is_each_world_on_its_own(elevator, text, max_steps):
-    c = parse_contender(text)
-    budget = Budget(iterations=c.iterations or 1)
-
-    def planner():  # each way its own, so neither finds the other's plans cached
-        return FastDownward(elevator) if needs_planner(c.algo, c.settings) else None
-
-    together = run_every_world(elevator, c.algo, budget, 3, max_steps=max_steps, settings=c.settings,
-                               planner=planner())
-    alone = [run_episode(elevator, c.algo, budget, 3, world=w, max_steps=max_steps, settings=c.settings,
-                         planner=planner()) for w, _p, _s in elevator.iter_worlds()]
-    assert [r.world for r in together] == list(range(elevator.n_worlds))
-    assert len(together) == len(alone) == elevator.n_worlds
-    for run, episode in zip(together, alone):
-        assert (run.actions, run.cost, run.steps, run.reached_goal) == \
-            (episode.actions, episode.cost, episode.steps, episode.reached_goal), f"world {run.world}"
+    row = compare(elevator, text, 3, max_steps)
+    assert row["worlds"] == elevator.n_worlds
+    assert row["differ"] == []
     # The worlds do not all act alike, or the tree would never have forked.
-    assert len({tuple(r.actions) for r in together}) > 1
+    assert row["courses"] > 1
 
 
 def test_the_optimal_policy_run_in_every_world_costs_the_exact_optimum(elevator):
