@@ -168,6 +168,45 @@ def test_approx_particle_mode_or_a_sampled_particle(tiny):
         PortalSettings(approx_particle="mean")
 
 
+def test_approx_samples_average_several_drawn_particles(tiny):
+    # Each value is the mean of 8 plans of 2 or 4 steps: -2 - m/4 for the m draws of the cup at t2.
+    one = [_leaf_value_after_moving_to_t1(tiny, seed, approx_particle="sample") for seed in range(40)]
+    eight = [_leaf_value_after_moving_to_t1(tiny, seed, approx_particle="sample", approx_samples=8)
+             for seed in range(40)]
+    assert all((v * 4).is_integer() and -4.0 <= v <= -2.0 for v in eight)
+    assert len(set(eight)) > 2  # means, not single plans
+    assert sum(eight) / len(eight) == pytest.approx(-2.5, abs=0.2)
+    assert np.var(eight) < np.var(one) / 2  # about 1/8 of it
+    with pytest.raises(ValueError, match="approx_samples"):
+        PortalSettings(approx_samples=2)  # the mode is one particle
+    with pytest.raises(ValueError, match="approx_samples"):
+        PortalSettings(approx_particle="sample", approx_samples=0)
+
+
+def test_approx_samples_with_a_pool_value_the_leaf_once_every_plan_is_back(tiny):
+    """Pipelined, the leaf keeps the siblings' mean until all its drawn particles' plans return,
+    then gets their mean, as the synchronous search gives it at once."""
+    queue = JobQueue(tiny)
+    ctx = Context(tiny, Simulator(tiny), queue, np.random.default_rng(3))
+    portal = Portal(PortalSettings(approx_particle="sample", approx_samples=4), ctx, Budget(seconds=1.0))
+    root = ObservationNode(None, None, 0, meaningful=True)
+    root.belief.add(tiny.initial_state(0), 3)
+    root.belief.add(tiny.initial_state(1), 1)
+    portal.root = root
+    ha = portal._insert_action_node(root, tiny.task.action_index["(move s t1)"], planned=None)
+    (leaf,) = ha.children.values()
+    assert portal._approx_plans(root, ha, None) == set()  # nothing cached: every draw is out
+    assert 1 <= len(queue.pending) <= 2 and leaf.value == 0.0  # distinct states, each sent once
+    waiting = [e for estimates in portal._approx_waiting.values() for e in estimates]
+    assert len(waiting) == 4 and {id(e) for e in waiting} == {id(waiting[0])}  # one estimate, 4 plans
+    portal._collect(queue.collect())
+    assert portal._approx_waiting == {}
+    assert leaf.value == pytest.approx(-3.0)  # seed 3 draws the cup at t2 twice in four: (2 + 2 + 4 + 4) / 4
+    assert portal.stats["approx_plans"] == 1
+    # The same draws, synchronously: the same mean.
+    assert leaf.value == _leaf_value_after_moving_to_t1(tiny, 3, approx_particle="sample", approx_samples=4)
+
+
 def test_choose_takes_the_best_value_or_the_most_visited_action(tiny):
     from portal_service.solvers.portal import ActionNode
 

@@ -112,6 +112,9 @@ class PortalSettings:
     shorter than the leaf's mean where those places are near: an optimistic value, and the
     more worlds a leaf holds the larger the bias; a sampled particle's plan is an unbiased
     estimate of the mean, with its noise."""
+    approx_samples: int = 1
+    """With approx_particle="sample": how many particles are drawn (with replacement) and their
+    plans' returns averaged; the same unbiased estimate with less noise, at one plan each."""
     leaf: str = "plan"
     """At a non-expandable leaf: "plan" from it, or "stop"."""
     dead_end_value: float = -1000.0
@@ -141,6 +144,8 @@ class PortalSettings:
             raise ValueError("approx must be 'siblings', 'plan' or 'zero'")
         if self.approx_particle not in ("mode", "sample"):
             raise ValueError("approx_particle must be 'mode' or 'sample'")
+        if self.approx_samples < 1 or (self.approx_samples > 1 and self.approx_particle != "sample"):
+            raise ValueError("approx_samples must be at least 1, and more than 1 only with approx_particle='sample'")
         if self.leaf not in ("plan", "stop"):
             raise ValueError("leaf must be 'plan' or 'stop'")
         if self.choose not in ("value", "visits"):
@@ -162,6 +167,27 @@ class PortalSettings:
 PAPER_SETTINGS = {"approx": "siblings", "choose": "value"}
 
 
+class _LeafEstimate:
+    """A new leaf's Approx: the returns of the plans back so far and how many are still out
+    (pipelined). A plan that said nothing (timeout, error) is left out of the mean."""
+
+    __slots__ = ("node", "returns", "pending")
+
+    def __init__(self, node: ObservationNode):
+        self.node = node
+        self.returns: list[float] = []
+        self.pending = 0
+
+    def add(self, value: float | None, returned: bool = False) -> None:
+        if returned:
+            self.pending -= 1
+        if value is not None:
+            self.returns.append(value)
+
+    def value(self) -> float | None:
+        return sum(self.returns) / len(self.returns) if self.returns else None
+
+
 class Portal:
     """The POrTAL planner: owns its tree, its RNG (from the context) and its world filter."""
 
@@ -180,7 +206,7 @@ class Portal:
         self.stats = {"planner_calls": 0, "plans_inserted": 0, "dead_ends": 0, "refills": 0, "approx_plans": 0,
                       "splits_offered": 0}
         self._waiting: dict[int, list[ObservationNode]] = {}  # state -> nodes awaiting its plan
-        self._approx_waiting: dict[int, list[ObservationNode]] = {}  # state -> leaves awaiting its plan's cost
+        self._approx_waiting: dict[int, list[_LeafEstimate]] = {}  # state -> leaf values awaiting its plan's cost
         self.root = self._new_root()
 
     # ---- tree bookkeeping ------------------------------------------------------------------
@@ -313,9 +339,12 @@ class Portal:
                     self._apply_plan(state, node, result)
                     self._propagate(node, old)
             # After the rollouts: a leaf that has meanwhile grown children has a value of its own.
-            for node in self._approx_waiting.pop(state, []):
-                value = self._plan_value(result)
-                if value is not None and not node.valued and not node.children and self._in_tree(node):
+            for estimate in self._approx_waiting.pop(state, []):
+                estimate.add(self._plan_value(result), returned=True)
+                node, value = estimate.node, estimate.value()
+                if estimate.pending or value is None:
+                    continue
+                if not node.valued and not node.children and self._in_tree(node):
                     old, node.value = node.value, value
                     self.stats["approx_plans"] += 1
                     self._propagate(node, old)
@@ -494,28 +523,33 @@ class Portal:
     def _approx_plans(self, h: ObservationNode, ha: ActionNode, planned: int) -> set[int]:
         """approx="plan": value each new leaf off the plan's branch by a plan from its most
         frequent particle (ties: the first added, so runs repeat), or with
-        ``approx_particle="sample"`` from one drawn by the RNG; returns their observations.
-        Pipelined, a plan not in the cache is submitted and the leaf is left to the siblings'
-        mean until it returns (see ``_collect``)."""
+        ``approx_particle="sample"`` by the mean return of the plans of ``approx_samples``
+        particles drawn by the RNG; returns their observations. Pipelined, plans not in the
+        cache are submitted and the leaf is left to the siblings' mean until they all return
+        (see ``_collect``)."""
         planner = self.ctx.planner
         done: set[int] = set()
         for observation, child in ha.children.items():
             if observation == planned or child.valued or child.children:
                 continue
             if self.settings.approx_particle == "sample":
-                s = child.belief.sample(self.rng)
+                states = [child.belief.sample(self.rng) for _ in range(self.settings.approx_samples)]
             else:
-                s = max(child.belief.items(), key=lambda item: item[1])[0]
-            if self._pipelined():
-                result = planner.cached(s)
-                if result is None:
-                    self._submit(s)
-                    self._approx_waiting.setdefault(s, []).append(child)
-                    continue
-            else:
-                result = planner.plan(s)
-            value = self._plan_value(result)
-            if value is None:
+                states = [max(child.belief.items(), key=lambda item: item[1])[0]]
+            estimate = _LeafEstimate(child)
+            for s in states:
+                if self._pipelined():
+                    result = planner.cached(s)
+                    if result is None:
+                        self._submit(s)
+                        self._approx_waiting.setdefault(s, []).append(estimate)
+                        estimate.pending += 1
+                        continue
+                else:
+                    result = planner.plan(s)
+                estimate.add(self._plan_value(result))
+            value = estimate.value()
+            if estimate.pending or value is None:
                 continue
             self.stats["approx_plans"] += 1
             ha.value += self._share(h, child) * (value - child.value)
