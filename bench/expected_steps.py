@@ -114,15 +114,16 @@ def known_references(path: str) -> dict[tuple[str, int], dict]:
     return out
 
 
-def _measured_args(argv: list[str]) -> list[str]:
-    """The arguments that say what was measured: the output files (--json, --rows) dropped."""
+def measured_args(argv: list[str], outputs: tuple[str, ...] = ("--json", "--rows")) -> list[str]:
+    """The arguments that say what was measured: the output files (``outputs``) dropped, so a
+    kept row's command names no path of the machine it ran on."""
     out, skip = [], False
     for arg in argv:
         if skip:
             skip = False
-        elif arg in ("--json", "--rows"):
+        elif arg in outputs:
             skip = True
-        elif not arg.startswith(("--json=", "--rows=")):
+        elif not arg.startswith(tuple(f"{o}=" for o in outputs)):
             out.append(arg)
     return out
 
@@ -152,7 +153,7 @@ def main() -> None:
     except ValueError as exc:
         ap.error(f"--algos: {exc}")
     started = machine.machine()
-    command = " ".join(["python", "-m", "bench.expected_steps", *_measured_args(sys.argv[1:])])
+    command = " ".join(["python", "-m", "bench.expected_steps", *measured_args(sys.argv[1:])])
     rows, table = [], []
 
     def keep(row: dict) -> None:

@@ -15,7 +15,9 @@ Blocks, each named in its marker:
   domain, N and variance;
 - ``expected-cost against-defaults``: each planner run with settings (``portal:100:inform=splits``)
   against the same planner and budget with the defaults (``portal:100``), paired by the variants
-  both ran: mean ± SE of the difference in expected cost, and per variant.
+  both ran: mean ± SE of the difference in expected cost, and per variant;
+- ``lost-steps NAME`` (one per file ``lost-steps-NAME.jsonl``): where a planner lost its steps
+  against the exact optimum, :func:`bench.lost_steps.markdown`'s tables of that file's rows.
 
 A (setting, variant, algo) row that appears more than once (a later run adding variants, or
 rerunning some) counts once: the newest, files in name order (their names carry the date) and
@@ -33,6 +35,7 @@ from pathlib import Path
 
 from bench import generated_doc as gd
 from bench.claims import stat_text
+from bench.lost_steps import markdown as lost_steps_markdown
 from portal_service.solvers.registry import SOLVERS
 
 MODULE = "bench.limit_doc"
@@ -288,6 +291,8 @@ def blocks(results: Path) -> dict[str, str]:
     out: dict[str, str] = {}
     for path in sorted(results.glob("limit-times*.jsonl")):
         out.update(times_blocks(path))
+    for path in sorted(results.glob("lost-steps*.jsonl")):
+        out[f"lost-steps {path.stem.removeprefix('lost-steps-')}"] = lost_steps_markdown(str(path))
     rows = expected_rows(results)
     if rows:
         out["expected-cost against-exact"] = against_exact_block(rows)

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 
 from bench import machine
-from bench.expected_steps import Contender, parse_contender
+from bench.expected_steps import Contender, measured_args, parse_contender
 from portal_service import scenarios
 from portal_service.defaults import MAX_STEPS
 from portal_service.limit.values import ExactValues
@@ -117,8 +117,14 @@ def last_arg(name: str) -> str:
     return name.strip("()").split()[-1]
 
 
-def floor(cell: str) -> str:
-    return cell[:2] if cell.startswith("f") and cell[1:2].isdigit() else cell.rstrip("0123456789") or cell
+def part_of(cell: str) -> tuple[str, str]:
+    """(what kind of part, which) of the building a cell is in: elevator's floor (f1x2y1: floor
+    f1), office's room (ra01 and its table rat0: room ra; the hall h2: h)."""
+    if cell[:1] == "f" and cell[1:2].isdigit():
+        return "floor", cell[:2]
+    if cell[:1] == "r" and cell[1:2].isalpha() and len(cell) > 2:
+        return "room", cell[:2]
+    return "room", cell.rstrip("0123456789") or cell
 
 
 def compress(names: list[str]) -> str:
@@ -149,9 +155,8 @@ def kind_of(mine: list[str], best: list[str], here: str = "") -> str:
     if mine[-1] == best[-1]:
         return f"same next {verb(best[-1])}, longer way" if len(mine) > len(best) else f"same next {verb(best[-1])}"
     if verb(mine[-1]) == verb(best[-1]) == "sense":
-        here, there = last_arg(mine[-1]), last_arg(best[-1])
-        return "senses another cell next, other floor" if floor(here) != floor(there) else \
-            "senses another cell next, same floor"
+        (kind, here), there = part_of(last_arg(mine[-1])), part_of(last_arg(best[-1]))[1]
+        return f"senses another cell next, {'other' if here != there else 'same'} {kind}"
     return f"{verb(mine[-1])} next where the optimum does {verb(best[-1])}"
 
 
@@ -398,7 +403,7 @@ def main() -> None:
     except ValueError as exc:
         ap.error(str(exc))
     started = machine.machine()
-    command = " ".join(["python -m bench.lost_steps", *sys.argv[1:]])
+    command = " ".join(["python -m bench.lost_steps", *measured_args(sys.argv[1:], ("--jsonl", "--save-runs"))])
     for variant, problem in problems.items():
         t = time.perf_counter()
         values = ExactValues(problem, time_limit=args.exact_seconds)
