@@ -107,9 +107,9 @@ def run_every_world(problem: Problem, algo: str, budget: Budget, seed: int, max_
     A solver sees only actions and observations, so the runs in worlds that have observed the
     same so far hold the same solver: one solver serves the group, and where the worlds of a
     group observe differently it is forked (:func:`~portal_service.solvers.base.fork`), one
-    copy per observation. On a variant of 64 worlds that is a few hundred decisions in place of
-    64 episodes'. Only under an iteration budget is each run the one :func:`run_episode` makes:
-    under a time budget both are samples.
+    copy per observation. On an elevator variant of 64 worlds that is 544 to 786 decisions in
+    place of the 3,000 to 3,700 steps of 64 episodes (docs/limit.md). Only under an iteration
+    budget is each run the one :func:`run_episode` makes: under a time budget both are samples.
     """
     sim = Simulator(problem)
     settings = as_settings(algo, settings)
