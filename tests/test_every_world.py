@@ -25,7 +25,7 @@ def elevator():
                                             ("pomcp:10:rollout=plan", 15),
                                             ("hindsight:1:samples=2,distances=state-space", MAX_STEPS)])
 def test_every_world_at_once_is_each_world_on_its_own(elevator, text, max_steps):
-    row = compare(elevator, text, 3, max_steps)
+    row = compare(elevator, text, 3, max_steps, repeat=False)
     assert row["worlds"] == elevator.n_worlds
     assert row["differ"] == []
     # The worlds do not all act alike, or the tree would never have forked.
