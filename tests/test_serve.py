@@ -272,15 +272,20 @@ def test_serve_killed_mid_task_resumes_from_its_journal(cluster):
     cluster.worker("w1")
     cluster.worker("w2")
     cluster.robot("r1", "teaser", action_time=0.1)
-    cluster.robot("r2", "office", "--locations", "2", action_time=0.1)
+    cluster.robot("r2", "office", "--locations", "2", action_time=0.5)  # 40 steps: 20 s of moves
     serve = cluster.serve()
     with cluster.client() as client:
-        one = client.submit("r1", "teaser", iterations=10, seed=1)
+        # Both must be mid-task when serve dies, whatever the load: the short teaser task starts
+        # once the long office task is under way, and serve is killed at the teaser's third step.
+        # (Submitted together, the teaser once finished while the office task made its third.)
         two = client.submit("r2", "office", locations=2, problem_seed=1, iterations=10, seed=1)
-        for handle in (one, two):
-            feedback = handle.feedback(timeout=60)
-            for _ in range(3):
-                next(feedback)
+        feedback = two.feedback(timeout=60)
+        for _ in range(3):
+            next(feedback)
+        one = client.submit("r1", "teaser", iterations=10, seed=1)
+        feedback = one.feedback(timeout=60)
+        for _ in range(3):
+            next(feedback)
         serve.proc.send_signal(signal.SIGKILL)
         serve.proc.wait()
         before = {r: len(cluster.journal_of(r)) for r in ("r1", "r2")}
