@@ -7,8 +7,8 @@ gives it. This script checks that on whole variants and prints the seconds of ea
 one run (this machine is shared: only the ratio measured side by side means anything): the
 tree, the episodes, the tree again, and the ratio of the episodes' seconds to the mean of the
 two trees', so a load that changes during the run shows as two different tree times rather
-than as a false ratio. Each run gets a Fast Downward planner of its own, so none finds
-another's plans cached.
+than as a false ratio. Each of the three gets a Fast Downward planner of its own (the
+episodes share theirs, as one world after another did), so none finds another's plans cached.
 
     python -m bench.every_world [--settings elevator:4:low office:2:low] [--variant 0]
         [--algos portal:100 hindsight:1:samples=16,distances=state-space ...] [--json PATH]
@@ -49,8 +49,9 @@ def compare(problem, text: str, seed: int, max_steps: int, repeat: bool = True) 
 
     together, before = tree()
     started = time.perf_counter()
+    shared = planner()  # one for all the episodes, as bench.expected_steps had before the tree
     alone = [run_episode(problem, c.algo, budget, seed, world=w, max_steps=max_steps, settings=c.settings,
-                         planner=planner()) for w, _p, _s in problem.iter_worlds()]
+                         planner=shared) for w, _p, _s in problem.iter_worlds()]
     episode_seconds = time.perf_counter() - started
     again, after = tree() if repeat else (together, before)
     tree_seconds = (before + after) / 2
