@@ -11,7 +11,7 @@ from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.runner import run_episode
 from portal_service.solvers.base import Budget, Context
-from portal_service.solvers.portal import ObservationNode, Portal, PortalSettings
+from portal_service.solvers.portal import ActionNode, ObservationNode, Portal, PortalSettings
 from portal_service.testing.planners import JobQueue
 from conftest import sense_grab_domain, write_problem
 
@@ -143,16 +143,22 @@ def test_approx_plan_with_a_pool_revalues_the_leaf_when_its_plan_returns(tiny):
     assert portal.stats["approx_plans"] == 1 and queue.pending == []
 
 
-def _leaf_value_after_moving_to_t1(tiny, seed: int, **settings) -> float:
-    """A root of 3 particles with the cup at t1 and 1 with it at t2; the move to t1 observes
-    nothing, so its one child holds both worlds: Approx values it by one particle's plan."""
-    portal = _portal(tiny, seed, **settings)
+def _move_to_t1(portal: Portal, tiny) -> tuple[ObservationNode, ActionNode, ObservationNode]:
+    """A root of 3 particles with the cup at t1 and 1 with it at t2, and its move to t1, which
+    observes nothing: (root, the move, its one child, which holds both worlds)."""
     root = ObservationNode(None, None, 0, meaningful=True)
     root.belief.add(tiny.initial_state(0), 3)
     root.belief.add(tiny.initial_state(1), 1)
     portal.root = root
     ha = portal._insert_action_node(root, tiny.task.action_index["(move s t1)"], planned=None)
     (leaf,) = ha.children.values()
+    return root, ha, leaf
+
+
+def _leaf_value_after_moving_to_t1(tiny, seed: int, **settings) -> float:
+    """Approx's value of the leaf after the move to t1 (see _move_to_t1)."""
+    portal = _portal(tiny, seed, **settings)
+    root, ha, leaf = _move_to_t1(portal, tiny)
     portal._approx_plans(root, ha, None)
     return leaf.value
 
@@ -189,12 +195,7 @@ def test_approx_samples_with_a_pool_value_the_leaf_once_every_plan_is_back(tiny)
     queue = JobQueue(tiny)
     ctx = Context(tiny, Simulator(tiny), queue, np.random.default_rng(3))
     portal = Portal(PortalSettings(approx_particle="sample", approx_samples=4), ctx, Budget(seconds=1.0))
-    root = ObservationNode(None, None, 0, meaningful=True)
-    root.belief.add(tiny.initial_state(0), 3)
-    root.belief.add(tiny.initial_state(1), 1)
-    portal.root = root
-    ha = portal._insert_action_node(root, tiny.task.action_index["(move s t1)"], planned=None)
-    (leaf,) = ha.children.values()
+    root, ha, leaf = _move_to_t1(portal, tiny)
     assert portal._approx_plans(root, ha, None) == set()  # nothing cached: every draw is out
     assert 1 <= len(queue.pending) <= 2 and leaf.value == 0.0  # distinct states, each sent once
     waiting = [e for estimates in portal._approx_waiting.values() for e in estimates]
@@ -208,8 +209,6 @@ def test_approx_samples_with_a_pool_value_the_leaf_once_every_plan_is_back(tiny)
 
 
 def test_choose_takes_the_best_value_or_the_most_visited_action(tiny):
-    from portal_service.solvers.portal import ActionNode
-
     def root_with(portal):
         root = ObservationNode(None, None, 0, meaningful=True)
         for action, (n, value) in {0: (3, -10.0), 1: (9, -12.0), 2: (9, -11.0), 3: (0, -5.0)}.items():
