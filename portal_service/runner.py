@@ -53,16 +53,22 @@ class EpisodeResult:
         return out
 
 
+def _solver(problem: Problem, algo: str, budget: Budget, seed: int, planner_config: str, settings, planner):
+    """(simulator, planner, solver) of a run: Fast Downward made here if the solver needs one and
+    none was given."""
+    sim = Simulator(problem)
+    settings = as_settings(algo, settings)
+    if planner is None and needs_planner(algo, settings):
+        planner = FastDownward(problem, registry.planner_config(algo, settings, planner_config))
+    return sim, planner, build_solver(algo, problem, planner, seed, settings, budget, simulator=sim)
+
+
 def run_episode(problem: Problem, algo: str, budget: Budget, seed: int, world: int | None = None,
                 max_steps: int = DEFAULT_MAX_STEPS, planner_config: str = DEFAULT_CONFIG,
                 settings=None, planner=None,
                 on_step: Callable[[StepRecord], None] | None = None) -> EpisodeResult:
     """``settings``: the solver's record, or a map of fields over its defaults (None: defaults)."""
-    sim = Simulator(problem)
-    settings = as_settings(algo, settings)
-    if planner is None and needs_planner(algo, settings):
-        planner = FastDownward(problem, registry.planner_config(algo, settings, planner_config))
-    solver = build_solver(algo, problem, planner, seed, settings, budget, simulator=sim)
+    sim, planner, solver = _solver(problem, algo, budget, seed, planner_config, settings, planner)
     if world is None:
         world = draw_world(problem, seed)
     state = problem.initial_state(world)
@@ -111,13 +117,10 @@ def run_every_world(problem: Problem, algo: str, budget: Budget, seed: int, max_
     place of the 3,000 to 3,700 steps of 64 episodes (docs/limit.md). Only under an iteration
     budget is each run the one :func:`run_episode` makes: under a time budget both are samples.
     """
-    sim = Simulator(problem)
-    settings = as_settings(algo, settings)
-    if planner is None and needs_planner(algo, settings):
-        planner = FastDownward(problem, registry.planner_config(algo, settings, planner_config))
-    solver = build_solver(algo, problem, planner, seed, settings, budget, simulator=sim)
+    sim, planner, solver = _solver(problem, algo, budget, seed, planner_config, settings, planner)
     runs: dict[int, WorldRun] = {}
-    # (solver, the worlds (index, P(w), state) that share its history, the history's actions, its cost)
+    # (solver, the worlds (index, P(w), state) that share its history, the history's actions, its
+    # cost); a history's list of actions is never changed in place, so groups and runs share it
     groups = [(solver, [(w, p, state) for w, p, state in problem.iter_worlds()], [], 0)]
     while groups:
         solver, members, actions, cost = groups.pop()
@@ -125,7 +128,7 @@ def run_every_world(problem: Problem, algo: str, budget: Budget, seed: int, max_
             running = []
             for w, p, state in members:
                 if sim.is_goal(state) or len(actions) >= max_steps:
-                    runs[w] = WorldRun(w, p, len(actions), sim.is_goal(state), cost, list(actions))
+                    runs[w] = WorldRun(w, p, len(actions), sim.is_goal(state), cost, actions)
                 else:
                     running.append((w, p, state))
             if not running:
