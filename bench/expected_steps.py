@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 from bench import machine
 from bench.claims import stat_text
+from bench.labels import label_parts
 from portal_service import scenarios
 from portal_service.defaults import MAX_STEPS
 from portal_service.planning.fast_downward import FastDownward
@@ -56,8 +57,7 @@ class Contender:
 
 
 def parse_contender(text: str) -> Contender:
-    algo, _, rest = text.partition(":")
-    iterations, _, settings = rest.partition(":")
+    algo, iterations, settings = label_parts(text)
     if iterations and not iterations.isdigit():
         raise ValueError(f"{text!r}: the iterations after {algo}: must be a whole number")
     return Contender(text, algo, int(iterations) if iterations else None,

@@ -35,6 +35,7 @@ from pathlib import Path
 
 from bench import generated_doc as gd
 from bench.claims import stat_text
+from bench.labels import label_parts
 from bench.lost_steps import markdown as lost_steps_markdown
 from portal_service.solvers.registry import SOLVERS
 
@@ -127,14 +128,6 @@ def _times_block(rows: list[dict]) -> str:
 
 
 # ---- expected cost against the exact optimum -----------------------------------------------
-
-def label_parts(algo: str) -> tuple[str, str, str]:
-    """(name, iterations, settings) of the label ``ALGO[:ITERATIONS[:NAME=VALUE,...]]``, each
-    text ("" where absent)."""
-    name, _, rest = algo.partition(":")
-    iterations, _, settings = rest.partition(":")
-    return name, iterations, settings
-
 
 def planner_of(algo: str) -> str:
     """The label ``ALGO[:ITERATIONS[:NAME=VALUE,...]]`` without the settings that change no
