@@ -64,10 +64,13 @@ def test_smoke_writes_reference_values(smoke, smoke_grid):
     for r in refs:
         assert r["world_optimal"] > 0
         assert r["clairvoyant"] is not None  # 2 and 8 worlds: the expectation is computed
-        assert r["exact_status"] in ("solved", "limit", "killed", "error")
+        assert r["exact_status"] in ("solved", "stopped", "killed", "error")
+        if r["exact_status"] in ("solved", "stopped"):
+            assert r["exact_clairvoyant"] <= r["exact_lower"] <= r["exact_upper"]
     teaser = [r for r in refs if r["domain"] == "teaser"]
     # The teaser's optimum, worked out in portal_service/limit/bounds.py: 23.8 expected steps.
-    assert all(r["exact_status"] == "solved" and r["exact_value"] == pytest.approx(23.8) for r in teaser)
+    assert all(r["exact_status"] == "solved" and r["exact_lower"] == r["exact_upper"] == r["exact_value"]
+               == pytest.approx(23.8) for r in teaser)
 
 
 def test_smoke_plots_are_pngs_that_open(smoke):

@@ -88,6 +88,8 @@ def cmd_bench(args) -> int:
         else:
             r = p.record
             what = f"d*={r['world_optimal']}, clairvoyant {r['clairvoyant']}, exact {r['exact_status']}"
+            if r.get("exact_status") == "stopped":
+                what += f" by {r['exact_stopped_by']} in [{r['exact_lower']:.2f}, {r['exact_upper']:.2f}]"
         left = "?" if p.left is None else hms(p.left)
         print(f"[{p.done}/{p.total}] {hms(p.elapsed)} elapsed, ~{left} left  {p.task.label}: {what}",
               file=sys.stderr, flush=True)

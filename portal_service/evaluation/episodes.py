@@ -11,13 +11,25 @@ values, in cost, for the variant ``seed`` of a setting (the variant episode ``se
 - ``world_optimal`` = d*(I_w) for the true world w of that episode: the cost a robot told the
   world needs. Every policy needs at least that much in that episode, so the mean over the
   same episodes is a paired lower bound on every algorithm's mean (the plots' dashed line).
-- ``clairvoyant`` = sum_w P(w) d*(I_w) over all worlds of the variant (its expectation), when
-  the variant has at most ``clairvoyant_max_worlds`` worlds.
-- ``exact_value`` = the expected cost of the optimal policy, and ``exact_policy_cost`` (and
-  ``exact_policy_steps``) what that policy spends in the episode's world, when N <=
-  ``exact_max_locations``. The search runs in a child process of its own process group,
-  killed (with its Fast Downward searches) if it overruns its time limit by more than
-  :data:`EXACT_GRACE` seconds.
+- ``clairvoyant`` = sum_w P(w) d*(I_w) over all worlds of the variant (its expectation): by
+  N^3 optimal searches when the variant has at most ``clairvoyant_max_worlds`` worlds, else the
+  same sum as the exact search computed it (``exact_clairvoyant``, also by exact d*).
+- The exact search (:func:`portal_service.limit.exact.optimum`), when N <= ``exact_max_locations``,
+  within ``exact_time_limit`` seconds (the distances of every world count against it):
+
+  - ``exact_status`` "solved": ``exact_value`` = the expected cost of the optimal policy, and
+    ``exact_policy_cost`` (and ``exact_policy_steps``) what that policy spends in the episode's
+    world; ``exact_lower`` = ``exact_upper`` = ``exact_value``.
+  - "stopped": a limit ended it first, ``exact_stopped_by`` says which (time, nodes, memory);
+    ``exact_lower`` is the best lower bound it proved, ``exact_upper`` the expected cost, over
+    every world, of the best policy it found, and ``upper_policy_cost`` (``upper_policy_steps``)
+    what that policy spends in the episode's world. ``exact_value`` and ``exact_policy_*`` stay
+    None: no optimum was proved.
+  - "killed": it overran its time limit by more than :data:`EXACT_GRACE` seconds and was
+    killed (it runs in a child process of its own process group, its Fast Downward searches
+    with it); "error": it raised. Neither has bounds.
+
+  Both solved and stopped give ``exact_clairvoyant``, ``exact_expansions`` and ``exact_seconds``.
 """
 
 from __future__ import annotations
@@ -35,6 +47,9 @@ from portal_service.runner import run_episode
 from portal_service.seeding import draw_world
 
 EXACT_GRACE = 30.0
+# The grid stops the search by time, which is what its plan can afford; expansions are left
+# practically unbounded (a test lowers them to stop a search at a known point).
+EXACT_MAX_NODES = 10_000_000
 
 
 def _numeric(value) -> bool:
@@ -97,34 +112,39 @@ def run_cell_episode(cell: Cell, episode: int, grid: str) -> dict:
     }
 
 
-def _exact_child(conn, setting: Setting, seed: int, world: int, time_limit: float) -> None:
+def _exact_child(conn, setting: Setting, seed: int, world: int, time_limit: float, max_nodes: int) -> None:
     os.setsid()  # its own process group: killing it takes its Fast Downward searches along
     # Out of the terminal's process group it would not see a Ctrl-C, so it also ends itself.
     signal.alarm(int(math.ceil(time_limit + EXACT_GRACE)) + 1)
     try:
         from portal_service.model.simulator import Simulator
-        from portal_service.limit.exact import exact_optimum
+        from portal_service.limit.exact import optimum
 
         problem = scenarios.load(setting.domain, setting.locations, setting.variance, seed)
-        result = exact_optimum(problem, time_limit=time_limit, workers=1)
-        if result is None:
-            conn.send({"exact_status": "limit"})
+        result = optimum(problem, max_nodes=max_nodes, time_limit=time_limit)
+        sim = Simulator(problem)
+        actions = result.policy.run(sim, problem, world)
+        out = {"exact_lower": result.lower, "exact_upper": result.upper, "exact_clairvoyant": result.clairvoyant,
+               "exact_expansions": result.expansions, "exact_seconds": round(result.seconds, 3)}
+        if result.solved:
+            out.update({"exact_status": "solved", "exact_value": result.value,
+                        "exact_policy_steps": len(actions), "exact_policy_cost": sim.plan_cost(actions)})
         else:
-            sim = Simulator(problem)
-            actions = result.policy.run(sim, problem, world)
-            conn.send({"exact_status": "solved", "exact_value": result.value,
-                       "exact_policy_steps": len(actions), "exact_policy_cost": sim.plan_cost(actions),
-                       "exact_expansions": result.expansions, "exact_seconds": round(result.seconds, 3)})
+            # Not the optimum's: the best policy a stopped search found, whose expectation is the upper bound.
+            out.update({"exact_status": "stopped", "exact_stopped_by": result.stopped_by,
+                        "upper_policy_steps": len(actions), "upper_policy_cost": sim.plan_cost(actions)})
+        conn.send(out)
     except Exception as exc:
         conn.send({"exact_status": "error", "exact_error": f"{type(exc).__name__}: {exc}"})
     finally:
         conn.close()
 
 
-def _exact_with_hard_limit(setting: Setting, seed: int, world: int, time_limit: float) -> dict:
+def _exact_with_hard_limit(setting: Setting, seed: int, world: int, time_limit: float,
+                           max_nodes: int = EXACT_MAX_NODES) -> dict:
     ctx = multiprocessing.get_context("fork")
     here, there = ctx.Pipe(duplex=False)
-    child = ctx.Process(target=_exact_child, args=(there, setting, seed, world, time_limit))
+    child = ctx.Process(target=_exact_child, args=(there, setting, seed, world, time_limit, max_nodes))
     child.start()
     there.close()
     out = {"exact_status": "killed"}
@@ -144,7 +164,7 @@ def _exact_with_hard_limit(setting: Setting, seed: int, world: int, time_limit: 
 
 
 def compute_references(setting: Setting, seed: int, clairvoyant_max_worlds: int, exact_max_locations: int,
-                       exact_time_limit: float) -> dict:
+                       exact_time_limit: float, exact_max_nodes: int = EXACT_MAX_NODES) -> dict:
     """Reference values of the variant ``seed`` of ``setting`` (see the module docstring)."""
     from portal_service.planning.fast_downward import FastDownward
     from portal_service.limit.bounds import OptimalDistances, clairvoyant_bound
@@ -159,11 +179,14 @@ def compute_references(setting: Setting, seed: int, clairvoyant_max_worlds: int,
               "problem_id": problem.problem_id, "world": world, "worlds": problem.n_worlds,
               "world_optimal": dist(problem.initial_state(world)), "clairvoyant": None,
               "exact_status": "not attempted", "exact_value": None, "exact_policy_steps": None,
-              "exact_policy_cost": None}
+              "exact_policy_cost": None, "exact_lower": None, "exact_upper": None, "exact_clairvoyant": None,
+              "exact_stopped_by": None, "upper_policy_steps": None, "upper_policy_cost": None}
     if problem.n_worlds <= clairvoyant_max_worlds:
         record["clairvoyant"], _per_world = clairvoyant_bound(problem, planner)
     if setting.locations <= exact_max_locations:
-        record.update(_exact_with_hard_limit(setting, seed, world, exact_time_limit))
+        record.update(_exact_with_hard_limit(setting, seed, world, exact_time_limit, exact_max_nodes))
+        if record["clairvoyant"] is None:
+            record["clairvoyant"] = record["exact_clairvoyant"]
     record["seconds"] = round(time.perf_counter() - started, 3)
     return record
 
