@@ -88,10 +88,17 @@ PLANNERS_HINDSIGHT_SAMPLES = (4, 16)
 SMOKE_MAX_STEPS = 100
 
 # Reference values, per scenario variant (domain, N, variance, seed):
-CLAIRVOYANT_MAX_WORLDS = 64  # the expectation over all worlds only up to N = 4 (N^3 optimal searches)
-EXACT_MAX_LOCATIONS = 2  # the exact optimum only for N = 2 (8 worlds) ...
-PAPER_EXACT_TIME_LIMIT = 120.0  # ... and at most this many seconds (killed after a grace period)
-SMOKE_EXACT_TIME_LIMIT = 10.0
+# The expectation over all worlds by N^3 optimal searches only up to N = 4; beyond, the exact
+# search's own clairvoyant sum (the same quantity) fills it.
+CLAIRVOYANT_MAX_WORLDS = 64
+# The exact search at every N: where it cannot finish it still gives [lower, upper].
+EXACT_MAX_LOCATIONS = max(PAPER_LOCATIONS)
+# One limit for every N. N = 2 variants solve in under 5 s, so it changes nothing there; at
+# N >= 4 the search runs to its limit, where more time only narrows the interval: the grid's 450
+# references at 120 s each would be 15 h of one core (7.5 h on 2), at 20 s 2.5 h. Killed after
+# a grace period (episodes.EXACT_GRACE).
+PAPER_EXACT_TIME_LIMIT = 20.0
+SMOKE_EXACT_TIME_LIMIT = 10.0  # the smoke grid's N = 2 variants solve in well under a second
 
 ALGORITHM_NAMES = {"portal": "POrTAL", "pomcp": "POMCP", "ffreplan": "FF-Replan", "hindsight": "Hindsight"}
 OPTIONAL_ALGORITHMS = ("pomcp", "hindsight")

@@ -69,7 +69,10 @@ class Task:
             if worlds <= grid.clairvoyant_max_worlds:
                 seconds += 0.25 * worlds
             if self.setting.locations <= grid.exact_max_locations:
-                seconds += grid.exact_time_limit / 2
+                # 8 worlds are solved in about a second; from N = 4 on the search mostly runs to
+                # its limit (the distances of every world included) and then, about a tenth more,
+                # completes and values the best policy found.
+                seconds += 1.0 if worlds <= 8 else 1.1 * grid.exact_time_limit
             return seconds
         c = self.cell
         factor = c.budget().first_action_factor
