@@ -282,11 +282,14 @@ def coverage(data: Data) -> list[str]:
     k = g.default_episodes
     cols = _by_column(data)
     done = sum(len(data.records(c)) for c in g.cells)
-    refs_done = sum(len(r.records) for r in data.refs.values())
+    refs_done = sum(len(r.current) for r in data.refs.values())
+    refs_again = sum(len(r.outdated) for r in data.refs.values())
+    again = (f" ({refs_again} more were made before the exact search ran at every N and kept its interval, and "
+             "are to rerun: \"k to rerun\" below)") if refs_again else ""
     lines = ["## Coverage: what has run, against the plan", "",
              f"{done} of {len(g.cells) * k} episodes have run ({sum(1 for c in g.cells if data.records(c))} of "
              f"{len(g.cells)} cells have at least one), and {refs_done} of {len(g.settings) * k} scenario "
-             "variants' references. Every cell of the grid is in the table below, with its episodes run of "
+             f"variants' references{again}. Every cell of the grid is in the table below, with its episodes run of "
              f"{k} (blank: the cell is not in that setting's plan).", ""]
     header = ["domain", "variance", "N"] + [short(cs[0]) for cs in cols.values()] + ["references"]
     rows = []
@@ -295,7 +298,8 @@ def coverage(data: Data) -> list[str]:
         for cs in cols.values():
             mine = [c for c in cs if c.setting == s]
             row.append(f"{len(data.records(mine[0]))}/{k}" if mine else "")
-        row.append(f"{len(data.refs[s.key].records)}/{k}")
+        ref = data.refs[s.key]
+        row.append(f"{len(ref.current)}/{k}" + (f" ({len(ref.outdated)} to rerun)" if ref.outdated else ""))
         rows.append(row)
     lines += gd.table(header, rows) + [""]
 
@@ -304,7 +308,7 @@ def coverage(data: Data) -> list[str]:
               f"needs on {CORES} cores (`--jobs {CORES}`): the missing episodes of each algorithm/budget times its "
               "measured mean, or, where none has run, the run's a-priori guess (`Task.prior_seconds` in "
               "`portal_service/evaluation/run.py`: about (5 + 40 steps) x the budget, references by their "
-              "number of worlds). Where the episodes so far ran in only some settings (see the coverage "
+              "number of worlds and the exact search's time limit). Where the episodes so far ran in only some settings (see the coverage "
               "table), their mean stands for all, so the estimate is rough; POMCP's episodes that run to the "
               f"{', '.join(map(str, sorted({c.max_steps for c in g.cells})))}-step limit take about "
               "(5 + limit) x its budget.", ""]
@@ -327,7 +331,7 @@ def coverage(data: Data) -> list[str]:
         rows.append([short(cs[0]), f"{len(recs)}/{len(cs) * k}", gd.fmt(each, 1), basis,
                      f"{limit}/{len(recs)}" if recs else "-", hours(left / CORES)])
     ref_missing = [(s, i) for s in g.settings for i in range(k)
-                   if i not in {int(r["seed"]) for r in data.refs[s.key].records}]
+                   if i not in {int(r["seed"]) for r in data.refs[s.key].current}]
     ref_left = sum(Task("references", s, i).prior_seconds(g) for s, i in ref_missing)
     total += ref_left
     rows.append(["references", f"{refs_done}/{len(g.settings) * k}", "-", "a-priori guess", "-",

@@ -1,12 +1,16 @@
 """The grid's references with real Fast Downward: the exact optimum where the search finishes, its
-[lower, upper] interval where a limit stops it."""
+[lower, upper] interval where a limit stops it, and old rows superseded on a rerun."""
 
 from __future__ import annotations
+
+import json
 
 import pytest
 
 from portal_service.evaluation import grid as grids
+from portal_service.evaluation import report, store
 from portal_service.evaluation.episodes import compute_references
+from portal_service.evaluation.run import execute, plan_run
 
 OFFICE = grids.Setting("office", 2, "low")  # 8 worlds: solved in about a second
 
@@ -43,3 +47,38 @@ def test_a_stopped_search_says_which_limit_and_brackets_the_optimum(solved, limi
     assert got["exact_value"] is None and got["exact_policy_cost"] is None and got["exact_policy_steps"] is None
     assert got["upper_policy_cost"] >= got["world_optimal"] and got["upper_policy_steps"] >= 1
     assert got["exact_seconds"] > 0 and got["exact_expansions"] <= 1
+
+
+def _row(seed: int, **fields) -> dict:
+    return {"setting": OFFICE.key, "domain": "office", "locations": 2, "variance": "low", "seed": seed,
+            "episode": seed, "world": 0, "worlds": 8, "world_optimal": 20, "clairvoyant": 25.0, **fields}
+
+
+def test_a_row_of_the_rule_before_intervals_is_run_again_and_superseded(tmp_path):
+    grid = grids.smoke_grid(("portal", "ffreplan"), {}).select(algorithms=("ffreplan",), domains=("office",))
+    assert [s.key for s in grid.settings] == [OFFICE.key]
+    cell = grid.cells[0]
+    (tmp_path / store.RESULTS).write_text("".join(
+        json.dumps({"cell": cell.key, "episode": i, "seed": i, "steps": 9, "cost": 9, "reached_goal": True}) + "\n"
+        for i in range(2)))
+    # Variant 0 stopped under the old rule and kept no bounds; variant 1 was solved under it.
+    old = [_row(0, exact_status="limit", exact_value=None),
+           _row(1, exact_status="solved", exact_value=30.0, exact_policy_steps=24, exact_policy_cost=24)]
+    (tmp_path / store.BOUNDS).write_text("".join(json.dumps(r) + "\n" for r in old))
+
+    plan = plan_run(grid, tmp_path, 2)
+    assert [t.key for t in plan.todo] == [f"{OFFICE.key}#0"] and plan.already == 3
+    _cells, refs = report.collect(grid, tmp_path, 2)
+    assert len(refs[OFFICE.key].outdated) == 1 and len(refs[OFFICE.key].current) == 1
+
+    summary = execute(plan, jobs=1)
+    assert summary.ran == 1 and not summary.failed
+    assert len((tmp_path / store.BOUNDS).read_text().splitlines()) == 3  # the old row stays in the file
+    rows = store.bounds_file(tmp_path)
+    assert len(rows) == 2 and rows.records[f"{OFFICE.key}#0"]["exact_status"] == "solved"
+    assert rows.records[f"{OFFICE.key}#1"]["exact_lower"] == 30.0  # read as [value, value]
+    assert not plan_run(grid, tmp_path, 2).todo
+    _cells, refs = report.collect(grid, tmp_path, 2)
+    ref = refs[OFFICE.key]
+    assert len(ref.records) == 2 and not ref.outdated  # the newest row of each variant, counted once
+    assert ref.stopped_text() == "none" and ref.interval_text().startswith("[")

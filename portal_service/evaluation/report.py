@@ -26,7 +26,7 @@ from pathlib import Path
 
 from portal_service.evaluation import store
 from portal_service.evaluation.grid import ALGORITHM_NAMES, Cell, Grid, Setting
-from portal_service.evaluation.run import EvaluationError
+from portal_service.evaluation.run import EvaluationError, predates_intervals
 
 ALGORITHM_FIGURE = "algorithm_comparison.png"
 TIME_FIGURE = "time_comparison.png"
@@ -84,8 +84,12 @@ class CellResult:
 
 @dataclass
 class References:
+    """A setting's references rows (the newest of each variant). ``exact_wanted``: the grid runs
+    the exact search at this N, so a row without its optimum or interval is to be run again."""
+
     setting: Setting
     records: list[dict]
+    exact_wanted: bool = False
 
     @property
     def world_optimal(self) -> Stat:
@@ -96,12 +100,26 @@ class References:
         return Stat.of([r["clairvoyant"] for r in self.records if r.get("clairvoyant") is not None])
 
     @property
+    def outdated(self) -> list[dict]:
+        """Rows made under an older rule, which a run of the grid makes again (their d* and
+        clairvoyant values stand meanwhile: the rule changed only the exact search)."""
+        if not self.exact_wanted:
+            return []
+        return [r for r in self.records if predates_intervals(r)]
+
+    @property
+    def current(self) -> list[dict]:
+        """Rows made under the grid's rule: what counts as done."""
+        stale = {id(r) for r in self.outdated}
+        return [r for r in self.records if id(r) not in stale]
+
+    @property
     def exact_attempted(self) -> int:
-        return sum(r.get("exact_status") not in (None, "not attempted") for r in self.records)
+        return sum(r.get("exact_status") not in (None, "not attempted") for r in self.current)
 
     @property
     def exact_solved(self) -> list[dict]:
-        return [r for r in self.records if r.get("exact_status") == "solved"]
+        return [r for r in self.current if r.get("exact_status") == "solved"]
 
     @property
     def exact_value(self) -> Stat:
@@ -111,6 +129,46 @@ class References:
     def exact_policy_cost(self) -> Stat:
         return Stat.of([r["exact_policy_cost"] for r in self.exact_solved])
 
+    @property
+    def bounded(self) -> list[dict]:
+        """Rows with the optimum or an interval around it (solved or stopped; not killed or failed)."""
+        return [r for r in self.current if r.get("exact_lower") is not None and r.get("exact_upper") is not None]
+
+    @property
+    def exact_lower(self) -> Stat:
+        return Stat.of([r["exact_lower"] for r in self.bounded])
+
+    @property
+    def exact_upper(self) -> Stat:
+        return Stat.of([r["exact_upper"] for r in self.bounded])
+
+    @property
+    def stopped_by(self) -> dict[str, int]:
+        """How many searches each limit stopped, and how many were killed or failed."""
+        out: dict[str, int] = {}
+        for r in self.current:
+            status = r.get("exact_status")
+            why = r.get("exact_stopped_by") if status == "stopped" else status
+            if status not in ("solved", "not attempted", None):
+                out[why or "?"] = out.get(why or "?", 0) + 1
+        return out
+
+    def interval_text(self, digits: int = 2) -> str:
+        """Mean lower and mean upper bound of the optimum over the attempted variants, "[35.86,
+        62.98]", with how many of them have bounds where a search was killed or failed."""
+        if not self.bounded:
+            return "-"
+        text = f"[{self.exact_lower.mean:.{digits}f}, {self.exact_upper.mean:.{digits}f}]"
+        if len(self.bounded) < self.exact_attempted:
+            text += f" ({len(self.bounded)} of {self.exact_attempted})"
+        return text
+
+    def stopped_text(self) -> str:
+        """The limits that stopped the attempted searches: "time 10", "none" (all solved)."""
+        if not self.exact_attempted:
+            return "-"
+        return ", ".join(f"{why} {n}" for why, n in sorted(self.stopped_by.items())) or "none"
+
 
 def collect(grid: Grid, out: Path, episodes: int) -> tuple[dict[str, CellResult], dict[str, References]]:
     results, bounds = store.results_file(out), store.bounds_file(out)
@@ -119,7 +177,7 @@ def collect(grid: Grid, out: Path, episodes: int) -> tuple[dict[str, CellResult]
         cr = cells.get(r.get("cell"))
         if cr is not None and int(r["episode"]) < episodes:
             cr.records.append(r)
-    refs = {s.key: References(s, []) for s in grid.settings}
+    refs = {s.key: References(s, [], s.locations <= grid.exact_max_locations) for s in grid.settings}
     for r in bounds.values():
         ref = refs.get(r.get("setting"))
         if ref is not None and int(r["seed"]) < episodes:

@@ -4,7 +4,9 @@
 The order is episode-major (episode 0 of every cell, its reference values, then episode 1 of
 every cell, ...), so a run stopped early has covered every cell equally. Results already in
 ``<out>/results.jsonl`` (key: cell + episode) and ``<out>/bounds.jsonl`` (key: setting + seed)
-are not run again: an interrupted run resumes, a finished run re-run runs nothing.
+are not run again: an interrupted run resumes, a finished run re-run runs nothing. The exception
+is a references row made under an older rule, which lacks what the grid now asks for
+(:func:`references_outdated`): it is run again and the new row supersedes it.
 
 This module never prints: progress goes to a callback (the CLI shows it).
 """
@@ -83,6 +85,25 @@ class Task:
         return 0.5
 
 
+# What an exact search that did not run, or ran under the rule before intervals, left behind.
+_NO_INTERVAL = (None, "not attempted", "limit")
+
+
+def predates_intervals(record: dict) -> bool:
+    """Whether a references row was made before every exact search kept its optimum or
+    [lower, upper]: the search was not attempted at its N ("not attempted"), or stopped without
+    keeping bounds ("limit", or no ``exact_lower`` at all: a killed or failed one then). A solved
+    row read through :func:`store.bounds_file` has its interval, [value, value]."""
+    return record.get("exact_status") in _NO_INTERVAL or "exact_lower" not in record
+
+
+def references_outdated(record: dict, grid: Grid) -> bool:
+    """Whether a references row lacks what ``grid`` asks of it, so a run makes it again: where
+    the grid runs the exact search (N <= its ``exact_max_locations``), a row from before
+    intervals (:func:`predates_intervals`)."""
+    return record["locations"] <= grid.exact_max_locations and predates_intervals(record)
+
+
 def tasks_for(grid: Grid, episodes: int) -> list[Task]:
     out = []
     for i in range(episodes):
@@ -130,7 +151,13 @@ def plan_run(grid: Grid, out: Path, episodes: int) -> RunPlan:
         raise EvaluationError(f"{out}: not a folder")
     results, bounds = store.results_file(out), store.bounds_file(out)
     tasks = tasks_for(grid, episodes)
-    todo = [t for t in tasks if t.key not in (results if t.cell is not None else bounds)]
+
+    def done(t: Task) -> bool:
+        if t.cell is not None:
+            return t.key in results
+        return t.key in bounds and not references_outdated(bounds.records[t.key], grid)
+
+    todo = [t for t in tasks if not done(t)]
     return RunPlan(grid, out, episodes, todo, len(tasks) - len(todo), len(tasks),
                    results.bad_lines + bounds.bad_lines)
 

@@ -6,6 +6,12 @@ how many), and the next append starts on a fresh line.
 
 Records written before action costs were in the model have no cost: every domain then had
 unit costs, so their cost is their steps, filled in as they are read (:func:`with_cost`).
+
+Of two episode records of one key the first wins (a duplicate only comes of two runs racing on
+one folder; either is a valid measurement). Of two references records of one key the newest
+wins: a variant's references are run again when the rule that made them has changed
+(:func:`portal_service.evaluation.run.references_outdated`), and the new row supersedes the old
+one, which stays in the file.
 """
 
 from __future__ import annotations
@@ -21,11 +27,14 @@ RUNS = "runs.jsonl"
 
 
 class JsonLines:
-    """An append-only JSON-lines file keyed by ``key(record)``: the first record of a key wins."""
+    """An append-only JSON-lines file keyed by ``key(record)``: the first record of a key wins,
+    or the last one if ``newest_wins``."""
 
-    def __init__(self, path: Path, key: Callable[[dict], str], upgrade: Callable[[dict], dict] | None = None):
+    def __init__(self, path: Path, key: Callable[[dict], str], upgrade: Callable[[dict], dict] | None = None,
+                 newest_wins: bool = False):
         self.path = Path(path)
         self.key = key
+        self.newest_wins = newest_wins
         self.upgrade = upgrade or (lambda record: record)
         self.records: dict[str, dict] = {}
         self.bad_lines = 0
@@ -39,7 +48,7 @@ class JsonLines:
                 except (ValueError, KeyError, TypeError):
                     self.bad_lines += 1
                     continue
-                self.records.setdefault(k, record)
+                self._keep(k, record)
 
     def __contains__(self, k: str) -> bool:
         return k in self.records
@@ -62,7 +71,13 @@ class JsonLines:
                     line = "\n" + line
             f.write(line.encode())
             f.flush()
-        self.records.setdefault(k, record)
+        self._keep(k, record)
+
+    def _keep(self, k: str, record: dict) -> None:
+        if self.newest_wins:
+            self.records[k] = record
+        else:
+            self.records.setdefault(k, record)
 
 
 def _finite(value):
@@ -89,6 +104,17 @@ def with_cost(record: dict) -> dict:
     return record
 
 
+def with_interval(record: dict) -> dict:
+    """A references record with the exact search's interval: a solved one written before the
+    interval was recorded has it, [value, value]. (An older unsolved one has none: it is run
+    again, :func:`portal_service.evaluation.run.references_outdated`.)"""
+    with_cost(record)
+    if record.get("exact_status") == "solved" and "exact_lower" not in record:
+        record["exact_lower"] = record["exact_upper"] = record.get("exact_value")
+        record.setdefault("exact_stopped_by", None)
+    return record
+
+
 def episode_key(record: dict) -> str:
     """Cell key + episode: what a resumed run looks up."""
     return f"{record['cell']}#{int(record['episode'])}"
@@ -103,7 +129,7 @@ def results_file(out: Path) -> JsonLines:
 
 
 def bounds_file(out: Path) -> JsonLines:
-    return JsonLines(Path(out) / BOUNDS, bounds_key, with_cost)
+    return JsonLines(Path(out) / BOUNDS, bounds_key, with_interval, newest_wins=True)
 
 
 def append_run(out: Path, meta: dict) -> None:
