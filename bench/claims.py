@@ -37,7 +37,8 @@ def load(folder: Path) -> dict[str, dict[int, dict]]:
 
 
 def load_references(folder: Path) -> dict[str, dict[int, dict]]:
-    """setting -> episode -> reference record (clairvoyant bound, exact optimum)."""
+    """setting -> episode -> reference record (clairvoyant bound, exact optimum or its interval;
+    the newest record of a variant)."""
     out: dict[str, dict[int, dict]] = defaultdict(dict)
     for r in store.bounds_file(folder).values():
         out[r["setting"]][r["episode"]] = r
@@ -187,9 +188,12 @@ def main() -> None:
     refs = load_references(args.folder)
     if refs:
         print()
+        # The optimum's columns are over the solved variants only; the interval's over every
+        # variant with bounds (a solved one at its optimum at both ends).
         print("| setting | optimal plan's cost in the true world (clairvoyant, same worlds) | clairvoyant expectation "
-              "over all worlds | exact optimum: expected cost | exact policy's cost in the true world | solved |")
-        print("|---|---|---|---|---|---|")
+              "over all worlds | exact optimum: expected cost | exact policy's cost in the true world | solved | "
+              "exact: lower bound | exact: upper bound |")
+        print("|---|---|---|---|---|---|---|---|")
         for s in settings:
             rs = list(refs.get(s, {}).values())
             if not rs:
@@ -200,9 +204,9 @@ def main() -> None:
                     return "-"
                 return stat_text(xs)
             solved = sum(1 for r in rs if r.get("exact_status") == "solved")
-            tried = sum(1 for r in rs if r.get("exact_status") not in (None, "not attempted"))
+            tried = sum(1 for r in rs if r.get("exact_status") not in (None, "not attempted", "limit"))
             print(f"| {s} | {col('world_optimal')} | {col('clairvoyant')} | {col('exact_value', True)} | "
-                  f"{col('exact_policy_cost', True)} | {solved}/{tried} |")
+                  f"{col('exact_policy_cost', True)} | {solved}/{tried} | {col('exact_lower')} | {col('exact_upper')} |")
     budgets = ["0.125s", "0.25s", "0.5s", "1s", "2s"]
     rows = [(s, [cells.get(f"{s}/portal/{b}") for b in budgets]) for s in settings]
     rows = [(s, got) for s, got in rows if sum(1 for g in got if g) >= 3]

@@ -403,17 +403,14 @@ def result_tables(data: Data) -> list[str]:
         lines += [f"No reference values yet (`bounds.jsonl` has none of the {len(g.settings) * g.default_episodes} "
                   "planned): they run after each round of episodes.", ""]
     else:
-        lines += [f"Per scenario variant, in cost: the optimal plan in the true world (a clairvoyant robot, a lower "
-                  f"bound per episode), the clairvoyant expectation over all worlds (up to {g.clairvoyant_max_worlds} "
-                  f"worlds), and the exact optimum (N ≤ {g.exact_max_locations}, at most {g.exact_time_limit:g} s "
-                  "each) with its policy's cost in the episode's true world.", ""]
+        lines += ["Per scenario variant, in cost: the optimal plan in the true world (a clairvoyant robot, a lower "
+                  "bound per episode), the clairvoyant expectation over all worlds, and "
+                  + report.references_lead(g), ""]
         rows = [[setting_text(s), str(len(r.records)), r.world_optimal.text(),
-                 r.clairvoyant.text(2) if r.clairvoyant.n else "-",
-                 r.exact_value.text(2) if r.exact_solved else "-",
-                 r.exact_policy_cost.text() if r.exact_solved else "-",
-                 f"{len(r.exact_solved)}/{r.exact_attempted}"] for s, r in refs]
+                 r.clairvoyant.text(2) if r.clairvoyant.n else "-", *report.exact_columns(r)] for s, r in refs]
         lines += gd.table(["setting", "variants", "optimal plan in the true world", "clairvoyant expectation",
-                           "exact optimum: expected", "exact policy in the true world", "exact solved"], rows) + [""]
+                           "exact: solved/attempted", "exact optimum: expected", "exact policy in the true world",
+                           "[mean lower, mean upper]", "stopped by"], rows) + [""]
     return lines
 
 

@@ -7,6 +7,7 @@ import json
 
 import pytest
 
+from bench import results_doc
 from portal_service.evaluation import grid as grids
 from portal_service.evaluation import report, store
 from portal_service.evaluation.episodes import compute_references
@@ -70,6 +71,7 @@ def test_a_row_of_the_rule_before_intervals_is_run_again_and_superseded(tmp_path
     assert [t.key for t in plan.todo] == [f"{OFFICE.key}#0"] and plan.already == 3
     _cells, refs = report.collect(grid, tmp_path, 2)
     assert len(refs[OFFICE.key].outdated) == 1 and len(refs[OFFICE.key].current) == 1
+    assert report.exact_columns(refs[OFFICE.key])[0] == "1/1 (1 to rerun)"
 
     summary = execute(plan, jobs=1)
     assert summary.ran == 1 and not summary.failed
@@ -82,3 +84,25 @@ def test_a_row_of_the_rule_before_intervals_is_run_again_and_superseded(tmp_path
     ref = refs[OFFICE.key]
     assert len(ref.records) == 2 and not ref.outdated  # the newest row of each variant, counted once
     assert ref.stopped_text() == "none" and ref.interval_text().startswith("[")
+
+
+def test_the_results_doc_counts_an_old_row_as_to_rerun(tmp_path):
+    folder = tmp_path / "paper"
+    folder.mkdir()
+    # The references table is shown once some episode has run.
+    ffreplan = next(c for c in results_doc.planned_grid().cells if c.key.startswith("office/N4/low/ffreplan/"))
+    (folder / store.RESULTS).write_text(json.dumps({"cell": ffreplan.key, "episode": 0, "seed": 0, "steps": 30,
+                                                    "cost": 30, "reached_goal": True, "actions": []}) + "\n")
+    n4 = {"setting": "office/N4/low", "domain": "office", "locations": 4, "variance": "low", "world": 0,
+          "worlds": 64, "world_optimal": 20, "clairvoyant": 25.0, "exact_status": "not attempted",
+          "exact_value": None}
+    stopped = {**n4, "setting": "office/N6/low", "locations": 6, "worlds": 216, "exact_status": "stopped",
+               "exact_stopped_by": "time", "exact_lower": 30.0, "exact_upper": 50.0, "exact_clairvoyant": 25.0}
+    rows = [{**n4, "seed": 0, "episode": 0}, {**stopped, "seed": 0, "episode": 0},
+            {**stopped, "seed": 1, "episode": 1, "exact_lower": 32.0, "exact_upper": 60.0}]
+    (folder / store.BOUNDS).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+    cover = next(line for line in text.splitlines() if line.startswith("| office | low | 4 |"))
+    assert cover.endswith("| 0/10 (1 to rerun) |")
+    assert "| office N=4 low | 1 | 20.0 ± - | 25.00 ± - | 0/0 (1 to rerun) | - | - | pending rerun | - |" in text
+    assert "| office N=6 low | 2 | 20.0 ± 0.0 | 25.00 ± 0.00 | 0/2 | - | - | [31.00, 55.00] | time 2 |" in text

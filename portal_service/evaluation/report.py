@@ -7,7 +7,8 @@
 - ``time_comparison.png``: POrTAL's cost against its budget per action, one panel per
   domain, one line per N.
 - ``results.md``: the run's budgets, scale and machine, then mean +- standard error per cell
-  with the number of episodes and the goal rate, and the reference values.
+  with the number of episodes and the goal rate, and the reference values (the exact optimum,
+  or [lower, upper] around it where a limit stopped the search).
 
 The measure is an episode's cost, the sum of its executed actions' costs (failed ones
 included); where actions cost 1 it is its steps, and the tables give the steps beside it.
@@ -419,8 +420,9 @@ def write_table(grid: Grid, cells: dict[str, CellResult], refs: dict[str, Refere
         columns.setdefault(_line_key(c), c.line)
     lines += ["## Algorithm Comparison: cost to the goal", "",
               "| domain | variance | N | " + " | ".join(columns.values())
-              + " | clairvoyant (same worlds) | clairvoyant (expectation) | exact optimum (same worlds) |",
-              "|" + "---|" * (3 + len(columns) + 3)]
+              + " | clairvoyant (same worlds) | clairvoyant (expectation) | exact optimum (same worlds) "
+              "| exact optimum or [lower, upper] (expectation) |",
+              "|" + "---|" * (3 + len(columns) + 4)]
     by_setting: dict[Setting, dict[tuple, CellResult]] = {}
     for c in grid.algorithm_comparison:
         by_setting.setdefault(c.setting, {})[_line_key(c)] = cells[c.key]
@@ -429,13 +431,16 @@ def write_table(grid: Grid, cells: dict[str, CellResult], refs: dict[str, Refere
         values = [_summary_cell(row[k], episodes) if k in row else "" for k in columns]
         clair = ref.world_optimal.text() if ref and ref.records else "-"
         expect = ref.clairvoyant.text(2) if ref and ref.clairvoyant.n else "-"
-        exact = "-"
+        exact = interval = "-"
         if ref and ref.exact_attempted:
             solved = ref.exact_solved
             exact = (ref.exact_policy_cost.text() if solved else "not solved") + \
                 f" ({len(solved)}/{ref.exact_attempted} solved)"
+            interval = ref.exact_value.text(2) if len(solved) == ref.exact_attempted else ref.interval_text()
+        elif ref and ref.outdated:
+            exact = interval = f"pending rerun ({len(ref.outdated)} rows)"
         lines.append(f"| {setting.domain} | {setting.variance} | {setting.locations} | " + " | ".join(values)
-                     + f" | {clair} | {expect} | {exact} |")
+                     + f" | {clair} | {expect} | {exact} | {interval} |")
     lines.append("")
 
     if grid.time_comparison:
@@ -467,22 +472,47 @@ def write_table(grid: Grid, cells: dict[str, CellResult], refs: dict[str, Refere
 
     lines += ["## Reference values", "",
               "Per scenario variant (seed), in cost: d*(I_w) of the episode's true world (a lower bound on every "
-              "policy's cost in that episode), the expectation over all worlds where there are at most "
-              f"{grid.clairvoyant_max_worlds}, and the exact optimum for N ≤ {grid.exact_max_locations} "
-              f"(at most {grid.exact_time_limit:g} s each).", "",
+              "policy's cost in that episode), the clairvoyant expectation over all worlds, and "
+              + references_lead(grid), "",
               "| domain | variance | N | variants | clairvoyant (same worlds) | clairvoyant (expectation) | "
-              "exact optimum: expected cost | exact optimum: cost in the same worlds | exact: solved/attempted |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "exact: solved/attempted | exact optimum: expected cost | exact optimum: cost in the same worlds | "
+              "[mean lower, mean upper] | stopped by |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in grid.settings:
         ref = refs[s.key]
         lines.append(f"| {s.domain} | {s.variance} | {s.locations} | {len(ref.records)} | "
                      f"{ref.world_optimal.text()} | {ref.clairvoyant.text(2) if ref.clairvoyant.n else '-'} | "
-                     f"{ref.exact_value.text(2) if ref.exact_solved else '-'} | "
-                     f"{ref.exact_policy_cost.text() if ref.exact_solved else '-'} | "
-                     f"{len(ref.exact_solved)}/{ref.exact_attempted} |")
+                     + " | ".join(exact_columns(ref)) + " |")
     lines.append("")
     Path(path).write_text("\n".join(lines))
     return Path(path)
+
+
+def references_lead(grid: Grid) -> str:
+    """What the exact columns of a references table hold, as a sentence that ends the lead."""
+    where = ("at every N" if grid.exact_max_locations >= max((s.locations for s in grid.settings), default=0)
+             else f"for N ≤ {grid.exact_max_locations}")
+    return (f"the exact search {where}, at most {grid.exact_time_limit:g} s per variant (the distances of every "
+            "world included). Solved, it gives the exact optimum and its policy's cost in the episode's true "
+            "world; stopped by a limit, an interval: the best lower bound it proved and, as the upper bound, the "
+            "expected cost over every world of the best policy it found. [mean lower, mean upper] is over all "
+            "attempted variants (a solved one at its optimum at both ends), beside the limits that stopped "
+            "them. How wide an interval is depends on the machine's speed (a faster one gets further in the "
+            "same seconds); its bounds hold regardless. A variant whose row was made before the exact search "
+            "ran at every N is to rerun: until it is, its setting's interval is pending. Up to "
+            f"{grid.clairvoyant_max_worlds} worlds the clairvoyant expectation is computed directly, beyond "
+            "that it is the exact search's own (the same sum).")
+
+
+def exact_columns(ref: References) -> list[str]:
+    """solved/attempted, mean optimum and its policy's cost (solved variants), [mean lower, mean
+    upper] and the limits (attempted variants). Rows of an older rule count as to rerun."""
+    solved = ref.exact_solved
+    count = f"{len(solved)}/{ref.exact_attempted}" + (f" ({len(ref.outdated)} to rerun)" if ref.outdated else "")
+    if not ref.exact_attempted and ref.outdated:
+        return [count, "-", "-", "pending rerun", "-"]
+    return [count, ref.exact_value.text(2) if solved else "-", ref.exact_policy_cost.text() if solved else "-",
+            ref.interval_text(), ref.stopped_text()]
 
 
 def write_report(grid: Grid, out: Path, episodes: int, run: dict | None = None) -> list[Path]:
