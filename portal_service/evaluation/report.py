@@ -7,7 +7,8 @@
 - ``time_comparison.png``: POrTAL's cost against its budget per action, one panel per
   domain, one line per N.
 - ``results.md``: the run's budgets, scale and machine, then mean +- standard error per cell
-  with the number of episodes and the goal rate, and the reference values.
+  with the number of episodes and the goal rate, and the reference values (the exact optimum,
+  or [lower, upper] around it where a limit stopped the search).
 
 The measure is an episode's cost, the sum of its executed actions' costs (failed ones
 included); where actions cost 1 it is its steps, and the tables give the steps beside it.
@@ -26,7 +27,7 @@ from pathlib import Path
 
 from portal_service.evaluation import store
 from portal_service.evaluation.grid import ALGORITHM_NAMES, Cell, Grid, Setting
-from portal_service.evaluation.run import EvaluationError
+from portal_service.evaluation.run import EvaluationError, predates_intervals
 
 ALGORITHM_FIGURE = "algorithm_comparison.png"
 TIME_FIGURE = "time_comparison.png"
@@ -84,8 +85,12 @@ class CellResult:
 
 @dataclass
 class References:
+    """A setting's references rows (the newest of each variant). ``exact_wanted``: the grid runs
+    the exact search at this N, so a row without its optimum or interval is to be run again."""
+
     setting: Setting
     records: list[dict]
+    exact_wanted: bool = False
 
     @property
     def world_optimal(self) -> Stat:
@@ -96,12 +101,26 @@ class References:
         return Stat.of([r["clairvoyant"] for r in self.records if r.get("clairvoyant") is not None])
 
     @property
+    def outdated(self) -> list[dict]:
+        """Rows made under an older rule, which a run of the grid makes again (their d* and
+        clairvoyant values stand meanwhile: the rule changed only the exact search)."""
+        if not self.exact_wanted:
+            return []
+        return [r for r in self.records if predates_intervals(r)]
+
+    @property
+    def current(self) -> list[dict]:
+        """Rows made under the grid's rule: what counts as done."""
+        stale = {id(r) for r in self.outdated}
+        return [r for r in self.records if id(r) not in stale]
+
+    @property
     def exact_attempted(self) -> int:
-        return sum(r.get("exact_status") not in (None, "not attempted") for r in self.records)
+        return sum(r.get("exact_status") not in (None, "not attempted") for r in self.current)
 
     @property
     def exact_solved(self) -> list[dict]:
-        return [r for r in self.records if r.get("exact_status") == "solved"]
+        return [r for r in self.current if r.get("exact_status") == "solved"]
 
     @property
     def exact_value(self) -> Stat:
@@ -111,6 +130,46 @@ class References:
     def exact_policy_cost(self) -> Stat:
         return Stat.of([r["exact_policy_cost"] for r in self.exact_solved])
 
+    @property
+    def bounded(self) -> list[dict]:
+        """Rows with the optimum or an interval around it (solved or stopped; not killed or failed)."""
+        return [r for r in self.current if r.get("exact_lower") is not None and r.get("exact_upper") is not None]
+
+    @property
+    def exact_lower(self) -> Stat:
+        return Stat.of([r["exact_lower"] for r in self.bounded])
+
+    @property
+    def exact_upper(self) -> Stat:
+        return Stat.of([r["exact_upper"] for r in self.bounded])
+
+    @property
+    def stopped_by(self) -> dict[str, int]:
+        """How many searches each limit stopped, and how many were killed or failed."""
+        out: dict[str, int] = {}
+        for r in self.current:
+            status = r.get("exact_status")
+            why = r.get("exact_stopped_by") if status == "stopped" else status
+            if status not in ("solved", "not attempted", None):
+                out[why or "?"] = out.get(why or "?", 0) + 1
+        return out
+
+    def interval_text(self, digits: int = 2) -> str:
+        """Mean lower and mean upper bound of the optimum over the attempted variants, "[35.86,
+        62.98]", with how many of them have bounds where a search was killed or failed."""
+        if not self.bounded:
+            return "-"
+        text = f"[{self.exact_lower.mean:.{digits}f}, {self.exact_upper.mean:.{digits}f}]"
+        if len(self.bounded) < self.exact_attempted:
+            text += f" ({len(self.bounded)} of {self.exact_attempted})"
+        return text
+
+    def stopped_text(self) -> str:
+        """The limits that stopped the attempted searches: "time 10", "none" (all solved)."""
+        if not self.exact_attempted:
+            return "-"
+        return ", ".join(f"{why} {n}" for why, n in sorted(self.stopped_by.items())) or "none"
+
 
 def collect(grid: Grid, out: Path, episodes: int) -> tuple[dict[str, CellResult], dict[str, References]]:
     results, bounds = store.results_file(out), store.bounds_file(out)
@@ -119,7 +178,7 @@ def collect(grid: Grid, out: Path, episodes: int) -> tuple[dict[str, CellResult]
         cr = cells.get(r.get("cell"))
         if cr is not None and int(r["episode"]) < episodes:
             cr.records.append(r)
-    refs = {s.key: References(s, []) for s in grid.settings}
+    refs = {s.key: References(s, [], s.locations <= grid.exact_max_locations) for s in grid.settings}
     for r in bounds.values():
         ref = refs.get(r.get("setting"))
         if ref is not None and int(r["seed"]) < episodes:
@@ -361,8 +420,9 @@ def write_table(grid: Grid, cells: dict[str, CellResult], refs: dict[str, Refere
         columns.setdefault(_line_key(c), c.line)
     lines += ["## Algorithm Comparison: cost to the goal", "",
               "| domain | variance | N | " + " | ".join(columns.values())
-              + " | clairvoyant (same worlds) | clairvoyant (expectation) | exact optimum (same worlds) |",
-              "|" + "---|" * (3 + len(columns) + 3)]
+              + " | clairvoyant (same worlds) | clairvoyant (expectation) | exact optimum (same worlds) "
+              "| exact optimum or [lower, upper] (expectation) |",
+              "|" + "---|" * (3 + len(columns) + 4)]
     by_setting: dict[Setting, dict[tuple, CellResult]] = {}
     for c in grid.algorithm_comparison:
         by_setting.setdefault(c.setting, {})[_line_key(c)] = cells[c.key]
@@ -371,13 +431,16 @@ def write_table(grid: Grid, cells: dict[str, CellResult], refs: dict[str, Refere
         values = [_summary_cell(row[k], episodes) if k in row else "" for k in columns]
         clair = ref.world_optimal.text() if ref and ref.records else "-"
         expect = ref.clairvoyant.text(2) if ref and ref.clairvoyant.n else "-"
-        exact = "-"
+        exact = interval = "-"
         if ref and ref.exact_attempted:
             solved = ref.exact_solved
             exact = (ref.exact_policy_cost.text() if solved else "not solved") + \
                 f" ({len(solved)}/{ref.exact_attempted} solved)"
+            interval = ref.exact_value.text(2) if len(solved) == ref.exact_attempted else ref.interval_text()
+        elif ref and ref.outdated:
+            exact = interval = f"pending rerun ({len(ref.outdated)} rows)"
         lines.append(f"| {setting.domain} | {setting.variance} | {setting.locations} | " + " | ".join(values)
-                     + f" | {clair} | {expect} | {exact} |")
+                     + f" | {clair} | {expect} | {exact} | {interval} |")
     lines.append("")
 
     if grid.time_comparison:
@@ -409,22 +472,47 @@ def write_table(grid: Grid, cells: dict[str, CellResult], refs: dict[str, Refere
 
     lines += ["## Reference values", "",
               "Per scenario variant (seed), in cost: d*(I_w) of the episode's true world (a lower bound on every "
-              "policy's cost in that episode), the expectation over all worlds where there are at most "
-              f"{grid.clairvoyant_max_worlds}, and the exact optimum for N ≤ {grid.exact_max_locations} "
-              f"(at most {grid.exact_time_limit:g} s each).", "",
+              "policy's cost in that episode), the clairvoyant expectation over all worlds, and "
+              + references_lead(grid), "",
               "| domain | variance | N | variants | clairvoyant (same worlds) | clairvoyant (expectation) | "
-              "exact optimum: expected cost | exact optimum: cost in the same worlds | exact: solved/attempted |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "exact: solved/attempted | exact optimum: expected cost | exact optimum: cost in the same worlds | "
+              "[mean lower, mean upper] | stopped by |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in grid.settings:
         ref = refs[s.key]
         lines.append(f"| {s.domain} | {s.variance} | {s.locations} | {len(ref.records)} | "
                      f"{ref.world_optimal.text()} | {ref.clairvoyant.text(2) if ref.clairvoyant.n else '-'} | "
-                     f"{ref.exact_value.text(2) if ref.exact_solved else '-'} | "
-                     f"{ref.exact_policy_cost.text() if ref.exact_solved else '-'} | "
-                     f"{len(ref.exact_solved)}/{ref.exact_attempted} |")
+                     + " | ".join(exact_columns(ref)) + " |")
     lines.append("")
     Path(path).write_text("\n".join(lines))
     return Path(path)
+
+
+def references_lead(grid: Grid) -> str:
+    """What the exact columns of a references table hold, as a sentence that ends the lead."""
+    where = ("at every N" if grid.exact_max_locations >= max((s.locations for s in grid.settings), default=0)
+             else f"for N ≤ {grid.exact_max_locations}")
+    return (f"the exact search {where}, at most {grid.exact_time_limit:g} s per variant (the distances of every "
+            "world included). Solved, it gives the exact optimum and its policy's cost in the episode's true "
+            "world; stopped by a limit, an interval: the best lower bound it proved and, as the upper bound, the "
+            "expected cost over every world of the best policy it found. [mean lower, mean upper] is over all "
+            "attempted variants (a solved one at its optimum at both ends), beside the limits that stopped "
+            "them. How wide an interval is depends on the machine's speed (a faster one gets further in the "
+            "same seconds); its bounds hold regardless. A variant whose row was made before the exact search "
+            "ran at every N is to rerun: until it is, its setting's interval is pending. Up to "
+            f"{grid.clairvoyant_max_worlds} worlds the clairvoyant expectation is computed directly, beyond "
+            "that it is the exact search's own (the same sum).")
+
+
+def exact_columns(ref: References) -> list[str]:
+    """solved/attempted, mean optimum and its policy's cost (solved variants), [mean lower, mean
+    upper] and the limits (attempted variants). Rows of an older rule count as to rerun."""
+    solved = ref.exact_solved
+    count = f"{len(solved)}/{ref.exact_attempted}" + (f" ({len(ref.outdated)} to rerun)" if ref.outdated else "")
+    if not ref.exact_attempted and ref.outdated:
+        return [count, "-", "-", "pending rerun", "-"]
+    return [count, ref.exact_value.text(2) if solved else "-", ref.exact_policy_cost.text() if solved else "-",
+            ref.interval_text(), ref.stopped_text()]
 
 
 def write_report(grid: Grid, out: Path, episodes: int, run: dict | None = None) -> list[Path]:
