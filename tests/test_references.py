@@ -11,7 +11,7 @@ from bench import results_doc
 from portal_service.evaluation import grid as grids
 from portal_service.evaluation import report, store
 from portal_service.evaluation.episodes import compute_references
-from portal_service.evaluation.run import execute, plan_run
+from portal_service.evaluation.run import execute, plan_run, references_outdated
 
 OFFICE = grids.Setting("office", 2, "low")  # 8 worlds: solved in about a second
 
@@ -106,3 +106,12 @@ def test_the_results_doc_counts_an_old_row_as_to_rerun(tmp_path):
     assert cover.endswith("| 0/10 (1 to rerun) |")
     assert "| office N=4 low | 1 | 20.0 ± - | 25.00 ± - | 0/0 (1 to rerun) | - | - | pending rerun | - |" in text
     assert "| office N=6 low | 2 | 20.0 ± 0.0 | 25.00 ± 0.00 | 0/2 | - | - | [31.00, 55.00] | time 2 |" in text
+
+
+def test_a_killed_search_is_run_again_and_a_failed_one_is_not():
+    grid = grids.smoke_grid(("portal", "ffreplan"), {})
+    current = {"locations": 2, "exact_lower": None, "exact_upper": None}
+    assert references_outdated({**current, "exact_status": "killed"}, grid)
+    assert not references_outdated({**current, "exact_status": "error", "exact_error": "ValueError: x"}, grid)
+    assert not references_outdated({**current, "exact_status": "stopped", "exact_lower": 30.0, "exact_upper": 40.0},
+                                   grid)
