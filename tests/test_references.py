@@ -115,3 +115,5 @@ def test_a_killed_search_is_run_again_and_a_failed_one_is_not():
     assert not references_outdated({**current, "exact_status": "error", "exact_error": "ValueError: x"}, grid)
     assert not references_outdated({**current, "exact_status": "stopped", "exact_lower": 30.0, "exact_upper": 40.0},
                                    grid)
+    killed = report.References(OFFICE, [_row(0, exact_status="killed", exact_lower=None, exact_upper=None)], True)
+    assert killed.outdated and report.exact_columns(killed)[0] == "0/0 (1 to rerun)"

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from portal_service.evaluation import store
 from portal_service.evaluation.grid import ALGORITHM_NAMES, Cell, Grid, Setting
-from portal_service.evaluation.run import EvaluationError, predates_intervals
+from portal_service.evaluation.run import EvaluationError, made_again
 
 ALGORITHM_FIGURE = "algorithm_comparison.png"
 TIME_FIGURE = "time_comparison.png"
@@ -102,11 +102,11 @@ class References:
 
     @property
     def outdated(self) -> list[dict]:
-        """Rows made under an older rule, which a run of the grid makes again (their d* and
-        clairvoyant values stand meanwhile: the rule changed only the exact search)."""
+        """Rows a run of the grid makes again, made under an older rule or killed (their d* and
+        clairvoyant values stand meanwhile: only the exact search is redone)."""
         if not self.exact_wanted:
             return []
-        return [r for r in self.records if predates_intervals(r)]
+        return [r for r in self.records if made_again(r)]
 
     @property
     def current(self) -> list[dict]:

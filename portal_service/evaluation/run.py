@@ -97,14 +97,18 @@ def predates_intervals(record: dict) -> bool:
     return record.get("exact_status") in _NO_INTERVAL or "exact_lower" not in record
 
 
+def made_again(record: dict) -> bool:
+    """Whether a run of the grid makes a references row again where it runs the exact search:
+    a row from before intervals (:func:`predates_intervals`), or one whose search was killed. A
+    kill says the machine gave no answer in time (a loaded one can), not that there is none; an
+    "error" is the search's own and would come again, so it stays."""
+    return predates_intervals(record) or record.get("exact_status") == "killed"
+
+
 def references_outdated(record: dict, grid: Grid) -> bool:
     """Whether a references row lacks what ``grid`` asks of it, so a run makes it again: where
-    the grid runs the exact search (N <= its ``exact_max_locations``), a row from before
-    intervals (:func:`predates_intervals`), or one whose search was killed. A kill says the
-    machine gave no answer in time (a loaded one can), not that there is none; an "error" is
-    the search's own and would come again, so it stays."""
-    return record["locations"] <= grid.exact_max_locations and (
-        predates_intervals(record) or record.get("exact_status") == "killed")
+    the grid runs the exact search (N <= its ``exact_max_locations``), :func:`made_again`."""
+    return record["locations"] <= grid.exact_max_locations and made_again(record)
 
 
 def tasks_for(grid: Grid, episodes: int) -> list[Task]:
