@@ -411,6 +411,9 @@ def result_tables(data: Data) -> list[str]:
         lines += gd.table(["setting", "variants", "optimal plan in the true world", "clairvoyant expectation",
                            "exact: solved/attempted", "exact optimum: expected", "exact policy in the true world",
                            "[mean lower, mean upper]", "stopped by"], rows) + [""]
+        lines += ["The grid's variant i is scenario seed i, as it is in `bench/expected_steps.py`'s rows, so the "
+                  "office and elevator N = 4 optima that [limit.md](limit.md) searched without the grid's limit "
+                  "(10 to 20 minutes a variant at most) are those of the same problems as the intervals above.", ""]
     return lines
 
 
