@@ -308,8 +308,8 @@ def coverage(data: Data) -> list[str]:
               f"needs on {CORES} cores (`--jobs {CORES}`): the missing episodes of each algorithm/budget times its "
               "measured mean, or, where none has run, the run's a-priori guess (`Task.prior_seconds` in "
               "`portal_service/evaluation/run.py`: about (5 + 40 steps) x the budget, references by their "
-              "number of worlds and the exact search's time limit). Where the episodes so far ran in only some settings (see the coverage "
-              "table), their mean stands for all, so the estimate is rough; POMCP's episodes that run to the "
+              "number of worlds and the exact search's time limit). Where the episodes so far ran in only "
+              "some settings (see the coverage table), their mean stands for all, so the estimate is rough; POMCP's episodes that run to the "
               f"{', '.join(map(str, sorted({c.max_steps for c in g.cells})))}-step limit take about "
               "(5 + limit) x its budget.", ""]
     rows, total = [], 0.0
