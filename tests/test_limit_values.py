@@ -9,12 +9,13 @@ gets there; with positive costs the fixed point is J*).
 
 from __future__ import annotations
 
+import time
 from fractions import Fraction
 
 import pytest
 
 from portal_service import scenarios
-from portal_service.limit.values import ExactValues
+from portal_service.limit.values import ExactValues, ValueLimitReached
 from portal_service.model.simulator import Simulator
 
 
@@ -100,3 +101,41 @@ def test_optimal_course_has_no_regret_and_regrets_telescope(teaser):
     # After the sense the world is known and every world acts optimally: no more regret.
     assert Fraction(regret, values.total) == Fraction(18, 10)
     assert values.value(()) == 0
+
+
+def test_the_time_limit_counts_only_the_seconds_spent_searching(teaser, monkeypatch):
+    """Time that passes between two calls (a planner running, in bench/lost_steps.py) does not
+    spend the limit; time spent inside them does."""
+    clock = [1000.0]
+    monkeypatch.setattr(time, "perf_counter", lambda: clock[0])  # the clock the search reads
+    values = ExactValues(teaser, time_limit=60)
+    clock[0] += 3600.0  # an hour outside the search
+    assert values.value(values.start) == Fraction(238, 10)
+    clock[0] += 3600.0
+    real_solve = values._search.solve
+
+    def slow_solve(belief, bound):
+        clock[0] += 61.0  # this search alone runs past the limit
+        return real_solve(belief, bound)
+
+    monkeypatch.setattr(values._search, "solve", slow_solve)
+    values._search.exact.clear()  # so the start is searched again, not read from the memo
+    with pytest.raises(ValueLimitReached, match="time"):
+        values.weighted_value(values.start)
+
+
+def test_lost_steps_stopped_by_its_limit_says_so_in_one_line(tmp_path):
+    """bench/lost_steps.py whose exact search runs out of time: exit 2 and one line naming the
+    flag that raises the limit, not a traceback."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, "-m", "bench.lost_steps", "--setting", "elevator:2:low", "--variants", "0",
+                           "--exact-seconds", "0", "--save-runs", str(tmp_path / "runs.jsonl")],
+                          cwd=repo, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
+    assert "time limit" in lines[0] and "--exact-seconds 0 raises it" in lines[0]

@@ -20,6 +20,7 @@ own level, memoised across calls, so the beliefs of one trajectory share most of
 from __future__ import annotations
 
 import math
+import time
 from fractions import Fraction
 
 from portal_service.limit.exact import _ExactSearch, _LimitReached, make_distances
@@ -39,7 +40,9 @@ class ValueLimitReached(RuntimeError):
 
 class ExactValues:
     """J* and Q* at any belief of ``problem``; ``time_limit`` and ``max_nodes`` cover every
-    call together (a call that runs past them raises :class:`ValueLimitReached`)."""
+    call together (a call that runs past them raises :class:`ValueLimitReached`). The time is
+    the seconds spent searching only: a caller that runs a planner between two calls (as
+    bench/lost_steps.py does, for many minutes) does not spend the search's limit."""
 
     def __init__(self, problem: Problem, distances=None, time_limit: float = 3600.0,
                  max_nodes: int = 50_000_000, memory_limit: float = 8192.0):
@@ -47,6 +50,7 @@ class ExactValues:
         self.dist = distances if distances is not None else make_distances(problem)
         self.sim = self.dist.sim
         self._search = _ExactSearch(problem, self.dist, max_nodes, time_limit, memory_limit)
+        self._seconds_left = time_limit
         self.scale = self._search.scale
         self.prior = self._search.prior  # integer weights, one per world
         self.total = sum(self.prior)
@@ -77,10 +81,14 @@ class ExactValues:
 
     def weighted_value(self, belief: Belief) -> int | float:
         """J*(b) in weight units (inf if some world of b cannot reach its goal)."""
+        started = time.perf_counter()
+        self._search.deadline = started + self._seconds_left
         try:
             value, solved = self._search.solve(tuple(belief), INFINITY)
         except _LimitReached as stop:
             raise ValueLimitReached(stop.which) from None
+        finally:
+            self._seconds_left -= time.perf_counter() - started
         assert solved
         return value
 
