@@ -38,7 +38,7 @@ from bench import machine
 from bench.expected_steps import Contender, measured_args, parse_contender
 from portal_service import scenarios
 from portal_service.defaults import MAX_STEPS
-from portal_service.limit.values import ExactValues
+from portal_service.limit.values import ExactValues, ValueLimitReached
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.runner import run_episode
 from portal_service.solvers.base import Budget
@@ -405,12 +405,27 @@ def main() -> None:
     started = machine.machine()
     command = " ".join(["python -m bench.lost_steps", *measured_args(sys.argv[1:], ("--jsonl", "--save-runs"))])
     for variant, problem in problems.items():
-        t = time.perf_counter()
-        values = ExactValues(problem, time_limit=args.exact_seconds)
-        exact = values.value(values.start)
-        print(f"{args.setting} variant {variant}: exact {float(exact):.3f} in {time.perf_counter() - t:.1f} s",
-              flush=True)
-        planner = FastDownward(problem)
+        try:
+            lost_steps_of_variant(args, variant, problem, contenders, command, started)
+        except ValueLimitReached as exc:
+            # The rows and runs of what was analysed before stay; the runs can be analysed again.
+            again = (f"; the runs kept so far are in {args.save_runs}: --from-runs {args.save_runs} analyses them again"
+                     if args.save_runs and not args.from_runs else "")
+            raise_it = (f"--exact-seconds {args.exact_seconds:g} raises it" if exc.which == "time"
+                        else "this script has no flag for it")
+            print(f"{args.setting} variant {variant}: {exc} ({raise_it}){again}", file=sys.stderr)
+            raise SystemExit(2)
+
+
+def lost_steps_of_variant(args, variant: int, problem, contenders, command: str, started: dict) -> None:
+    """Each contender's runs in every world of ``variant``, analysed, printed and (``--jsonl``) kept."""
+    t = time.perf_counter()
+    values = ExactValues(problem, time_limit=args.exact_seconds)
+    exact = values.value(values.start)
+    print(f"{args.setting} variant {variant}: exact {float(exact):.3f} in {time.perf_counter() - t:.1f} s",
+          flush=True)
+    planner = FastDownward(problem)
+    try:
         for c in contenders:
             t = time.perf_counter()
             if args.from_runs:
@@ -432,6 +447,7 @@ def main() -> None:
                        "nproc": started["nproc"]}
                 with open(args.jsonl, "a") as f:
                     f.write(json.dumps(row) + "\n")
+    finally:
         planner.close()
 
 
