@@ -403,7 +403,10 @@ def main() -> None:
     except ValueError as exc:
         ap.error(str(exc))
     started = machine.machine()
-    command = " ".join(["python -m bench.lost_steps", *measured_args(sys.argv[1:], ("--jsonl", "--save-runs"))])
+    # A row's command reruns it: where its runs were read back (--from-runs) it runs them again,
+    # the same actions under an iteration budget; no file of this machine is named.
+    kept_files = ("--jsonl", "--save-runs", "--from-runs")
+    command = " ".join(["python -m bench.lost_steps", *measured_args(sys.argv[1:], kept_files)])
     for variant, problem in problems.items():
         try:
             lost_steps_of_variant(args, variant, problem, contenders, command, started)
