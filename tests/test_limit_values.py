@@ -9,8 +9,11 @@ gets there; with positive costs the fixed point is J*).
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 from fractions import Fraction
+from pathlib import Path
 
 import pytest
 
@@ -127,10 +130,6 @@ def test_the_time_limit_counts_only_the_seconds_spent_searching(teaser, monkeypa
 def test_lost_steps_stopped_by_its_limit_says_so_in_one_line(tmp_path):
     """bench/lost_steps.py whose exact search runs out of time: exit 2 and one line naming the
     flag that raises the limit, not a traceback."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
     repo = Path(__file__).resolve().parents[1]
     done = subprocess.run([sys.executable, "-m", "bench.lost_steps", "--setting", "elevator:2:low", "--variants", "0",
                            "--exact-seconds", "0", "--save-runs", str(tmp_path / "runs.jsonl")],
