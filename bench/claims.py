@@ -20,7 +20,8 @@ from collections import defaultdict
 from pathlib import Path
 
 from portal_service.evaluation import store
-from portal_service.evaluation.report import Stat
+from portal_service.evaluation.grid import Setting, make_grid
+from portal_service.evaluation.report import References, Stat, exact_columns
 
 
 PAPER_PAIRS = [("portal/0.25s", "ffreplan/-"), ("portal/1s", "ffreplan/-"), ("portal/0.25s", "pomcp/0.25s"),
@@ -36,12 +37,19 @@ def load(folder: Path) -> dict[str, dict[int, dict]]:
     return cells
 
 
-def load_references(folder: Path) -> dict[str, dict[int, dict]]:
-    """setting -> episode -> reference record (clairvoyant bound, exact optimum or its interval;
-    the newest record of a variant)."""
-    out: dict[str, dict[int, dict]] = defaultdict(dict)
+def load_references(folder: Path) -> dict[str, References]:
+    """setting -> its References (the newest record of each variant). Whether a row made under
+    an older rule counts as to rerun is the report's rule, for the grid the results name."""
+    names = {r.get("grid") for r in store.results_file(folder).values()} - {None}
+    exact_max = make_grid(names.pop()).exact_max_locations if len(names) == 1 else None
+    out: dict[str, References] = {}
     for r in store.bounds_file(folder).values():
-        out[r["setting"]][r["episode"]] = r
+        setting = Setting(r["domain"], int(r["locations"]), r["variance"])
+        ref = out.setdefault(setting.key, References(setting, [], exact_max is not None
+                                                      and setting.locations <= exact_max))
+        ref.records.append(r)
+    for ref in out.values():
+        ref.records.sort(key=lambda r: r["seed"])
     return out
 
 
@@ -188,25 +196,18 @@ def main() -> None:
     refs = load_references(args.folder)
     if refs:
         print()
-        # The optimum's columns are over the solved variants only; the interval's over every
-        # variant with bounds (a solved one at its optimum at both ends).
+        # The optimum's columns are over the solved variants only, the interval's over the
+        # attempted ones (a solved one at its optimum at both ends): the report's columns.
         print("| setting | optimal plan's cost in the true world (clairvoyant, same worlds) | clairvoyant expectation "
-              "over all worlds | exact optimum: expected cost | exact policy's cost in the true world | solved | "
-              "exact: lower bound | exact: upper bound |")
+              "over all worlds | exact: solved/attempted | exact optimum: expected cost | exact policy's cost in "
+              "the true world | exact: [mean lower, mean upper] | exact: stopped by |")
         print("|---|---|---|---|---|---|---|---|")
         for s in settings:
-            rs = list(refs.get(s, {}).values())
-            if not rs:
+            ref = refs.get(s)
+            if ref is None or not ref.records:
                 continue
-            def col(key, only_solved=False):
-                xs = [r[key] for r in rs if r.get(key) is not None and (not only_solved or r.get("exact_status") == "solved")]
-                if not xs:
-                    return "-"
-                return stat_text(xs)
-            solved = sum(1 for r in rs if r.get("exact_status") == "solved")
-            tried = sum(1 for r in rs if r.get("exact_status") not in (None, "not attempted", "limit"))
-            print(f"| {s} | {col('world_optimal')} | {col('clairvoyant')} | {col('exact_value', True)} | "
-                  f"{col('exact_policy_cost', True)} | {solved}/{tried} | {col('exact_lower')} | {col('exact_upper')} |")
+            print(f"| {s} | {ref.world_optimal.text()} | {ref.clairvoyant.text()} | "
+                  + " | ".join(exact_columns(ref)) + " |")
     budgets = ["0.125s", "0.25s", "0.5s", "1s", "2s"]
     rows = [(s, [cells.get(f"{s}/portal/{b}") for b in budgets]) for s in settings]
     rows = [(s, got) for s, got in rows if sum(1 for g in got if g) >= 3]
