@@ -458,7 +458,9 @@ def plots(data: Data, figures: Path, doc: Path) -> list[str]:
             lines += [f"{title}: not drawn, matplotlib is not installed (the `bench` extra: "
                       "`scripts/setup.sh bench`, then `python -m bench.results_doc`).", ""]
     lines += ["The Algorithm Comparison: cost against N, one panel per domain and variance, bands of ±1 SE; the "
-              "dashed line is the clairvoyant bound on the same worlds where references have run.", ""]
+              "dashed line is the clairvoyant bound on the same worlds where references have run, a cross the exact "
+              "optimal policy's cost on them where every search solved, and a grey bar the exact optimum's expected "
+              "cost, [mean lower, mean upper], where some search stopped at the grid's limit.", ""]
     return lines
 
 

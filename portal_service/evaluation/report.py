@@ -280,10 +280,20 @@ def plot_algorithm_comparison(grid: Grid, cells: dict[str, CellResult], refs: di
                 (h,) = ax.plot([p[0] for p in pts], [p[1] for p in pts], "k--", marker="_", linewidth=1.2,
                                label="clairvoyant bound (same worlds)")
                 handles.setdefault(h.get_label(), h)
-            ex = [(n, r.exact_policy_cost.mean) for n, r in zip(settings, ref) if r is not None and r.exact_solved]
+            ex = [(n, r.exact_policy_cost.mean) for n, r in zip(settings, ref)
+                  if r is not None and r.exact_solved and len(r.exact_solved) == len(r.current)]
             if ex:
                 (h,) = ax.plot([p[0] for p in ex], [p[1] for p in ex], "kx", markersize=8, linestyle="none",
-                               label="exact optimum (same worlds)")
+                               label="exact optimum (same worlds; every search solved)")
+                handles.setdefault(h.get_label(), h)
+            # Where some search stopped, the optimum is only bracketed: the bar is its expected
+            # cost over all worlds, which the mean over sampled worlds estimates.
+            iv = [(n, r.exact_lower.mean, r.exact_upper.mean) for n, r in zip(settings, ref)
+                  if r is not None and r.bounded and len(r.exact_solved) < len(r.current)]
+            if iv:
+                h = ax.errorbar([p[0] for p in iv], [(p[1] + p[2]) / 2 for p in iv],
+                                yerr=[(p[2] - p[1]) / 2 for p in iv], fmt="none", ecolor="0.35", elinewidth=2.5,
+                                capsize=4, alpha=0.8, label="exact optimum's expected cost, [mean lower, mean upper]")
                 handles.setdefault(h.get_label(), h)
             ax.set_title(f"{domain}, {variance} variance")
             ax.set_xticks(settings)
