@@ -314,3 +314,29 @@ def test_a_cells_settings_reach_its_solver_and_its_record():
     assert record["settings"] == {"samples": 3}
     assert record["first_action"]["samples"] == 3
     assert record["info_totals"]["samples"] == 3 * record["steps"]
+
+
+def test_a_speed_setting_reaches_the_solver_but_not_the_cell_key():
+    """Hindsight's d* from the state space: the same cell and the same actions, no planner call."""
+    from portal_service.evaluation.episodes import run_cell_episode
+    from portal_service.evaluation.grid import Cell
+
+    plain = Cell("teaser", 2, "fixed", "hindsight", settings=(("samples", 3),), max_steps=60)
+    fast = Cell("teaser", 2, "fixed", "hindsight", settings=(("samples", 3),), max_steps=60,
+                speed_settings=(("distances", "state-space"),))
+    assert fast.key == plain.key and fast.line == plain.line
+    slow_record, fast_record = run_cell_episode(plain, 1, "test"), run_cell_episode(fast, 1, "test")
+    assert fast_record["cell"] == slow_record["cell"]
+    assert fast_record["actions"] == slow_record["actions"]
+    assert fast_record["speed_settings"] == {"distances": "state-space"} and slow_record["speed_settings"] == {}
+    assert slow_record["info_totals"]["planner_calls"] > 0 and fast_record["info_totals"]["planner_calls"] == 0
+    # A setting that can change the decisions is refused as a speed setting.
+    with pytest.raises(ValueError, match="samples can change its decisions"):
+        Cell("teaser", 2, "fixed", "hindsight", speed_settings=(("samples", 3),))
+
+
+def test_the_grids_hindsight_takes_d_star_from_the_state_space():
+    for g in (grids.paper_grid(algorithms=ALL, skipped={}), grids.planners_grid(algorithms=ALL, skipped={})):
+        hindsight = [c for c in g.cells if c.algo == "hindsight"]
+        assert hindsight and all(c.solver_settings.get("distances") == "state-space" for c in hindsight)
+        assert all("distances" not in c.key for c in hindsight)

@@ -66,7 +66,7 @@ def run_cell_episode(cell: Cell, episode: int, grid: str) -> dict:
     problem = scenarios.load(cell.domain, cell.locations, cell.variance, seed)
     world = draw_world(problem, seed)
     result = run_episode(problem, cell.algo, cell.budget(), seed, world=world, max_steps=cell.max_steps,
-                         settings=dict(cell.settings) or None)
+                         settings=cell.solver_settings or None)
     totals: dict[str, float] = {}
     for rec in result.trace:
         for k, v in rec.info.items():
@@ -90,6 +90,7 @@ def run_cell_episode(cell: Cell, episode: int, grid: str) -> dict:
         "first_action_factor": cell.budget().first_action_factor,
         "max_steps": cell.max_steps,
         "settings": dict(cell.settings),
+        "speed_settings": dict(cell.speed_settings),
         "episode": episode,
         "seed": seed,
         "scenario": problem.files.label,

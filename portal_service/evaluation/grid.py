@@ -85,6 +85,9 @@ POMCP_PLAN_ROLLOUT = (("rollout", "plan"),)
 # POMCP with its UCB1 constant set as Silver and Veness set theirs (not the paper's c = 0.1).
 POMCP_TUNED = (("exploration", "auto"),)
 PLANNERS_HINDSIGHT_SAMPLES = (4, 16)
+# Hindsight's d* from a Dijkstra over each world's state space where it closes (the planner
+# where it does not, as in the office): the same decisions, far fewer Fast Downward searches.
+HINDSIGHT_SPEED = (("distances", "state-space"),)
 SMOKE_MAX_STEPS = 100
 
 # Reference values, per scenario variant (domain, N, variance, seed):
@@ -151,10 +154,25 @@ class Cell:
     settings: tuple[tuple[str, int | float | str | bool], ...] = ()
     """Solver settings other than the defaults, as (name, value) pairs: how a cell varies the work
     of a solver that is not anytime (hindsight's ``samples``)."""
+    speed_settings: tuple[tuple[str, int | float | str | bool], ...] = ()
+    """Settings that change how a decision is computed, never which one (the solver's
+    ``same_decisions``: hindsight's source of d*). The solver gets them and the record names
+    them, but they are not in the key or the labels: episodes computed either way are the same
+    results, and a run resumes from either."""
 
     def __post_init__(self):
         if self.budget_seconds is not None and self.budget_iterations is not None:
             raise ValueError("a cell has a time budget or an iteration budget, not both")
+        spec = SOLVERS.get(self.algo)
+        decisive = [k for k, _ in self.speed_settings if spec is None or k not in spec.same_decisions]
+        if decisive:
+            raise ValueError(f"{self.algo}: {', '.join(decisive)} can change its decisions, so it belongs in "
+                             "the cell's settings, not its speed_settings")
+
+    @property
+    def solver_settings(self) -> dict:
+        """What the solver is given: the settings and the speed settings."""
+        return {**dict(self.settings), **dict(self.speed_settings)}
 
     @property
     def setting(self) -> Setting:
@@ -277,7 +295,8 @@ def paper_grid(budget_scale: float = DEFAULT_BUDGET_SCALE, algorithms: tuple[str
                 if "hindsight" in algorithms:
                     comparison.append(Cell(domain, n, variance, "hindsight",
                                            _scaled(PAPER_HINDSIGHT_BUDGET, budget_scale),
-                                           paper_seconds=PAPER_HINDSIGHT_BUDGET))
+                                           paper_seconds=PAPER_HINDSIGHT_BUDGET,
+                                           speed_settings=HINDSIGHT_SPEED))
     timing = [Cell(domain, n, PAPER_TIME_VARIANCE, "portal", _scaled(paper, budget_scale), paper_seconds=paper)
               for domain in PAPER_DOMAINS for n in PAPER_TIME_LOCATIONS for paper in PAPER_TIME_BUDGETS]
     return Grid("paper", tuple(comparison), tuple(timing), PAPER_EPISODES, budget_scale,
@@ -333,7 +352,8 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
         comparison += [Cell(d, n, v, "portal", budget_iterations=b, settings=paper) for b in PLANNERS_PORTAL_ITERATIONS]
     if "hindsight" in algorithms:
         for d, n, v in settings:
-            comparison += [Cell(d, n, v, "hindsight", settings=(("samples", k),)) for k in PLANNERS_HINDSIGHT_SAMPLES]
+            comparison += [Cell(d, n, v, "hindsight", settings=(("samples", k),), speed_settings=HINDSIGHT_SPEED)
+                           for k in PLANNERS_HINDSIGHT_SAMPLES]
     if "pomcp" in algorithms:
         for d, n, v in settings:
             comparison += [Cell(d, n, v, "pomcp", budget_iterations=b) for b in PLANNERS_POMCP_ITERATIONS]
