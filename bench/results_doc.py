@@ -34,6 +34,7 @@ from bench import generated_doc as gd
 from portal_service.evaluation import report, store
 from portal_service.evaluation.grid import (PAPER_DOMAINS, PAPER_VARIANCES, Cell, Grid, Setting, paper_grid)
 from portal_service.evaluation.run import EvaluationError, Task
+from portal_service.solvers.hindsight import HindsightSettings
 
 RESUME = "portal bench --grid paper --episodes 10 --jobs 2 --out docs/results/paper"
 CORES = 2  # the machine time left is said for this many parallel episodes (--jobs 2)
@@ -233,7 +234,12 @@ def what_was_run(data: Data, folder_name: str) -> list[str]:
              f"- **Budgets**: the paper's seconds per action times {scale} ("
              + ", ".join(f"{p:g} s → {b:g} s" for p, b in pairs)
              + f"); every algorithm gets {first:g}x its budget for the first action, as in the paper. "
-             "FF-Replan has no budget: it plans when surprised. Why this scale is fair: every algorithm "
+             "FF-Replan has no budget: it plans when surprised. Hindsight does not consult its budget "
+             f"either (it is not anytime: its work per decision is its sampled worlds, {HindsightSettings().samples} by "
+             "default); its cell "
+             "is named by the paper's budget, and it takes d* from each world's state space where that "
+             "closes (ward, elevator), Fast Downward's where it does not (office): the same decisions "
+             "either way (`python -m bench.hindsight_distances`). Why this scale is fair: every algorithm "
              "gets the same wall clock, so the comparison at equal budget and the paper's 1:4 and 1:2:4:8:16 "
              "ratios are kept; the scale moves only the absolute level. A straightforward implementation "
              "calling the `fast-downward.py` driver at about 0.27 s per call would have afforded about 15 "
