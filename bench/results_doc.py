@@ -33,7 +33,7 @@ from bench import claims, claims_every_world, limit_doc
 from bench import generated_doc as gd
 from portal_service.evaluation import report, store
 from portal_service.evaluation.grid import (PAPER_DOMAINS, PAPER_VARIANCES, Cell, Grid, Setting, paper_grid)
-from portal_service.evaluation.run import EvaluationError, Task
+from portal_service.evaluation.run import EvaluationError, Task, stopped_at_limit
 from portal_service.solvers.hindsight import HindsightSettings
 
 RESUME = "portal bench --grid paper --episodes 10 --jobs 2 --out docs/results/paper"
@@ -298,16 +298,24 @@ def coverage(data: Data) -> list[str]:
              f"variants' references{again}. Every cell of the grid is in the table below, with its episodes run of "
              f"{k} (blank: the cell is not in that setting's plan).", ""]
     header = ["domain", "variance", "N"] + [short(cs[0]) for cs in cols.values()] + ["references"]
+    stopped = {c.key for c in g.cells if stopped_at_limit(c, {r["episode"]: r for r in data.records(c)}, g.limit_stop)}
     rows = []
     for s in sorted(g.settings, key=setting_order):
         row = [s.domain, s.variance, str(s.locations)]
         for cs in cols.values():
             mine = [c for c in cs if c.setting == s]
-            row.append(f"{len(data.records(mine[0]))}/{k}" if mine else "")
+            row.append((f"{len(data.records(mine[0]))}/{k}" + (" (stopped)" if mine[0].key in stopped else ""))
+                       if mine else "")
         ref = data.refs[s.key]
         row.append(f"{len(ref.current)}/{k}" + (f" ({len(ref.outdated)} to rerun)" if ref.outdated else ""))
         rows.append(row)
     lines += gd.table(header, rows) + [""]
+    if g.limit_stop:
+        limits = ", ".join(map(str, sorted({c.max_steps for c in g.cells})))
+        lines += [f"(stopped): the cell's first {g.limit_stop} episodes all ended at the {limits}-step limit "
+                  f"without the goal, so the rest are not run (`LIMIT_STOP_EPISODES` in "
+                  "`portal_service/evaluation/grid.py`): each would cost (5 + limit) x its budget and most likely "
+                  f"end at the limit again. {plural(len(stopped), 'cell')} stopped so far.", ""]
 
     # Time per episode and the machine time left.
     lines += ["Measured wall seconds per episode, per algorithm and budget, and the machine time the rest "
@@ -323,7 +331,8 @@ def coverage(data: Data) -> list[str]:
         recs = [r for c in cs for r in data.records(c)]
         secs = [r.get("wall_seconds", r.get("seconds")) for r in recs]
         secs = [x for x in secs if x is not None]
-        missing = [(c, i) for c in cs for i in range(k) if i not in {r["episode"] for r in data.records(c)}]
+        missing = [(c, i) for c in cs if c.key not in stopped
+                   for i in range(k) if i not in {r["episode"] for r in data.records(c)}]
         if secs:
             each = sum(secs) / len(secs)
             left = each * len(missing)

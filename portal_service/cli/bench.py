@@ -8,6 +8,14 @@ from pathlib import Path
 from portal_service.cli.arguments import EXIT_FAILED, EXIT_OK, UsageError, positive_float, positive_int
 
 
+def stopped_text(tasks, grid) -> str:
+    """What a run leaves out because cells stopped at the step limit, in one line."""
+    cells = list(dict.fromkeys(t.cell.key for t in tasks))
+    shown = ", ".join(cells[:3]) + (f" and {len(cells) - 3} more" if len(cells) > 3 else "")
+    return (f"{len(tasks)} episodes of {len(cells)} cells not run: each cell's first {grid.limit_stop} episodes "
+            f"ended at the step limit without the goal ({shown})")
+
+
 def cmd_bench(args) -> int:
     import os
     import time
@@ -78,6 +86,8 @@ def cmd_bench(args) -> int:
           f"to run on {where}; results in {out}", file=sys.stderr)
     if plan.bad_lines:
         print(f"bench: ignored {plan.bad_lines} unreadable lines in {out}/*.jsonl", file=sys.stderr)
+    if plan.stopped:
+        print(f"bench: {stopped_text(plan.stopped, grid)}", file=sys.stderr)
 
     def show(p) -> None:
         if p.error is not None:
@@ -104,6 +114,8 @@ def cmd_bench(args) -> int:
     for path in paths:
         print(path)
     print(f"bench: ran {summary.ran} tasks in {hms(time.perf_counter() - started)}", file=sys.stderr)
+    if summary.stopped:
+        print(f"bench: then {stopped_text(summary.stopped, grid)}", file=sys.stderr)
     if summary.failed:
         task, error = summary.failed[0]
         print(f"bench: {len(summary.failed)} tasks failed (they run again next time); first: {task.label}: {error}",

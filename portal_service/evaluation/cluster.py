@@ -1,8 +1,9 @@
 """Where a run's tasks execute: the local process pool (the default) or a dask.distributed cluster.
 
 Both offer the same four things to :func:`portal_service.evaluation.run.execute`: ``slots``
-(tasks that run at once), ``submit(fn, *args)`` returning a future, ``as_completed(futures)``
-and ``shutdown(ok)``. A task is a top-level function of picklable arguments returning a dict
+(tasks that run at once), ``submit(fn, *args)`` returning a future, ``as_completed()`` (an
+iterator of finished futures that more can be ``add``-ed to while it runs, so tasks are handed
+out as slots free up) and ``shutdown(ok)``. A task is a top-level function of picklable arguments returning a dict
 (:func:`portal_service.evaluation.episodes.run_task`), so it runs the same in either; with the
 same seeds and iteration budgets its record is the same, only the timings and the process
 differ.
@@ -37,6 +38,28 @@ class ClusterError(PortalError):
     """The cluster cannot be used (dask.distributed missing, the scheduler not reachable)."""
 
 
+class _Completed:
+    """Finished futures of a local pool, as they finish; ``add`` puts another in while iterating
+    (``concurrent.futures.as_completed`` takes a fixed set)."""
+
+    def __init__(self, futures: Iterable = ()):
+        self._pending = set(futures)
+
+    def add(self, future) -> None:
+        self._pending.add(future)
+
+    def __iter__(self) -> Iterator:
+        return self
+
+    def __next__(self):
+        if not self._pending:
+            raise StopIteration
+        done, _ = concurrent.futures.wait(self._pending, return_when=concurrent.futures.FIRST_COMPLETED)
+        future = next(iter(done))
+        self._pending.discard(future)
+        return future
+
+
 class LocalPool:
     """``jobs`` local worker processes."""
 
@@ -48,8 +71,8 @@ class LocalPool:
     def submit(self, fn: Callable, *args):
         return self._pool.submit(fn, *args)
 
-    def as_completed(self, futures: Iterable) -> Iterator:
-        return concurrent.futures.as_completed(list(futures))
+    def as_completed(self, futures: Iterable = ()) -> "_Completed":
+        return _Completed(futures)
 
     def shutdown(self, ok: bool) -> None:
         if not ok:
@@ -96,10 +119,11 @@ class ClusterPool:
         self._futures.append(future)
         return future
 
-    def as_completed(self, futures: Iterable) -> Iterator:
+    def as_completed(self, futures: Iterable = ()):
         from distributed import as_completed
 
-        return as_completed(list(futures), loop=self._client.loop)  # not the default client: we set none
+        # dask's own, which takes ``add`` too; its loop, not the default client's: we set none.
+        return as_completed(list(futures), loop=self._client.loop)
 
     def shutdown(self, ok: bool) -> None:
         """Cancel what is left (an interrupted run) and disconnect; the cluster itself stays up."""

@@ -90,6 +90,11 @@ PLANNERS_HINDSIGHT_SAMPLES = (4, 16)
 HINDSIGHT_SPEED = (("distances", "state-space"),)
 SMOKE_MAX_STEPS = 100
 
+# A cell stops after its first LIMIT_STOP_EPISODES episodes when every one of them ended at the
+# step limit without the goal: each costs (5 + limit) x the budget (305 s for POMCP at 1 s), and
+# the rest would most likely say "at the limit" again. The report lists the cells that stopped.
+LIMIT_STOP_EPISODES = 3
+
 # Reference values, per scenario variant (domain, N, variance, seed):
 # The expectation over all worlds by N^3 optimal searches only up to N = 4; beyond, the exact
 # search's own clairvoyant sum (the same quantity) fills it.
@@ -244,6 +249,7 @@ class Grid:
     clairvoyant_max_worlds: int = CLAIRVOYANT_MAX_WORLDS
     exact_max_locations: int = EXACT_MAX_LOCATIONS
     references: bool = True  # compute each setting's bounds (a run sharing them with another may skip)
+    limit_stop: int | None = LIMIT_STOP_EPISODES  # None: every cell runs all its episodes
 
     @property
     def cells(self) -> tuple[Cell, ...]:

@@ -8,6 +8,10 @@ are not run again: an interrupted run resumes, a finished run re-run runs nothin
 is a references row made under an older rule, which lacks what the grid now asks for
 (:func:`references_outdated`): it is run again and the new row supersedes it.
 
+A cell whose first ``grid.limit_stop`` episodes all ended at the step limit without the goal
+runs no more (:func:`stopped_at_limit`): that is checked when the run is planned and again as
+each task is handed out, which is why tasks go out as slots free up rather than all at once.
+
 This module never prints: progress goes to a callback (the CLI shows it).
 """
 
@@ -22,7 +26,7 @@ import time
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Mapping
 
 from portal_service.errors import PortalError
 from portal_service.evaluation import store
@@ -111,6 +115,27 @@ def references_outdated(record: dict, grid: Grid) -> bool:
     return record["locations"] <= grid.exact_max_locations and made_again(record)
 
 
+def at_limit(record: dict, cell: Cell) -> bool:
+    """Whether an episode ended at its cell's step limit without the goal."""
+    return not record["reached_goal"] and int(record["steps"]) >= cell.max_steps
+
+
+def stopped_at_limit(cell: Cell, episodes: Mapping[int, dict], limit_stop: int | None) -> bool:
+    """Whether ``cell`` runs no more episodes: its first ``limit_stop`` (``episodes``: episode ->
+    record) are all in and each ended at the step limit without the goal."""
+    if not limit_stop:
+        return False
+    return all(i in episodes and at_limit(episodes[i], cell) for i in range(limit_stop))
+
+
+def _stopped(task: Task, results: store.JsonLines, grid: Grid) -> bool:
+    if task.cell is None or not grid.limit_stop or task.episode < grid.limit_stop:
+        return False
+    firsts = {i: results.records[k] for i in range(grid.limit_stop)
+              if (k := f"{task.cell.key}#{i}") in results.records}
+    return stopped_at_limit(task.cell, firsts, grid.limit_stop)
+
+
 def tasks_for(grid: Grid, episodes: int) -> list[Task]:
     out = []
     for i in range(episodes):
@@ -142,12 +167,14 @@ class RunPlan:
     already: int  # tasks of this grid and episode count found done on disk
     total: int
     bad_lines: int  # unreadable lines in the JSONL files (a torn last line after a kill)
+    stopped: list[Task] = field(default_factory=list)  # not run: their cell stopped at the step limit
 
 
 @dataclass
 class RunSummary:
     ran: int = 0
     failed: list[tuple[Task, str]] = field(default_factory=list)
+    stopped: list[Task] = field(default_factory=list)  # left out during the run: their cell stopped at the limit
     seconds: float = 0.0
     interrupted: bool = False
 
@@ -164,9 +191,11 @@ def plan_run(grid: Grid, out: Path, episodes: int) -> RunPlan:
             return t.key in results
         return t.key in bounds and not references_outdated(bounds.records[t.key], grid)
 
-    todo = [t for t in tasks if not done(t)]
-    return RunPlan(grid, out, episodes, todo, len(tasks) - len(todo), len(tasks),
-                   results.bad_lines + bounds.bad_lines)
+    missing = [t for t in tasks if not done(t)]
+    stopped = [t for t in missing if _stopped(t, results, grid)]
+    todo = [t for t in missing if not _stopped(t, results, grid)]
+    return RunPlan(grid, out, episodes, todo, len(tasks) - len(missing), len(tasks),
+                   results.bad_lines + bounds.bad_lines, stopped)
 
 
 class _Clock:
@@ -243,15 +272,41 @@ def execute(plan: RunPlan, jobs: int, progress: Callable[[Progress], None] | Non
                            "threads_per_worker": pool.threads_per_worker}
     ok = False
     try:
+        waiting = list(plan.todo)
         pending = {}
-        for task in plan.todo:
-            if task.cell is not None:
-                args = (task.cell, task.episode, grid.name)
-            else:
-                args = (task.setting, task.episode, grid.clairvoyant_max_worlds, grid.exact_max_locations,
-                        grid.exact_time_limit)
-            pending[pool.submit(run_task, task.kind, args)] = (task, time.perf_counter())
-        for future in pool.as_completed(pending) if pending else ():
+        finished = pool.as_completed() if pool is not None else iter(())
+
+        def awaits_firsts(task: Task) -> bool:
+            """A later episode of a cell whose first ones are still running waits for them."""
+            if task.cell is None or not grid.limit_stop or task.episode < grid.limit_stop:
+                return False
+            running = {t.key for t, _ in pending.values()}
+            return any(f"{task.cell.key}#{i}" in running for i in range(grid.limit_stop))
+
+        def hand_out() -> None:
+            # Twice the slots, so a slot that frees up has its next task waiting.
+            i = 0
+            while i < len(waiting) and len(pending) < 2 * slots:
+                task = waiting[i]
+                if _stopped(task, results, grid):
+                    summary.stopped.append(waiting.pop(i))
+                    clock.remaining.pop(task.key, None)
+                    continue
+                if awaits_firsts(task):
+                    i += 1
+                    continue
+                waiting.pop(i)
+                if task.cell is not None:
+                    args = (task.cell, task.episode, grid.name)
+                else:
+                    args = (task.setting, task.episode, grid.clairvoyant_max_worlds, grid.exact_max_locations,
+                            grid.exact_time_limit)
+                future = pool.submit(run_task, task.kind, args)
+                pending[future] = (task, time.perf_counter())
+                finished.add(future)
+
+        hand_out()
+        for future in finished:
             task, _submitted = pending.pop(future)
             try:
                 record = future.result()
@@ -274,6 +329,7 @@ def execute(plan: RunPlan, jobs: int, progress: Callable[[Progress], None] | Non
             if progress is not None:
                 progress(Progress(done, plan.total, time.perf_counter() - started, clock.left(), task,
                                   record, error))
+            hand_out()
         ok = True
     except KeyboardInterrupt:
         summary.interrupted = True
@@ -283,7 +339,8 @@ def execute(plan: RunPlan, jobs: int, progress: Callable[[Progress], None] | Non
             pool.shutdown(ok)
         summary.seconds = time.perf_counter() - started
         meta.update({"finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                     "ran": summary.ran, "failed": len(summary.failed), "interrupted": summary.interrupted,
+                     "ran": summary.ran, "failed": len(summary.failed),
+                     "stopped_at_limit": len(plan.stopped) + len(summary.stopped), "interrupted": summary.interrupted,
                      "seconds": round(summary.seconds, 1)})
         store.append_run(plan.out, meta)
     return summary
