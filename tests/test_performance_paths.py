@@ -176,6 +176,12 @@ def test_step_all_is_step_particle_by_particle(model):
         assert sim.step_all(states, a) == ([t.state for t in steps], [t.observation for t in steps])
 
 
+def test_successors_are_applicable_actions_and_step(model):
+    problem, sim = model
+    for s in random_states(problem, sim, 300, 4):
+        assert sim.successors(s) == [(a, sim.step(s, a).state) for a in sim.applicable_actions(s)]
+
+
 def test_slicing_round_trips(model):
     problem, sim = model
     states = random_states(problem, sim, 77, 2)

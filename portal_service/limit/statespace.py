@@ -129,8 +129,7 @@ class StateSpaceDistances:
             if sim.is_goal(s):
                 goals.append(s)
                 continue
-            for a in sim.applicable_actions(s):
-                t = sim.step(s, a).state
+            for a, t in sim.successors(s):
                 if t == s:
                     continue
                 lst = preds.get(t)

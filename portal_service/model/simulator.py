@@ -307,6 +307,33 @@ class Simulator:
         self._applicable_cache[state] = result
         return result
 
+    def successors(self, state: int) -> list[tuple[int, int]]:
+        """(action, next state) for each action applicable in ``state``, in index order: what
+        ``applicable_actions`` and ``step`` give, in one pass and uncached. A state-space
+        enumeration asks this once per state, where the cache would only fill up and the second
+        applicability check of ``step`` would be spent again."""
+        anchored = self._anchored
+        candidates = list(self._unanchored)
+        rest = state
+        while rest:
+            low = rest & -rest
+            under = anchored.get(low.bit_length() - 1)
+            if under:
+                candidates.extend(under)
+            rest ^= low
+        candidates.sort()
+        pre, neg, keep, add, general = self._pre, self._pre_neg, self._keep, self._add, self._general
+        out = []
+        for a in candidates:
+            g = general[a]
+            if g is None:
+                p = pre[a]
+                if state & p == p and not state & neg[a]:
+                    out.append((a, (state & keep[a]) | add[a]))
+            elif g.applicable(state):
+                out.append((a, self.task.successor(state, g)))
+        return out
+
     def run_plan(self, state: int, plan: list[int]) -> tuple[int, bool]:
         """Apply a plan; returns (final state, whether every step was applicable)."""
         ok = True
