@@ -44,3 +44,13 @@ def test_a_cell_at_the_limit_stops_during_the_run_and_stays_stopped(tmp_path):
     assert meta["stopped_at_limit"] == 2 and meta["ran"] == 6
     # Without the rule the same folder has the two episodes to run.
     assert sorted(t.key for t in plan_run(_grid(None), tmp_path, 4).todo) == [f"{CUT.key}#2", f"{CUT.key}#3"]
+
+
+def test_the_command_line_says_what_it_left_out_in_one_line():
+    from portal_service.cli.bench import stopped_text
+    from portal_service.evaluation.run import Task
+
+    tasks = [Task("episode", CUT.setting, i, CUT) for i in (2, 3)]
+    text = stopped_text(tasks, _grid())
+    assert text.startswith("2 episodes of 1 cell not run: each cell's first 2 episodes ended at the step limit")
+    assert CUT.key in text and "\n" not in text

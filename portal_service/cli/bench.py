@@ -12,8 +12,10 @@ def stopped_text(tasks, grid) -> str:
     """What a run leaves out because cells stopped at the step limit, in one line."""
     cells = list(dict.fromkeys(t.cell.key for t in tasks))
     shown = ", ".join(cells[:3]) + (f" and {len(cells) - 3} more" if len(cells) > 3 else "")
-    return (f"{len(tasks)} episodes of {len(cells)} cells not run: each cell's first {grid.limit_stop} episodes "
-            f"ended at the step limit without the goal ({shown})")
+    episodes = f"{len(tasks)} episode{'' if len(tasks) == 1 else 's'}"
+    of = f"{len(cells)} cell{'' if len(cells) == 1 else 's'}"
+    return (f"{episodes} of {of} not run: each cell's first {grid.limit_stop} episodes ended at the step limit "
+            f"without the goal ({shown})")
 
 
 def cmd_bench(args) -> int:
