@@ -298,7 +298,8 @@ def coverage(data: Data) -> list[str]:
              f"variants' references{again}. Every cell of the grid is in the table below, with its episodes run of "
              f"{k} (blank: the cell is not in that setting's plan).", ""]
     header = ["domain", "variance", "N"] + [short(cs[0]) for cs in cols.values()] + ["references"]
-    stopped = {c.key for c in g.cells if stopped_at_limit(c, {r["episode"]: r for r in data.records(c)}, g.limit_stop)}
+    stopped = {c.key for c in g.cells if len(data.records(c)) < k
+               and stopped_at_limit(c, {r["episode"]: r for r in data.records(c)}, g.limit_stop)}
     rows = []
     for s in sorted(g.settings, key=setting_order):
         row = [s.domain, s.variance, str(s.locations)]
@@ -322,20 +323,30 @@ def coverage(data: Data) -> list[str]:
               f"needs on {CORES} cores (`--jobs {CORES}`): the missing episodes of each algorithm/budget times its "
               "measured mean, or, where none has run, the run's a-priori guess (`Task.prior_seconds` in "
               "`portal_service/evaluation/run.py`: about (5 + 40 steps) x the budget, references by their "
-              "number of worlds and the exact search's time limit). Where the episodes so far ran in only "
-              "some settings (see the coverage table), their mean stands for all, so the estimate is rough; POMCP's episodes that run to the "
+              "number of worlds and the exact search's time limit). A missing episode counts at the mean of "
+              "its own cell's episodes, else of its domain's in that column, else of the column's: where the "
+              "episodes so far ran in only some settings (see the coverage table) the estimate is rough; "
+              "POMCP's episodes that run to the "
               f"{', '.join(map(str, sorted({c.max_steps for c in g.cells})))}-step limit take about "
-              "(5 + limit) x its budget.", ""]
+              "(5 + limit) x its budget. Cells stopped at the step limit need nothing more.", ""]
+
+    def seconds_of(records: list[dict]) -> list[float]:
+        return [x for x in (r.get("wall_seconds", r.get("seconds")) for r in records) if x is not None]
+
+    def mean(xs: list[float]) -> float | None:
+        return sum(xs) / len(xs) if xs else None
+
     rows, total = [], 0.0
     for col, cs in cols.items():
         recs = [r for c in cs for r in data.records(c)]
-        secs = [r.get("wall_seconds", r.get("seconds")) for r in recs]
-        secs = [x for x in secs if x is not None]
+        secs = seconds_of(recs)
         missing = [(c, i) for c in cs if c.key not in stopped
                    for i in range(k) if i not in {r["episode"] for r in data.records(c)}]
         if secs:
-            each = sum(secs) / len(secs)
-            left = each * len(missing)
+            by_domain = {d: mean(seconds_of([r for c in cs if c.domain == d for r in data.records(c)]))
+                         for d in {c.domain for c in cs}}
+            left = sum(mean(seconds_of(data.records(c))) or by_domain[c.domain] or mean(secs) for c, _ in missing)
+            each = mean(secs)
             basis = f"measured, {plural(len(secs), 'episode')}"
         else:
             left = sum(Task("episode", c.setting, i, c).prior_seconds(g) for c, i in missing)
