@@ -343,10 +343,11 @@ def coverage(data: Data) -> list[str]:
         missing = [(c, i) for c in cs if c.key not in stopped
                    for i in range(k) if i not in {r["episode"] for r in data.records(c)}]
         if secs:
-            by_domain = {d: mean(seconds_of([r for c in cs if c.domain == d for r in data.records(c)]))
-                         for d in {c.domain for c in cs}}
-            left = sum(mean(seconds_of(data.records(c))) or by_domain[c.domain] or mean(secs) for c, _ in missing)
             each = mean(secs)
+            by_domain = {d: mean(seconds_of([r for c in cs if c.domain == d for r in data.records(c)])) or each
+                         for d in {c.domain for c in cs}}
+            by_cell = {c.key: mean(seconds_of(data.records(c))) or by_domain[c.domain] for c in cs}
+            left = sum(by_cell[c.key] for c, _ in missing)
             basis = f"measured, {plural(len(secs), 'episode')}"
         else:
             left = sum(Task("episode", c.setting, i, c).prior_seconds(g) for c, i in missing)
