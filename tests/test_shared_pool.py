@@ -291,24 +291,29 @@ def test_two_tasks_share_two_worker_processes_fairly(hub):
 
         thread = threading.Thread(target=drain_a, daemon=True)
         thread.start()
-        b_waits, overtaken = [], []
+        b_waits, overtaken, measured = [], [], []
+        slots = 4
         for s in b_states:
             before = len(pool.dispatched)
+            # More of A's jobs unfinished than the slots hold: some wait, and FIFO would put B
+            # behind them. Once A runs dry (a loaded machine runs B slower), B asks an idle pool.
+            a_queued = len(a_states) - len(a_done) > slots
             t0 = time.perf_counter()
             assert b.plan(s).status.value == "plan"
             b_waits.append(time.perf_counter() - t0)
             sends = [d for d in list(pool.dispatched)[before:] if d[0] >= t0]
             first_b = next(i for i, d in enumerate(sends) if d[1] == "B")
             overtaken.append(first_b)  # A's jobs sent after B asked and before B's
-        a_left_when_b_was_done = len(a_states) - len(a_done)
+            if a_queued:
+                measured.append(first_b)
         thread.join(120)
         stop.set()
         assert len(a_done) == len(a_states)
         print(f"\nB waits (s): {[round(w, 2) for w in b_waits]}; A jobs sent ahead of each B job: {overtaken}; "
-              f"A jobs still to do when B was done: {a_left_when_b_was_done}")
+              f"of B's jobs asked while A had jobs waiting: {measured}")
+        assert len(measured) >= 2, "A should still have had jobs waiting: the test would show nothing"
         # B's job takes the next free slot: at most the slots freed while B was asking go to A
         assert max(overtaken) <= 2, overtaken
-        assert a_left_when_b_was_done > 0, "A should still have been busy: the test would show nothing"
 
         # both flood at once: sends alternate between the tasks while both have jobs waiting
         before = len(pool.dispatched)
