@@ -192,8 +192,9 @@ def plan_run(grid: Grid, out: Path, episodes: int) -> RunPlan:
         return t.key in bounds and not references_outdated(bounds.records[t.key], grid)
 
     missing = [t for t in tasks if not done(t)]
-    stopped = [t for t in missing if _stopped(t, results, grid)]
-    todo = [t for t in missing if not _stopped(t, results, grid)]
+    cut = {t.key for t in missing if _stopped(t, results, grid)}
+    stopped = [t for t in missing if t.key in cut]
+    todo = [t for t in missing if t.key not in cut]
     return RunPlan(grid, out, episodes, todo, len(tasks) - len(missing), len(tasks),
                    results.bad_lines + bounds.bad_lines, stopped)
 
