@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 
@@ -18,11 +19,19 @@ def stopped_text(tasks, grid) -> str:
             f"without the goal ({shown})")
 
 
+def _terminate_interrupts(_signum, _frame) -> None:
+    raise KeyboardInterrupt
+
+
 def cmd_bench(args) -> int:
     import os
     import time
 
     from portal_service import evaluation
+
+    # `kill`, a batch system's time limit or a CI timeout sends SIGTERM: stop as Ctrl-C does, so the
+    # worker processes are ended and runs.jsonl records the interrupted run, instead of dying mid-run.
+    signal.signal(signal.SIGTERM, _terminate_interrupts)
 
     def hms(seconds: float) -> str:
         seconds = int(round(seconds))
@@ -113,6 +122,10 @@ def cmd_bench(args) -> int:
     except evaluation.EvaluationError as exc:
         print(f"error: portal bench: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except KeyboardInterrupt:
+        print(f"bench: interrupted after {hms(time.perf_counter() - started)}; every finished task is in {out}, "
+              "and the same command resumes from them", file=sys.stderr)
+        raise
     for path in paths:
         print(path)
     print(f"bench: ran {summary.ran} tasks in {hms(time.perf_counter() - started)}", file=sys.stderr)

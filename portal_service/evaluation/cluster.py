@@ -26,6 +26,7 @@ exact optimum in a child process, which a daemonic process may not start: run wo
 from __future__ import annotations
 
 import concurrent.futures
+import signal
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Iterable, Iterator
 
@@ -60,13 +61,20 @@ class _Completed:
         return future
 
 
+def _worker_signals() -> None:
+    """A worker ignores Ctrl-C, which reaches the run too, and dies of the SIGTERM the run then ends
+    it with (a forked worker would otherwise inherit the run's own SIGTERM handler)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 class LocalPool:
     """``jobs`` local worker processes."""
 
     def __init__(self, jobs: int):
         self.slots = jobs
         self.where = f"{jobs} processes"
-        self._pool = ProcessPoolExecutor(max_workers=jobs)
+        self._pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_signals)
 
     def submit(self, fn: Callable, *args):
         return self._pool.submit(fn, *args)

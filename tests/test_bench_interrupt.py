@@ -1,0 +1,100 @@
+"""A `portal bench` stopped mid-run (Ctrl-C at its terminal, or SIGTERM from `kill` or a batch
+system's time limit) ends its worker processes and records the interrupted run in runs.jsonl."""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from portal_service.evaluation import store
+
+REPO = Path(__file__).resolve().parents[1]
+
+# Two POMCP cells at 1 s per action: an episode lasts far longer than the test waits for it.
+LONG_RUN = ("bench", "--grid", "paper", "--algos", "pomcp", "--skip", "pomcp/0.25s", "--skip", "references",
+            "--domains", "office", "--locations", "2", "--variances", "low", "--episodes", "1", "--jobs", "1")
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                found.append(int(entry.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _wait_for(condition, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"{what} within {timeout} s")
+
+
+@pytest.mark.parametrize("how", ["sigterm", "ctrl-c"])
+def test_interrupted_bench_ends_its_workers_and_records_the_run(tmp_path, how):
+    out = tmp_path / "paper"
+    # Ctrl-C reaches the whole process group; a shell may have started us with SIGINT ignored,
+    # which the child would inherit, so give it the default a terminal's program has.
+    bench = subprocess.Popen([sys.executable, "-m", "portal_service.cli", *LONG_RUN, "--out", str(out)],
+                             cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)), text=True,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    lines: queue.Queue[str] = queue.Queue()
+    stderr: list[str] = []
+
+    def pump():
+        for line in bench.stderr:
+            stderr.append(line)
+            lines.put(line)
+
+    threading.Thread(target=pump, daemon=True).start()
+    try:
+        deadline = time.monotonic() + 120
+        while not any(line.startswith("bench: grid paper") for line in stderr):
+            assert time.monotonic() < deadline and bench.poll() is None, stderr
+            time.sleep(0.05)
+        assert " 2 to run on 1 processes" in "".join(stderr), stderr
+        workers = _wait_for(lambda: _children(bench.pid), 60, "no worker process started")
+        if how == "sigterm":
+            bench.send_signal(signal.SIGTERM)
+        else:
+            os.killpg(bench.pid, signal.SIGINT)
+        rc = bench.wait(timeout=60)
+    finally:
+        if bench.poll() is None:
+            os.killpg(bench.pid, signal.SIGKILL)
+            bench.wait(timeout=10)
+    text = "".join(stderr)
+    assert rc == 130, text
+    assert "bench: interrupted after" in text and "the same command resumes" in text, text
+    assert "Traceback" not in text, text
+    runs = [json.loads(line) for line in (out / store.RUNS).read_text().splitlines()]
+    assert runs[-1]["interrupted"] is True and runs[-1]["ran"] == 0 and runs[-1]["to_run"] == 2, runs[-1]
+    assert not (out / store.RESULTS).exists() or not (out / store.RESULTS).read_text().strip()
+    for pid in workers:
+        _wait_for(lambda: not _alive(pid), 20, f"worker {pid} still running")
