@@ -73,6 +73,7 @@ def test_interrupted_bench_ends_its_workers_and_records_the_run(tmp_path, how):
             lines.put(line)
 
     threading.Thread(target=pump, daemon=True).start()
+    workers: list[int] = []
     try:
         deadline = time.monotonic() + 120
         while not any(line.startswith("bench: grid paper") for line in stderr):
@@ -85,16 +86,20 @@ def test_interrupted_bench_ends_its_workers_and_records_the_run(tmp_path, how):
         else:
             os.killpg(bench.pid, signal.SIGINT)
         rc = bench.wait(timeout=60)
+        text = "".join(stderr)
+        assert rc == 130, text
+        assert "bench: interrupted after" in text and "the same command resumes" in text, text
+        assert "Traceback" not in text, text
+        runs = [json.loads(line) for line in (out / store.RUNS).read_text().splitlines()]
+        assert runs[-1]["interrupted"] is True and runs[-1]["ran"] == 0 and runs[-1]["to_run"] == 2, runs[-1]
+        assert not (out / store.RESULTS).exists() or not (out / store.RESULTS).read_text().strip()
+        for pid in workers:
+            _wait_for(lambda: not _alive(pid), 20, f"worker {pid} still running")
     finally:
+        # Whatever failed above, leave no bench or worker behind (a worker outlives a killed run).
         if bench.poll() is None:
-            os.killpg(bench.pid, signal.SIGKILL)
-            bench.wait(timeout=10)
-    text = "".join(stderr)
-    assert rc == 130, text
-    assert "bench: interrupted after" in text and "the same command resumes" in text, text
-    assert "Traceback" not in text, text
-    runs = [json.loads(line) for line in (out / store.RUNS).read_text().splitlines()]
-    assert runs[-1]["interrupted"] is True and runs[-1]["ran"] == 0 and runs[-1]["to_run"] == 2, runs[-1]
-    assert not (out / store.RESULTS).exists() or not (out / store.RESULTS).read_text().strip()
-    for pid in workers:
-        _wait_for(lambda: not _alive(pid), 20, f"worker {pid} still running")
+            bench.kill()
+        for pid in workers:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+        bench.wait(timeout=10)
