@@ -256,10 +256,14 @@ def what_was_run(data: Data, folder_name: str) -> list[str]:
              "(or with `--cluster tcp://HOST:8786`, README \"On a cluster\"). Then `python -m "
              "bench.results_doc` rewrites this doc and its plots.", ""]
     if data.runs:
-        lines += ["Runs recorded in `runs.jsonl`:", ""]
+        lines += ["Runs recorded in `runs.jsonl` (a run writes its line when it finishes or is interrupted; one "
+                  "killed outright writes none, its episodes are in the results all the same):", ""]
+        ended = {True: "interrupted", False: "finished"}
         rows = [[str(r.get("started", "-"))[:10], str(r.get("cpus", "-")), str(r.get("jobs", "-")),
-                 str(r.get("commit", "-")), str(r.get("ran", "-")), str(r.get("seconds", "-"))] for r in data.runs]
-        lines += gd.table(["started", "CPUs", "parallel episodes", "commit", "tasks run", "seconds"], rows) + [""]
+                 str(r.get("commit", "-")), str(r.get("ran", "-")), str(r.get("seconds", "-")),
+                 ended.get(r.get("interrupted"), "-")] for r in data.runs]
+        lines += gd.table(["started", "CPUs", "parallel episodes", "commit", "tasks run", "seconds", "ended"],
+                          rows) + [""]
     else:
         lines += ["The results folder has no `runs.jsonl` (each run's machine, date and commit, written by "
                   "`portal bench`): the first episodes were measured on 2 cores with `--jobs 2` and committed "

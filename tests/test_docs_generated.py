@@ -40,7 +40,14 @@ def test_results_doc_pairs_the_episodes_of_a_tiny_grid(tmp_path):
     rows = [_episode("portal/0.25s", i, c) for i, c in enumerate(portal)]
     rows += [_episode("ffreplan/-", i, c) for i, c in enumerate(ffreplan)]
     (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    runs = [{"started": "2026-12-20T10:00:00+00:00", "cpus": 2, "jobs": 2, "commit": "abc1234", "ran": 3,
+             "seconds": 12.5, "interrupted": False},
+            {"started": "2026-12-21T10:00:00+00:00", "cpus": 2, "jobs": 1, "commit": "def5678", "ran": 1,
+             "seconds": 3.0, "interrupted": True}]
+    (folder / "runs.jsonl").write_text("".join(json.dumps(r) + "\n" for r in runs))
     text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+    assert "| 2026-12-20 | 2 | 2 | abc1234 | 3 | 12.5 | finished |" in text
+    assert "| 2026-12-21 | 2 | 1 | def5678 | 1 | 3.0 | interrupted |" in text
 
     diffs = [a - b for a, b in zip(portal, ffreplan)]
     want = f"| office N=2 low | {statistics.fmean(diffs):+.1f} ± {_sample_se(diffs):.1f} (2) | within 2 SE |"
