@@ -1,5 +1,6 @@
 """A Python child process for tests that need a second real process (a Zenoh peer, a router, a
-recorder): its stdout lines can be awaited with a timeout."""
+recorder): its stdout lines can be awaited with a timeout; and ``wait_until``, for any other
+event such a test waits for."""
 
 from __future__ import annotations
 
@@ -15,6 +16,16 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
+def wait_until(predicate, timeout: float, step: float = 0.01) -> bool:
+    """Whether ``predicate()`` came true within ``timeout`` seconds (asked every ``step``)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(step)
+    return bool(predicate())
 
 
 class Child:

@@ -30,6 +30,7 @@ import child_process
 import pytest
 import zenoh
 
+from child_process import wait_until
 from portal_service.transport import acl, keys, task_keys
 from portal_service.transport import session as s
 from portal_service.transport.errors import SessionError, ZenohConfigError
@@ -47,15 +48,6 @@ def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         sock.bind(("127.0.0.1", 0))
         return sock.getsockname()[1]
-
-
-def wait_until(predicate, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() >= deadline:
-            return False
-        time.sleep(0.005)
-    return True
 
 
 class Inbox:

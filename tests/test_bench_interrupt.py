@@ -5,15 +5,14 @@ from __future__ import annotations
 
 import json
 import os
-import queue
 import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
+from child_process import wait_until
 
 from portal_service.evaluation import store
 
@@ -45,16 +44,6 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-def _wait_for(condition, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"{what} within {timeout} s")
-
-
 @pytest.mark.parametrize("how", ["sigterm", "ctrl-c"])
 def test_interrupted_bench_ends_its_workers_and_records_the_run(tmp_path, how):
     out = tmp_path / "paper"
@@ -64,23 +53,15 @@ def test_interrupted_bench_ends_its_workers_and_records_the_run(tmp_path, how):
                              cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)), text=True,
                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True,
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    lines: queue.Queue[str] = queue.Queue()
     stderr: list[str] = []
-
-    def pump():
-        for line in bench.stderr:
-            stderr.append(line)
-            lines.put(line)
-
-    threading.Thread(target=pump, daemon=True).start()
+    threading.Thread(target=lambda: stderr.extend(bench.stderr), daemon=True).start()
     workers: list[int] = []
     try:
-        deadline = time.monotonic() + 120
-        while not any(line.startswith("bench: grid paper") for line in stderr):
-            assert time.monotonic() < deadline and bench.poll() is None, stderr
-            time.sleep(0.05)
+        assert wait_until(lambda: any(line.startswith("bench: grid paper") for line in stderr)
+                          or bench.poll() is not None, 120), "no plan line within 120 s"
         assert " 2 to run on 1 processes" in "".join(stderr), stderr
-        workers = _wait_for(lambda: _children(bench.pid), 60, "no worker process started")
+        assert wait_until(lambda: _children(bench.pid), 60), "no worker process started within 60 s"
+        workers = _children(bench.pid)
         if how == "sigterm":
             bench.send_signal(signal.SIGTERM)
         else:
@@ -94,7 +75,7 @@ def test_interrupted_bench_ends_its_workers_and_records_the_run(tmp_path, how):
         assert runs[-1]["interrupted"] is True and runs[-1]["ran"] == 0 and runs[-1]["to_run"] == 2, runs[-1]
         assert not (out / store.RESULTS).exists() or not (out / store.RESULTS).read_text().strip()
         for pid in workers:
-            _wait_for(lambda: not _alive(pid), 20, f"worker {pid} still running")
+            assert wait_until(lambda: not _alive(pid), 20), f"worker {pid} still running after 20 s"
     finally:
         # Whatever failed above, leave no bench or worker behind (a worker outlives a killed run).
         if bench.poll() is None:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from child_process import Child
+from child_process import Child, wait_until
 from mcap.reader import make_reader
 from mcap.records import Message as McapMessage
 from mcap.stream_reader import breakup_chunk
@@ -59,15 +59,6 @@ def sessions():
     yield open_
     for session in opened:
         s.close_session(session)
-
-
-def wait_until(predicate, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.01)
-    return predicate()
 
 
 def sample_traffic(n: int) -> list[tuple[str, bytes]]:

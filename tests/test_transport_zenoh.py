@@ -11,7 +11,7 @@ import time
 
 import pytest
 import zenoh
-from child_process import Child
+from child_process import Child, wait_until
 
 from portal_service.service.processes import free_port
 from portal_service.transport import keys
@@ -51,15 +51,6 @@ def sessions():
     yield open_
     for session in opened:
         s.close_session(session)
-
-
-def wait_until(predicate, timeout: float, step: float = 0.01) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(step)
-    return predicate()
 
 
 # ------------------------------------------------------------ configuration
