@@ -1,6 +1,6 @@
 """A Python child process for tests that need a second real process (a Zenoh peer, a router, a
-recorder): its stdout lines can be awaited with a timeout; and ``wait_until``, for any other
-event such a test waits for."""
+recorder): its stdout lines can be awaited with a timeout; ``wait_until``, for any other
+event such a test waits for; and the processes running, read from /proc."""
 
 from __future__ import annotations
 
@@ -26,6 +26,30 @@ def wait_until(predicate, timeout: float, step: float = 0.01) -> bool:
             return True
         time.sleep(step)
     return bool(predicate())
+
+
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (exists and is not a zombie)."""
+    stat = _stat(pid)
+    return stat is not None and stat[0] != "Z"
+
+
+def live_children(parent: int) -> list[int]:
+    """The running processes whose parent is ``parent``."""
+    found = []
+    for entry in os.listdir("/proc"):
+        stat = _stat(int(entry)) if entry.isdigit() else None
+        if stat is not None and stat[0] != "Z" and int(stat[1]) == parent:
+            found.append(int(entry))
+    return found
+
+
+def _stat(pid: int) -> list[str] | None:
+    """The fields of /proc/PID/stat after the command name (state, parent, ...), or None."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
 
 
 class Child:

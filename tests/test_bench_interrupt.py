@@ -12,7 +12,7 @@ import threading
 from pathlib import Path
 
 import pytest
-from child_process import wait_until
+from child_process import alive, live_children, wait_until
 
 from portal_service.evaluation import store
 
@@ -21,27 +21,6 @@ REPO = Path(__file__).resolve().parents[1]
 # Two POMCP cells at 1 s per action: an episode lasts far longer than the test waits for it.
 LONG_RUN = ("bench", "--grid", "paper", "--algos", "pomcp", "--skip", "pomcp/0.25s", "--skip", "references",
             "--domains", "office", "--locations", "2", "--variances", "low", "--episodes", "1", "--jobs", "1")
-
-
-def _children(pid: int) -> list[int]:
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                found.append(int(entry.name))
-    return found
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
 
 
 @pytest.mark.parametrize("how", ["sigterm", "ctrl-c"])
@@ -60,8 +39,8 @@ def test_interrupted_bench_ends_its_workers_and_records_the_run(tmp_path, how):
         assert wait_until(lambda: any(line.startswith("bench: grid paper") for line in stderr)
                           or bench.poll() is not None, 120), "no plan line within 120 s"
         assert " 2 to run on 1 processes" in "".join(stderr), stderr
-        assert wait_until(lambda: _children(bench.pid), 60), "no worker process started within 60 s"
-        workers = _children(bench.pid)
+        assert wait_until(lambda: live_children(bench.pid), 60), "no worker process started within 60 s"
+        workers = live_children(bench.pid)
         if how == "sigterm":
             bench.send_signal(signal.SIGTERM)
         else:
@@ -75,12 +54,12 @@ def test_interrupted_bench_ends_its_workers_and_records_the_run(tmp_path, how):
         assert runs[-1]["interrupted"] is True and runs[-1]["ran"] == 0 and runs[-1]["to_run"] == 2, runs[-1]
         assert not (out / store.RESULTS).exists() or not (out / store.RESULTS).read_text().strip()
         for pid in workers:
-            assert wait_until(lambda: not _alive(pid), 20), f"worker {pid} still running after 20 s"
+            assert wait_until(lambda: not alive(pid), 20), f"worker {pid} still running after 20 s"
     finally:
         # Whatever failed above, leave no bench or worker behind (a worker outlives a killed run).
         if bench.poll() is None:
             bench.kill()
         for pid in workers:
-            if _alive(pid):
+            if alive(pid):
                 os.kill(pid, signal.SIGKILL)
         bench.wait(timeout=10)

@@ -12,6 +12,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import pytest
+from child_process import live_children
 
 from portal_service.evaluation import grid as grids
 from portal_service.evaluation import report, store
@@ -269,15 +270,7 @@ def test_exact_optimum_overrunning_its_limit_is_killed(monkeypatch):
     out = episodes._exact_with_hard_limit(grids.Setting("office", 2, "low"), 0, 0, time_limit=0.3)
     assert out["exact_status"] == "killed" and out["exact_time_limit"] == 0.3
     assert time.perf_counter() - started < 10
-    assert not [pid for pid in os.listdir("/proc") if pid.isdigit() and _is_child_of(int(pid), os.getpid())]
-
-
-def _is_child_of(pid: int, parent: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return int(stat.rsplit(")", 1)[1].split()[1]) == parent and " Z " not in stat
+    assert not live_children(os.getpid())
 
 
 def test_planners_grid_is_the_issue_table():
