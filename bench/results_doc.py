@@ -33,7 +33,7 @@ from bench import claims, claims_every_world, limit_doc
 from bench import generated_doc as gd
 from portal_service.evaluation import report, store
 from portal_service.evaluation.grid import (PAPER_DOMAINS, PAPER_VARIANCES, Cell, Grid, Setting, paper_grid)
-from portal_service.evaluation.run import EvaluationError, Task, stopped_at_limit
+from portal_service.evaluation.run import EvaluationError, Task, at_limit, stopped_at_limit
 from portal_service.solvers.hindsight import HindsightSettings
 
 RESUME = "portal bench --grid paper --episodes 10 --jobs 2 --out docs/results/paper"
@@ -332,7 +332,10 @@ def coverage(data: Data) -> list[str]:
               "episodes so far ran in only some settings (see the coverage table) the estimate is rough; "
               "POMCP's episodes that run to the "
               f"{', '.join(map(str, sorted({c.max_steps for c in g.cells})))}-step limit take about "
-              "(5 + limit) x its budget. Cells stopped at the step limit need nothing more.", ""]
+              "(5 + limit) x its budget. Cells stopped at the step limit need nothing more."
+              + (f" The last column foresees the rule: a cell whose episodes so far all ended at the limit "
+                 f"runs only its first {g.limit_stop}, as it will if the next ones end there too; so the "
+                 "machine time left lies between the two columns." if g.limit_stop else ""), ""]
 
     def seconds_of(records: list[dict]) -> list[float]:
         return [x for x in (r.get("wall_seconds", r.get("seconds")) for r in records) if x is not None]
@@ -340,37 +343,51 @@ def coverage(data: Data) -> list[str]:
     def mean(xs: list[float]) -> float | None:
         return sum(xs) / len(xs) if xs else None
 
-    rows, total = [], 0.0
+    def all_at_limit(c) -> bool:
+        recs = data.records(c)
+        return bool(recs) and all(at_limit(r, c) for r in recs)
+
+    rows, total, total_if_stopping = [], 0.0, 0.0
     for col, cs in cols.items():
         recs = [r for c in cs for r in data.records(c)]
         secs = seconds_of(recs)
         missing = [(c, i) for c in cs if c.key not in stopped
                    for i in range(k) if i not in {r["episode"] for r in data.records(c)}]
+        # The episodes the step-limit rule would leave out if the cell's next ones end at the limit too.
+        spared = {(c.key, i) for c, i in missing if g.limit_stop and i >= g.limit_stop and all_at_limit(c)}
         if secs:
             each = mean(secs)
             by_domain = {d: mean(seconds_of([r for c in cs if c.domain == d for r in data.records(c)])) or each
                          for d in {c.domain for c in cs}}
             by_cell = {c.key: mean(seconds_of(data.records(c))) or by_domain[c.domain] for c in cs}
-            left = sum(by_cell[c.key] for c, _ in missing)
+            seconds = {(c.key, i): by_cell[c.key] for c, i in missing}
             basis = f"measured, {plural(len(secs), 'episode')}"
         else:
-            left = sum(Task("episode", c.setting, i, c).prior_seconds(g) for c, i in missing)
-            each = left / len(missing) if missing else math.nan
+            seconds = {(c.key, i): Task("episode", c.setting, i, c).prior_seconds(g) for c, i in missing}
+            each = sum(seconds.values()) / len(missing) if missing else math.nan
             basis = "a-priori guess"
+        left = sum(seconds.values())
+        left_if_stopping = sum(v for key, v in seconds.items() if key not in spared)
         limit = sum(1 for r in recs if not r["reached_goal"])
         total += left
+        total_if_stopping += left_if_stopping
         rows.append([short(cs[0]), f"{len(recs)}/{len(cs) * k}", gd.fmt(each, 1), basis,
-                     f"{limit}/{len(recs)}" if recs else "-", hours(left / CORES)])
+                     f"{limit}/{len(recs)}" if recs else "-", hours(left / CORES)]
+                    + ([hours(left_if_stopping / CORES)] if g.limit_stop else []))
     ref_missing = [(s, i) for s in g.settings for i in range(k)
                    if i not in {int(r["seed"]) for r in data.refs[s.key].current}]
     ref_left = sum(Task("references", s, i).prior_seconds(g) for s, i in ref_missing)
     total += ref_left
+    total_if_stopping += ref_left
+    foresee = bool(g.limit_stop)
     rows.append(["references", f"{refs_done}/{len(g.settings) * k}", "-", "a-priori guess", "-",
-                 hours(ref_left / CORES)])
+                 hours(ref_left / CORES)] + ([hours(ref_left / CORES)] if foresee else []))
     rows.append(["**all**", f"{done + refs_done}/{(len(g.cells) + len(g.settings)) * k}", "", "", "",
-                 f"**{hours(total / CORES)}**"])
+                 f"**{hours(total / CORES)}**"] + ([f"**{hours(total_if_stopping / CORES)}**"] if foresee else []))
     lines += gd.table(["algorithm and budget", "episodes run", "wall s per episode", "basis",
-                       "episodes that missed the goal", f"machine time left on {CORES} cores"], rows) + [""]
+                       "episodes that missed the goal", f"machine time left on {CORES} cores"]
+                      + ([f"if the cells at the limit so far stop at {g.limit_stop}"] if foresee else []),
+                      rows) + [""]
     return lines
 
 

@@ -62,6 +62,30 @@ def test_results_doc_pairs_the_episodes_of_a_tiny_grid(tmp_path):
     assert f"| office N=2 low | {portal[0] - ffreplan[0]:+.1f} (1 episode) | not judged yet: 1 paired episode |" in text
 
 
+def test_time_left_foresees_the_step_limit_rule(tmp_path):
+    # One POMCP episode that ended at the limit: its cell will likely stop after LIMIT_STOP episodes, so
+    # the second estimate leaves out its episodes from there on; the first counts all 9 still missing.
+    folder = tmp_path / "paper"
+    folder.mkdir()
+    at_limit = dict(_episode("pomcp/0.25s", 0, 300, goal=False), wall_seconds=1000.0)
+    (folder / "results.jsonl").write_text(json.dumps(at_limit) + "\n")
+    text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+    grid = results_doc.planned_grid()
+    stop = grid.limit_stop
+    assert stop and stop < 10
+    cells = sum(1 for c in grid.cells if results_doc.short(c) == "POMCP 0.25 s")
+    row = next(line for line in text.splitlines() if line.startswith("| POMCP 0.25 s |"))
+    upper, foreseen = (cell.strip() for cell in row.strip("|").split("|")[-2:])
+    assert upper == results_doc.hours((cells * 10 - 1) * 1000.0 / results_doc.CORES)
+    assert foreseen == results_doc.hours((cells * 10 - 1 - (10 - stop)) * 1000.0 / results_doc.CORES)
+    # An episode that reached the goal keeps its cell out of the rule: both estimates agree.
+    (folder / "results.jsonl").write_text(json.dumps(dict(at_limit, reached_goal=True, steps=120)) + "\n")
+    text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+    row = next(line for line in text.splitlines() if line.startswith("| POMCP 0.25 s |"))
+    upper, foreseen = (cell.strip() for cell in row.strip("|").split("|")[-2:])
+    assert upper == foreseen
+
+
 def _cost_row(setting, variant, algo, expected, **more):
     return {"setting": setting, "variant": variant, "algo": algo, "expected": expected, "expected_steps": expected,
             "goals": 8, "worlds": 8, "seconds": 1.0, "command": "python -m bench.expected_steps", **more}
