@@ -323,6 +323,7 @@ def coverage(data: Data) -> list[str]:
                   f"end at the limit again. {plural(len(stopped), 'cell')} stopped so far.", ""]
 
     # Time per episode and the machine time left.
+    foresee = bool(g.limit_stop)  # a second estimate that assumes the step-limit rule will stop more cells
     lines += ["Measured wall seconds per episode, per algorithm and budget, and the machine time the rest "
               f"needs on {CORES} cores (`--jobs {CORES}`): the missing episodes of each algorithm/budget times its "
               "measured mean, or, where none has run, the run's a-priori guess (`Task.prior_seconds` in "
@@ -335,7 +336,7 @@ def coverage(data: Data) -> list[str]:
               "(5 + limit) x its budget. Cells stopped at the step limit need nothing more."
               + (f" The last column foresees the rule: a cell whose episodes so far all ended at the limit "
                  f"runs only its first {g.limit_stop}, as it will if the next ones end there too; so the "
-                 "machine time left lies between the two columns." if g.limit_stop else ""), ""]
+                 "machine time left lies between the two columns." if foresee else ""), ""]
 
     def seconds_of(records: list[dict]) -> list[float]:
         return [x for x in (r.get("wall_seconds", r.get("seconds")) for r in records) if x is not None]
@@ -354,7 +355,7 @@ def coverage(data: Data) -> list[str]:
         missing = [(c, i) for c in cs if c.key not in stopped
                    for i in range(k) if i not in {r["episode"] for r in data.records(c)}]
         # The episodes the step-limit rule would leave out if the cell's next ones end at the limit too.
-        spared = {(c.key, i) for c, i in missing if g.limit_stop and i >= g.limit_stop and all_at_limit(c)}
+        spared = {(c.key, i) for c, i in missing if foresee and i >= g.limit_stop and all_at_limit(c)}
         if secs:
             each = mean(secs)
             by_domain = {d: mean(seconds_of([r for c in cs if c.domain == d for r in data.records(c)])) or each
@@ -373,13 +374,12 @@ def coverage(data: Data) -> list[str]:
         total_if_stopping += left_if_stopping
         rows.append([short(cs[0]), f"{len(recs)}/{len(cs) * k}", gd.fmt(each, 1), basis,
                      f"{limit}/{len(recs)}" if recs else "-", hours(left / CORES)]
-                    + ([hours(left_if_stopping / CORES)] if g.limit_stop else []))
+                    + ([hours(left_if_stopping / CORES)] if foresee else []))
     ref_missing = [(s, i) for s in g.settings for i in range(k)
                    if i not in {int(r["seed"]) for r in data.refs[s.key].current}]
     ref_left = sum(Task("references", s, i).prior_seconds(g) for s, i in ref_missing)
     total += ref_left
     total_if_stopping += ref_left
-    foresee = bool(g.limit_stop)
     rows.append(["references", f"{refs_done}/{len(g.settings) * k}", "-", "a-priori guess", "-",
                  hours(ref_left / CORES)] + ([hours(ref_left / CORES)] if foresee else []))
     rows.append(["**all**", f"{done + refs_done}/{(len(g.cells) + len(g.settings)) * k}", "", "", "",

@@ -69,20 +69,23 @@ def test_time_left_foresees_the_step_limit_rule(tmp_path):
     folder.mkdir()
     at_limit = dict(_episode("pomcp/0.25s", 0, 300, goal=False), wall_seconds=1000.0)
     (folder / "results.jsonl").write_text(json.dumps(at_limit) + "\n")
-    text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+
+    def time_left() -> tuple[str, str]:
+        text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+        row = next(line for line in text.splitlines() if line.startswith("| POMCP 0.25 s |"))
+        upper, foreseen = (cell.strip() for cell in row.strip("|").split("|")[-2:])
+        return upper, foreseen
+
     grid = results_doc.planned_grid()
     stop = grid.limit_stop
     assert stop and stop < 10
     cells = sum(1 for c in grid.cells if results_doc.short(c) == "POMCP 0.25 s")
-    row = next(line for line in text.splitlines() if line.startswith("| POMCP 0.25 s |"))
-    upper, foreseen = (cell.strip() for cell in row.strip("|").split("|")[-2:])
+    upper, foreseen = time_left()
     assert upper == results_doc.hours((cells * 10 - 1) * 1000.0 / results_doc.CORES)
     assert foreseen == results_doc.hours((cells * 10 - 1 - (10 - stop)) * 1000.0 / results_doc.CORES)
     # An episode that reached the goal keeps its cell out of the rule: both estimates agree.
     (folder / "results.jsonl").write_text(json.dumps(dict(at_limit, reached_goal=True, steps=120)) + "\n")
-    text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
-    row = next(line for line in text.splitlines() if line.startswith("| POMCP 0.25 s |"))
-    upper, foreseen = (cell.strip() for cell in row.strip("|").split("|")[-2:])
+    upper, foreseen = time_left()
     assert upper == foreseen
 
 
