@@ -344,10 +344,6 @@ def coverage(data: Data) -> list[str]:
     def mean(xs: list[float]) -> float | None:
         return sum(xs) / len(xs) if xs else None
 
-    def all_at_limit(c) -> bool:
-        recs = data.records(c)
-        return bool(recs) and all(at_limit(r, c) for r in recs)
-
     rows, total, total_if_stopping = [], 0.0, 0.0
     for col, cs in cols.items():
         recs = [r for c in cs for r in data.records(c)]
@@ -355,7 +351,9 @@ def coverage(data: Data) -> list[str]:
         missing = [(c, i) for c in cs if c.key not in stopped
                    for i in range(k) if i not in {r["episode"] for r in data.records(c)}]
         # The episodes the step-limit rule would leave out if the cell's next ones end at the limit too.
-        spared = {(c.key, i) for c, i in missing if foresee and i >= g.limit_stop and all_at_limit(c)}
+        at_limit_so_far = {c.key for c in cs if foresee and data.records(c)
+                           and all(at_limit(r, c) for r in data.records(c))}
+        spared = {(c.key, i) for c, i in missing if c.key in at_limit_so_far and i >= g.limit_stop}
         if secs:
             each = mean(secs)
             by_domain = {d: mean(seconds_of([r for c in cs if c.domain == d for r in data.records(c)])) or each
