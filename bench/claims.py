@@ -125,11 +125,13 @@ def paired(cells, a: str, b: str) -> tuple[float, float, int] | None:
 
 
 def reversals(actions: list[str]) -> int:
-    """Moves straight back where the robot came from: (move a b) then (move b a)."""
+    """Moves straight back where the robot came from: an action of two places, then the same action
+    with them swapped, e.g. (move a b) then (move b a), or the ward's (walk a b) then (walk b a).
+    Going by the schema, not by the name "move", counts every domain's moves."""
     count = 0
     for first, second in zip(actions, actions[1:]):
         f, g = first.strip("()").split(), second.strip("()").split()
-        if f[0] == g[0] == "move" and f[1:] == g[1:][::-1]:
+        if len(f) == 3 and f[0] == g[0] and f[1] != f[2] and f[1:] == g[1:][::-1]:
             count += 1
     return count
 

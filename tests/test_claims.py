@@ -40,3 +40,12 @@ def test_without_a_named_grid_no_row_is_to_rerun(tmp_path):
     ref = claims.load_references(tmp_path)[setting]
     assert ref.outdated == []
     assert exact_columns(ref)[0] == "0/1"
+
+
+def test_a_reversal_is_any_two_place_action_undone_at_once():
+    # The ward moves by walk and pass-door; a counter that knew only "move" saw none of its reversals.
+    assert claims.reversals(["(move a b)", "(move b a)", "(move a b)"]) == 2
+    assert claims.reversals(["(walk h1 h2)", "(walk h2 h1)", "(pass-door h1 r1)", "(pass-door r1 h1)"]) == 2
+    # Not a reversal: going on, a different action back, one place, or the same action twice.
+    assert claims.reversals(["(move a b)", "(move b c)", "(walk c b)", "(sense c)", "(sense c)"]) == 0
+    assert claims.reversals(["(walk a b)", "(pass-door b a)", "(ride e e)", "(ride e e)"]) == 0
