@@ -7,8 +7,9 @@ solver seed i) under each variant of its settings, with FF-Replan on the same wo
 A variant is comma-separated ``name=value`` pairs of :class:`PortalSettings`, typed and checked
 as ``--setting`` is (:func:`portal_service.solvers.registry.parse_settings`); the first is the one the
 others are compared with.
-Prints mean steps, move reversals per episode (``(move a b)`` then ``(move b a)``, :func:`bench.claims.reversals`) and the paired
-difference of each variant against the first and against FF-Replan.
+Prints mean steps, move reversals per episode (``(move a b)`` then ``(move b a)``, as
+:func:`bench.claims.reversals` counts them) and the paired difference of each variant against the
+first and against FF-Replan.
 """
 
 from __future__ import annotations
