@@ -134,6 +134,35 @@ def compare(data: Data, setting: Setting, a: str, b: str) -> Comparison:
     return Comparison(setting, a, b, m, se, n)
 
 
+@dataclass(frozen=True)
+class Flattening(claims.PairedJudgement):
+    """What the top doubling of the budget saves minus what the bottom one saves, per episode run at
+    all four budgets: (c(1 s) − c(2 s)) − (c(0.125 s) − c(0.25 s)). Negative: the top doubling saves
+    less, as diminishing returns say; it is paired like a difference of costs, "A" being that."""
+
+    setting: Setting
+    mean: float
+    se: float
+    n: int
+
+    def verdict(self, a_name: str = "", b_name: str = "") -> str:
+        if not self.judged:
+            return super().verdict(a_name, b_name)
+        return {"A": "the top doubling saves less (≥ 2 SE)", "B": "the top doubling saves more (≥ 2 SE)",
+                "tie": "within 2 SE"}[self.outcome]
+
+
+def flattening(data: Data, setting: Setting, budgets: list[float]) -> Flattening:
+    """:class:`Flattening` over ``budgets`` (ascending): their first two against their last two."""
+    ends = [data.paired.get(f"{setting.key}/portal/{b:g}s", {}) for b in (*budgets[:2], *budgets[-2:])]
+    common = sorted(set.intersection(*(set(e) for e in ends)))
+    if not common:
+        return Flattening(setting, math.nan, math.nan, 0)
+    lo, lo2, hi, hi2 = ends
+    m, se = claims.mean_se([(hi[i]["cost"] - hi2[i]["cost"]) - (lo[i]["cost"] - lo2[i]["cost"]) for i in common])
+    return Flattening(setting, m, se, len(common))
+
+
 def settings_of(data: Data, domains=None, variances=None) -> list[Setting]:
     out = [s for s in data.grid.settings if (domains is None or s.domain in domains)
            and (variances is None or s.variance in variances)]
@@ -518,6 +547,8 @@ POMCPS = (("pomcp/0.25s", "pomcp/1s", "POMCP"), (f"pomcp/0.25s{TUNED}", f"pomcp/
 
 def headline(t: dict, holds: bool, fails: bool) -> str:
     if not t["judged"]:
+        if not t["most"]:
+            return "not judged yet: no paired episode"
         return f"not judged yet: at most {plural(t['most'], 'paired episode')} per setting"
     part = f" (in the {t['judged']} of {t['all']} settings judged so far)"
     if fails:
@@ -657,21 +688,35 @@ def claim_4(data: Data) -> list[str]:
              (POMCPS[1][1], POMCPS[1][0], "POMCP (tuned c)")]
     tallies = [(name, tally([compare(data, s, big, small) for s in settings])) for big, small, name in pairs]
     t = tallies[0][1]
-    fails = bool(t["B"])
-    head = headline(t, bool(t["A"]) and not t["B"], fails)
-    lines = ["### 4. POrTAL improves with more time, with diminishing returns at the top of the range — "
-             f"**{head}**", "",
-             "Rule: it fails where the larger budget costs more by 2 SE or more; it holds where the larger budget is "
-             "cheaper by 2 SE or more somewhere and dearer nowhere. The paper says the same of POMCP; its figures "
-             "are beside.", ""]
-    for name, tt in tallies:
-        lines.append(f"- {name} 1 s − 0.25 s: {tally_text(tt, 'the larger budget', 'the smaller')}.")
-    lines += ["", "Paired differences per setting (negative: more time cheaper):", ""]
-    lines += comparison_table(data, settings, [(big, small, f"{name} 1 s", "0.25 s") for big, small, name in pairs])
-    lines += ["", "**The Time Comparison**: POrTAL's cost at each budget (mean ± SE, episodes) and each doubling's "
-              "paired difference (negative: the doubling helped).", ""]
+    head = headline(t, bool(t["A"]) and not t["B"], bool(t["B"]))
     budgets = sorted({c.budget_seconds for c in g.time_comparison})
     groups = sorted({c.setting for c in g.time_comparison}, key=setting_order)
+    flat = {s: flattening(data, s, budgets) for s in groups}
+    ft = tally(list(flat.values()))
+    flat_head = headline(ft, bool(ft["A"]) and not ft["B"], bool(ft["B"]))
+    bottom, top = f"{budgets[0]:g} → {budgets[1]:g} s", f"{budgets[-2]:g} → {budgets[-1]:g} s"
+    lines = ["### 4. POrTAL improves with more time, with diminishing returns at the top of the range — "
+             f"**more time: {head}; diminishing returns: {flat_head}**", "",
+             "Rule for more time: it fails where the larger budget costs more by 2 SE or more; it holds where the "
+             "larger budget is cheaper by 2 SE or more somewhere and dearer nowhere. The paper says the same of "
+             "POMCP; its figures are beside. Rule for diminishing returns, in the Time Comparison's settings: per "
+             f"episode run at all four end budgets, what the top doubling ({top}) saves minus what the bottom one "
+             f"({bottom}) saves; they hold where that is negative by 2 SE or more somewhere and positive by as "
+             "much nowhere, and fail where it is positive by 2 SE.", ""]
+    for name, tt in tallies:
+        lines.append(f"- {name} 1 s − 0.25 s: {tally_text(tt, 'the larger budget', 'the smaller')}.")
+    if ft["judged"]:
+        lines.append(f"- POrTAL's top doubling against its bottom one: judged in {ft['judged']} of {ft['all']} "
+                     f"settings: the top saves less by 2 SE or more in {len(ft['A'])}, within 2 SE in "
+                     f"{len(ft['tie'])}, the top saves more in {len(ft['B'])}"
+                     + (f" ({where(ft['B'])})" if ft["B"] else "") + ".")
+    else:
+        lines.append(f"- POrTAL's top doubling against its bottom one: {tally_text(ft, '', '')}.")
+    lines += ["", "Paired differences per setting (negative: more time cheaper):", ""]
+    lines += comparison_table(data, settings, [(big, small, f"{name} 1 s", "0.25 s") for big, small, name in pairs])
+    lines += ["", "**The Time Comparison**: POrTAL's cost at each budget (mean ± SE, episodes), each doubling's "
+              "paired difference (negative: the doubling helped), and the top doubling's saving minus the bottom "
+              "one's (negative: diminishing returns).", ""]
     rows, steps_seen = [], defaultdict(list)
     for s in groups:
         by_budget = {c.budget_seconds: c for c in g.time_comparison if c.setting == s}
@@ -684,16 +729,18 @@ def claim_4(data: Data) -> list[str]:
             row.append(c.text() if c.n else "-")
             if c.judged:
                 steps_seen[(lo, hi)].append(c)
+        row += [flat[s].text(), flat[s].verdict()]
         rows.append(row)
     lines += gd.table(["setting"] + [f"{b:g} s" for b in budgets]
-                      + [f"{lo:g} → {hi:g} s" for lo, hi in zip(budgets, budgets[1:])], rows) + [""]
+                      + [f"{lo:g} → {hi:g} s" for lo, hi in zip(budgets, budgets[1:])]
+                      + ["top − bottom saving (episodes)", "verdict"], rows) + [""]
     if steps_seen:
         gains = [f"{lo:g} → {hi:g} s: mean {sum(c.mean for c in cs) / len(cs):+.1f} over {plural(len(cs), 'setting')}"
                  for (lo, hi), cs in sorted(steps_seen.items())]
-        lines += ["Diminishing returns, the doublings judged so far (mean of the settings' paired differences): "
+        lines += ["Each doubling judged so far (mean of the settings' paired differences): "
                   + "; ".join(gains) + ".", ""]
     else:
-        lines += ["Diminishing returns: not judged yet, no doubling has 2 paired episodes in any setting.", ""]
+        lines += ["No doubling has 2 paired episodes in any setting yet.", ""]
     return lines
 
 

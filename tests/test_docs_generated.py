@@ -89,6 +89,39 @@ def test_time_left_foresees_the_step_limit_rule(tmp_path):
     assert upper == foreseen
 
 
+def test_results_doc_judges_diminishing_returns_by_the_top_doubling_against_the_bottom(tmp_path):
+    # The Time Comparison's office N=4 high at the four end budgets, two paired episodes.
+    costs = {"0.125s": [60, 50], "0.25s": [40, 36], "1s": [35, 30], "2s": [34, 30]}
+    folder = tmp_path / "paper"
+    folder.mkdir()
+
+    def claim_4() -> tuple[str, str]:
+        rows = [dict(_episode(f"portal/{b}", i, c), cell=f"office/N4/high/portal/{b}/max300")
+                for b, cs in costs.items() for i, c in enumerate(cs)]
+        (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+        text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+        head = next(line for line in text.splitlines() if line.startswith("### 4."))
+        row = next(line for line in text.splitlines() if line.startswith("| office N=4 high |") and "0.125" not in line
+                   and line.count("|") > 12)
+        return head, row
+
+    flat = [(costs["1s"][i] - costs["2s"][i]) - (costs["0.125s"][i] - costs["0.25s"][i]) for i in range(2)]
+    mean, se = statistics.fmean(flat), _sample_se(flat)
+    assert mean + 2 * se < 0
+    head, row = claim_4()
+    assert "diminishing returns: holds (in the 1 of 6 settings judged so far)" in head
+    assert row.endswith(f"| {mean:+.1f} ± {se:.1f} (2) | the top doubling saves less (≥ 2 SE) |")
+    # The top doubling saving more than the bottom one, by 2 SE, is against the claim.
+    costs["2s"] = [10, 10]
+    head, row = claim_4()
+    assert "diminishing returns: does not hold as stated" in head
+    assert row.endswith("| the top doubling saves more (≥ 2 SE) |")
+    # One episode at every end budget is not judged.
+    costs = {b: cs[:1] for b, cs in costs.items()}
+    head, row = claim_4()
+    assert "diminishing returns: not judged yet" in head
+
+
 def _cost_row(setting, variant, algo, expected, **more):
     return {"setting": setting, "variant": variant, "algo": algo, "expected": expected, "expected_steps": expected,
             "goals": 8, "worlds": 8, "seconds": 1.0, "command": "python -m bench.expected_steps", **more}
