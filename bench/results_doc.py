@@ -779,7 +779,12 @@ def build(folder: Path, doc: Path, figures: Path, draw: bool, costs: Path | None
     lines += ["## The paper's claims, one by one, on the grid's episodes", "",
               "Each comparison is the mean of per-episode differences in cost, A − B, with its standard error, over "
               "the episodes both cells have (episode i meets the same world in both); \"cheaper by 2 SE\" means the "
-              "mean is at least two standard errors from 0. An episode at the step limit counts with what it spent.", ""]
+              "mean is at least two standard errors from 0. An episode at the step limit counts with what it spent.", "",
+              "Read a verdict with its counts. The rules are strict: one setting of 45 beyond 2 SE the wrong way is "
+              "enough for \"does not hold as stated\". Where two algorithms are in truth equal, a comparison still "
+              "lands beyond 2 SE on a given side by chance, about 4 % of the time with 10 paired episodes and 9 % "
+              "with 3 (Student's t with 9 and 2 degrees of freedom), so among 45 settings one or two such settings "
+              "are what noise alone gives; the counts beside each verdict say how many went each way.", ""]
     lines += claim_1(data) + claim_2(data) + claim_3(data) + claim_4(data) + mechanisms()
     return "\n".join(lines).rstrip("\n") + "\n"
 
