@@ -99,10 +99,10 @@ def test_results_doc_judges_diminishing_returns_by_the_top_doubling_against_the_
         rows = [dict(_episode(f"portal/{b}", i, c), cell=f"office/N4/high/portal/{b}/max300")
                 for b, cs in costs.items() for i, c in enumerate(cs)]
         (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-        text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
-        head = next(line for line in text.splitlines() if line.startswith("### 4."))
-        row = next(line for line in text.splitlines() if line.startswith("| office N=4 high |") and "0.125" not in line
-                   and line.count("|") > 12)
+        lines = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False).splitlines()
+        head = next(line for line in lines if line.startswith("### 4."))
+        # The Time Comparison's row, the only one of its 12 columns.
+        row = next(line for line in lines if line.startswith("| office N=4 high |") and line.count("|") == 13)
         return head, row
 
     flat = [(costs["1s"][i] - costs["2s"][i]) - (costs["0.125s"][i] - costs["0.25s"][i]) for i in range(2)]
