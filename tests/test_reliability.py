@@ -27,14 +27,19 @@ def start_up(tmp: Path, robot: str, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(up_argv(tmp, robot, *extra), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def wait_for(pattern: str, timeout: float = 60.0) -> list[int]:
+def wait_until(check, what: str, timeout: float = 60.0):
+    """``check()``'s first truthy value, polled until ``timeout``."""
     deadline = time.time() + timeout
     while time.time() < deadline:
-        found = pids(pattern)
-        if found:
-            return found
+        got = check()
+        if got:
+            return got
         time.sleep(0.1)
-    raise AssertionError(f"no process matches {pattern!r}")
+    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+
+
+def wait_for(pattern: str, timeout: float = 60.0) -> list[int]:
+    return wait_until(lambda: pids(pattern), f"a process matching {pattern!r}", timeout)
 
 
 def wait_until_acting(port: int, robot: str, workers: int, timeout: float = 90.0) -> None:
@@ -172,9 +177,12 @@ def test_robot_restarted_mid_episode_resumes_without_repeating_or_skipping(tmp_p
     first = wait_for(robot_pattern)[0]
     argv = Path(f"/proc/{first}/cmdline").read_text().split("\0")[:-1]
     wait_for("portal_service.cli coordinator .*--robot rrest")
-    time.sleep(4.0)
+    journal = Path(argv[argv.index("--journal") + 1])
+    # Mid-episode: once its journal holds two executed actions, not after a guessed time.
+    wait_until(lambda: journal.is_file() and len(journal.read_text().splitlines()) >= 2,
+               "the robot's journal to hold 2 executed actions", timeout=120)
     os.kill(first, signal.SIGKILL)
-    time.sleep(0.5)
+    wait_until(lambda: first not in pids(robot_pattern), "the killed robot to be gone")
     restarted = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         out, err = proc.communicate(timeout=300)
@@ -185,8 +193,7 @@ def test_robot_restarted_mid_episode_resumes_without_repeating_or_skipping(tmp_p
     assert proc.returncode == 0, out + err
     result = json.loads((tmp_path / "up.json").read_text())
     assert result["reached_goal"]
-    journal = argv[argv.index("--journal") + 1]
-    executed = [json.loads(line) for line in Path(journal).read_text().splitlines()]
+    executed = [json.loads(line) for line in journal.read_text().splitlines()]
     seqs = [e["seq"] for e in executed]
     assert seqs == list(range(1, result["steps"] + 1)), "an action was executed twice or skipped"
     assert [e["action"] for e in executed] == result["actions"]
