@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from child_process import alive, wait_until
 
 from portal_service.service.processes import free_port
 from portal_service.testing.link_relay import LinkRelay, isolated_worker_argv
@@ -27,19 +28,14 @@ def start_up(tmp: Path, robot: str, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(up_argv(tmp, robot, *extra), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def wait_until(check, what: str, timeout: float = 60.0):
-    """``check()``'s first truthy value, polled until ``timeout``."""
+def wait_for(pattern: str, timeout: float = 60.0) -> list[int]:
     deadline = time.time() + timeout
     while time.time() < deadline:
-        got = check()
-        if got:
-            return got
+        found = pids(pattern)
+        if found:
+            return found
         time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-
-
-def wait_for(pattern: str, timeout: float = 60.0) -> list[int]:
-    return wait_until(lambda: pids(pattern), f"a process matching {pattern!r}", timeout)
+    raise AssertionError(f"no process matches {pattern!r}")
 
 
 def wait_until_acting(port: int, robot: str, workers: int, timeout: float = 90.0) -> None:
@@ -179,10 +175,10 @@ def test_robot_restarted_mid_episode_resumes_without_repeating_or_skipping(tmp_p
     wait_for("portal_service.cli coordinator .*--robot rrest")
     journal = Path(argv[argv.index("--journal") + 1])
     # Mid-episode: once its journal holds two executed actions, not after a guessed time.
-    wait_until(lambda: journal.is_file() and len(journal.read_text().splitlines()) >= 2,
-               "the robot's journal to hold 2 executed actions", timeout=120)
+    assert wait_until(lambda: journal.is_file() and len(journal.read_text().splitlines()) >= 2, 120, step=0.1), \
+        "the robot's journal never held 2 executed actions"
     os.kill(first, signal.SIGKILL)
-    wait_until(lambda: first not in pids(robot_pattern), "the killed robot to be gone")
+    assert wait_until(lambda: not alive(first), 60, step=0.1), "the killed robot still runs"
     restarted = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         out, err = proc.communicate(timeout=300)
