@@ -13,9 +13,9 @@ import time
 from pathlib import Path
 
 import pytest
-from child_process import alive, wait_until
+from child_process import Child, alive, wait_until
 
-from portal_service.service.processes import free_port
+from portal_service.service.processes import free_port, kill_stuck
 from portal_service.testing.link_relay import LinkRelay, isolated_worker_argv
 from portal_service.testing.processes import FAULT_SCENARIO as SCENARIO
 from portal_service.testing.processes import pids, up_argv
@@ -75,6 +75,28 @@ def executed_actions_recorded(result: dict) -> None:
     assert answered <= actions
     robot_sent = result["sent"].get(f"portal/{result['robot']}/robot/observation", 0)
     assert robot_sent == sum(1 for r in recs if isinstance(r.message, m.Observation))
+
+
+def test_a_part_stuck_past_sigterm_is_killed_with_its_stacks_in_its_log():
+    """A part stuck where SIGTERM's stop event is never looked at (here a sleep the handler
+    does not end) is killed by kill_stuck, and its stderr says where it was."""
+    stuck = Child.python("""
+        import time
+        from portal_service.service.processes import announce, stop_on_signals
+        stop_on_signals()
+        announce("stuck")
+        time.sleep(600)  # stuck here
+    """)
+    try:
+        stuck.expect("READY stuck")
+        stuck.proc.send_signal(signal.SIGTERM)
+        code = kill_stuck(stuck.proc)
+    finally:
+        stuck.kill()
+    assert code == -signal.SIGKILL, "the part stopped of itself: the test did not make it stuck"
+    assert wait_until(lambda: any("<module>" in line for line in stuck.stderr), 10), stuck.stderr
+    where = next(line for line in stuck.stderr if "<module>" in line)
+    assert 'File "<string>", line 6' in where, stuck.stderr
 
 
 def test_all_workers_gone_the_coordinator_plans_in_process(tmp_path):
@@ -179,13 +201,20 @@ def test_robot_restarted_mid_episode_resumes_without_repeating_or_skipping(tmp_p
         "the robot's journal never held 2 executed actions"
     os.kill(first, signal.SIGKILL)
     assert wait_until(lambda: not alive(first), 60, step=0.1), "the killed robot still runs"
-    restarted = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    restarted_log = tmp_path / "restarted-robot.stderr.log"
+    with open(restarted_log, "w") as stderr:
+        restarted = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=stderr)
     try:
         out, err = proc.communicate(timeout=300)
     finally:
         if restarted.poll() is None:
             restarted.send_signal(signal.SIGTERM)
-        restarted.communicate(timeout=30)
+        try:
+            restarted.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            kill_stuck(restarted)
+            raise AssertionError("the restarted robot did not stop within 30 s of SIGTERM; where it was:\n"
+                               + restarted_log.read_text()[-4000:]) from None
     assert proc.returncode == 0, out + err
     result = json.loads((tmp_path / "up.json").read_text())
     assert result["reached_goal"]

@@ -2,7 +2,8 @@
 
 A part prints ``READY <role>`` on stdout once its Zenoh session, subscriptions and tokens are
 declared, and ``SENT <json>`` (its counts of messages sent, by key) when it stops. It stops on
-SIGTERM or SIGINT through a stop event, never by being killed mid-write.
+SIGTERM or SIGINT through a stop event, never by being killed mid-write. A part that does not stop
+can be asked where it is stuck: SIGUSR1 writes every thread's stack to its stderr.
 
 ``portal up`` starts the recorder first, as the hub listening on a free loopback port, then the
 workers, the robot and the coordinator, each connecting to it; when the coordinator ends the
@@ -11,6 +12,7 @@ episode it stops the others (the recorder last, so it has every message) and rep
 
 from __future__ import annotations
 
+import faulthandler
 import json
 import resource
 import signal
@@ -33,6 +35,9 @@ def stop_on_signals() -> threading.Event:
 
     signal.signal(signal.SIGTERM, handler)
     signal.signal(signal.SIGINT, handler)
+    # A stop that never comes back is most often inside a C call (a Zenoh close, a publish),
+    # where no Python handler runs; faulthandler's dump is written from the C signal handler.
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     return stop
 
 
@@ -94,6 +99,18 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
+def kill_stuck(proc: subprocess.Popen, grace: float = 2.0) -> int:
+    """SIGKILL a part that did not stop on SIGTERM, after SIGUSR1 has had its stacks written to
+    its stderr (within ``grace`` seconds), so its log says where it was stuck; its exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGUSR1)
+        try:
+            return proc.wait(grace)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    return proc.wait()
+
+
 class Part:
     """A child process of ``portal up``, with its stdout read line by line on a thread."""
 
@@ -131,8 +148,7 @@ class Part:
         try:
             code = self.proc.wait(timeout)
         except subprocess.TimeoutExpired:
-            self.proc.kill()
-            code = self.proc.wait()
+            code = kill_stuck(self.proc)
         self._reader.join(2.0)
         self._stderr.close()
         return code
