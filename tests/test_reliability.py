@@ -38,10 +38,10 @@ def wait_for(pattern: str, timeout: float = 60.0) -> list[int]:
     raise AssertionError(f"no process matches {pattern!r}")
 
 
-def wait_until_acting(port: int, robot: str, workers: int, timeout: float = 90.0) -> None:
+def wait_until_acting(port: int, robot: str, workers: int, timeout: float = 90.0, actions: int = 1) -> None:
     """Until ``workers`` workers hold their liveliness tokens on up's hub (seen through the
-    coordinator's own roster class) and the coordinator has sent an action, so it has planned
-    with them. A fixed sleep was not enough under load: the coordinator was still starting when
+    coordinator's own roster class) and the coordinator has sent ``actions`` actions since, so it
+    has planned with them. A fixed sleep was not enough under load: the coordinator was still starting when
     the workers were killed, never saw them, and so reported no worker_left."""
     import threading
 
@@ -49,14 +49,22 @@ def wait_until_acting(port: int, robot: str, workers: int, timeout: float = 90.0
     from portal_service.transport.session import ZenohOptions, open_session, worker_roster
 
     acted = threading.Event()
+    seen = []
+
+    def on_action(_sample) -> None:
+        seen.append(1)
+        if len(seen) >= actions:
+            acted.set()
+
     session = open_session(ZenohOptions(connect=(f"tcp/127.0.0.1:{port}",)))
     try:
-        sub = session.declare_subscriber(keys.action_key(robot), lambda _sample: acted.set())
+        sub = session.declare_subscriber(keys.action_key(robot), on_action)
         roster = worker_roster(session)  # with history: tokens already there count too
         deadline = time.time() + timeout
         assert roster.wait_for(lambda alive: len(alive) >= workers, timeout), \
             f"{workers} workers of {robot} did not come up in {timeout} s"
-        assert acted.wait(max(0.0, deadline - time.time())), f"the coordinator of {robot} sent no action"
+        assert acted.wait(max(0.0, deadline - time.time())), \
+            f"the coordinator of {robot} sent {len(seen)} actions, not {actions}"
         roster.close()
         sub.undeclare()
     finally:
@@ -168,8 +176,7 @@ def test_coordinator_killed_the_recording_holds_every_executed_action(tmp_path):
     proc = start_up(tmp_path, "rkill", "--workers", "1", "--time-per-action", "0.3", "--action-time", "0.2",
                     "--hub-port", str(port))
     wait_for("portal_service.cli coordinator .*--robot rkill")
-    wait_until_acting(port, "rkill", 1)
-    time.sleep(1.5)  # a few actions more
+    wait_until_acting(port, "rkill", 1, actions=4)  # a few actions in
     for pid in pids("portal_service.cli coordinator .*--robot rkill"):
         os.kill(pid, signal.SIGKILL)
     out, err = proc.communicate(timeout=120)
