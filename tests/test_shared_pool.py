@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from child_process import Child
+from child_process import Child, wait_until
 
 from portal_service.errors import ProblemError
 from portal_service import scenarios
@@ -53,6 +53,16 @@ def peers(hub):
     yield connect
     for session in opened:
         close_session(session)
+
+
+def answered_from(session, task: str) -> None:
+    """Until ``session`` knows a queryable for ``task``'s definition (a fresh peer learns the
+    hub's declarations some time after it connects: a query sent before then gets no reply)."""
+    querier = session.declare_querier(keys.definition_key(task))
+    try:
+        assert wait_until(lambda: querier.matching_status.matching, 10), "no queryable for the definition"
+    finally:
+        querier.undeclare()
 
 
 def in_process_worker(port: int, worker_id: str, **kwargs):
@@ -106,7 +116,7 @@ def test_definitions_are_answered_by_their_owner_only(hub, peers):
         task = sources.task_hash(source)
         definitions.register(task, source)
         other = peers()
-        time.sleep(0.3)
+        answered_from(other, task)
         drops = m.DropCounter("test")
         assert fetch_definition(other, task, drops, timeout=3.0) == source
         assert fetch_definition(other, "0" * 16, drops, timeout=1.0) is None
@@ -135,7 +145,7 @@ def test_a_bad_definition_is_dropped_and_counted(hub, peers, reply):
     queryable = session.declare_queryable(keys.definition_key(task), answer)
     try:
         other = peers()
-        time.sleep(0.3)
+        answered_from(other, task)
         drops = m.DropCounter("test")
         assert fetch_definition(other, task, drops, timeout=3.0) is None
         assert drops.total() == 1
@@ -209,9 +219,10 @@ def test_the_recorder_keeps_only_its_own_robots_jobs(hub, peers, tmp_path):
     _port, session = hub
     recorder = Recorder("r1", session, path=tmp_path / "r1.mcap", flush_interval=0.2).start()
     sender = peers()
-    time.sleep(0.3)
     pub = sender.declare_publisher(keys.job_key("w1"))
     res = sender.declare_publisher(keys.result_key("w1"))
+    # the recorder's subscribers reach a fresh peer some time after it connects
+    assert wait_until(lambda: pub.matching_status.matching and res.matching_status.matching, 10)
     task = "0123456789abcdef"
     try:
         for i, robot in enumerate(["r1", "r2", "r1", "r2", "r2"]):
