@@ -40,9 +40,9 @@ def wait_for(pattern: str, timeout: float = 60.0) -> list[int]:
 
 def wait_until_acting(port: int, robot: str, workers: int, timeout: float = 90.0, actions: int = 1) -> None:
     """Until ``workers`` workers hold their liveliness tokens on up's hub (seen through the
-    coordinator's own roster class) and the coordinator has sent ``actions`` actions since, so it
-    has planned with them. A fixed sleep was not enough under load: the coordinator was still starting when
-    the workers were killed, never saw them, and so reported no worker_left."""
+    coordinator's own roster class) and the coordinator has sent ``actions`` actions since, so
+    it has planned with them. A fixed sleep was not enough under load: the coordinator was still
+    starting when the workers were killed, never saw them, and so reported no worker_left."""
     import threading
 
     from portal_service.transport import keys

@@ -56,8 +56,9 @@ def peers(hub):
 
 
 def answered_from(session, task: str) -> None:
-    """Until ``session`` knows a queryable for ``task``'s definition (a fresh peer learns the
-    hub's declarations some time after it connects: a query sent before then gets no reply)."""
+    """Until ``session`` knows a queryable for ``task``'s definition: Zenoh does not promise that a
+    fresh peer knows the hub's declarations the moment it connects, and a query sent before it
+    does gets no reply."""
     querier = session.declare_querier(keys.definition_key(task))
     try:
         assert wait_until(lambda: querier.matching_status.matching, 10), "no queryable for the definition"
@@ -221,7 +222,7 @@ def test_the_recorder_keeps_only_its_own_robots_jobs(hub, peers, tmp_path):
     sender = peers()
     pub = sender.declare_publisher(keys.job_key("w1"))
     res = sender.declare_publisher(keys.result_key("w1"))
-    # the recorder's subscribers reach a fresh peer some time after it connects
+    # nor that it knows the recorder's subscribers then: a put sent before would reach no one
     assert wait_until(lambda: pub.matching_status.matching and res.matching_status.matching, 10)
     task = "0123456789abcdef"
     try:
