@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -104,7 +105,9 @@ def test_a_part_stuck_past_sigterm_is_killed_with_its_stacks_in_its_log():
     assert code == -signal.SIGKILL, "the part stopped of itself: the test did not make it stuck"
     assert wait_until(lambda: any("<module>" in line for line in stuck.stderr), 10), stuck.stderr
     where = next(line for line in stuck.stderr if "<module>" in line)
-    assert 'File "<string>", line 6' in where, stuck.stderr
+    # READY is read as soon as it is printed: under load the main thread may still be returning
+    # from announce (line 5) rather than asleep (line 6) when the signal comes
+    assert re.search(r'File "<string>", line [56] in <module>', where), stuck.stderr
 
 
 def test_all_workers_gone_the_coordinator_plans_in_process(tmp_path):
