@@ -25,3 +25,15 @@ class PlannerError(PortalError):
 
 class BeliefError(PortalError, RuntimeError):
     """No world is consistent with the history (the observations contradict the model)."""
+
+
+class PartError(PortalError):
+    """A part that ``portal up`` started exited, or hung, before it was ready.
+
+    ``code`` is its exit code (None if it hung); ``str(err)`` is one line naming the part, what
+    happened, the last line it wrote to its log, and the log.
+    """
+
+    def __init__(self, message: str, code: int | None):
+        self.code = code
+        super().__init__(" ".join(message.split()))

@@ -160,3 +160,37 @@ def test_worker_killed_mid_job_loses_no_job(tmp_path):
     pool = result["pool"]
     # No job lost: every job got an answer (re-sent ones included), none is left unanswered.
     assert pool["results"] + pool["local_plans"] == pool["jobs"]
+
+
+def test_up_whose_hub_port_is_taken_fails_at_once_in_one_line(tmp_path):
+    """The recorder cannot listen: up says so when the recorder exits (not after its 30 s ready
+    timeout, with a traceback), exit code 2."""
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        proc = portal("up", *SCENARIO, "--robot", "rtaken", "--hub-port", str(port), "--out-dir", str(tmp_path))
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "recorder exited with code 2 before it was ready" in proc.stderr, proc.stderr
+    assert "Address already in use" in proc.stderr and "(log: " in proc.stderr, proc.stderr
+
+
+def test_up_whose_robot_cannot_start_stops_every_part_and_closes_the_recording(tmp_path):
+    """A part that exits before READY (the robot, given a world out of range) ends up at once:
+    the parts already running are stopped by SIGTERM, so none is left and the recorder closes its
+    MCAP file (killed, it left an empty file)."""
+    from mcap.reader import make_reader
+
+    proc = portal("up", *SCENARIO, "--robot", "rnoworld", "--world", "999", "--out-dir", str(tmp_path))
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "robot exited with code 2 before it was ready" in proc.stderr, proc.stderr
+    assert "--world 999 is out of range" in proc.stderr, proc.stderr
+    left = subprocess.run(["pgrep", "-f", "portal_service.cli .*--robot rnoworld"], capture_output=True, text=True)
+    assert left.stdout.split() == [], "parts left running"
+    (recording,) = tmp_path.glob("*.mcap")
+    with open(recording, "rb") as f:
+        assert make_reader(f).get_summary() is not None, "the recording was not closed"

@@ -16,7 +16,7 @@ import sys
 
 from portal_service.cli import bench, distributed, problem, replay, tasks
 from portal_service.cli.arguments import EXIT_BAD_INPUT, EXIT_FAILED, Parser, UsageError
-from portal_service.errors import PlannerError, ProblemError
+from portal_service.errors import PartError, PlannerError, ProblemError
 from portal_service.transport.errors import TransportError
 
 
@@ -54,6 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     except PlannerError as exc:
         print(f"error: planner: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except PartError as exc:  # portal up: a part could not start; its own exit code says why
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT if exc.code == EXIT_BAD_INPUT else EXIT_FAILED
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

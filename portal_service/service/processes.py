@@ -23,6 +23,7 @@ import threading
 import time
 from pathlib import Path
 
+from portal_service.errors import PartError
 from portal_service.transport.recorder import default_recording_path
 from portal_service.transport.session import ZenohOptions
 
@@ -117,7 +118,8 @@ class Part:
     def __init__(self, role: str, argv: list[str], log_dir: Path, prefix: str = ""):
         self.role = role
         self.lines: list[str] = []
-        self.ready = threading.Event()
+        self.started = False
+        self._ready_or_ended = threading.Event()
         self.stderr_path = log_dir / f"{prefix}{role.replace(' ', '-')}.stderr.log"
         self._stderr = open(self.stderr_path, "w")
         self.proc = subprocess.Popen([sys.executable, "-m", "portal_service.cli", *argv], stdout=subprocess.PIPE,
@@ -130,11 +132,31 @@ class Part:
             line = line.rstrip("\n")
             self.lines.append(line)
             if line.startswith("READY"):
-                self.ready.set()
+                self.started = True
+                self._ready_or_ended.set()
+        self._ready_or_ended.set()  # stdout closed: the part has exited (or is exiting)
 
     def wait_ready(self, timeout: float) -> None:
-        if not self.ready.wait(timeout):
-            raise RuntimeError(f"{self.role} did not start within {timeout:g} s (see {self.stderr_path})")
+        """Return once the part printed READY; PartError as soon as it exits without (a part that
+        cannot listen on its port exits at once: no reason to wait the whole timeout for it)."""
+        if not self._ready_or_ended.wait(timeout):
+            raise PartError(f"{self.role} was not ready within {timeout:g} s{self._last_words()}", None)
+        if not self.started:
+            try:
+                code = self.proc.wait(5.0)
+            except subprocess.TimeoutExpired:
+                code = None
+            raise PartError(f"{self.role} exited with code {code} before it was ready{self._last_words()}", code)
+
+    def _last_words(self) -> str:
+        """': <its last line on stderr> (log: <path>)', for an error message."""
+        self._stderr.flush()
+        try:
+            last = [line for line in self.stderr_path.read_text(errors="replace").splitlines() if line.strip()]
+        except OSError:
+            last = []
+        said = f": {last[-1].strip().removeprefix('error: ')}" if last else ""
+        return f"{said} (log: {self.stderr_path})"
 
     def value(self, prefix: str):
         for line in self.lines:
@@ -216,7 +238,7 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
         _write_summary(json_path, result)
         return result
     finally:
-        _kill_left(parts)
+        _stop_left(parts)
 
 
 def up_many(problem_argvs: list[list[str]], robots: list[str], workers: int, submits: list[dict],
@@ -276,7 +298,7 @@ def up_many(problem_argvs: list[list[str]], robots: list[str], workers: int, sub
         _write_summary(json_path, summary)
         return summary
     finally:
-        _kill_left(parts)
+        _stop_left(parts)
 
 
 def _write_summary(json_path: str | None, summary: dict) -> None:
@@ -285,9 +307,30 @@ def _write_summary(json_path: str | None, summary: dict) -> None:
         Path(json_path).write_text(json.dumps(summary, indent=2))
 
 
-def _kill_left(parts) -> None:
-    """Kill whatever part is still running (after a failure, or one that would not stop)."""
-    for part in parts:
+def _stop_left(parts, timeout: float = 5.0, grace: float = 2.0) -> None:
+    """Stop whatever part is still running after a failure: SIGTERM to all at once, so the
+    recorder closes its MCAP file (nothing recorded is lost) and each part says SENT; those still
+    running ``timeout`` s later get SIGUSR1 (their stacks into their logs), ``grace`` s, SIGKILL."""
+    left = [part for part in parts if part.proc.poll() is None]
+    for part in left:
+        part.proc.send_signal(signal.SIGTERM)
+    _wait_all(left, timeout)
+    stuck = [part for part in left if part.proc.poll() is None]
+    for part in stuck:
+        part.proc.send_signal(signal.SIGUSR1)
+    _wait_all(stuck, grace)
+    for part in stuck:
         if part.proc.poll() is None:
             part.proc.kill()
-            part.proc.wait()
+        part.proc.wait()
+    for part in parts:
+        part._stderr.close()
+
+
+def _wait_all(parts, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    for part in parts:
+        try:
+            part.proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass
