@@ -225,11 +225,13 @@ def test_members_mesh_through_hub_and_survive_it(children, sessions):
     publisher.expect("READY")
     first = states.recv(timeout=10)
     assert first is not None, "no state through the hub-bootstrapped mesh"
-    hub.kill()  # the members are linked directly now
-    time.sleep(0.3)
-    states.drain()
+    hub.kill()  # the members are linked directly now (kill returns once the hub has exited)
+    hub_gone = time.time()
+    # A state the publisher stamped after the hub died, not one already on its way through it.
     after = states.recv(timeout=5)
-    assert after is not None and after.message.seq > first.message.seq
+    while after is not None and after.message.stamp <= hub_gone:
+        after = states.recv(timeout=5)
+    assert after is not None, "no state sent after the hub died"
 
 
 # ----------------------------------------------------------- liveliness
@@ -278,7 +280,9 @@ def test_roster_history_and_short_lease_on_hung_worker(children, sessions):
     coordinator = sessions(s.hub_options(port))
     worker = children(WORKER, loopback(port), "r1", "w-hung", str(s.WORKER_LEASE_MS))
     worker.expect("READY")
-    time.sleep(0.2)  # its token exists before the roster does
+    # The roster must learn of the token from history: make sure the token is known here first.
+    assert wait_until(lambda: any(r.ok is not None for r in coordinator.liveliness().get(keys.alive_pattern(),
+                                                                                         timeout=1.0)), 5)
     roster = s.worker_roster(coordinator)
     try:
         assert roster.wait_alive("w-hung", timeout=5)
