@@ -110,6 +110,42 @@ def test_a_part_stuck_past_sigterm_is_killed_with_its_stacks_in_its_log():
     assert re.search(r'File "<string>", line [56] in <module>', where), stuck.stderr
 
 
+
+def test_a_part_not_ready_in_time_is_named_and_asked_for_its_stacks(tmp_path, monkeypatch):
+    """portal up's Part: one that never prints READY fails wait_ready with its role and log, and
+    SIGUSR1 has it write where it hangs into that log; _stop_left then ends it (SIGTERM is not
+    enough here) with no part left running."""
+    from portal_service.errors import PartError
+    from portal_service.service import processes
+
+    hanging = tmp_path / "python"  # stands in for the interpreter: a part that hangs before READY
+    hanging.write_text(f"""#!/bin/sh
+exec {sys.executable} -c 'import sys, time
+from portal_service.service.processes import stop_on_signals
+stop_on_signals()
+print("armed", file=sys.stderr, flush=True)
+time.sleep(600)  # hangs here
+'
+""")
+    hanging.chmod(0o755)
+    monkeypatch.setattr(processes.sys, "executable", str(hanging))
+    monkeypatch.setenv("PYTHONPATH", str(Path(__file__).resolve().parents[1]))
+    part = processes.Part("worker w9", [], tmp_path)
+    try:
+        # Until it has registered the dump on SIGUSR1, the signal would end it, dumping nothing.
+        assert wait_until(lambda: "armed" in part.stderr_path.read_text(), 30)
+        with pytest.raises(PartError, match=r"^worker w9 was not ready within 0.1 s: armed \(log: .*worker-w9"):
+            part.wait_ready(0.1)
+        monkeypatch.undo()
+        assert wait_until(lambda: "line 5 in <module>" in part.stderr_path.read_text(), 10), \
+            part.stderr_path.read_text()
+        processes._stop_left([part], timeout=0.5, grace=2.0)
+        assert part.proc.returncode == -signal.SIGKILL
+    finally:
+        if part.proc.poll() is None:
+            part.proc.kill()
+
+
 def test_all_workers_gone_the_coordinator_plans_in_process(tmp_path):
     port = free_port()
     proc = start_up(tmp_path, "rgone", "--workers", "2", "--time-per-action", "0.3", "--hub-port", str(port))

@@ -140,7 +140,11 @@ class Part:
         """Return once the part printed READY; PartError as soon as it exits without (a part that
         cannot listen on its port exits at once: no reason to wait the whole timeout for it)."""
         if not self._ready_or_ended.wait(timeout):
-            raise PartError(f"{self.role} was not ready within {timeout:g} s{self._last_words()}", None)
+            said = self._last_words()
+            if self.proc.poll() is None:  # where it hangs is what its log should say
+                self.proc.send_signal(signal.SIGUSR1)
+            raise PartError(f"{self.role} was not ready within {timeout:g} s{said}; SIGUSR1 asked it to write "
+                            "its threads' stacks there", None)
         if not self.started:
             try:
                 code = self.proc.wait(5.0)
