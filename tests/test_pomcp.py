@@ -226,6 +226,41 @@ def test_info_and_tree_reuse(teaser):
     assert info["root_particles"] >= POMCPSettings().min_particles
 
 
+
+@pytest.mark.parametrize("when", ["every step", "when the lists double", "never"])
+def test_compaction_changes_no_decision(when, monkeypatch):
+    """The lists are compacted to the root's subtree only now and then (Tree reuse): the same
+    actions, Q and visits as compacting every step (the earlier behaviour) or never."""
+    problem = scenarios.load("office", 2, "low", 1)
+    sim = Simulator(problem)
+    compactions = []
+    monkeypatch.setattr(POMCP, "COMPACT_MIN_NODES", 0 if when != "never" else 1 << 40)
+
+    def trace(every_step: bool):
+        solver = make(problem, sim, 3, 300)
+        state, steps = problem.initial_state(0), []
+        compact = solver._compact
+        solver._compact = lambda root: compactions.append(root) or compact(root)
+        while not sim.is_goal(state) and len(steps) < 25:
+            action, info = solver.act()
+            step = sim.step(state, action)
+            solver.update(action, step.observation)
+            if every_step:
+                solver._root = compact(solver._root)
+            state = step.state
+            steps.append((action, info["q"], info["visits"], info["root_visits"], info["root_particles"]))
+        return steps, len(solver._h_n)
+
+    reference, _ = trace(every_step=True)
+    compactions.clear()
+    steps, held = trace(every_step=False)
+    assert len(reference) == 25 and steps == reference
+    if when == "never":
+        assert compactions == [] and held > 2 * 300 * 25 // 4, held
+    else:
+        assert 0 < len(compactions) < 25, compactions
+
+
 def test_refill_when_the_child_has_too_few_particles(teaser):
     problem, sim = teaser
     solver = POMCP(POMCPSettings(), Context(problem, sim, None, np.random.default_rng(0)),

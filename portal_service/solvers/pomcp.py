@@ -54,9 +54,13 @@ whole world, so this is the value were the world known, and sensing is worth onl
 With it POMCP reaches the goal in every 2-location office and elevator world at 100 iterations
 per step, where the random walk does not at 2000 (``tests/test_pomcp.py``).
 
-**Tree reuse.** After the real (a, o) the node h0ao becomes the root with its subtree (the tree
-is compacted to it). If it is missing or holds fewer than ``min_particles`` particles, the root
-is refilled with ``particles`` particles from the exact :class:`WorldFilter` posterior.
+**Tree reuse.** After the real (a, o) the node h0ao becomes the root with its subtree. If it is
+missing or holds fewer than ``min_particles`` particles, the root is refilled with ``particles``
+particles from the exact :class:`WorldFilter` posterior. The lists are compacted to the new
+root's subtree only once they hold twice what the last compaction kept (and at least
+``COMPACT_MIN_NODES``): a compaction costs in proportion to what it keeps, and with c = 0.1 that
+is most of a deep tree every step, where re-rooting alone is free; the same tree either way, so
+the same actions.
 
 **Budget.** ``act`` runs iterations while ``Budget.start(first=...)`` allows (iterations, or
 seconds; the first action gets the startup factor, 5x). Same seed and iteration budget, same
@@ -143,6 +147,9 @@ class POMCP:
     """The planner: owns its RNG (the context's), its tree, and an exact world filter."""
 
     name = "pomcp"
+    # Re-rooting leaves the old root's other subtrees in the lists until they hold this many
+    # observation nodes and twice what the last compaction kept (bench.pomcp_reuse measures it).
+    COMPACT_MIN_NODES = 1 << 16
     FORK_SHARES = ("_transition_cache",)  # what a state leads to, by the model alone (see base.fork)
 
     @staticmethod
@@ -207,6 +214,7 @@ class POMCP:
         self._a_q: list[float] = []
         self._a_action: list[int] = []
         self._a_children: list[dict[int, int] | None] = []  # observation -> observation node
+        self._compacted = 0  # observation nodes the last compaction kept
 
     def _new_hnode(self, belief: ParticleBelief, found: int, sensed: int) -> int:
         h = len(self._h_n)
@@ -266,6 +274,7 @@ class POMCP:
                 self._a_children.append(new_kids)
             self._h_children[new_h] = tuple(ids)
             self._h_actions[new_h] = h_actions[h]
+        self._compacted = len(self._h_n)
         return mapping[root]
 
     # ---- random numbers ---------------------------------------------------------------------
@@ -493,7 +502,8 @@ class POMCP:
     def act(self) -> tuple[int, dict]:
         """Search from the current history; returns (action, info).
 
-        info: iterations (sample runs included), tree_nodes (observation nodes), action_nodes,
+        info: iterations (sample runs included), tree_nodes and action_nodes (the nodes the lists
+        hold: the tree, and until the next compaction what earlier roots left; see Tree reuse),
         root_visits, root_particles, max_depth (deepest tree level reached), q and visits (Q and
         N of the tried root actions), exploration_c (the UCB1 constant searched with),
         calibration (sample runs this action, for ``exploration="auto"``), seconds.
@@ -566,7 +576,10 @@ class POMCP:
                 child = kids.get(observation) if kids else None
                 break
         if child is not None and len(self._h_belief[child]) >= self.settings.min_particles:
-            self._root = self._compact(child)
+            if len(self._h_n) > max(2 * self._compacted, self.COMPACT_MIN_NODES):
+                self._root = self._compact(child)
+            else:
+                self._root = child
             return
         self._reset_tree()
         self._root = self._new_hnode(self.filter.sample(self.settings.particles, self.rng), self._found,
