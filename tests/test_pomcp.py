@@ -226,11 +226,11 @@ def test_info_and_tree_reuse(teaser):
     assert info["root_particles"] >= POMCPSettings().min_particles
 
 
-
-@pytest.mark.parametrize("when", ["every step", "when the lists double", "never"])
+@pytest.mark.parametrize("when", ["when the lists double", "never"])
 def test_compaction_changes_no_decision(when, monkeypatch):
     """The lists are compacted to the root's subtree only now and then (Tree reuse): the same
-    actions, Q and visits as compacting every step (the earlier behaviour) or never."""
+    actions, Q, visits and particles as compacting every step (the earlier behaviour), whether
+    they are compacted whenever they double (no minimum) or never."""
     problem = scenarios.load("office", 2, "low", 1)
     sim = Simulator(problem)
     compactions = []

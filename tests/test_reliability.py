@@ -110,7 +110,6 @@ def test_a_part_stuck_past_sigterm_is_killed_with_its_stacks_in_its_log():
     assert re.search(r'File "<string>", line [56] in <module>', where), stuck.stderr
 
 
-
 def test_a_part_not_ready_in_time_is_named_and_asked_for_its_stacks(tmp_path, monkeypatch):
     """portal up's Part: one that never prints READY fails wait_ready with its role and log, and
     SIGUSR1 has it write where it hangs into that log; _stop_left then ends it (SIGTERM is not
@@ -137,7 +136,9 @@ time.sleep(600)  # hangs here
         with pytest.raises(PartError, match=r"^worker w9 was not ready within 0.1 s: armed \(log: .*worker-w9"):
             part.wait_ready(0.1)
         monkeypatch.undo()
-        assert wait_until(lambda: "line 5 in <module>" in part.stderr_path.read_text(), 10), \
+        # "armed" is read once printed: the signal may find the main thread still on the print
+        # (line 4) rather than asleep (line 5)
+        assert wait_until(lambda: re.search(r"line [45] in <module>", part.stderr_path.read_text()), 10), \
             part.stderr_path.read_text()
         processes._stop_left([part], timeout=0.5, grace=2.0)
         assert part.proc.returncode == -signal.SIGKILL
