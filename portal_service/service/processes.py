@@ -103,13 +103,29 @@ def free_port() -> int:
 def kill_stuck(proc: subprocess.Popen, grace: float = 2.0) -> int:
     """SIGKILL a part that did not stop on SIGTERM, after SIGUSR1 has had its stacks written to
     its stderr (within ``grace`` seconds), so its log says where it was stuck; its exit code."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGUSR1)
-        try:
-            return proc.wait(grace)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+    kill_all_stuck([proc], grace)
     return proc.wait()
+
+
+def kill_all_stuck(procs: list[subprocess.Popen], grace: float = 2.0) -> None:
+    """:func:`kill_stuck` for several parts at once: one ``grace`` for all, not one each."""
+    live = [proc for proc in procs if proc.poll() is None]
+    for proc in live:
+        proc.send_signal(signal.SIGUSR1)
+    _wait_all(live, grace)
+    for proc in live:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+
+
+def _wait_all(procs: list[subprocess.Popen], timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    for proc in procs:
+        try:
+            proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass
 
 
 class Part:
@@ -154,7 +170,6 @@ class Part:
 
     def _last_words(self) -> str:
         """': <its last line on stderr> (log: <path>)', for an error message."""
-        self._stderr.flush()
         try:
             last = [line for line in self.stderr_path.read_text(errors="replace").splitlines() if line.strip()]
         except OSError:
@@ -315,26 +330,10 @@ def _stop_left(parts, timeout: float = 5.0, grace: float = 2.0) -> None:
     """Stop whatever part is still running after a failure: SIGTERM to all at once, so the
     recorder closes its MCAP file (nothing recorded is lost) and each part says SENT; those still
     running ``timeout`` s later get SIGUSR1 (their stacks into their logs), ``grace`` s, SIGKILL."""
-    left = [part for part in parts if part.proc.poll() is None]
-    for part in left:
-        part.proc.send_signal(signal.SIGTERM)
+    left = [part.proc for part in parts if part.proc.poll() is None]
+    for proc in left:
+        proc.send_signal(signal.SIGTERM)
     _wait_all(left, timeout)
-    stuck = [part for part in left if part.proc.poll() is None]
-    for part in stuck:
-        part.proc.send_signal(signal.SIGUSR1)
-    _wait_all(stuck, grace)
-    for part in stuck:
-        if part.proc.poll() is None:
-            part.proc.kill()
-        part.proc.wait()
+    kill_all_stuck(left, grace)
     for part in parts:
         part._stderr.close()
-
-
-def _wait_all(parts, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    for part in parts:
-        try:
-            part.proc.wait(max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            pass
