@@ -119,6 +119,16 @@ def kill_all_stuck(procs: list[subprocess.Popen], grace: float = 2.0) -> None:
         proc.wait()
 
 
+def stop_all(procs: list[subprocess.Popen], timeout: float, grace: float = 2.0) -> None:
+    """SIGTERM to every part still running, at once; those still running ``timeout`` s later are
+    killed by :func:`kill_all_stuck` (their stacks into their logs first)."""
+    live = [proc for proc in procs if proc.poll() is None]
+    for proc in live:
+        proc.send_signal(signal.SIGTERM)
+    _wait_all(live, timeout)
+    kill_all_stuck(live, grace)
+
+
 def _wait_all(procs: list[subprocess.Popen], timeout: float) -> None:
     deadline = time.monotonic() + timeout
     for proc in procs:
@@ -184,12 +194,8 @@ class Part:
         return None
 
     def stop(self, timeout: float = 15.0) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-        try:
-            code = self.proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            code = kill_stuck(self.proc)
+        stop_all([self.proc], timeout)
+        code = self.proc.wait()
         self._reader.join(2.0)
         self._stderr.close()
         return code
@@ -330,10 +336,6 @@ def _stop_left(parts, timeout: float = 5.0, grace: float = 2.0) -> None:
     """Stop whatever part is still running after a failure: SIGTERM to all at once, so the
     recorder closes its MCAP file (nothing recorded is lost) and each part says SENT; those still
     running ``timeout`` s later get SIGUSR1 (their stacks into their logs), ``grace`` s, SIGKILL."""
-    left = [part.proc for part in parts if part.proc.poll() is None]
-    for proc in left:
-        proc.send_signal(signal.SIGTERM)
-    _wait_all(left, timeout)
-    kill_all_stuck(left, grace)
+    stop_all([part.proc for part in parts], timeout, grace)
     for part in parts:
         part._stderr.close()
