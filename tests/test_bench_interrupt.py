@@ -63,3 +63,34 @@ def test_interrupted_bench_ends_its_workers_and_records_the_run(tmp_path, how):
             if alive(pid):
                 os.kill(pid, signal.SIGKILL)
         bench.wait(timeout=10)
+
+
+def test_the_interrupt_handler_stops_the_bench_and_ends_a_worker_forked_with_it():
+    """A worker forked before its initializer ran has the bench's handler: SIGTERM must end it, not
+    raise KeyboardInterrupt on its copy of the bench's stack (which left a bench waiting for it)."""
+    from portal_service.cli.bench import interrupt_handler
+
+    before = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, interrupt_handler(os.getpid()))
+    try:
+        # The child says when it runs: a signal that lands before Python's after-fork step is lost.
+        ready_r, ready_w = os.pipe()
+        child = os.fork()
+        if child == 0:
+            try:
+                os.write(ready_w, b"1")
+                signal.pause()
+                os._exit(4)
+            except KeyboardInterrupt:
+                os._exit(3)  # the bench's interrupt path, in the worker
+        os.close(ready_w)
+        assert os.read(ready_r, 1) == b"1"
+        os.close(ready_r)
+        os.kill(child, signal.SIGTERM)
+        _, status = os.waitpid(child, 0)
+        assert os.waitstatus_to_exitcode(status) == 128 + signal.SIGTERM
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGTERM)
+            signal.pause()
+    finally:
+        signal.signal(signal.SIGTERM, before)

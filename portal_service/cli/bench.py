@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from pathlib import Path
@@ -19,19 +20,34 @@ def stopped_text(tasks, grid) -> str:
             f"without the goal ({shown})")
 
 
-def _terminate_interrupts(_signum, _frame) -> None:
-    raise KeyboardInterrupt
+def interrupt_handler(bench_pid: int):
+    """SIGTERM and Ctrl-C stop the bench process by KeyboardInterrupt, and only it.
+
+    A worker is forked with the bench's handlers and sets its own in its initializer; a signal that
+    lands before then would otherwise raise KeyboardInterrupt on the worker's copy of the bench's
+    stack, outside multiprocessing's bootstrap, and the worker would run the bench's interrupt path
+    and never exit, so the bench would wait for it forever. Such a worker ends at SIGTERM, as the
+    default action would end it, and leaves Ctrl-C to the bench, which then ends it with SIGTERM.
+    """
+    def interrupt(signum, _frame) -> None:
+        if os.getpid() != bench_pid:
+            if signum == signal.SIGTERM:
+                os._exit(128 + signum)
+            return
+        raise KeyboardInterrupt
+    return interrupt
 
 
 def cmd_bench(args) -> int:
-    import os
     import time
 
     from portal_service import evaluation
 
     # `kill`, a batch system's time limit or a CI timeout sends SIGTERM: stop as Ctrl-C does, so the
     # worker processes are ended and runs.jsonl records the interrupted run, instead of dying mid-run.
-    signal.signal(signal.SIGTERM, _terminate_interrupts)
+    interrupt = interrupt_handler(os.getpid())
+    signal.signal(signal.SIGTERM, interrupt)
+    signal.signal(signal.SIGINT, interrupt)
 
     def hms(seconds: float) -> str:
         seconds = int(round(seconds))
