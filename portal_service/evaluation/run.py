@@ -260,19 +260,22 @@ def execute(plan: RunPlan, jobs: int, progress: Callable[[Progress], None] | Non
     summary = RunSummary()
     started = time.perf_counter()
     stamp = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-    if pool is None and plan.todo:
-        pool = LocalPool(jobs)
-    slots = pool.slots if pool is not None else jobs
+    slots = pool.slots if pool is not None else jobs  # a LocalPool made below has ``jobs`` slots
     clock = _Clock(grid, plan.todo, slots)
     done = plan.already
     meta = {"grid": grid.name, "budget_scale": grid.budget_scale, "episodes": plan.episodes, "jobs": slots,
             "started": stamp, "to_run": len(plan.todo), "already_done": plan.already,
-            "skipped_algorithms": grid.skipped, **_machine()}
-    if isinstance(pool, ClusterPool):
-        meta["cluster"] = {"scheduler": pool.address, "workers": pool.workers,
-                           "threads_per_worker": pool.threads_per_worker}
+            "skipped_algorithms": grid.skipped}
     ok = False
+    # From here on an interrupt is recorded: the machine's description runs `git`, and making the
+    # pool starts processes, either of which a SIGTERM may arrive during.
     try:
+        meta.update(_machine())
+        if isinstance(pool, ClusterPool):
+            meta["cluster"] = {"scheduler": pool.address, "workers": pool.workers,
+                               "threads_per_worker": pool.threads_per_worker}
+        if pool is None and plan.todo:
+            pool = LocalPool(jobs)
         waiting = list(plan.todo)
         pending = {}
         finished = pool.as_completed() if pool is not None else iter(())
