@@ -83,6 +83,8 @@ def test_the_interrupt_handler_stops_the_bench_and_ends_a_worker_forked_with_it(
                 os._exit(4)
             except KeyboardInterrupt:
                 os._exit(3)  # the bench's interrupt path, in the worker
+            finally:
+                os._exit(5)  # the child never returns into pytest
         os.close(ready_w)
         assert os.read(ready_r, 1) == b"1"
         os.close(ready_r)
