@@ -267,7 +267,10 @@ def test_exact_optimum_overrunning_its_limit_is_killed(monkeypatch):
 
     monkeypatch.setattr(episodes, "EXACT_GRACE", 0.0)
     started = time.perf_counter()
-    out = episodes._exact_with_hard_limit(grids.Setting("office", 2, "low"), 0, 0, time_limit=0.3)
+    # The distances of 1,000 worlds come before the search reads its clock (7 s alone on 2 cores),
+    # so the child overruns 0.3 s however fast the machine. Office N = 2 solved in 0.44 s, which a
+    # parent descheduled under load for a tenth of a second could see finish.
+    out = episodes._exact_with_hard_limit(grids.Setting("elevator", 10, "low"), 0, 0, time_limit=0.3)
     assert out["exact_status"] == "killed" and out["exact_time_limit"] == 0.3
     assert time.perf_counter() - started < 10
     assert not live_children(os.getpid())
