@@ -744,7 +744,37 @@ def claim_4(data: Data) -> list[str]:
     return lines
 
 
-def mechanisms() -> list[str]:
+def hindsight_dithering(data: Data) -> list[str]:
+    """Hindsight's cells stopped at the step limit, and how often a move there goes straight back,
+    beside the other algorithms in the same settings: the random walk its docstring predicts
+    (``portal_service/solvers/hindsight.py``) where the posterior is split."""
+    g = data.grid
+
+    def stopped(c: Cell) -> bool:
+        return stopped_at_limit(c, {r["episode"]: r for r in data.records(c)}, g.limit_stop)
+
+    settings = sorted({c.setting for c in g.cells if c.algo == "hindsight" and stopped(c)}, key=setting_order)
+    if not settings:
+        return []
+    per_column: dict[str, list[int]] = {}  # column -> [reversals, actions, goals, episodes]
+    for c in g.cells:
+        if c.setting in settings:
+            tally = per_column.setdefault(short(c), [0, 0, 0, 0])
+            for r in data.records(c):
+                tally[0] += claims.reversals(r.get("actions", []))
+                tally[1] += len(r.get("actions", []))
+                tally[2] += bool(r["reached_goal"])
+                tally[3] += 1
+    shares = [f"{name} {100 * rev / acts:.0f} (goal {goals}/{n})"
+              for name, (rev, acts, goals, n) in per_column.items() if acts]
+    return ["- **Hindsight random-walks where the posterior is split.** It values acting as if the world were "
+            "revealed after one step, so a sense is never worth its step, and with fresh samples each decision "
+            "the mean distance's best move flips back and forth (`portal_service/solvers/hindsight.py`). Its "
+            f"cells stopped at the step limit are {', '.join(setting_text(s) for s in settings)}; there, moves "
+            "straight back per 100 actions: " + "; ".join(shares) + "."]
+
+
+def mechanisms(data: Data) -> list[str]:
     return ["## What the earlier runs taught, still true", "",
             "- **POMCP with c = 0.1 is nearly greedy here.** Returns are near -30 and UCB1's bonus with c = 0.1 is "
             "tiny beside them, so after the first noisy rollouts one root action takes almost every simulation; "
@@ -755,7 +785,7 @@ def mechanisms() -> list[str]:
             "inserted by one plan carries that plan's determinized cost, one explored further has planned for its "
             "surprises and looks worse, so under `choose=value` fresh branches won the root's argmax. More time "
             "helped exactly there. `choose=visits`, the default now, chooses the most visited root action "
-            "instead; the reversals column says how often it still happens.", ""]
+            "instead; the reversals column says how often it still happens."] + hindsight_dithering(data) + [""]
 
 
 def build(folder: Path, doc: Path, figures: Path, draw: bool, costs: Path | None = None) -> str:
@@ -785,7 +815,7 @@ def build(folder: Path, doc: Path, figures: Path, draw: bool, costs: Path | None
               "lands beyond 2 SE on a given side by chance, about 4 % of the time with 10 paired episodes and 9 % "
               "with 3 (Student's t with 9 and 2 degrees of freedom), so among 45 settings one or two such settings "
               "are what noise alone gives; the counts beside each verdict say how many went each way.", ""]
-    lines += claim_1(data) + claim_2(data) + claim_3(data) + claim_4(data) + mechanisms()
+    lines += claim_1(data) + claim_2(data) + claim_3(data) + claim_4(data) + mechanisms(data)
     return "\n".join(lines).rstrip("\n") + "\n"
 
 

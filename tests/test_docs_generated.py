@@ -230,3 +230,23 @@ def test_results_doc_judges_the_claims_over_every_world_from_the_newest_rows(tmp
     section = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
     assert (f"| office N2 low | {costs['portal:25'][0] - costs['ffreplan'][0]:+.2f} (1 variant) | "
             "not judged yet: 1 paired variant |") in section
+
+
+def test_hindsight_dithering_counts_moves_straight_back_where_hindsight_stopped(tmp_path):
+    folder = tmp_path / "paper"
+    folder.mkdir()
+    stop = results_doc.planned_grid().limit_stop
+    walk = ["(move h1 h2)", "(move h2 h1)"] * 150  # 299 moves straight back in 300 actions
+    rows = [dict(_episode("hindsight/0.25s", i, 300, goal=False), actions=walk) for i in range(stop)]
+    plan = ["(move h1 h2)", "(sense h2)", "(move h2 h1)", "(move h1 h2)"]  # one straight back in 4
+    rows += [dict(_episode("portal/0.25s", i, 4), actions=plan) for i in range(2)]
+    (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+    line = next(line for line in text.splitlines() if line.startswith("- **Hindsight random-walks"))
+    assert "stopped at the step limit are office N=2 low;" in line
+    assert f"Hindsight 0.25 s 100 (goal 0/{stop})" in line and "POrTAL 0.25 s 25 (goal 2/2)" in line
+    # One episode that reached the goal: the cell has not stopped, and the bullet is not written.
+    rows[0] = dict(rows[0], reached_goal=True, steps=120, cost=120)
+    (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+    assert "Hindsight random-walks" not in text
