@@ -192,7 +192,7 @@ def test_a_worker_joining_mid_episode_gets_work(tmp_path):
     port = free_port()
     proc = start_up(tmp_path, "rjoin", "--workers", "1", "--time-per-action", "0.4", "--hub-port", str(port))
     wait_for("portal_service.cli coordinator .*--robot rjoin")
-    time.sleep(1.0)
+    wait_until_acting(port, "rjoin", 1)  # mid-episode: a fixed second could fall before the first action
     late = subprocess.Popen([sys.executable, "-m", "portal_service.cli", "worker", *SCENARIO, "--robot", "rjoin",
                              "--id", "late", "--connect", f"tcp/127.0.0.1:{port}"],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
