@@ -95,6 +95,10 @@ class Data:
     def records(self, cell: Cell) -> list[dict]:
         return self.cells[cell.key].records
 
+    def stopped(self, cell: Cell) -> bool:
+        """Whether the cell runs no more episodes: its first ones all ended at the step limit."""
+        return stopped_at_limit(cell, {r["episode"]: r for r in self.records(cell)}, self.grid.limit_stop)
+
 
 def load(folder: Path) -> Data:
     if not (folder / store.RESULTS).is_file():
@@ -331,8 +335,7 @@ def coverage(data: Data) -> list[str]:
              f"variants' references{again}. Every cell of the grid is in the table below, with its episodes run of "
              f"{k} (blank: the cell is not in that setting's plan).", ""]
     header = ["domain", "variance", "N"] + [short(cs[0]) for cs in cols.values()] + ["references"]
-    stopped = {c.key for c in g.cells if len(data.records(c)) < k
-               and stopped_at_limit(c, {r["episode"]: r for r in data.records(c)}, g.limit_stop)}
+    stopped = {c.key for c in g.cells if len(data.records(c)) < k and data.stopped(c)}
     rows = []
     for s in sorted(g.settings, key=setting_order):
         row = [s.domain, s.variance, str(s.locations)]
@@ -749,11 +752,7 @@ def hindsight_dithering(data: Data) -> list[str]:
     beside the other algorithms in the same settings: the random walk its docstring predicts
     (``portal_service/solvers/hindsight.py``) where the posterior is split."""
     g = data.grid
-
-    def stopped(c: Cell) -> bool:
-        return stopped_at_limit(c, {r["episode"]: r for r in data.records(c)}, g.limit_stop)
-
-    settings = sorted({c.setting for c in g.cells if c.algo == "hindsight" and stopped(c)}, key=setting_order)
+    settings = sorted({c.setting for c in g.cells if c.algo == "hindsight" and data.stopped(c)}, key=setting_order)
     if not settings:
         return []
     per_column: dict[str, list[int]] = {}  # column -> [reversals, actions, goals, episodes]
