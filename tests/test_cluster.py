@@ -66,14 +66,17 @@ def cluster(tmp_path_factory):
             client.wait_for_workers(2, timeout=START_TIMEOUT)
         yield address, {w.pid for w in workers}
     finally:
-        for p in reversed(procs):  # workers first, then the scheduler
-            p.terminate()
-        for p in reversed(procs):
-            try:
-                p.wait(20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(5)
+        # The workers, and only once they are gone the scheduler: a worker whose scheduler went
+        # first closes through a broken connection (one teardown took 40 s under load).
+        for group in (procs[1:], procs[:1]):
+            for p in group:
+                p.terminate()
+            for p in group:
+                try:
+                    p.wait(20)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait(5)
         for log in logs:
             log.close()
 
