@@ -66,8 +66,8 @@ def cluster(tmp_path_factory):
             client.wait_for_workers(2, timeout=START_TIMEOUT)
         yield address, {w.pid for w in workers}
     finally:
-        # The workers, and only once they are gone the scheduler: a worker whose scheduler went
-        # first closes through a broken connection (one teardown took 40 s under load).
+        # The workers, and only once they are gone the scheduler, so each worker closes while its
+        # scheduler still answers.
         for group in (procs[1:], procs[:1]):
             for p in group:
                 p.terminate()
