@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from portal_service.evaluation import store
+from portal_service.service.processes import stop_all
 
 distributed = pytest.importorskip("distributed", reason="the cluster extra is not installed")
 
@@ -69,14 +70,7 @@ def cluster(tmp_path_factory):
         # The workers, and only once they are gone the scheduler, so each worker closes while its
         # scheduler still answers.
         for group in (procs[1:], procs[:1]):
-            for p in group:
-                p.terminate()
-            for p in group:
-                try:
-                    p.wait(20)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait(5)
+            stop_all(group, timeout=20)
         for log in logs:
             log.close()
 
