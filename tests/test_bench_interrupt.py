@@ -45,7 +45,13 @@ def test_interrupted_bench_ends_its_workers_and_records_the_run(tmp_path, how):
             bench.send_signal(signal.SIGTERM)
         else:
             os.killpg(bench.pid, signal.SIGINT)
-        rc = bench.wait(timeout=60)
+        try:
+            rc = bench.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            # Say where it is stuck: the bench's faulthandler writes its threads' stacks to stderr.
+            bench.send_signal(signal.SIGUSR1)
+            wait_until(lambda: "most recent call first" in "".join(stderr), 10)
+            pytest.fail(f"bench still running 60 s after {how}; its stderr:\n{''.join(stderr)}")
         text = "".join(stderr)
         assert rc == 130, text
         assert "bench: interrupted after" in text and "the same command resumes" in text, text

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -48,6 +49,9 @@ def cmd_bench(args) -> int:
     interrupt = interrupt_handler(os.getpid())
     signal.signal(signal.SIGTERM, interrupt)
     signal.signal(signal.SIGINT, interrupt)
+    # An interrupted bench that never exits is stuck where no Python handler runs (a lock, a join):
+    # `kill -USR1` writes every thread's stack to stderr from the C signal handler.
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
 
     def hms(seconds: float) -> str:
         seconds = int(round(seconds))
