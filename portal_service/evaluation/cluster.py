@@ -27,12 +27,14 @@ from __future__ import annotations
 
 import concurrent.futures
 import signal
+import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Iterable, Iterator
 
 from portal_service.errors import PortalError
 
 CONNECT_TIMEOUT = 30.0  # seconds to wait for the scheduler
+STOP_GRACE = 5.0  # seconds an interrupted run's worker has to end at SIGTERM before SIGKILL
 
 
 class ClusterError(PortalError):
@@ -90,11 +92,25 @@ class LocalPool:
     def _stop_workers(self) -> None:
         """End the worker processes now (an interrupted run must not wait for long episodes).
 
-        The executor has no public way to do this; its ``_processes`` map is read defensively.
+        SIGTERM first, then SIGKILL for any still running after ``STOP_GRACE`` seconds: a SIGTERM
+        that reaches a worker in its first moments after the fork is often lost, and the worker then
+        runs its episode to the end while the bench's exit waits for it (a Ctrl-C in a run's first
+        milliseconds does this). The executor has no public way to reach its workers; its
+        ``_processes`` map is read defensively.
         """
-        for process in list((getattr(self._pool, "_processes", None) or {}).values()):
+        processes = list((getattr(self._pool, "_processes", None) or {}).values())
+        for process in processes:
             try:
                 process.terminate()
+            except (OSError, ValueError):
+                pass
+        deadline = time.monotonic() + STOP_GRACE
+        for process in processes:
+            try:
+                process.join(max(0.0, deadline - time.monotonic()))
+                if process.exitcode is None:
+                    process.kill()
+                    process.join(STOP_GRACE)
             except (OSError, ValueError):
                 pass
 
