@@ -45,9 +45,12 @@ def test_an_interrupted_pool_kills_a_worker_that_outlives_sigterm(tmp_path, monk
     pool.submit(_deaf_task, str(ready))
     assert wait_until(ready.exists, 60), "the task did not start within 60 s"
     pid = int(ready.read_text())
+    manager = pool._pool._executor_manager_thread
     try:
         pool.shutdown(ok=False)
         assert not alive(pid), "the worker still runs after the interrupted pool's shutdown"
+        # Left running, the interpreter's exit races it (see LocalPool.shutdown).
+        assert not manager.is_alive(), "the executor's thread still runs after the pool's shutdown"
     finally:
         _kill(pid)
 

@@ -87,7 +87,10 @@ class LocalPool:
     def shutdown(self, ok: bool) -> None:
         if not ok:
             self._stop_workers()
-        self._pool.shutdown(wait=ok, cancel_futures=True)
+        # Wait even when interrupted: the workers are gone, so this only joins the executor's own
+        # thread, which the interpreter's exit would otherwise race (Python 3.11 writes to that
+        # thread's wakeup pipe while the thread may be closing it: an EBADF traceback at exit).
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
     def _stop_workers(self) -> None:
         """End the worker processes now (an interrupted run must not wait for long episodes).
