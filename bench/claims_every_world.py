@@ -354,9 +354,9 @@ def section(costs: Path) -> list[str]:
     """The section, between :mod:`bench.generated_doc`'s markers so it reads as the generated block it is."""
     rows = limit_doc.expected_rows(costs)
     lines = [gd.begin("bench.results_doc", BLOCK),
-             "## The claims over every world, at iteration budgets, until the grid is whole", "",
-             "The grid's episodes above meet one sampled world each at a wall-clock budget, and few have run. Until "
-             "the grid is whole, the four claims are judged here on the rows of "
+             "## The claims over every world, at iteration budgets", "",
+             "The grid's episodes above meet one sampled world each at a wall-clock budget. Beside them, the four "
+             "claims are judged here on the rows of "
              f"`docs/results/{limit_doc.EXPECTED_COST}` (made by `python -m bench.expected_steps`, its command in "
              "each row; docs/limit.md sets the same rows beside the exact optimum). A row is one planner run in "
              "every world of one scenario variant, scored by the prior-weighted expected cost Σ_w P(w) cost(w), at "

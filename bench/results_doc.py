@@ -353,6 +353,7 @@ def coverage(data: Data) -> list[str]:
                   f"without the goal, so the rest are not run (`LIMIT_STOP_EPISODES` in "
                   "`portal_service/evaluation/grid.py`): each would cost (5 + limit) x its budget and most likely "
                   f"end at the limit again. {plural(len(stopped), 'cell')} stopped so far.", ""]
+    lines += _partial(data, cols, stopped)
 
     # Time per episode and the machine time left.
     foresee = bool(g.limit_stop)  # a second estimate that assumes the step-limit rule will stop more cells
@@ -419,6 +420,36 @@ def coverage(data: Data) -> list[str]:
                       + ([f"if the cells at the limit so far stop at {g.limit_stop}"] if foresee else []),
                       rows) + [""]
     return lines
+
+
+def _partial(data: Data, cols: dict[str, list[Cell]], stopped: set[str]) -> list[str]:
+    """Why some cells hold fewer episodes than planned and are not stopped: which columns, how many
+    episodes each has, and how many of theirs ran to the step limit (the cost that left them partial)."""
+    k = data.grid.default_episodes
+    parts = []
+    for cs in cols.values():
+        partial = [c for c in cs if 0 < len(data.records(c)) < k and c.key not in stopped]
+        if not partial:
+            continue
+        runs = sorted(len(data.records(c)) for c in partial)
+        recs = [(r, c) for c in partial for r in data.records(c)]
+        limit = sum(1 for r, c in recs if at_limit(r, c))
+        wall = [r.get("wall_seconds", r.get("seconds")) for r, _ in recs]
+        wall = [x for x in wall if x is not None]
+        spread = f"{runs[0]}" if runs[0] == runs[-1] else f"{runs[0]} to {runs[-1]}"
+        parts.append(f"{short(cs[0])}: {plural(len(partial), 'cell')} with {spread} of {k} episodes, "
+                     f"{limit} of whose {len(recs)} ended at the step limit without the goal"
+                     + (f", {gd.fmt(sum(wall) / len(wall), 0)} s per episode" if wall else ""))
+    if not parts:
+        return []
+    limits = ", ".join(map(str, sorted({c.max_steps for c in data.grid.cells})))
+    return ["A cell with fewer than "
+            f"{k} episodes and no \"(stopped)\" is partial: the runs go episode by episode (every cell's i-th "
+            "before any cell's (i + 1)-th) and were stopped before the rest. The partial cells, and what "
+            f"makes them costly: {'; '.join(parts)}. An episode at the {limits}-step limit takes about (5 + limit) x "
+            "its budget, so these are the cells too costly to finish in the machine time the grid has had; the table below gives "
+            "the machine time they still need, and the grid's command resumes them. Each comparison below "
+            "uses the paired episodes both cells have and says how many.", ""]
 
 
 def _cell_text(recs: list[dict], field: str = "cost") -> str:

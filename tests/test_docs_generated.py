@@ -250,3 +250,26 @@ def test_hindsight_dithering_counts_moves_straight_back_where_hindsight_stopped(
     (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
     assert "Hindsight random-walks" not in text
+
+
+def test_coverage_says_which_cells_are_partial_and_what_makes_them_costly(tmp_path):
+    # POMCP 1 s: 2 of 10 episodes, one at the step limit: partial. POMCP 0.25 s: its first LIMIT_STOP
+    # episodes at the limit: stopped, so not partial. FF-Replan whole: not partial either.
+    folder = tmp_path / "paper"
+    folder.mkdir()
+    stop = results_doc.planned_grid().limit_stop
+    rows = [dict(_episode("pomcp/1s", 0, 300, goal=False), wall_seconds=300.0),
+            dict(_episode("pomcp/1s", 1, 80), wall_seconds=100.0)]
+    rows += [_episode("pomcp/0.25s", i, 300, goal=False) for i in range(stop)]
+    rows += [_episode("ffreplan/-", i, 20) for i in range(10)]
+    (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+    para = next(line for line in text.splitlines() if line.startswith("A cell with fewer than 10 episodes"))
+    assert ("POMCP 1 s: 1 cell with 2 of 10 episodes, 1 of whose 2 ended at the step limit without the goal, "
+            "200 s per episode") in para
+    assert "POMCP 0.25 s" not in para and "FF-Replan" not in para
+    # Once the partial cell is whole the paragraph goes.
+    rows = [r for r in rows if not r["cell"].startswith("office/N2/low/pomcp/1s/")]
+    (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
+    assert "is partial:" not in text
