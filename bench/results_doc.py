@@ -371,16 +371,13 @@ def coverage(data: Data) -> list[str]:
                  f"runs only its first {g.limit_stop}, as it will if the next ones end there too; so the "
                  "machine time left lies between the two columns." if foresee else ""), ""]
 
-    def seconds_of(records: list[dict]) -> list[float]:
-        return [x for x in (r.get("wall_seconds", r.get("seconds")) for r in records) if x is not None]
-
     def mean(xs: list[float]) -> float | None:
         return sum(xs) / len(xs) if xs else None
 
     rows, total, total_if_stopping = [], 0.0, 0.0
     for col, cs in cols.items():
         recs = [r for c in cs for r in data.records(c)]
-        secs = seconds_of(recs)
+        secs = _wall_seconds(recs)
         missing = [(c, i) for c in cs if c.key not in stopped
                    for i in range(k) if i not in {r["episode"] for r in data.records(c)}]
         # The episodes the step-limit rule would leave out if the cell's next ones end at the limit too.
@@ -389,9 +386,9 @@ def coverage(data: Data) -> list[str]:
         spared = {(c.key, i) for c, i in missing if c.key in at_limit_so_far and i >= g.limit_stop}
         if secs:
             each = mean(secs)
-            by_domain = {d: mean(seconds_of([r for c in cs if c.domain == d for r in data.records(c)])) or each
+            by_domain = {d: mean(_wall_seconds([r for c in cs if c.domain == d for r in data.records(c)])) or each
                          for d in {c.domain for c in cs}}
-            by_cell = {c.key: mean(seconds_of(data.records(c))) or by_domain[c.domain] for c in cs}
+            by_cell = {c.key: mean(_wall_seconds(data.records(c))) or by_domain[c.domain] for c in cs}
             seconds = {(c.key, i): by_cell[c.key] for c, i in missing}
             basis = f"measured, {plural(len(secs), 'episode')}"
         else:
@@ -422,6 +419,10 @@ def coverage(data: Data) -> list[str]:
     return lines
 
 
+def _wall_seconds(records: list[dict]) -> list[float]:
+    return [x for x in (r.get("wall_seconds", r.get("seconds")) for r in records) if x is not None]
+
+
 def _partial(data: Data, cols: dict[str, list[Cell]], stopped: set[str]) -> list[str]:
     """Why some cells hold fewer episodes than planned and are not stopped: which columns, how many
     episodes each has, and how many of theirs ran to the step limit (the cost that left them partial)."""
@@ -434,8 +435,7 @@ def _partial(data: Data, cols: dict[str, list[Cell]], stopped: set[str]) -> list
         runs = sorted(len(data.records(c)) for c in partial)
         recs = [(r, c) for c in partial for r in data.records(c)]
         limit = sum(1 for r, c in recs if at_limit(r, c))
-        wall = [r.get("wall_seconds", r.get("seconds")) for r, _ in recs]
-        wall = [x for x in wall if x is not None]
+        wall = _wall_seconds([r for r, _ in recs])
         spread = f"{runs[0]}" if runs[0] == runs[-1] else f"{runs[0]} to {runs[-1]}"
         parts.append(f"{short(cs[0])}: {plural(len(partial), 'cell')} with {spread} of {k} episodes, "
                      f"{limit} of whose {len(recs)} ended at the step limit without the goal"
@@ -446,10 +446,10 @@ def _partial(data: Data, cols: dict[str, list[Cell]], stopped: set[str]) -> list
     return ["A cell with fewer than "
             f"{k} episodes and no \"(stopped)\" is partial: the runs go episode by episode (every cell's i-th "
             "before any cell's (i + 1)-th) and were stopped before the rest. The partial cells, and what "
-            f"makes them costly: {'; '.join(parts)}. An episode at the {limits}-step limit takes about (5 + limit) x "
-            "its budget, so these are the cells too costly to finish in the machine time the grid has had; the table below gives "
-            "the machine time they still need, and the grid's command resumes them. Each comparison below "
-            "uses the paired episodes both cells have and says how many.", ""]
+            f"makes them costly: {'; '.join(parts)}. An episode at the {limits}-step limit takes about "
+            "(5 + limit) x its budget, so these are the cells too costly to finish in the machine time the grid "
+            "has had; the table below gives the machine time they still need, and the grid's command resumes "
+            "them. Each comparison below uses the paired episodes both cells have and says how many.", ""]
 
 
 def _cell_text(recs: list[dict], field: str = "cost") -> str:
