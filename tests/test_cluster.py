@@ -21,8 +21,9 @@ distributed = pytest.importorskip("distributed", reason="the cluster extra is no
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
     """A scheduler and two single-thread worker processes on 127.0.0.1: (address, worker pids)."""
-    with local_cluster(tmp_path_factory.mktemp("cluster")) as started:
-        yield started
+    with local_cluster(tmp_path_factory.mktemp("cluster")) as (address, worker_pids):
+        assert address.startswith("tcp://127.0.0.1:")
+        yield address, worker_pids
 
 
 def _compare(cluster, tmp_path, portal_cli, *selection: str) -> None:
