@@ -269,7 +269,7 @@ def test_coverage_says_which_cells_are_partial_and_what_makes_them_costly(tmp_pa
             "200 s per episode") in para
     assert "POMCP 0.25 s" not in para and "FF-Replan" not in para
     # Once the partial cell is whole the paragraph goes.
-    rows = [r for r in rows if not r["cell"].startswith("office/N2/low/pomcp/1s/")]
+    rows += [_episode("pomcp/1s", i, 80) for i in range(2, 10)]
     (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     text = results_doc.build(folder, tmp_path / "RESULTS.md", tmp_path, draw=False)
     assert "is partial:" not in text
