@@ -34,7 +34,7 @@ from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.determinize import FastPathUnavailable, SasTemplate, pddl_problem_text
 from portal_service.planning.plan_cache import PlanCache
-from portal_service.planning.result import PlanResult, PlanStatus
+from portal_service.planning.result import SearchResult, PlanStatus
 
 log = logging.getLogger(__name__)
 
@@ -241,7 +241,7 @@ class FastDownward:
 
     # ---- the one entry point ------------------------------------------------------------
 
-    def plan(self, state: int) -> PlanResult:
+    def plan(self, state: int) -> SearchResult:
         """A plan from ``state`` to the goal (cached by state, with the suffixes of every plan)."""
         self.stats["calls"] += 1
         hit = self.cache.get(state)
@@ -249,7 +249,7 @@ class FastDownward:
             self.stats["cache_hits"] += 1
             return hit
         if self.sim.is_goal(state):
-            result = PlanResult(PlanStatus.PLAN, (), 0.0, False, "fast", cost=0)
+            result = SearchResult(PlanStatus.PLAN, (), 0.0, False, "fast", cost=0)
         else:
             result = None
             if self.fast_path:
@@ -273,7 +273,7 @@ class FastDownward:
 
     # ---- the fast path: search only, on the swapped SAS+ task ---------------------------
 
-    def plan_fast(self, state: int) -> PlanResult:
+    def plan_fast(self, state: int) -> SearchResult:
         sas = self.template.sas_text(state).encode()
         job = self._search_process()
         try:
@@ -292,7 +292,7 @@ class FastDownward:
         if self.standby:
             self._next.append(self._start_search())
         self.stats["fast"] += 1
-        return PlanResult(result.status, result.plan, result.search_time, False, "fast", result.detail, result.cost)
+        return SearchResult(result.status, result.plan, result.search_time, False, "fast", result.detail, result.cost)
 
     def _start_search(self) -> "_SearchProcess":
         return _SearchProcess([str(SEARCH_BINARY), *self.search_args], self._spawn)
@@ -312,7 +312,7 @@ class FastDownward:
 
     # ---- the full driver: translate + search from a written PDDL problem ----------------
 
-    def plan_driver(self, state: int) -> PlanResult:
+    def plan_driver(self, state: int) -> SearchResult:
         with tempfile.TemporaryDirectory(prefix="portal-fd-", dir=JOB_ROOT) as tmp:
             problem_file = Path(tmp) / "problem.pddl"
             problem_file.write_text(pddl_problem_text(self.problem, state))
@@ -322,9 +322,9 @@ class FastDownward:
                    str(Path(self.problem.files.domain).resolve()), str(problem_file), *self.search_args]
             result = self._run(cmd, tmp, plan_file)
         self.stats["driver"] += 1
-        return PlanResult(result.status, result.plan, result.search_time, False, "driver", result.detail, result.cost)
+        return SearchResult(result.status, result.plan, result.search_time, False, "driver", result.detail, result.cost)
 
-    def _run(self, cmd: list[str], cwd: str, plan_file: Path) -> PlanResult:
+    def _run(self, cmd: list[str], cwd: str, plan_file: Path) -> SearchResult:
         """Run the driver in the job folder ``cwd``, no input, with the limits."""
         start = time.perf_counter()
         job = Path(cwd)
@@ -361,7 +361,7 @@ class FastDownward:
             pass  # it already ended, or the platform refuses: the time limit still holds
         return proc
 
-    def _finish(self, proc: subprocess.Popen, start: float, log_text, plan_text) -> PlanResult:
+    def _finish(self, proc: subprocess.Popen, start: float, log_text, plan_text) -> SearchResult:
         """Wait for a started job within the time limit; its status and plan.
 
         ``log_text()`` gives the planner's output, ``plan_text()`` its plan file (None if none).
@@ -371,18 +371,18 @@ class FastDownward:
             proc.wait()
             elapsed = time.perf_counter() - start
             self.stats["search_seconds"] += elapsed
-            return PlanResult(PlanStatus.TIMEOUT, (), elapsed, detail=f"over {self.time_limit}s")
+            return SearchResult(PlanStatus.TIMEOUT, (), elapsed, detail=f"over {self.time_limit}s")
         elapsed = time.perf_counter() - start
         self.stats["search_seconds"] += elapsed
         status = _EXIT_STATUS.get(proc.returncode, PlanStatus.ERROR)
         if status is not PlanStatus.PLAN:
             lines = log_text().strip().splitlines() or [""]
-            return PlanResult(status, (), elapsed, detail=f"exit code {proc.returncode}: {lines[-1]}"[:300])
+            return SearchResult(status, (), elapsed, detail=f"exit code {proc.returncode}: {lines[-1]}"[:300])
         text = plan_text()
         if not text:
-            return PlanResult(PlanStatus.ERROR, (), elapsed, detail="planner wrote no plan file")
+            return SearchResult(PlanStatus.ERROR, (), elapsed, detail="planner wrote no plan file")
         plan = self.parse_plan(text)
-        return PlanResult(PlanStatus.PLAN, plan, elapsed, cost=self.sim.plan_cost(plan))
+        return SearchResult(PlanStatus.PLAN, plan, elapsed, cost=self.sim.plan_cost(plan))
 
     def parse_plan(self, text: str) -> tuple[int, ...]:
         index = self.problem.task.action_index

@@ -12,14 +12,14 @@ from __future__ import annotations
 from collections import OrderedDict
 
 from portal_service.model.simulator import Simulator
-from portal_service.planning.result import PlanResult, PlanStatus
+from portal_service.planning.result import SearchResult, PlanStatus
 
 
 class PlanCache:
     def __init__(self, simulator: Simulator, max_size: int = 200_000):
         self.sim = simulator
         self.max_size = max_size
-        self._entries: OrderedDict[int, PlanResult] = OrderedDict()
+        self._entries: OrderedDict[int, SearchResult] = OrderedDict()
         self.hits = 0
         self.misses = 0
 
@@ -29,33 +29,33 @@ class PlanCache:
     def clear(self) -> None:
         self._entries.clear()
 
-    def get(self, state: int) -> PlanResult | None:
+    def get(self, state: int) -> SearchResult | None:
         hit = self._entries.get(state)
         if hit is None:
             self.misses += 1
             return None
         self._entries.move_to_end(state)
         self.hits += 1
-        return PlanResult(hit.status, hit.plan, 0.0, True, "cache", hit.detail, hit.cost)
+        return SearchResult(hit.status, hit.plan, 0.0, True, "cache", hit.detail, hit.cost)
 
-    def put(self, state: int, result: PlanResult) -> None:
+    def put(self, state: int, result: SearchResult) -> None:
         """Store a definite answer (a plan, or no plan exists); a plan's suffixes too."""
         if result.status not in (PlanStatus.PLAN, PlanStatus.UNSOLVABLE):
             return
         if result.status is PlanStatus.PLAN:
             # Costs from the model, whoever made the result (a worker's message may carry none).
             cost = self.sim.plan_cost(result.plan)
-            result = PlanResult(result.status, result.plan, result.search_time, result.cached, result.path,
+            result = SearchResult(result.status, result.plan, result.search_time, result.cached, result.path,
                                 result.detail, cost)
         self._store(state, result)
         if result.status is PlanStatus.PLAN:
             for k, action in enumerate(result.plan[:-1]):
                 state = self.sim.step(state, action).state
                 cost -= self.sim.cost(action)
-                self._store(state, PlanResult(PlanStatus.PLAN, result.plan[k + 1:], 0.0, False, result.path,
+                self._store(state, SearchResult(PlanStatus.PLAN, result.plan[k + 1:], 0.0, False, result.path,
                                               cost=cost))
 
-    def _store(self, state: int, result: PlanResult) -> None:
+    def _store(self, state: int, result: SearchResult) -> None:
         if state in self._entries:
             return
         self._entries[state] = result

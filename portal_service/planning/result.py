@@ -14,7 +14,9 @@ class PlanStatus(enum.Enum):
 
 
 @dataclass(frozen=True)
-class PlanResult:
+class SearchResult:
+    """The outcome of one determinized Fast Downward search for one state (the worker answers
+    with the wire message ``PlanResult``, which the pool turns into one of these)."""
     status: PlanStatus
     plan: tuple[int, ...] = ()  # ground action indices
     search_time: float = 0.0  # wall seconds of the planner call (0 when cached)
@@ -28,5 +30,5 @@ class PlanResult:
         # domain with action costs the two differ, and a message from the network carries none.
         if self.cost is None:
             if self.plan:
-                raise ValueError("a PlanResult with a plan needs its cost")
+                raise ValueError("a SearchResult with a plan needs its cost")
             object.__setattr__(self, "cost", 0)

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 from portal_service.defaults import JOB_TIMEOUT, PLANNER_TIME_LIMIT
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
-from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward, PlanResult, PlanStatus
+from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward, SearchResult, PlanStatus
 from portal_service.planning.plan_cache import PlanCache
 from portal_service.transport import keys
 from portal_service.transport import messages as m
@@ -393,14 +393,14 @@ class TaskPlanner:
     def in_flight(self) -> int:
         return len(self._outstanding)
 
-    def cached(self, state: int) -> PlanResult | None:
+    def cached(self, state: int) -> SearchResult | None:
         self.stats["calls"] += 1
         hit = self._cache.get(state)
         if hit is not None:
             self.stats["cache_hits"] += 1
             return hit
         if self.sim.is_goal(state):
-            return PlanResult(PlanStatus.PLAN, ())
+            return SearchResult(PlanStatus.PLAN, ())
         return None
 
     def submit(self, state: int) -> None:
@@ -412,7 +412,7 @@ class TaskPlanner:
         self.stats["jobs"] += 1
         self.pool._submit(job)
 
-    def plan(self, state: int) -> PlanResult:
+    def plan(self, state: int) -> SearchResult:
         """Synchronous: the plan for one state (iteration budgets use this, for reproducibility)."""
         hit = self.cached(state)
         if hit is not None:
@@ -423,9 +423,9 @@ class TaskPlanner:
                 if got_state == state:
                     return result
 
-    def collect(self, timeout: float = 0.0) -> list[tuple[int, PlanResult]]:
+    def collect(self, timeout: float = 0.0) -> list[tuple[int, SearchResult]]:
         """Results that arrived (waiting up to ``timeout`` for the first), checked."""
-        out: list[tuple[int, PlanResult]] = []
+        out: list[tuple[int, SearchResult]] = []
         deadline = time.perf_counter() + timeout
         while True:
             remaining = deadline - time.perf_counter()
@@ -446,7 +446,7 @@ class TaskPlanner:
 
     # ---- bookkeeping --------------------------------------------------------------------------
 
-    def _take(self, job: _Job, msg: m.PlanResult) -> tuple[int, PlanResult] | None:
+    def _take(self, job: _Job, msg: m.PlanResult) -> tuple[int, SearchResult] | None:
         if job.job_id not in self._outstanding:
             return None
         result = self._to_result(job.state, msg)
@@ -463,12 +463,12 @@ class TaskPlanner:
         self._finish(job, result)
         return job.state, result
 
-    def _to_result(self, state: int, msg: m.PlanResult) -> PlanResult | None:
+    def _to_result(self, state: int, msg: m.PlanResult) -> SearchResult | None:
         status = PlanStatus(msg.status)
         if status is not PlanStatus.PLAN:
             if status is PlanStatus.ERROR:
                 return None
-            return PlanResult(status, (), msg.search_time, msg.cached, "worker", msg.worker)
+            return SearchResult(status, (), msg.search_time, msg.cached, "worker", msg.worker)
         index = self.problem.task.action_index
         try:
             plan = tuple(index[name] for name in msg.plan)
@@ -477,16 +477,16 @@ class TaskPlanner:
         final, ok = self.sim.run_plan(state, list(plan))
         if not (ok and self.sim.is_goal(final)):
             return None
-        return PlanResult(PlanStatus.PLAN, plan, msg.search_time, msg.cached, "worker", msg.worker,
+        return SearchResult(PlanStatus.PLAN, plan, msg.search_time, msg.cached, "worker", msg.worker,
                           self.sim.plan_cost(plan))
 
-    def _finish(self, job: _Job, result: PlanResult) -> None:
+    def _finish(self, job: _Job, result: SearchResult) -> None:
         self.pool._withdraw(job)
         self._outstanding.pop(job.job_id, None)
         self._by_state.pop(job.state, None)
         self._cache.put(job.state, result)
 
-    def _plan_here(self, job: _Job, why: str) -> tuple[int, PlanResult]:
+    def _plan_here(self, job: _Job, why: str) -> tuple[int, SearchResult]:
         if self._local is None:
             self._local = FastDownward(self.problem, self.config, self.time_limit)
         if not self._said_local:
@@ -498,7 +498,7 @@ class TaskPlanner:
         self._finish(job, result)
         return job.state, result
 
-    def _plan_locally_if_alone(self) -> list[tuple[int, PlanResult]]:
+    def _plan_locally_if_alone(self) -> list[tuple[int, SearchResult]]:
         """All workers gone for a while: plan in-process so the robot is not left waiting."""
         if not self._outstanding or self.pool.roster.alive():
             return []

@@ -26,14 +26,14 @@ import numpy as np
 from portal_service.model.belief import WorldFilter
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
-from portal_service.planning.fast_downward import PlanResult
+from portal_service.planning.fast_downward import SearchResult
 
 
 @runtime_checkable
 class Planner(Protocol):
     """Determinize a particle and plan for it (Fast Downward in-process, or a worker pool)."""
 
-    def plan(self, state: int) -> PlanResult: ...
+    def plan(self, state: int) -> SearchResult: ...
 
 
 PlanFn = Planner  # the name the bounds use
@@ -45,11 +45,11 @@ class PipelinedPlanner(Protocol):
     return (a worker pool); ``cached`` answers without a job when it can. (A pool is also a
     :class:`Planner`; a pipelined search needs only these.)"""
 
-    def cached(self, state: int) -> PlanResult | None: ...
+    def cached(self, state: int) -> SearchResult | None: ...
 
     def submit(self, state: int) -> None: ...
 
-    def collect(self, timeout: float = 0.0) -> list[tuple[int, PlanResult]]: ...
+    def collect(self, timeout: float = 0.0) -> list[tuple[int, SearchResult]]: ...
 
     def in_flight(self) -> int: ...
 
