@@ -19,6 +19,7 @@ import time
 
 from bench import machine
 
+from portal_service.episode import Episode
 from portal_service import scenarios
 from portal_service.model.simulator import Simulator
 from portal_service.seeding import draw_world, solver_rng
@@ -40,12 +41,13 @@ def play(problem, iterations: int, steps: int, every_step: bool) -> dict:
         return compact(root)
 
     solver._compact = counted
+    episode = Episode(solver)
     while len(actions) < steps and not sim.is_goal(state):
         t0 = time.process_time()
         action, _info = solver.act()
         t1 = time.process_time()
         step = sim.step(state, action)
-        solver.update(action, step.observation)
+        episode.advance(action, step.observation)  # the belief, then the solver's tree
         if every_step and solver._root != 0:
             solver._root = counted(solver._root)
         t2 = time.process_time()

@@ -38,7 +38,8 @@ import numpy as np
 from bench import machine
 
 from portal_service import scenarios
-from portal_service.model.belief import WorldFilter
+from portal_service.model.belief import WorldBelief
+from portal_service.model.observation import ObservationModel
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.solvers.base import Budget, Context
@@ -53,7 +54,7 @@ MIN_SECONDS = 0.3
 def plan_steps(problem, sim: Simulator, seed: int) -> tuple[list[tuple[list[int], int]], int]:
     """(distinct particles, action) at each plan step, and the particles at the root."""
     rng = np.random.default_rng(seed)
-    belief = WorldFilter(problem, sim).sample(1000, rng)
+    belief = WorldBelief(problem, ObservationModel(sim)).sample(1000, rng)
     particles = list(belief.counts)
     planner = FastDownward(problem)
     try:

@@ -87,10 +87,10 @@ def _recorded_actions(path: Path) -> dict[str, list[str]]:
 
 def distributed_rows(seeds=(0, 1)):
     with tempfile.TemporaryDirectory() as tmp:
-        for scenario, algo, iterations in DISTRIBUTED:
+        for index, (scenario, algo, iterations) in enumerate(DISTRIBUTED):
             for seed in seeds:
                 for mode, extra in (("up", []), ("serve", ["--robots", "2"])):
-                    out = Path(tmp) / f"{mode}-{seed}"
+                    out = Path(tmp) / f"{mode}-{seed}-{index}"
                     done = _portal("up", *scenario, "--algo", algo, "--iterations", iterations, "--seed", str(seed),
                                    "--workers", "1", "--out-dir", str(out), *extra)
                     if done.returncode not in (0, 1):

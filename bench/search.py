@@ -22,6 +22,7 @@ import time
 
 from bench import machine
 
+from portal_service.episode import Episode
 from portal_service import scenarios
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
@@ -72,6 +73,7 @@ def play(algo: str, problem, seconds: float, actions: int, seed: int) -> dict:
     solver = Portal(settings, ctx, budget) if algo == "portal" else POMCP(settings, ctx, budget)
     state = problem.initial_state(draw_world(problem, seed))
     rows = []
+    episode = Episode(solver)
     try:
         for _ in range(actions):
             waited = planner.stats["search_seconds"] if planner else 0.0
@@ -85,7 +87,7 @@ def play(algo: str, problem, seconds: float, actions: int, seed: int) -> dict:
                            planner_seconds=round(planner.stats["search_seconds"] - waited, 3))
             rows.append(row)
             step = sim.step(state, action)
-            solver.update(action, step.observation)
+            episode.advance(action, step.observation)
             state = step.state
             if sim.is_goal(state):
                 break

@@ -1,34 +1,31 @@
-"""Run episodes in-process: the true world, a solver, and the simulator as the robot.
+"""Run episodes in-process: the true world simulated, a solver, and the episode loop between them.
 
 :func:`run_episode` runs one world; :func:`run_every_world` runs a solver in every world of a
-problem at once, as a tree of histories. Seeding is :mod:`portal_service.seeding`'s; the solver
-comes from :func:`portal_service.solvers.registry.build_solver`, like everywhere else.
+problem at once, as a tree of histories. Both drive :class:`~portal_service.episode.Episode`;
+seeding is :mod:`portal_service.seeding`'s; the solver comes from
+:func:`portal_service.solvers.registry.build_solver`, like everywhere else.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import asdict, dataclass, field
 from typing import Callable
 
 from portal_service.defaults import MAX_STEPS
+from portal_service.episode import GOAL, Episode, Executed, StepRecord
+from portal_service.model.observation import ObservationModel
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward
-from portal_service.seeding import draw_world
-from portal_service.solvers.base import Budget, fork
-from portal_service.solvers.registry import as_settings, build_solver, needs_planner
+from portal_service.seeding import draw_world, noise_rng
 from portal_service.solvers import registry
+from portal_service.solvers.base import Budget
+from portal_service.solvers.registry import as_settings, build_solver, needs_planner
 
 DEFAULT_MAX_STEPS = MAX_STEPS
 
-
-@dataclass
-class StepRecord:
-    step: int
-    action: str
-    observation: str
-    info: dict
+__all__ = ["DEFAULT_MAX_STEPS", "EpisodeResult", "SimulatedWorld", "StepRecord", "WorldRun", "run_episode",
+           "run_every_world"]
 
 
 @dataclass
@@ -53,6 +50,21 @@ class EpisodeResult:
         return out
 
 
+class SimulatedWorld:
+    """The true world as the robot would meet it: its state, stepped by an observation model
+    whose noise is drawn from a random stream of its own (the seed's noise stream by default)."""
+
+    def __init__(self, problem: Problem, world: int, model: ObservationModel, rng=None):
+        self.model = model
+        self.state = problem.initial_state(world)
+        self.rng = rng
+
+    def execute(self, seq: int, action: int, solver) -> Executed:
+        step = self.model.step(self.state, action, self.rng)
+        self.state = step.state
+        return Executed(step.observation)
+
+
 def _solver(problem: Problem, algo: str, budget: Budget, seed: int, planner_config: str, settings, planner):
     """(simulator, planner, solver) of a run: Fast Downward made here if the solver needs one and
     none was given."""
@@ -71,26 +83,12 @@ def run_episode(problem: Problem, algo: str, budget: Budget, seed: int, world: i
     sim, planner, solver = _solver(problem, algo, budget, seed, planner_config, settings, planner)
     if world is None:
         world = draw_world(problem, seed)
-    state = problem.initial_state(world)
-    actions: list[str] = []
-    cost = 0
-    trace: list[StepRecord] = []
-    start = time.perf_counter()
-    while not sim.is_goal(state) and len(actions) < max_steps:
-        action, info = solver.act()
-        step = sim.step(state, action)
-        cost += sim.cost(action)
-        solver.update(action, step.observation)
-        state = step.state
-        name = problem.task.actions[action].name
-        actions.append(name)
-        record = StepRecord(len(actions), name, sim.describe_observation(step.observation), info)
-        trace.append(record)
-        if on_step is not None:
-            on_step(record)
+    truth = SimulatedWorld(problem, world, solver.ctx.model, noise_rng(seed))
+    episode = Episode(solver, truth, max_steps, on_step)
+    end = episode.run()
     planner_stats = dict(getattr(planner, "stats", {}) or {})
-    return EpisodeResult(algo, seed, world, problem.world_facts(world), len(actions), sim.is_goal(state),
-                         cost, actions, round(time.perf_counter() - start, 3), planner_stats, trace)
+    return EpisodeResult(algo, seed, world, problem.world_facts(world), episode.steps, end.outcome == GOAL,
+                         episode.cost, episode.action_names(), episode.seconds(), planner_stats, episode.trace)
 
 
 @dataclass
@@ -111,40 +109,38 @@ def run_every_world(problem: Problem, algo: str, budget: Budget, seed: int, max_
     same actions as :func:`run_episode` in each world, for far fewer decisions.
 
     A solver sees only actions and observations, so the runs in worlds that have observed the
-    same so far hold the same solver: one solver serves the group, and where the worlds of a
-    group observe differently it is forked (:func:`~portal_service.solvers.base.fork`), one
-    copy per observation. On an elevator variant of 64 worlds that is 544 to 786 decisions in
-    place of the 3,000 to 3,700 steps of 64 episodes (docs/limit.md). Only under an iteration
-    budget is each run the one :func:`run_episode` makes: under a time budget both are samples.
+    same so far hold the same solver and belief: one episode serves the group, and where the
+    worlds of a group observe differently it is forked (:meth:`Episode.fork`), one copy per
+    observation. Only under an iteration budget, with a deterministic observation model, is each
+    run the one :func:`run_episode` makes: under a time budget both are samples (and a noisy
+    sensor's draws would be each world's own).
     """
     sim, planner, solver = _solver(problem, algo, budget, seed, planner_config, settings, planner)
+    model = solver.ctx.model
+    if not model.deterministic:
+        raise ValueError("the every-world runner needs a deterministic observation model")
     runs: dict[int, WorldRun] = {}
-    # (solver, the worlds (index, P(w), state) that share its history, the history's actions, its
-    # cost); a history's list of actions is never changed in place, so groups and runs share it
-    groups = [(solver, [(w, p, state) for w, p, state in problem.iter_worlds()], [], 0)]
+    # (episode, the worlds (index, P(w), state) that share its history)
+    groups = [(Episode(solver, max_steps=max_steps), [(w, p, state) for w, p, state in problem.iter_worlds()])]
     while groups:
-        solver, members, actions, cost = groups.pop()
+        episode, members = groups.pop()
         while True:
-            running = []
-            for w, p, state in members:
-                if sim.is_goal(state) or len(actions) >= max_steps:
-                    runs[w] = WorldRun(w, p, len(actions), sim.is_goal(state), cost, actions)
-                else:
-                    running.append((w, p, state))
-            if not running:
+            end = episode.finished()
+            if end is not None:
+                actions = episode.action_names()
+                for w, p, _state in members:
+                    runs[w] = WorldRun(w, p, episode.steps, end.outcome == GOAL, episode.cost, actions)
                 break
-            action, _info = solver.act()
+            action, _info = episode.decide()
             by_observation: dict[int, list] = {}
-            for w, p, state in running:
-                step = sim.step(state, action)
+            for w, p, state in members:
+                step = model.step(state, action)
                 by_observation.setdefault(step.observation, []).append((w, p, step.state))
-            actions = actions + [problem.task.actions[action].name]
-            cost += sim.cost(action)
             observations = list(by_observation)
             for observation in observations[1:]:
-                other = fork(solver)
-                other.update(action, observation)
-                groups.append((other, by_observation[observation], actions, cost))
-            solver.update(action, observations[0])
+                other = episode.fork()
+                other.advance(action, observation)
+                groups.append((other, by_observation[observation]))
+            episode.advance(action, observations[0])
             members = by_observation[observations[0]]
     return [runs[w] for w in sorted(runs)]

@@ -1,7 +1,9 @@
 """Seeding: one episode seed gives the scenario variant (candidate locations, for built-ins), the
-true world (``rng([seed, 1])``) and the solver's RNG (``rng([seed, 2])``), each from its own
-stream. The true world therefore depends only on the seed and the scenario, never on the
-algorithm: every algorithm meets the same worlds (common random numbers).
+true world (``rng([seed, 1])``), the solver's RNG (``rng([seed, 2])``), the belief's (``rng([seed,
+3])``: its particles, where the worlds are too many to enumerate) and the simulated robot's noise
+(``rng([seed, 4])``: what its sensor misses and which grasps slip), each from its own stream. The
+true world and the robot's noise therefore depend only on the seed and the scenario, never on the
+algorithm: every algorithm meets the same worlds and the same sensor (common random numbers).
 """
 
 from __future__ import annotations
@@ -17,6 +19,14 @@ def world_rng(seed: int) -> np.random.Generator:
 
 def solver_rng(seed: int) -> np.random.Generator:
     return np.random.default_rng([seed, 2])
+
+
+def belief_rng(seed: int) -> np.random.Generator:
+    return np.random.default_rng([seed, 3])
+
+
+def noise_rng(seed: int) -> np.random.Generator:
+    return np.random.default_rng([seed, 4])
 
 
 def draw_world(problem: Problem, seed: int) -> int:

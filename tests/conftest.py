@@ -51,17 +51,16 @@ def write_problem(folder: Path, domain: str, problem: str, uncertainty: str) -> 
 
 
 def play(solver, problem: Problem, sim, world: int, limit: int):
-    """Run a solver against the simulator in one world: (goal reached, action indices, infos)."""
-    state = problem.initial_state(world)
-    actions, infos = [], []
-    while not sim.is_goal(state) and len(actions) < limit:
-        a, info = solver.act()
-        step = sim.step(state, a)
-        solver.update(a, step.observation)
-        state = step.state
-        actions.append(a)
-        infos.append(info)
-    return sim.is_goal(state), actions, infos
+    """Run a solver against the simulator in one world through the episode loop: (goal reached,
+    action indices, infos)."""
+    from portal_service.episode import GOAL, Episode
+    from portal_service.runner import SimulatedWorld
+
+    infos = []
+    episode = Episode(solver, SimulatedWorld(problem, world, solver.ctx.model), limit,
+                      on_step=lambda record: infos.append(record.info))
+    end = episode.run()
+    return end.outcome == GOAL, list(episode.actions), infos
 
 
 # A robot that moves between cells, senses the cell it is in and grabs an item it has sensed

@@ -5,6 +5,7 @@ iteration budget (bench.every_world.compare runs both): real Fast Downward, real
 import pytest
 
 from bench.every_world import compare
+from portal_service.episode import Episode
 from portal_service import scenarios
 from portal_service.limit.exact import optimum
 from portal_service.model.simulator import Simulator
@@ -50,12 +51,14 @@ def test_a_fork_goes_on_alone(elevator):
     action, _ = solver.act()
     state = elevator.initial_state(0)
     observation = sim.step(state, action).observation
-    reference = fork(solver)
-    other = fork(solver)
-    other.update(action, observation)
-    other.act()
-    solver.update(action, observation)
-    reference.update(action, observation)
-    assert solver.act()[0] == reference.act()[0]
-    assert solver.rng is not other.rng and solver.root is not other.root
-    assert solver.ctx.planner is other.ctx.planner  # plans depend on the state alone: shared
+    episode = Episode(solver)
+    reference = episode.fork()
+    other = episode.fork()
+    other.advance(action, observation)
+    other.solver.act()
+    episode.advance(action, observation)
+    reference.advance(action, observation)
+    assert solver.act()[0] == reference.solver.act()[0]
+    assert solver.rng is not other.solver.rng and solver.root is not other.solver.root
+    assert episode.belief is not other.belief and other.belief is other.solver.ctx.belief
+    assert solver.ctx.planner is other.solver.ctx.planner  # plans depend on the state alone: shared

@@ -90,8 +90,7 @@ class Robot:
             return
         for payload in (b"\x92garbage",
                         self._observation(action, seq=action.seq + 1),
-                        self._observation(action, episode="another-episode"),
-                        self._observation(action, facts=("no such atom",))):
+                        self._observation(action, episode="another-episode")):
             self._obs.put(payload)
         self._obs.put(self._observation(action, stamp=TRUE_STAMP))
 
@@ -158,8 +157,7 @@ def test_an_unanswered_action_is_sent_again_and_only_its_own_observation_is_take
     assert resent and all(a == action for a in resent)
     assert waited > TIMEOUT
     # The junk on the observation key was dropped and counted; another episode's only when asked.
-    assert exchange.drops.by_reason() == {"malformed": 1, "unexpected": 2 if count_other_episodes else 1,
-                                          "invalid": 1}
+    assert exchange.drops.by_reason() == {"malformed": 1, "unexpected": 2 if count_other_episodes else 1}
     if ponders:
         assert solver.slices > 0 and pondered == 3 * solver.slices
     else:
@@ -178,3 +176,39 @@ def test_the_wait_ends_when_the_caller_stops_it(link, load_scenario):
         exchange.await_observation(Pondering(), action)
     deaf.undeclare()
     assert 1 <= len(resent) <= int(1.0 / TIMEOUT)
+
+
+class Answering:
+    """A robot that answers each action once with the given facts."""
+
+    def __init__(self, session, facts: tuple[str, ...]):
+        self._obs = session.declare_publisher(keys.observation_key(ROBOT), congestion_control=zenoh.CongestionControl.BLOCK)
+        self.facts = facts
+        self._sub = session.declare_subscriber(keys.action_key(ROBOT), self._answer)
+
+    def _answer(self, sample) -> None:
+        action = m.decode(bytes(sample.payload), m.Action)
+        self._obs.put(m.Observation(seq=action.seq, episode=action.episode, action=action.action, failed=False,
+                                    facts=self.facts, reached_goal=False, stamp=TRUE_STAMP).encode())
+
+
+def test_an_observation_naming_unknown_atoms_is_taken_and_reported_not_sent_again(link, load_scenario):
+    """Dropping such an answer would have the action sent again forever: the link takes it, leaves
+    the unknown atoms out of the observation the belief weighs, and reports them."""
+    from portal_service.model.simulator import Simulator
+    from portal_service.service.exchange import RobotLink
+
+    hub, client = link
+    problem = load_scenario("teaser", 4, "low", 0)
+    known = "(at cup ktable)"
+    robot = Answering(hub, (known, "(no such atom)"))
+    exchange, pub, resent, _ = _exchange(client, queue.SimpleQueue(), problem, True, stop_after=20)
+    assert pub.wait_for_subscribers(10.0)
+    reported = []
+    link = RobotLink(exchange, Simulator(problem), EPISODE, lambda msg, _new: pub.publish(msg),
+                     unknown=lambda obs, atoms: reported.append((obs.seq, atoms)))
+    sense = problem.task.action_index["(sense ktable)"]
+    executed = link.execute(5, sense, None)
+    assert reported == [(5, ["(no such atom)"])]
+    assert executed.observation == Simulator(problem).encode_observation(False, [known])
+    assert resent == [] and link.last.facts == (known, "(no such atom)")

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from portal_service import scenarios
-from portal_service.model.belief import ParticleBelief, WorldFilter
+from portal_service.model.belief import ParticleBelief, WorldBelief
+from portal_service.model.observation import ObservationModel
 from portal_service.model.grounding import parse_atom
 from portal_service.model.simulator import FAILED, Simulator
 
@@ -78,7 +79,7 @@ def path_to(problem, sim: Simulator, state: int, cell: str) -> list[int]:
     return plan[::-1]
 
 
-def act(problem, sim, wf: WorldFilter, state: int, action: int) -> int:
+def act(problem, sim, wf: WorldBelief, state: int, action: int) -> int:
     step = sim.step(state, action)
     assert step.observation != FAILED
     wf.update(action, step.observation)
@@ -89,7 +90,7 @@ def act(problem, sim, wf: WorldFilter, state: int, action: int) -> int:
 def test_world_filter_keeps_exactly_the_worlds_consistent_with_a_sense(load_scenario, seed, true_world):
     problem = load_scenario("office", 4, "high", seed)
     sim = Simulator(problem)
-    wf = WorldFilter(problem, sim)
+    wf = WorldBelief(problem, ObservationModel(sim))
     assert wf.exact and list(wf.worlds) == list(range(problem.n_worlds))
     cells = sorted({parse_atom(f)[1][1] for e in problem.uncertainty.entities for c in e.candidates for f in c.facts})
     state = problem.initial_state(true_world)
@@ -116,7 +117,7 @@ def test_world_filter_in_the_teaser(load_scenario):
     consistent with it; a 'failed' move, which succeeds in every world, is consistent with none."""
     problem = load_scenario("teaser")
     sim = Simulator(problem)
-    wf = WorldFilter(problem, sim)
+    wf = WorldBelief(problem, ObservationModel(sim))
     state = problem.initial_state(1)
     index = problem.task.action_index
     for name in ("(move start hall)", "(move hall kitchen)", "(move kitchen ktable)"):
@@ -129,8 +130,11 @@ def test_world_filter_in_the_teaser(load_scenario):
     assert wf.distribution() == {state: pytest.approx(1.0)}
     wf.update(index["(grab cup ktable)"], FAILED)
     assert wf.worlds.tolist() == [1]
-    wf.update(index["(move ktable kitchen)"], FAILED)
-    assert len(wf) == 0
+    # A "failed" move, which succeeds in every world, is explained by none: the belief recovers
+    # (keeps the world that disagrees least, the move read as having had no effect) and says so.
+    surprise = wf.update(index["(move ktable kitchen)"], FAILED)
+    assert surprise is not None and surprise.disagreement == 1 and surprise.kept == 1
+    assert wf.worlds.tolist() == [1] and wf.states == [state] and wf.surprises == 1
 
 
 # ---- particles ------------------------------------------------------------------------------
@@ -157,7 +161,7 @@ def test_particle_sampling_is_seeded_and_follows_the_counts():
 
 def test_world_filter_sample_is_seeded(load_scenario):
     problem = load_scenario("office", 4, "low", 0)
-    wf = WorldFilter(problem, Simulator(problem))
+    wf = WorldBelief(problem, ObservationModel(Simulator(problem)))
     a = wf.sample(200, np.random.default_rng(11))
     b = wf.sample(200, np.random.default_rng(11))
     assert len(a) == 200 and list(a.items()) == list(b.items())

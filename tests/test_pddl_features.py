@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 from conftest import write_problem
 
-from portal_service.model.belief import WorldFilter
+from portal_service.model.belief import WorldBelief
+from portal_service.model.observation import ObservationModel
 from portal_service.model.problem import load_problem
 from portal_service.model.simulator import FAILED, Simulator
 from portal_service.planning.determinize import pddl_problem_text
@@ -173,7 +174,7 @@ def test_sensing_by_a_conditional_effect_under_forall(ward):
     assert sim.describe_observation(look.observation) == "{}"
     assert not any(a.startswith("(spotted") for a in task.atoms_of(look.state))
     # The exact filter keeps the two worlds that agree with "pill spotted at a".
-    wf = WorldFilter(ward, sim)
+    wf = WorldBelief(ward, ObservationModel(sim))
     for name in ("(move home a)", "(look a)"):
         a = task.action_index[name]
         wf.update(a, sim.step(wf.states[list(wf.worlds).index(pill_a)], a).observation)
@@ -413,7 +414,7 @@ def test_every_world_of_the_filter_starts_with_its_derived_atoms(lamps):
     """iter_worlds (the exact filter's source) derives as initial_state does: dark everywhere."""
     for w, _p, state in lamps.iter_worlds():
         assert state == lamps.initial_state(w) and "(dark)" in lamps.task.atoms_of(state)
-    wf = WorldFilter(lamps, Simulator(lamps))
+    wf = WorldBelief(lamps, ObservationModel(Simulator(lamps)))
     assert all("(dark)" in lamps.task.atoms_of(s) for s in wf.states)
 
 

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from conftest import write_problem
 
+from portal_service.episode import Episode
 from portal_service import scenarios
 from portal_service.planning.fast_downward import FastDownward, PlanStatus, planner_available, wait_for_exit
 from portal_service.testing.reference import plain_expand
@@ -257,11 +258,12 @@ def test_portal_with_the_one_call_expansion_chooses_and_values_as_before(name, l
                          Budget(iterations=8))
             state = problem.initial_state(problem.sample_world(np.random.default_rng(9)))
             trace = []
+            episode = Episode(solver)
             for _ in range(6):
                 action, info = solver.act()
                 trace.append((action, info["value"], info["tree_nodes"], tree_signature(solver.root)))
                 step = sim.step(state, action)
-                solver.update(action, step.observation)
+                episode.advance(action, step.observation)
                 state = step.state
                 if sim.is_goal(state):
                     break

@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 from conftest import play, write_problem
 
+from portal_service.episode import Episode
 from portal_service import scenarios
 from portal_service.model.problem import Problem, ProblemFiles
 from portal_service.model.simulator import FAILED, Simulator
@@ -218,7 +219,7 @@ def test_info_and_tree_reuse(teaser):
     assert info["iterations"] == 1500  # the first action gets 5x
     assert info["root_visits"] == 1500 and info["root_particles"] == 1000
     step = sim.step(state, a)
-    solver.update(a, step.observation)
+    Episode(solver).advance(a, step.observation)
     a, info = solver.act()
     # The child kept its subtree: its visits from the first search plus this search's 300.
     assert info["iterations"] == 300
@@ -239,12 +240,13 @@ def test_compaction_changes_no_decision(when, monkeypatch):
     def trace(every_step: bool):
         solver = make(problem, sim, 3, 300)
         state, steps = problem.initial_state(0), []
+        episode = Episode(solver)
         compact = solver._compact
         solver._compact = lambda root: compactions.append(root) or compact(root)
         while not sim.is_goal(state) and len(steps) < 25:
             action, info = solver.act()
             step = sim.step(state, action)
-            solver.update(action, step.observation)
+            episode.advance(action, step.observation)
             if every_step:
                 solver._root = compact(solver._root)
             state = step.state
@@ -266,7 +268,7 @@ def test_refill_when_the_child_has_too_few_particles(teaser):
     solver = POMCP(POMCPSettings(), Context(problem, sim, None, np.random.default_rng(0)),
                    Budget(iterations=1, first_action_factor=1.0))
     a, _info = solver.act()
-    solver.update(a, sim.step(problem.initial_state(0), a).observation)
+    Episode(solver).advance(a, sim.step(problem.initial_state(0), a).observation)
     _a, info = solver.act()
     assert info["root_particles"] == 1000  # refilled from the exact posterior
     assert info["root_visits"] == 1

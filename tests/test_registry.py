@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from portal_service.episode import Episode
 from portal_service.errors import ProblemError
 
 from portal_service.model.simulator import Simulator
@@ -107,10 +108,11 @@ def test_the_builder_gives_the_seeded_solver_every_caller_gets(load_scenario):
 
     def first_actions(solver, n=3):
         sim, state, out = Simulator(problem), problem.initial_state(0), []
+        episode = Episode(solver)
         for _ in range(n):
             action, _info = solver.act()
             step = sim.step(state, action)
-            solver.update(action, step.observation)
+            episode.advance(action, step.observation)
             state = step.state
             out.append(action)
         return out

@@ -111,16 +111,19 @@ def add_budget_args(p: argparse.ArgumentParser) -> None:
 
 
 def budget_from_args(args, command: str):
-    """The budget of --iterations or --time-per-action (default 1 s); an option the solver does
-    not consult is refused, by the registry's one rule for every solver."""
+    """The budget of --iterations or --time-per-action (default 1 s), or None for a solver that
+    takes none; an option the solver does not consult is refused, by the registry's one rule for
+    every solver."""
     from portal_service.solvers.base import Budget
-    from portal_service.solvers.registry import ITERATIONS, SECONDS, refused_budget
+    from portal_service.solvers.registry import ITERATIONS, SECONDS, refused_budget, spec
 
     given = ITERATIONS if args.iterations is not None else SECONDS if args.time_per_action is not None else None
     why = refused_budget(args.algo, given) if given else None
     if why:
         flag = "--iterations" if given == ITERATIONS else "--time-per-action"
         raise UsageError(f"portal {command}: {flag}: {why}")
+    if not spec(args.algo).budgets:
+        return None
     if args.iterations is not None:
         return Budget(iterations=args.iterations)
     return Budget(seconds=args.time_per_action if args.time_per_action is not None else 1.0)

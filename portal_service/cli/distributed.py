@@ -82,9 +82,9 @@ def cmd_up(args) -> int:
                         "--action-timeout", str(args.action_timeout), "--solver-settings", settings_json(settings)]
     for text in args.setting or []:
         coordinator_args += ["--setting", text]  # recorded as given, beside the record
-    if args.iterations is not None:
+    if budget is not None and budget.iterations is not None:
         coordinator_args += ["--iterations", str(budget.iterations)]
-    elif args.time_per_action is not None:
+    elif budget is not None:
         coordinator_args += ["--time-per-action", str(budget.seconds)]
     result = up(problem_argv(args), args.robot, args.workers, coordinator_args, args.action_time, args.world,
                 args.out_dir, args.json, args.planner_config, args.hub_port)
@@ -123,7 +123,8 @@ def _up_many(args, settings, budget) -> int:
             argvs.append(["--scenario", str(Path(args.problem).resolve()), "--seed", str(seed)])
             problem = dict(problem=str(Path(args.problem).resolve()))
         submits.append({**problem, "algo": args.algo, "settings": json.loads(settings_json(settings)),
-                        "iterations": budget.iterations or 0, "seconds": float(budget.seconds or 0.0),
+                        "iterations": budget.iterations or 0 if budget else 0,
+                        "seconds": float(budget.seconds or 0.0) if budget else 0.0,
                         "seed": seed, "max_steps": args.max_steps})
     result = up_many(argvs, robots, args.workers, submits, args.action_time, args.out_dir, args.json,
                      args.planner_config, args.hub_port, args.action_timeout)

@@ -84,8 +84,9 @@ def cmd_run(args) -> int:
           f"world {result.world}: {' '.join(result.world_facts)}")
     if args.json:
         summary = result.summary()
-        summary.update({"scenario": problem.files.label, "budget": {"seconds": budget.seconds,
-                                                                   "iterations": budget.iterations},
+        summary.update({"scenario": problem.files.label,
+                        "budget": {"seconds": budget.seconds if budget else None,
+                                   "iterations": budget.iterations if budget else None},
                         "settings": settings_fields(settings)})
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(summary, indent=2))

@@ -127,6 +127,8 @@ class Problem:
 
         self.observation_masks: tuple[int, ...] = self._observation_masks(unc_path)
         self.sense_action_mask, self.subgoal_mask = self._shaping_masks(unc_path)
+        # How sensors and actions fail (None: they do not): the observation model's figures.
+        self.noise = None
         self.coords: dict[str, tuple[float, float]] = self._load_coords(files.layout)
         self._check_goal_reachable()
         self.problem_id = files.content_id or content_hash(

@@ -1,35 +1,25 @@
-"""The generative model ``step(s, a) -> (s', o, r)`` shared by every solver and the robot.
+"""The deterministic core of the generative model: ``step(s, a) -> (s', o, r)`` without noise,
+shared by every solver, the limit and the robot; states are int bitsets.
 
-Observation rule (the README states it for users): after action ``a`` in state ``s``,
-
-- if ``a`` is applicable in ``s``, the next state is ``s'`` = apply(a, s) and the observation is
-  the set of atoms that ``a``'s ``[[observe]]`` rules reveal *and that hold in* ``s'`` (so a
-  ``sense`` in an empty cell observes "none of them");
-- if ``a`` is not applicable (the robot acted on a wrong belief), it fails: the state does not
-  change and the observation is just "failed".
-
-Either way the reward is minus the action's cost (1 where the domain has no action costs): a
-failed action costs what it would have cost. Observations are ints: bit 0 is the
-failure flag, the other bits are the revealed atoms shifted by one, so they hash and compare
-cheaply, and two observations are equal exactly when they reveal the same atoms.
+After action ``a`` in state ``s``: if ``a`` is applicable, the next state is ``s'`` =
+apply(a, s) and the observation is the set of atoms that ``a``'s ``[[observe]]`` rules reveal
+*and that hold in* ``s'`` (so a ``sense`` in an empty cell observes "none of them"); if it is
+not (the robot acted on a wrong belief), it fails: the state does not change and the observation
+is ``FAILED``. Either way the reward is minus the action's cost (1 where the domain has no action
+costs). What a noisy sensor or a slipping grasp adds to this, and every likelihood, is the
+observation model's (:mod:`portal_service.model.observation`), which steps through this one.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from typing import Sequence
 
 import numpy as np
 
+from portal_service.model.observation import FAILED, Step
 from portal_service.model.problem import Problem
 
-FAILED = 1
 STEP_REWARD = -1.0  # the reward of a unit-cost action
-
-
-class Step(NamedTuple):
-    state: int
-    observation: int
-    reward: float
 
 
 def _bits(mask: int) -> tuple[int, ...]:
@@ -82,8 +72,9 @@ class Simulator:
         self._applicable_cache: dict[int, tuple[int, ...]] = {}
         self._atom_lists: dict[int, tuple] = {}  # action -> its atoms, for step_slices
 
-    def step(self, state: int, action: int, rng=None) -> Step:
-        """``rng`` is accepted for the generative-model protocol; this model is deterministic."""
+    def step(self, state: int, action: int) -> Step:
+        """The action's effect and its noise-free observation (the observation model adds the
+        noise, :mod:`portal_service.model.observation`)."""
         if state & self._pre[action] == self._pre[action] and not state & self._pre_neg[action]:
             nxt = (state & self._keep[action]) | self._add[action]
             return Step(nxt, (nxt & self._obs[action]) << 1, self._reward[action])

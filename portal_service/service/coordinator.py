@@ -1,13 +1,13 @@
 """The coordinator: owns the solver (tree and belief), talks to the robot and the workers.
 
-One episode: wait until the robot is heard from; then, per step, choose an action (planning
-jobs go to the worker pool), publish it with the next seq, keep planning while the robot
-executes it (if the solver ponders: POrTAL's ``ponder`` setting, by default under a time
-budget), and take the robot's observation of that seq. An action not answered within
+One episode: wait until the robot is heard from; then the episode loop
+(:class:`~portal_service.episode.Episode`) runs with the robot as its executor
+(:class:`~.exchange.RobotLink`): per step, choose an action (planning jobs go to the worker
+pool), publish it with the next seq, keep planning while the robot executes it (if the solver
+ponders), and take the robot's observation of that seq. An action not answered within
 ``action_timeout`` is published again with the same seq: the robot answers a duplicate from
-memory and never executes it twice. Observations with another seq or episode are counted and
-dropped. That wait is :mod:`.exchange`'s, shared with serve. The solver never sees the
-transport: it gets the pool as its planner.
+memory and never executes it twice. The solver never sees the transport: it gets the pool as its
+planner.
 """
 
 from __future__ import annotations
@@ -19,13 +19,14 @@ import time
 import uuid
 
 from portal_service.defaults import ACTION_TIMEOUT, JOB_TIMEOUT, MAX_STEPS
+from portal_service.episode import GOAL, Episode, EpisodeStopped, StepRecord, scalar_info
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG
-from portal_service.service.exchange import ActionExchange
+from portal_service.service.exchange import ActionExchange, RobotLink
 from portal_service.service.task_definitions import TaskDefinitions, source_of
 from portal_service.service.worker_pool import WorkerPool
-from portal_service.solvers.base import Budget
+from portal_service.solvers.base import Budget, budget_kind
 from portal_service.solvers import registry
 from portal_service.solvers.registry import as_settings, build_solver, needs_planner, settings_json
 from portal_service.transport import keys
@@ -38,15 +39,6 @@ log = logging.getLogger(__name__)
 
 class EpisodeAborted(Exception):
     pass
-
-
-def _check_stop(stop: threading.Event) -> None:
-    if stop.is_set():
-        raise EpisodeAborted("stopped")
-
-
-def _scalar_info(info: dict) -> dict:
-    return {k: v for k, v in info.items() if isinstance(v, (int, float, str, bool))}
 
 
 class Coordinator:
@@ -110,12 +102,13 @@ class Coordinator:
             solver = build_solver(self.algo, self.problem, planner, self.seed, self.settings, self.budget,
                                   simulator=self.sim)
             event("episode_start", {**self.spec, "algo": self.algo, "seed": self.seed,
-                                    "iterations": self.budget.iterations or 0,
-                                    "seconds": float(self.budget.seconds or 0.0),
+                                    "iterations": (self.budget.iterations or 0) if self.budget else 0,
+                                    "seconds": float(self.budget.seconds or 0.0) if self.budget else 0.0,
+                                    "budget": budget_kind(self.budget),
                                     "planner_config": self.planner_config, "problem_id": self.problem.problem_id,
                                     "settings": self.setting_texts, "solver_settings": settings_json(self.settings),
                                     "workers": sorted(pool.roster.alive()) if pool else []})
-            result = self._episode(solver, action_pub, akey, stats_pub, skey, stop)
+            result = self._episode(solver, action_pub, akey, stats_pub, skey, event, stop)
             event("episode_end", {"steps": result["steps"], "cost": result["cost"], "reached_goal": result["reached_goal"]})
             result["sent"] = dict(self.sent)
             result["dropped"] = self.drops.total()
@@ -163,31 +156,31 @@ class Coordinator:
                 return
         raise EpisodeAborted(f"no robot answered on {keys.state_key(self.robot)} within {self.robot_wait:g} s")
 
-    def _episode(self, solver, action_pub, akey, stats_pub, skey, stop) -> dict:
-        actions: list[str] = []
-        cost = 0  # what the executed actions cost, failed ones included, as the simulator charges
-        reached = False
-        start = time.perf_counter()
-        seq = 0
+    def _episode(self, solver, action_pub, akey, stats_pub, skey, event, stop) -> dict:
+        def check_stop() -> None:
+            if stop.is_set():
+                raise EpisodeStopped("stopped")
+
+        def on_step(record: StepRecord) -> None:
+            self._put(stats_pub, skey, m.Stats(seq=record.step, episode=self.episode, payload=scalar_info(record.info)))
+            if record.surprise:
+                event("unexpected_observation", {"seq": record.step, "action": record.action,
+                                                 "observation": record.observation[:m.MAX_TEXT_LEN],
+                                                 "recovery": record.surprise[:m.MAX_TEXT_LEN]})
+            self.trace.append({"step": record.step, "action": record.action, "observation": record.observation,
+                               "info": record.info})
+
+        def unknown(obs, atoms) -> None:
+            event("unexpected_observation", {"seq": obs.seq, "action": obs.action,
+                                             "unknown_atoms": tuple(a[:m.MAX_TEXT_LEN] for a in atoms[:m.MAX_DETAIL_LIST])})
+
         exchange = ActionExchange(self.inbox, self.robot, self.episode, self.problem.task.atom_index, self.drops,
                                   self.action_timeout, resend=lambda action: self._put(action_pub, akey, action),
-                                  check_stop=lambda: _check_stop(stop), log=log)
-        while not reached and len(actions) < self.max_steps and not stop.is_set():
-            action, info = solver.act()
-            seq += 1
-            name = self.problem.task.actions[action].name
-            msg = m.Action(seq=seq, episode=self.episode, action=name, stamp=time.time())
-            self._put(action_pub, akey, msg)
-            obs, pondered = exchange.await_observation(solver, msg)
-            info = {**info, "pondered": pondered}
-            self._put(stats_pub, skey, m.Stats(seq=seq, episode=self.episode, payload=_scalar_info(info)))
-            observation = self.sim.encode_observation(obs.failed, list(obs.facts))
-            solver.update(action, observation)
-            actions.append(name)
-            cost += self.sim.cost(action)
-            reached = obs.reached_goal
-            self.trace.append({"step": seq, "action": name,
-                               "observation": self.sim.describe_observation(observation), "info": info})
-        return {"algo": self.algo, "seed": self.seed, "episode": self.episode, "steps": len(actions),
-                "cost": cost, "reached_goal": reached, "actions": actions, "seconds": round(time.perf_counter() - start, 3),
-                "trace": self.trace}
+                                  check_stop=check_stop, log=log)
+        link = RobotLink(exchange, self.sim, self.episode, lambda msg, _new: self._put(action_pub, akey, msg),
+                         unknown=unknown)
+        episode = Episode(solver, link, self.max_steps, on_step, stop=lambda: "stopped" if stop.is_set() else None)
+        end = episode.run()
+        return {"outcome": end.outcome, "reason": end.reason, "algo": self.algo, "seed": self.seed, "episode": self.episode, "steps": episode.steps,
+                "cost": episode.cost, "reached_goal": end.outcome == GOAL, "actions": episode.action_names(),
+                "seconds": episode.seconds(), "surprises": episode.belief.surprises, "trace": self.trace}

@@ -1,14 +1,17 @@
-"""A step's exchange with the robot once its action is out: await the robot's observation of it.
+"""A step's exchange with a robot over Zenoh: publish the action, await its observation.
 
-The coordinator (one episode) and serve (a thread per task) both drive a robot this way. While
-the robot executes the action the solver plans on, if it ponders (POrTAL's ``ponder`` setting);
-else the wait blocks on the inbox. An action not answered within ``action_timeout`` is
-published again with the same seq: the robot answers a duplicate from memory and never executes
-it twice. Whatever else arrives on the observation key is counted and dropped: bytes that are no
-observation, an observation of another seq, action or episode, facts the task does not have.
+The coordinator (one episode) and serve (a thread per task) both drive a robot this way: a
+:class:`RobotLink` is the episode loop's executor (:class:`~portal_service.episode.Executor`) for
+a real or simulated robot on the other end of a Zenoh session. While the robot executes the
+action the solver plans on, if it ponders (POrTAL's ``ponder`` setting); else the wait blocks on
+the inbox. An action not answered within ``action_timeout`` is published again with the same
+seq: the robot answers a duplicate from memory and never executes it twice. Whatever else arrives
+on the observation key is counted and dropped: bytes that are no observation, an observation of
+another seq, action or episode.
 
-The first publish of an action stays with the caller, as do the lock and journal around it; the
-caller gives the re-send and the stop check, which raises the caller's own exception.
+An observation that names atoms the task does not have is taken, not dropped (a dropped answer
+would be asked for again forever): the unknown atoms are left out, and the link reports them, so
+the caller can say so; what the rest means is the belief's to weigh.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import queue
 import time
 from typing import Callable
 
+from portal_service.episode import Executed
 from portal_service.solvers.base import Ponders
 from portal_service.transport import keys
 from portal_service.transport import messages as m
@@ -87,7 +91,42 @@ class ActionExchange:
             if obs.episode == self.episode or self.count_other_episodes:
                 self.drops.record(key, "unexpected", f"seq {obs.seq} while waiting for {action.seq}")
             return None
-        if any(f not in self.atom_index for f in obs.facts):
-            self.drops.record(key, "invalid", "observation names an unknown atom")
-            return None
         return obs
+
+
+class RobotLink:
+    """The episode loop's executor for a robot on a Zenoh session (see the module doc).
+
+    ``publish(msg, new)`` sends an action (``new``: its first time; the caller may journal it
+    and check its stop under a lock there); ``observed(obs)`` is told of each observation before
+    the belief is (serve journals it); ``unknown(obs, atoms)`` of atoms an observation named that
+    the task does not have."""
+
+    def __init__(self, exchange: ActionExchange, simulator, episode: str,
+                 publish: Callable[[m.Action, bool], None], observed: Callable[[m.Observation], None] | None = None,
+                 unknown: Callable[[m.Observation, list[str]], None] | None = None, resent: int = 0):
+        """``resent``: the seq of an action already published before this link existed (a
+        resumed task's action in flight): it goes out again as a duplicate, not as new."""
+        self.exchange = exchange
+        self.sim = simulator
+        self.episode = episode
+        self.publish = publish
+        self.observed = observed
+        self.unknown = unknown
+        self.resent = resent
+        self.last: m.Observation | None = None
+
+    def execute(self, seq: int, action: int, solver) -> Executed:
+        name = self.sim.problem.task.actions[action].name
+        msg = m.Action(seq=seq, episode=self.episode, action=name, stamp=time.time())
+        self.publish(msg, seq != self.resent)
+        obs, pondered = self.exchange.await_observation(solver, msg)
+        if self.observed is not None:
+            self.observed(obs)
+        index = self.exchange.atom_index
+        strange = [f for f in obs.facts if f not in index]
+        if strange and self.unknown is not None:
+            self.unknown(obs, strange)
+        self.last = obs
+        observation = self.sim.encode_observation(obs.failed, [f for f in obs.facts if f in index])
+        return Executed(observation, {"pondered": pondered})

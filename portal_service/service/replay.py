@@ -16,6 +16,7 @@ import enum
 import sys
 import time
 
+from portal_service.episode import Episode, Executed
 from portal_service.transport import messages as m
 from portal_service.transport import task_messages as tm
 from portal_service.transport.task_keys import task_message_type
@@ -95,9 +96,9 @@ def check(records, recording: Recording | None = None) -> tuple[Verdict, str]:
         where = f" ({gap}: it may have been there)" if gap else ""
         return Verdict.NOT_VERIFIED, f"not verified: the recording has no episode_start event{where}"
     d = start.detail
-    if not d.get("iterations"):
+    if recorded_budget_kind(d) == "seconds":
         return Verdict.NOT_VERIFIED, ("not verified: the episode ran on a time budget; "
-                                      "only iteration budgets can be verified")
+                                      "only iteration budgets (or none) can be verified")
     problem = scenarios.load_recorded(d)
     sim = Simulator(problem)
     # Recordings made before the settings were recorded re-run with today's defaults, which
@@ -143,8 +144,8 @@ def check_tasks(records, gap: str = "") -> tuple[Verdict, str]:
             verdict, text = Verdict.NOT_VERIFIED, f"not verified: {gap}"
         elif start.episode in resumed:
             verdict, text = Verdict.NOT_VERIFIED, "not verified: resumed after a restart of serve"
-        elif not d.get("iterations"):
-            verdict, text = Verdict.NOT_VERIFIED, "not verified: a time budget; only iteration budgets can be verified"
+        elif recorded_budget_kind(d) == "seconds":
+            verdict, text = Verdict.NOT_VERIFIED, "not verified: a time budget; only iteration budgets (or none) can be verified"
         elif d.get("inline"):
             verdict, text = Verdict.NOT_VERIFIED, "not verified: its problem was sent inline, which the recording lacks"
         else:
@@ -197,14 +198,47 @@ def _first_missing_step(records, start: m.Event) -> int:
     return last + 1
 
 
+class _Diverged(Exception):
+    """The re-run chose another action than the recording, or cannot take its observation."""
+
+
+class _RecordingEnds(Exception):
+    """The recording has no further step to check."""
+
+
+class RecordedWorld:
+    """The episode loop's executor for a recording: each step's observation is the recorded one,
+    and the action the re-run chose must be the recorded action of that seq."""
+
+    def __init__(self, problem, sim, actions: dict[int, m.Action], observations: dict[int, m.Observation]):
+        self.problem = problem
+        self.sim = sim
+        self.actions = actions
+        self.observations = observations
+        self.checked = 0
+
+    def execute(self, seq: int, action: int, solver) -> Executed:
+        if seq not in self.actions:
+            raise _RecordingEnds(f"verified: all {self.checked} actions chosen again")
+        chosen = self.problem.task.actions[action].name
+        if chosen != self.actions[seq].action:
+            raise _Diverged(f"first divergence at step {seq}: recorded {self.actions[seq].action}, re-run chose {chosen}")
+        if seq not in self.observations:
+            raise _RecordingEnds(f"verified {seq - 1} actions (the recording ends before observation #{seq})")
+        obs = self.observations[seq]
+        if any(f not in self.problem.task.atom_index for f in obs.facts):
+            raise _Diverged(f"step {seq}: the recorded observation names an unknown atom")
+        self.checked = seq
+        return Executed(self.sim.encode_observation(obs.failed, list(obs.facts)))
+
+
 def _replay_actions(problem, sim, records, start: m.Event) -> tuple[Verdict, str]:
-    """Re-run the recorded solver on the recorded observations; (ok, verdict)."""
+    """Re-run the recorded solver on the recorded observations, through the episode loop."""
     from portal_service.planning.fast_downward import FastDownward
     from portal_service.solvers.base import Budget
     from portal_service.solvers.registry import build_solver, needs_planner, settings_from_recording
 
     d = start.detail
-
     actions = {r.message.seq: r.message for r in records if isinstance(r.message, m.Action)
                and r.message.episode == start.episode}
     observations = {r.message.seq: r.message for r in records if isinstance(r.message, m.Observation)
@@ -214,27 +248,32 @@ def _replay_actions(problem, sim, records, start: m.Event) -> tuple[Verdict, str
     except ValueError as exc:
         return Verdict.NOT_VERIFIED, f"not verified: the recorded solver settings are not usable: {exc}"
     planner = FastDownward(problem, str(d["planner_config"])) if needs_planner(str(d["algo"]), settings) else None
-    solver = build_solver(str(d["algo"]), problem, planner, int(d["seed"]), settings,
-                          Budget(iterations=int(d["iterations"])), simulator=sim)
-    for seq in sorted(actions):
-        if seq not in observations:
-            return Verdict.VERIFIED, f"verified {seq - 1} actions (the recording ends before observation #{seq})"
-        try:
-            action, _info = solver.act()
-        except RuntimeError as exc:
-            return Verdict.DIVERGED, f"step {seq}: the solver cannot go on ({exc})"
-        chosen = problem.task.actions[action].name
-        if chosen != actions[seq].action:
-            return Verdict.DIVERGED, (f"first divergence at step {seq}: recorded {actions[seq].action}, "
-                                      f"re-run chose {chosen}")
-        obs = observations[seq]
-        if any(f not in problem.task.atom_index for f in obs.facts):
-            return Verdict.DIVERGED, f"step {seq}: the recorded observation names an unknown atom"
-        try:
-            solver.update(action, sim.encode_observation(obs.failed, list(obs.facts)))
-        except RuntimeError as exc:
-            return Verdict.DIVERGED, f"step {seq}: the recorded observation is inconsistent with every world ({exc})"
+    budget = Budget(iterations=int(d["iterations"])) if recorded_budget_kind(d) == "iterations" else None
+    solver = build_solver(str(d["algo"]), problem, planner, int(d["seed"]), settings, budget, simulator=sim)
+    world = RecordedWorld(problem, sim, actions, observations)
+    episode = Episode(solver, world, max_steps=max(actions, default=0) + 1)
+    try:
+        end = episode.run()
+    except _RecordingEnds as ended:
+        return Verdict.VERIFIED, str(ended)
+    except _Diverged as diverged:
+        return Verdict.DIVERGED, str(diverged)
+    except RuntimeError as exc:
+        return Verdict.DIVERGED, f"step {episode.seq}: the solver cannot go on ({exc})"
+    if len(actions) > episode.steps:
+        return Verdict.DIVERGED, (f"step {episode.steps + 1}: the re-run ended ({end.outcome}) where the recording "
+                                  f"goes on")
     return Verdict.VERIFIED, f"verified: all {len(actions)} actions chosen again"
+
+
+def recorded_budget_kind(detail: dict) -> str:
+    """The budget an episode_start or task_start names: "iterations", "seconds" or "none" (a
+    solver that takes no budget); recordings made before the kind was recorded say it by which
+    figure is set."""
+    kind = detail.get("budget")
+    if kind in ("iterations", "seconds", "none"):
+        return str(kind)
+    return "iterations" if detail.get("iterations") else "seconds"
 
 
 def publish(records, args) -> int:

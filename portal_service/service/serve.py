@@ -2,20 +2,17 @@
 
 Tasks arrive as queries (the task interface, ``transport/task_messages.py``); the queryables'
 callbacks only enqueue, and one loop thread (:meth:`TaskServer.serve`) answers them, in order.
-Each accepted task runs on a thread of its own (:class:`TaskRunner`): its solver's ``act`` and
-``plan`` block for a budget or a job, and a thread per task keeps every solver unchanged while
-the tasks of different robots plan at once (the search is Python, so two tasks share the GIL;
-the Fast Downward searches, where the time goes, run in the workers' processes). Jobs go to
-the one worker pool of the process (:meth:`~.worker_pool.WorkerPool.planner_for`, which shares
-the workers fairly between the tasks); a worker that has not seen a task fetches its
-definition from serve (:class:`~.task_definitions.TaskDefinitions`), by the content hash the
-jobs name it by.
+Each accepted task runs on a thread of its own (:class:`~.task_runner.TaskRunner`), all sharing
+the process's one worker pool, which shares the workers fairly between them; a worker that has
+not seen a task fetches its definition from serve (:class:`~.task_definitions.TaskDefinitions`),
+by the content hash the jobs name it by. One subscription takes every robot's observations and
+hands each to the inbox of the robot's running task.
 
 A task's thread journals each action before publishing it and each observation before the
 next decision (:mod:`.journal`); a serve restarted on the same journal rebuilds every open
-task's belief from it (the exact world filter and the solver's own update), publishes the
-action that was in flight again with its seq (the robot answers a duplicate from memory, never
-executing it twice) and carries on with the next seq.
+task's belief from it (:mod:`.resume`), publishes the action that was in flight again with its
+seq (the robot answers a duplicate from memory, never executing it twice) and carries on with
+the next seq.
 
 A submit is answered once per request id: a client whose query timed out asks again with the
 same ``TaskSubmit.request``, and serve answers the repeat with the reply it gave (the task it
@@ -37,24 +34,21 @@ from collections import OrderedDict
 from pathlib import Path
 
 from portal_service.defaults import ACTION_TIMEOUT, JOB_TIMEOUT
+from portal_service.episode import EpisodeStopped
 from portal_service.errors import ProblemError
-from portal_service.model.belief import WorldFilter
-from portal_service.model.problem import Problem
-from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG
-from portal_service.service.exchange import ActionExchange
 from portal_service.service.journal import TaskJournal
+from portal_service.service.resume import resume_tasks
 from portal_service.service.task_definitions import TaskDefinitions
 from portal_service.service.task_problem import load_task_problem
+from portal_service.service.task_runner import TaskRunner
 from portal_service.service.worker_pool import WorkerPool
-from portal_service.solvers.base import Budget
-from portal_service.solvers.registry import (SOLVERS, build_solver, needs_planner, planner_config, settings_from_json,
-                                             settings_json)
+from portal_service.solvers import registry
+from portal_service.solvers.registry import SOLVERS, settings_from_json
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport import task_keys
 from portal_service.transport import task_messages as tm
-from portal_service.transport.pubsub import MessagePublisher
 from portal_service.transport.session import ZenohOptions, close_session, open_session
 
 log = logging.getLogger(__name__)
@@ -62,202 +56,6 @@ log = logging.getLogger(__name__)
 MAX_TASKS = 32  # tasks running at once; a submit past it is refused ("over a limit")
 MAX_REQUESTS = 4096  # submit request ids remembered, the oldest forgotten first
 ROBOT_FRESH = 3.0  # a robot heard from within this many seconds is there: its first action goes out at once
-
-
-class TaskStopped(Exception):
-    """The task was cancelled, preempted, or serve is stopping."""
-
-
-def _scalar_info(info: dict) -> dict:
-    return {k: v for k, v in info.items() if isinstance(v, (int, float, str, bool))}
-
-
-def belief_by_entity(problem: Problem, wfilter: WorldFilter) -> dict[str, tuple[str, ...]]:
-    """The probability of each candidate of each entity under the exact world filter."""
-    if not wfilter.exact or not len(wfilter):
-        return {}
-    post = wfilter.posterior()
-    out: dict[str, tuple[str, ...]] = {}
-    sums = [[0.0] * r for r in problem.radix]
-    for world, p in zip(wfilter.worlds, post):
-        for i, d in enumerate(problem.world_choice(int(world))):
-            sums[i][d] += float(p)
-    for ent, probs in zip(problem.uncertainty.entities[:m.MAX_MAP_ENTRIES], sums):
-        out[ent.name[:m.MAX_MAP_KEY_LEN]] = tuple(f"{p:.4f} {' '.join(c.facts)}"[:m.MAX_TEXT_LEN]
-                                                  for p, c in zip(probs, ent.candidates))[:m.MAX_DETAIL_LIST]
-    return out
-
-
-class TaskRunner:
-    """One task on its own thread: its solver, its belief, its pool, its actions."""
-
-    def __init__(self, server: "TaskServer", task_id: str, submit: tm.TaskSubmit, problem: Problem, spec: dict,
-                 source: m.ProblemSource, resumed: list[tuple[int, str, dict | None]] | None = None):
-        self.server = server
-        self.task = task_id
-        self.submit = submit
-        self.robot = submit.robot
-        self.problem = problem
-        self.spec = spec
-        self.source = source
-        self.sim = Simulator(problem)
-        self.settings = settings_from_json(submit.algo, submit.settings or "{}")
-        self.planner_config = planner_config(submit.algo, self.settings, server.planner_config)
-        self.budget = Budget(iterations=submit.iterations) if submit.iterations else Budget(seconds=submit.seconds)
-        self.resumed = resumed or []
-        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
-        self.lock = threading.Lock()  # held from the cancel check to the publish of an action
-        self.stopped: str | None = None  # why: "cancelled", "preempted" or "serve stopping"
-        self.status = "running"
-        self.outcome = ""
-        self.steps = len([s for s in self.resumed if s[2] is not None])
-        self.cost = 0.0
-        self.started = time.perf_counter()
-        self.first_action_at: float | None = None
-        self.drops = m.DropCounter(f"task {task_id}")
-        self.planner = None  # the task's TaskPlanner on the shared pool
-        self.thread = threading.Thread(target=self._run, name=f"task-{task_id}", daemon=True)
-
-    def stop(self, why: str) -> None:
-        """No action of this task goes out after this returns."""
-        with self.lock:
-            if self.stopped is None:
-                self.stopped = why
-
-    def _check_stop(self) -> None:
-        if self.stopped:
-            raise TaskStopped(self.stopped)
-
-    def _publish(self, msg: m.Action, journal: bool = False) -> None:
-        """Publish an action unless the task is stopped (checked under the lock :meth:`stop`
-        takes); journaled first if ``journal`` (a new action; not the same seq again)."""
-        with self.lock:
-            self._check_stop()
-            if journal:
-                self.server.journal.write({"kind": "action", "task": self.task, "seq": msg.seq, "action": msg.action})
-            self.action_pub.publish(msg)
-
-    # ---- the task's thread ---------------------------------------------------------------------
-
-    def _run(self) -> None:
-        session = self.server.session
-        akey = keys.action_key(self.robot)
-        subs = []
-        result = None
-        try:
-            self.action_pub = MessagePublisher(session, akey, m.Action)
-            self.stats_pub = MessagePublisher(session, keys.stats_key(self.robot), m.Stats, block=False)
-            self.event_pub = MessagePublisher(session, keys.event_key(self.robot), m.Event)
-            self.feedback_pub = MessagePublisher(session, task_keys.feedback_key(self.robot), tm.TaskFeedback)
-            subs.append(session.declare_subscriber(keys.observation_key(self.robot),
-                                                   lambda s: self.inbox.put((str(s.key_expr), bytes(s.payload)))))
-            result = self._episode()
-        except TaskStopped:
-            pass
-        except Exception as exc:  # a task's failure is its result, never serve's end
-            log.exception("task %s failed", self.task)
-            result = ("failed", f"{type(exc).__name__}: {exc}"[:4000])
-        finally:
-            for sub in subs:
-                sub.undeclare()
-            if self.planner is not None:
-                self.planner.close()
-            self.server.definitions.unregister(self.problem.problem_id, self.task)
-        if result is None:
-            if self.stopped == "serve stopping":
-                self.status = "interrupted"  # open in the journal: a restart resumes it
-                self.server.done(self)
-                return
-            result = (self.stopped or "cancelled", "")
-        self._finish(*result)
-
-    def event(self, kind: str, detail: dict) -> None:
-        self.event_pub.publish(m.Event(episode=self.task, kind=kind, detail=detail, stamp=time.time()))
-
-    def _finish(self, outcome: str, reason: str) -> None:
-        self.status, self.outcome = "done", outcome
-        self.server.journal.write({"kind": "end", "task": self.task, "outcome": outcome, "steps": self.steps})
-        res = tm.TaskResult(task=self.task, outcome=outcome, reason=reason, steps=self.steps, cost=float(self.cost),
-                            seconds=round(time.perf_counter() - self.started, 3), stamp=time.time())
-        try:
-            MessagePublisher(self.server.session, task_keys.result_key(self.robot), tm.TaskResult).publish(res)
-            self.event("task_end", {"task": self.task, "outcome": outcome, "steps": self.steps})
-        except Exception:  # serve's session closing under it: the journal has the end
-            log.warning("task %s: could not publish its result", self.task)
-        self.server.done(self)
-
-    def _reached(self, wfilter: WorldFilter, last_obs: m.Observation | None) -> bool:
-        """The goal holds in every world consistent with the history (the robot's own flag is
-        for its own problem's goal, which a task's need not be)."""
-        if wfilter.exact:
-            return bool(len(wfilter)) and all(self.sim.is_goal(s) for s in wfilter.states)
-        return bool(last_obs and last_obs.reached_goal)
-
-    def _episode(self):
-        sub = self.submit
-        planner = None
-        self.server.definitions.register(self.problem.problem_id, self.task, self.source)
-        if needs_planner(sub.algo, self.settings):
-            self.planner = planner = self.server.pool.planner_for(self.task, self.problem, robot=self.robot,
-                                                                  config=self.planner_config, on_event=self.event)
-            self.server.pool.roster.wait_for(lambda alive: len(alive) > 0, timeout=10.0)
-        solver = build_solver(sub.algo, self.problem, planner, sub.seed, self.settings, self.budget,
-                              simulator=self.sim)
-        wfilter = WorldFilter(self.problem, self.sim)
-        seq, pending = 0, None
-        for seq, name, obs in self.resumed:  # rebuild the belief from what the robot executed
-            action = self.problem.task.action_index[name]
-            if obs is None:
-                pending = m.Action(seq=seq, episode=self.task, action=name, stamp=time.time())
-                break
-            observation = self.sim.encode_observation(bool(obs["failed"]), list(obs["facts"]))
-            solver.update(action, observation)
-            wfilter.update(action, observation)
-            self.cost += self.sim.plan_cost([action])
-        kind = "task_resumed" if self.resumed else "task_start"
-        self.event(kind, {**{k: v for k, v in self.spec.items() if isinstance(v, (str, int, float))},
-                          # "seed" stays the spec's (the generator's, as load_recorded reads it)
-                          "task": self.task, "algo": sub.algo, "solver_seed": sub.seed, "iterations": sub.iterations,
-                          "seconds": float(sub.seconds), "planner_config": self.planner_config,
-                          "problem_id": self.problem.problem_id, "solver_settings": settings_json(self.settings),
-                          "steps": self.steps, "seq": seq})
-        self.server.wait_for_robot(self.robot, self)
-        exchange = ActionExchange(self.inbox, self.robot, self.task, self.problem.task.atom_index, self.drops,
-                                  self.server.action_timeout, resend=self._publish, check_stop=self._check_stop,
-                                  log=log, label=f"task {self.task}: ", count_other_episodes=False)
-        last_obs = None
-        while True:
-            if pending is None:
-                if self._reached(wfilter, last_obs):
-                    return "goal", ""
-                if self.steps >= sub.max_steps:
-                    return "not_reached", f"{sub.max_steps} steps without reaching the goal"
-                action_index, info = solver.act()
-                seq += 1
-                name = self.problem.task.actions[action_index].name
-                msg = m.Action(seq=seq, episode=self.task, action=name, stamp=time.time())
-                self._publish(msg, journal=True)
-            else:  # the action in flight when serve died: the same seq again
-                msg, pending, info = pending, None, {"resumed": True}
-                action_index = self.problem.task.action_index[msg.action]
-                self._publish(msg)
-            if self.first_action_at is None:
-                self.first_action_at = time.perf_counter()
-                self.server.first_action(self)
-            obs, pondered = exchange.await_observation(solver, msg)
-            self.server.journal.write({"kind": "observation", "task": self.task, "seq": obs.seq,
-                                       "failed": obs.failed, "facts": list(obs.facts)})
-            observation = self.sim.encode_observation(obs.failed, list(obs.facts))
-            solver.update(action_index, observation)
-            wfilter.update(action_index, observation)
-            self.steps += 1
-            self.cost += self.sim.plan_cost([action_index])
-            last_obs = obs
-            info = _scalar_info({**info, "pondered": pondered, "steps": self.steps})
-            self.stats_pub.publish(m.Stats(seq=seq, episode=self.task, payload=info))
-            self.feedback_pub.publish(tm.TaskFeedback(
-                task=self.task, seq=seq, action=msg.action, failed=obs.failed, facts=obs.facts, stats=info,
-                belief=belief_by_entity(self.problem, wfilter), stamp=time.time()))
 
 
 class TaskServer:
@@ -281,6 +79,8 @@ class TaskServer:
         self.finished: dict[str, tuple[str, str]] = {}  # journaled before this start: task -> (robot, outcome)
         self.robot_seen: dict[str, float] = {}
         self._seen_cond = threading.Condition()
+        self._subscribers: dict[str, object] = {}  # task -> its subscriber to its robot's observations
+        self._inbox_lock = threading.Lock()
         self.started_at = time.perf_counter()
         self.first_action_seconds: float | None = None
         self.session = None
@@ -293,6 +93,21 @@ class TaskServer:
     def done(self, runner: TaskRunner) -> None:
         self.requests.put(("done", runner))
 
+    def inbox_for(self, runner: TaskRunner) -> queue.SimpleQueue:
+        """The queue the robot's observations go to while ``runner`` runs (its own subscriber)."""
+        inbox: queue.SimpleQueue = queue.SimpleQueue()
+        sub = self.session.declare_subscriber(keys.observation_key(runner.robot),
+                                              lambda s: inbox.put((str(s.key_expr), bytes(s.payload))))
+        with self._inbox_lock:
+            self._subscribers[runner.task] = sub
+        return inbox
+
+    def release_inbox(self, runner: TaskRunner) -> None:
+        with self._inbox_lock:
+            sub = self._subscribers.pop(runner.task, None)
+        if sub is not None:
+            sub.undeclare()
+
     def first_action(self, runner: TaskRunner) -> None:
         if self.first_action_seconds is None:
             self.first_action_seconds = round(time.perf_counter() - self.started_at, 3)
@@ -304,7 +119,7 @@ class TaskServer:
         with self._seen_cond:
             while time.perf_counter() - self.robot_seen.get(robot, -1e9) > ROBOT_FRESH:
                 if runner.stopped:
-                    raise TaskStopped(runner.stopped)
+                    raise EpisodeStopped(runner.stopped)
                 left = deadline - time.perf_counter()
                 if left <= 0:
                     raise RuntimeError(f"no robot answered on {keys.state_key(robot)} within {timeout:g} s")
@@ -414,7 +229,7 @@ class TaskServer:
             return self._refuse("bad_request", f"unknown algorithm {submit.algo!r} (choose from {', '.join(SOLVERS)})")
         try:
             settings_from_json(submit.algo, submit.settings or "{}")
-            if not submit.iterations and not submit.seconds:
+            if registry.spec(submit.algo).budgets and not submit.iterations and not submit.seconds:
                 raise ValueError("a budget: iterations or seconds")
         except ValueError as exc:
             return self._refuse("bad_request", f"bad settings or budget: {exc}")
@@ -473,39 +288,20 @@ class TaskServer:
 
     def _resume(self) -> None:
         """Every task the journal has open: its belief rebuilt, its thread started again."""
-        for entry in TaskJournal.read(self.journal_path).values():
-            wire = {k: v for k, v in entry.submit.items() if k not in ("v", "type")}
-            wire.setdefault("request", "")  # journaled before submits carried one
-            submit = tm.TaskSubmit(**wire)
+        for submit, entry in resume_tasks(self.journal_path, self.journal, self.session, self.finished):
             if submit.request:  # a retry after the restart gets the task it was given before
                 self._remember(submit.request, submit.fingerprint(),
                                tm.TaskReply(accepted=True, task=entry.task, reason="", stamp=time.time()))
             if entry.ended or entry.cancelled:
-                outcome = entry.outcome or "cancelled"
-                self.finished[entry.task] = (submit.robot, outcome)
-                if not entry.ended:  # cancelled, and serve died before the task's thread ended it
-                    self._end_cancelled(entry, submit)
                 continue
             try:
-                problem, spec, source = load_task_problem(submit)
+                problem, spec_, source = load_task_problem(submit)
             except (ProblemError, ValueError, OSError) as exc:
                 log.error("task %s cannot be resumed: %s", entry.task, exc)
                 self.journal.write({"kind": "end", "task": entry.task, "outcome": "failed"})
                 continue
             log.info("resuming task %s of robot %s after %d actions", entry.task, submit.robot, len(entry.actions))
-            self._start(TaskRunner(self, entry.task, submit, problem, spec, source, resumed=entry.steps()))
-
-    def _end_cancelled(self, entry, submit: tm.TaskSubmit) -> None:
-        executed = [name for _seq, name, obs in entry.steps() if obs is not None]
-        try:
-            problem = load_task_problem(submit)[0]
-            cost = Simulator(problem).plan_cost([problem.task.action_index[name] for name in executed])
-        except (ProblemError, ValueError, OSError, KeyError):
-            cost = 0.0  # the problem no longer loads: the steps are still known
-        self.journal.write({"kind": "end", "task": entry.task, "outcome": "cancelled", "steps": len(executed)})
-        result = tm.TaskResult(task=entry.task, outcome="cancelled", reason="", steps=len(executed),
-                               cost=float(cost), seconds=0.0, stamp=time.time())
-        MessagePublisher(self.session, task_keys.result_key(submit.robot), tm.TaskResult).publish(result)
+            self._start(TaskRunner(self, entry.task, submit, problem, spec_, source, resumed=entry.steps()))
 
 
 class _Definitions:

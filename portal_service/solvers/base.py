@@ -23,7 +23,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from portal_service.model.belief import WorldFilter
+from portal_service.model.belief import WorldBelief
+from portal_service.model.observation import ObservationModel
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import SearchResult
@@ -83,6 +84,14 @@ class Budget:
         return BudgetClock(deadline=None, iterations=max(1, int(round(self.iterations * factor))))
 
 
+def budget_kind(budget: Budget | None) -> str:
+    """What a recording says of a budget: "iterations", "seconds", or "none" (a solver that
+    takes none: FF-Replan, hindsight, the optimal policy)."""
+    if budget is None:
+        return "none"
+    return "iterations" if budget.iterations is not None else "seconds"
+
+
 @dataclass
 class BudgetClock:
     deadline: float | None
@@ -100,15 +109,25 @@ class BudgetClock:
 
 @dataclass
 class Context:
-    """Everything a solver needs from the model layer, passed in explicitly."""
+    """Everything a solver needs from the model layer, passed in explicitly.
+
+    ``belief`` is the episode's one belief over worlds: the solver reads it (to draw its
+    particles, its most likely world) and never updates it; the episode loop does, once per real
+    step, before it calls the solver's ``update``."""
 
     problem: Problem
     simulator: Simulator
     planner: Planner | None
     rng: np.random.Generator
+    belief: WorldBelief | None = None  # None: the problem's prior, under its own observation model
 
-    def world_filter(self) -> WorldFilter:
-        return WorldFilter(self.problem, self.simulator)
+    def __post_init__(self):
+        if self.belief is None:
+            self.belief = WorldBelief(self.problem, ObservationModel(self.simulator, self.problem.noise))
+
+    @property
+    def model(self) -> ObservationModel:
+        return self.belief.model
 
 
 def argmax_random(values: list[float], rng: np.random.Generator) -> int:
@@ -134,12 +153,13 @@ _FORK_RECURSION_LIMIT = 100_000
 
 def fork(solver):
     """An independent copy of ``solver`` at its current history: what a run in another world
-    that shared this history so far would hold. Its tree, belief, RNG and counters are copied,
-    so the copy and the original go on alike from the same updates; the model, the planner and
+    that shared this history so far would hold. Its tree, the episode's belief it reads, RNG and
+    counters are copied, so the copy and the original go on alike from the same updates; the
+    model (problem, simulator, observation model), the planner and
     the attributes the solver names in its ``FORK_SHARES`` (caches of functions of the state
     alone, such as d*) are shared, since they answer the same whichever copy asks."""
     ctx = solver.ctx
-    shared = [ctx.problem, ctx.simulator, ctx.planner,
+    shared = [ctx.problem, ctx.simulator, ctx.planner, ctx.belief.model,
               *(getattr(solver, name) for name in getattr(solver, "FORK_SHARES", ()))]
     memo = {id(obj): obj for obj in shared if obj is not None}
     limit = sys.getrecursionlimit()

@@ -29,13 +29,13 @@ class FFReplan:
         self.settings = settings
         self.ctx = ctx
         self.sim = ctx.simulator
-        self.filter = ctx.world_filter()
+        self.belief = ctx.belief  # the episode's; the loop updates it
         self.plan: list[int] = []
         self.expected: list[int] = []  # the observation the assumed world predicts at each step
         self.replans = 0
 
     def _replan(self) -> None:
-        world, state = self.filter.most_likely()
+        world, state = self.belief.most_likely()
         result = self.ctx.planner.plan(state)
         if result.status is not PlanStatus.PLAN or not result.plan:
             raise RuntimeError(f"FF-Replan: no plan for the most likely world {world} ({result.status.value})")
@@ -57,7 +57,6 @@ class FFReplan:
         return self.plan[0], info
 
     def update(self, action: int, observation: int) -> None:
-        self.filter.update(action, observation)
         if self.plan and self.plan[0] == action and self.expected[0] == observation:
             self.plan.pop(0)
             self.expected.pop(0)

@@ -3,7 +3,7 @@ future from the posterior, solve each one optimally, and pick the action that is
 
 Here a determinization is a world w (the hidden entities' places); transitions are already
 deterministic. At each decision, with b the exact posterior over worlds given the real history
-(:class:`WorldFilter`), and s_w world w's current state,
+(the episode's :class:`WorldBelief`), and s_w world w's current state,
 
     w_1..w_K ~ b                                        (K = ``samples``, the solver's RNG)
     Q(a) = -c(a) + (1/K) sum_k -d*(T(s_{w_k}, a))       for each applicable action a,
@@ -88,7 +88,7 @@ class HindsightSettings:
 
 
 class Hindsight:
-    """The planner: owns the RNG (the context's), the world filter and the distance cache."""
+    """The planner: owns the RNG (the context's) and the distance cache; reads the episode's belief."""
 
     name = "hindsight"
     FORK_SHARES = ("dist",)  # d* depends on the state alone (see base.fork)
@@ -100,7 +100,7 @@ class Hindsight:
         self.problem = ctx.problem
         self.sim = ctx.simulator
         self.rng = ctx.rng
-        self.filter = ctx.world_filter()
+        self.belief = ctx.belief  # the episode's; the loop updates it
         planner = ctx.planner
         if planner is None or not is_optimal(planner):  # a satisficing planner gives no d*
             planner = FastDownward(self.problem, settings.config)
@@ -112,7 +112,7 @@ class Hindsight:
     def act(self) -> tuple[int, dict]:
         started = time.perf_counter()
         searches0, lookups0, hits0 = self.dist.planner_searches, self.dist.lookups, self.dist.hits
-        belief = self.filter.sample(self.settings.samples, self.rng)
+        belief = self.belief.sample(self.settings.samples, self.rng)
         states = list(belief.counts)  # distinct sampled states, in draw order
         weights = [belief.counts[s] for s in states]
         k = belief.total
@@ -168,4 +168,4 @@ class Hindsight:
         return choice, info
 
     def update(self, action: int, observation: int) -> None:
-        self.filter.update(action, observation)
+        """Nothing to carry: each decision samples afresh from the episode's belief."""

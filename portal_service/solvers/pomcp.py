@@ -56,7 +56,7 @@ per step, where the random walk does not at 2000 (``tests/test_pomcp.py``).
 
 **Tree reuse.** After the real (a, o) the node h0ao becomes the root with its subtree. If it is
 missing or holds fewer than ``min_particles`` particles, the root is refilled with ``particles``
-particles from the exact :class:`WorldFilter` posterior. The lists are compacted to the new
+particles from the episode's belief (:class:`WorldBelief`). The lists are compacted to the new
 root's subtree only once they hold twice what the last compaction kept (and at least
 ``COMPACT_MIN_NODES``): a compaction costs in proportion to what it keeps, and with c = 0.1 that
 is most of a deep tree every step, where re-rooting alone is free; the same tree either way, so
@@ -144,7 +144,7 @@ class POMCPSettings:
 
 
 class POMCP:
-    """The planner: owns its RNG (the context's), its tree, and an exact world filter."""
+    """The planner: owns its RNG (the context's) and its tree; reads the episode's belief."""
 
     name = "pomcp"
     # Re-rooting leaves the old root's other subtrees in the lists until they hold this many
@@ -166,7 +166,7 @@ class POMCP:
         self.problem = ctx.problem
         self.sim = ctx.simulator
         self.rng = ctx.rng
-        self.filter = ctx.world_filter()
+        self.belief = ctx.belief  # the episode's; the loop updates it
         self.horizon = settings.horizon
         # The UCB1 constant in use: "auto" sets it after the sample runs of the first action.
         self._c = settings.c
@@ -199,7 +199,7 @@ class POMCP:
 
         self._rollout = self._plan_rollout if settings.rollout == "plan" else self._random_rollout
         self._reset_tree()
-        self._root = self._new_hnode(self.filter.sample(settings.particles, self.rng), self._found, self._sensed)
+        self._root = self._new_hnode(self.belief.sample(settings.particles, self.rng), self._found, self._sensed)
 
     # ---- the tree ---------------------------------------------------------------------------
 
@@ -565,7 +565,6 @@ class POMCP:
 
     def update(self, action: int, observation: int) -> None:
         """Advance the real history: reuse the subtree under (action, observation), or refill."""
-        self.filter.update(action, observation)
         self._found |= self._revealed(observation)
         if self._shaped:
             self._sensed |= self._sense_bit(action)
@@ -582,5 +581,5 @@ class POMCP:
                 self._root = child
             return
         self._reset_tree()
-        self._root = self._new_hnode(self.filter.sample(self.settings.particles, self.rng), self._found,
+        self._root = self._new_hnode(self.belief.sample(self.settings.particles, self.rng), self._found,
                                      self._sensed)

@@ -69,7 +69,6 @@ import math
 import time
 from dataclasses import dataclass
 
-from portal_service.model.belief import WorldFilter
 from portal_service.planning.fast_downward import PlanStatus
 from portal_service.solvers.base import Budget, Context, PipelinedPlanner, argmax_random
 from portal_service.solvers.portal_tree import (ActionNode, ObservationNode, best_value, propagate, root_of, share,
@@ -189,7 +188,7 @@ class _LeafEstimate:
 
 
 class Portal:
-    """The POrTAL planner: owns its tree, its RNG (from the context) and its world filter."""
+    """The POrTAL planner: owns its tree and its RNG (from the context); reads the episode's belief."""
 
     name = "portal"
 
@@ -201,7 +200,7 @@ class Portal:
         self.sim = ctx.simulator
         self.rng = ctx.rng
         self.budget = budget
-        self.filter: WorldFilter = ctx.world_filter()
+        self.belief = ctx.belief  # the episode's; the loop updates it
         self.steps_taken = 0
         self.stats = {"planner_calls": 0, "plans_inserted": 0, "dead_ends": 0, "refills": 0, "approx_plans": 0,
                       "splits_offered": 0}
@@ -213,7 +212,7 @@ class Portal:
 
     def _new_root(self) -> ObservationNode:
         root = ObservationNode(None, None, 0, meaningful=True)  # the root is meaningful
-        root.belief = self.filter.sample(self.settings.particles, self.rng)
+        root.belief = self.belief.sample(self.settings.particles, self.rng)
         self._mark_terminal(root)
         return root
 
@@ -574,7 +573,6 @@ class Portal:
     def update(self, action: int, observation: int) -> None:
         """T(h a o) becomes the root; a root with too few particles is refilled exactly."""
         self.steps_taken += 1
-        self.filter.update(action, observation)
         ha = self.root.children.get(action)
         child = ha.children.get(observation) if ha is not None else None
         if child is not None and child.belief.total >= self.settings.min_particles:

@@ -14,15 +14,21 @@ class taking ``(settings, ctx, budget)``, and one :class:`SolverSpec` in :data:`
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import json
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
+from portal_service.model.belief import WorldBelief
+from portal_service.model.observation import ObservationModel
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
-from portal_service.seeding import solver_rng
+from portal_service.seeding import belief_rng, solver_rng
 from portal_service.solvers.base import Budget, Context, OnlineSolver, Planner
+from portal_service.solvers.ffreplan import FFReplan, FFReplanSettings
+from portal_service.solvers.hindsight import Hindsight, HindsightSettings
+from portal_service.solvers.optimal import Optimal, OptimalSettings
+from portal_service.solvers.pomcp import POMCP, POMCPSettings
+from portal_service.solvers.portal import Portal, PortalSettings
 
 ITERATIONS, SECONDS = "iterations", "seconds"
 PLANNER = "planner"
@@ -30,12 +36,13 @@ PLANNER = "planner"
 
 @dataclass(frozen=True)
 class SolverSpec:
-    """One solver: where it lives, what it needs and which budgets it takes."""
+    """One solver: its classes, its name in reports, what it needs and which budgets it takes."""
 
     name: str
-    module: str
-    solver_class: str
-    settings_class: str
+    solver_class: type
+    settings_class: type
+    display: str
+    """Its name in tables and plots (the grid's, the reports')."""
     needs: frozenset[str] = frozenset({PLANNER})
     """What the builder must be given: a ``planner`` (Fast Downward or a pool). A file a solver runs
     (the optimal solver's policy) is one of its settings, so a recording names it."""
@@ -54,21 +61,20 @@ class SolverSpec:
     planner's (``bench/limit_doc.py`` counts them as one)."""
 
     def classes(self) -> tuple[type, type]:
-        """(solver class, settings class); the module's import errors propagate."""
-        mod = importlib.import_module(self.module)
-        return getattr(mod, self.solver_class), getattr(mod, self.settings_class)
+        """(solver class, settings class)."""
+        return self.solver_class, self.settings_class
 
 
 SOLVERS: dict[str, SolverSpec] = {spec.name: spec for spec in (
-    SolverSpec("portal", "portal_service.solvers.portal", "Portal", "PortalSettings"),
-    SolverSpec("pomcp", "portal_service.solvers.pomcp", "POMCP", "POMCPSettings", needs=frozenset(),
+    SolverSpec("portal", Portal, PortalSettings, "POrTAL"),
+    SolverSpec("pomcp", POMCP, POMCPSettings, "POMCP", needs=frozenset(),
                planner_when=lambda settings: settings.rollout == "plan"),
-    SolverSpec("ffreplan", "portal_service.solvers.ffreplan", "FFReplan", "FFReplanSettings",
+    SolverSpec("ffreplan", FFReplan, FFReplanSettings, "FF-Replan",
                budgets=frozenset(), no_budget="it plans once per surprise, with the planner's own time limit"),
-    SolverSpec("hindsight", "portal_service.solvers.hindsight", "Hindsight", "HindsightSettings",
+    SolverSpec("hindsight", Hindsight, HindsightSettings, "Hindsight",
                budgets=frozenset(), no_budget="its work per decision is its samples (--setting samples=N, default 8)",
                planner_config=lambda settings: settings.config, same_decisions=frozenset({"distances"})),
-    SolverSpec("optimal", "portal_service.solvers.optimal", "Optimal", "OptimalSettings", needs=frozenset(),
+    SolverSpec("optimal", Optimal, OptimalSettings, "Optimal", needs=frozenset(),
                budgets=frozenset(), no_budget="it executes the exact search's policy (--policy FILE, or computed "
                                               "when it starts within --setting time_limit=S)"),
 )}
@@ -82,7 +88,7 @@ def spec(algo: str) -> SolverSpec:
 
 
 def solver_classes(algo: str) -> tuple[type, type]:
-    """(solver class, settings class) of ``algo``; its module's import errors propagate."""
+    """(solver class, settings class) of ``algo``."""
     return spec(algo).classes()
 
 
@@ -211,11 +217,23 @@ def planner_config(algo: str, settings, default: str) -> str:
     return entry.planner_config(as_settings(algo, settings)) if entry.planner_config else default
 
 
+def new_belief(problem: Problem, seed: int, simulator: Simulator | None = None,
+               model: ObservationModel | None = None) -> WorldBelief:
+    """The episode's belief at its start: the prior over ``problem``'s worlds, weighed by its
+    observation model (default: the problem's own), particles drawn with ``seed``'s belief stream."""
+    if model is None:
+        model = ObservationModel(simulator or Simulator(problem), problem.noise)
+    return WorldBelief(problem, model, rng=belief_rng(seed))
+
+
 def build_solver(algo: str, problem: Problem, planner: Planner | None, seed: int, settings=None,
-                 budget: Budget | None = None, simulator: Simulator | None = None) -> OnlineSolver:
+                 budget: Budget | None = None, simulator: Simulator | None = None,
+                 belief: WorldBelief | None = None) -> OnlineSolver:
     """The solver ``algo`` for ``problem``, with the RNG of ``seed`` (:func:`solver_rng`), the
-    ``settings`` record (default: its defaults; a map of fields is taken as overrides) and the
-    ``budget`` (default: one the solver does not consult, for those that take none)."""
+    ``settings`` record (default: its defaults; a map of fields is taken as overrides), the
+    ``budget`` (default: one the solver does not consult, for those that take none) and the
+    episode's ``belief`` (default: a new one, :func:`new_belief`), which it reads and the episode
+    loop updates."""
     entry = spec(algo)
     solver_class, _settings_class = entry.classes()
     settings = as_settings(algo, settings)
@@ -225,5 +243,8 @@ def build_solver(algo: str, problem: Problem, planner: Planner | None, seed: int
         if entry.budgets:
             raise ValueError(f"{algo} needs a budget ({' or '.join(sorted(entry.budgets))})")
         budget = Budget(iterations=1)  # not consulted
-    ctx = Context(problem, simulator or Simulator(problem), planner, solver_rng(seed))
+    simulator = simulator or (belief.sim if belief is not None else Simulator(problem))
+    if belief is None:
+        belief = new_belief(problem, seed, simulator)
+    ctx = Context(problem, simulator, planner, solver_rng(seed), belief)
     return solver_class(settings, ctx, budget)
