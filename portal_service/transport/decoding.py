@@ -35,7 +35,8 @@ def _max_items(cls: type[Message] | None) -> int:
     return max([MAX_DETAIL_LIST] + [s.max_items for s in cls.SPECS.values()])
 
 
-def _unpack(payload: bytes, limit: int, max_items: int) -> Any:
+def unpack_payload(payload: bytes, limit: int, max_items: int) -> Any:
+    """msgpack of an untrusted payload under the message limits; raises MessageError and nothing else."""
     try:
         return msgpack.unpackb(
             payload,
@@ -78,7 +79,7 @@ def _decode(payload: object, expected: type[Message] | None) -> Message:
         raise MessageError(f"{what} payload of {len(payload)} bytes exceeds the {limit} byte limit")
     if not payload:
         raise MessageError("empty payload")
-    obj = _unpack(payload, limit, _max_items(expected))
+    obj = unpack_payload(payload, limit, _max_items(expected))
     if not isinstance(obj, dict):
         raise MessageError(f"top level must be a map, got {describe_type(obj)}")
     for key in obj:

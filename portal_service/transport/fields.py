@@ -1,11 +1,12 @@
-"""The field rules of the wire messages: their limits, and how each kind of field is checked
-and normalised (:class:`FieldSpec`, :func:`check_field`).
+"""The field rules of the wire messages: their limits, how each kind of field is declared
+(:func:`declare` and the kinds after it), checked and normalised (:class:`FieldSpec`,
+:func:`check_field`), and described (:attr:`FieldSpec.rule_text`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, Field
 from typing import Any, Mapping
 
 from .errors import MessageError
@@ -54,33 +55,117 @@ class FieldSpec:
     name_pattern: bool = False
     doc: str = ""
 
+    @property
+    def rule_text(self) -> str:
+        """The kind and bounds as the field tables show them (``id``, ``int >= 0``, ...)."""
+        if self.kind == "int":
+            return "int" if self.minimum is None else f"int >= {self.minimum:g}"
+        if self.kind == "float":
+            if self.minimum is None:
+                return "float"
+            return f"float {'>' if self.exclusive_minimum else '>='} {self.minimum:g}"
+        if self.kind == "str":
+            if self.name_pattern:
+                return "name"
+            if self.min_len == 1 and self.max_len in (MAX_ID_LEN, MAX_ATOM_LEN):
+                return "id" if self.max_len == MAX_ID_LEN else "atom"
+            return f"str ({self.min_len}..{self.max_len})"
+        if self.kind == "task":
+            return "task (16 hex)"
+        if self.kind == "enum":
+            return "one of " + ", ".join(self.choices)
+        if self.kind == "strlist":
+            return f"list[atom] <= {self.max_items}"
+        if self.kind in ("scalarmap", "detailmap"):
+            return f"map <= {MAX_MAP_ENTRIES} entries"
+        return self.kind
 
-def _id(doc: str) -> FieldSpec:
-    return FieldSpec("str", max_len=MAX_ID_LEN, doc=doc)
+
+SPEC_KEY = "portal.spec"  # where a message field's FieldSpec sits in its dataclass metadata
 
 
-def _atom(doc: str) -> FieldSpec:
-    return FieldSpec("str", max_len=MAX_ATOM_LEN, doc=doc)
+def declare(spec: FieldSpec) -> Any:
+    """A message field declared by its rule: a dataclass field without default carrying ``spec``
+    (the field's one declaration; ``SPECS``, the JSON Schema and the field tables come from it)."""
+    return field(metadata={SPEC_KEY: spec})
 
 
-def _atoms(max_items: int, doc: str) -> FieldSpec:
-    return FieldSpec("strlist", max_len=MAX_ATOM_LEN, max_items=max_items, doc=doc)
+def declared_spec(f: Field) -> FieldSpec | None:
+    """The FieldSpec a dataclass field was declared with, or None if it was not."""
+    spec = f.metadata.get(SPEC_KEY)
+    return spec if isinstance(spec, FieldSpec) else None
 
 
-def _task(doc: str) -> FieldSpec:
-    return FieldSpec("task", min_len=16, max_len=16, doc=doc)
+# The kinds of field the messages declare; each returns a field for a dataclass body.
+
+def ident(doc: str) -> Any:
+    """An id: a str of 1..MAX_ID_LEN characters."""
+    return declare(FieldSpec("str", max_len=MAX_ID_LEN, doc=doc))
 
 
-def _name(doc: str) -> FieldSpec:
-    return FieldSpec("str", max_len=64, name_pattern=True, doc=doc)
+def atom(doc: str) -> Any:
+    """A ground atom or action: a str of 1..MAX_ATOM_LEN characters."""
+    return declare(FieldSpec("str", max_len=MAX_ATOM_LEN, doc=doc))
 
 
-def _seq(doc: str) -> FieldSpec:
-    return FieldSpec("int", minimum=0, doc=doc)
+def atoms(max_items: int, doc: str) -> Any:
+    """A list of at most ``max_items`` atoms (a tuple once built)."""
+    return declare(FieldSpec("strlist", max_len=MAX_ATOM_LEN, max_items=max_items, doc=doc))
 
 
-def _stamp(doc: str) -> FieldSpec:
-    return FieldSpec("float", minimum=0.0, doc=doc)
+def text(max_len: int, doc: str) -> Any:
+    """A str of 0..``max_len`` characters (may be empty)."""
+    return declare(FieldSpec("str", min_len=0, max_len=max_len, doc=doc))
+
+
+def key_name(doc: str) -> Any:
+    """A robot name or worker id, as it goes into a key: 1..64 characters of [A-Za-z0-9_-]."""
+    return declare(FieldSpec("str", max_len=64, name_pattern=True, doc=doc))
+
+
+def content_hash(doc: str) -> Any:
+    """A task's content hash: 16 lower-case hex digits."""
+    return declare(FieldSpec("task", min_len=16, max_len=16, doc=doc))
+
+
+def one_of(choices: tuple[str, ...], doc: str) -> Any:
+    """A str that is one of ``choices``."""
+    return declare(FieldSpec("enum", choices=choices, doc=doc))
+
+
+def flag(doc: str) -> Any:
+    """A bool (never an int)."""
+    return declare(FieldSpec("bool", doc=doc))
+
+
+def integer(doc: str, minimum: int | None = None) -> Any:
+    """A signed 64-bit int, at least ``minimum`` if given."""
+    return declare(FieldSpec("int", minimum=minimum, doc=doc))
+
+
+def number(doc: str, minimum: float | None = None, exclusive: bool = False) -> Any:
+    """A finite float (an int is taken), at least (``exclusive``: above) ``minimum`` if given."""
+    return declare(FieldSpec("float", minimum=minimum, exclusive_minimum=exclusive, doc=doc))
+
+
+def seq_number(doc: str) -> Any:
+    """A sequence number: an int >= 0."""
+    return integer(doc, minimum=0)
+
+
+def wall_time(doc: str = "sender wall-clock time, seconds") -> Any:
+    """A ``stamp``: the sender's wall clock, float seconds >= 0."""
+    return number(doc, minimum=0.0)
+
+
+def scalar_map(doc: str) -> Any:
+    """A map of at most MAX_MAP_ENTRIES names to int | float | str | bool."""
+    return declare(FieldSpec("scalarmap", doc=doc))
+
+
+def detail_map(doc: str) -> Any:
+    """A map like :func:`scalar_map` whose values may also be lists of str."""
+    return declare(FieldSpec("detailmap", doc=doc))
 
 
 def _fail(where: str, problem: str) -> MessageError:

@@ -1,4 +1,5 @@
-"""JSON twins of the messages (for Foxglove) and their JSON Schema, derived from ``SPECS``.
+"""JSON twins of the messages (for Foxglove) and their JSON Schema, derived from each type's
+declared fields (its ``SPECS``).
 """
 
 from __future__ import annotations
@@ -6,7 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 from .fields import (describe_type, ENVELOPE, FieldSpec, INT64_MAX, INT64_MIN, MAX_DETAIL_LIST,
-                     MAX_MAP_ENTRIES, MAX_MAP_KEY_LEN, MAX_TEXT_LEN, SCHEMA_VERSION)
+                     MAX_MAP_ENTRIES, MAX_MAP_KEY_LEN, MAX_TEXT_LEN)
 from .message_types import Message
 from .decoding import resolve_type
 
@@ -76,14 +77,14 @@ def json_schema(cls: type[Message] | str) -> dict[str, Any]:
     """JSON Schema (draft 2020-12) of the JSON twin of message type ``cls``."""
     cls = resolve_type(cls)
     properties: dict[str, Any] = {
-        "v": {"const": SCHEMA_VERSION, "description": "schema version"},
+        "v": {"const": cls.VERSION, "description": "schema version"},
         "type": {"const": cls.TYPE, "description": "message type name"},
     }
     for name, spec in cls.SPECS.items():
         properties[name] = _spec_schema(spec)
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "$id": f"urn:portal:message:{cls.TYPE}:v{SCHEMA_VERSION}",
+        "$id": f"urn:portal:message:{cls.TYPE}:v{cls.VERSION}",
         "title": f"portal.{cls.TYPE}",
         "description": (cls.__doc__ or "").strip().splitlines()[0],
         "type": "object",

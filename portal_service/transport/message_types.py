@@ -1,20 +1,26 @@
-"""The eight wire message types, one frozen dataclass each, validated when built; the field
-table (:func:`field_table`) is generated from their ``SPECS``, the one place it is written.
+"""The eight wire message types, one frozen dataclass each, validated when built.
+
+Each field is declared once, in its class body, with its rule (``seq: int = seq_number("...")``,
+the kinds are in :mod:`.fields`); :func:`wire_message` makes the class a frozen dataclass and
+derives its ``SPECS`` from those declarations, and the JSON Schema (:mod:`.json_twins`) and the
+field tables (:func:`field_table`, :func:`markdown_field_table`) are made from ``SPECS``. The
+field order of the class is the order on the wire.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any, ClassVar, Iterable
+from types import MappingProxyType
+from typing import Any, ClassVar, Iterable, Mapping, TypeVar, dataclass_transform
 
 import msgpack
 
 from .errors import MessageError
-from .fields import (_atom, _atoms, _id, _name, _seq, _stamp, _task, check_field, DEFAULT_MAX_PAYLOAD, FieldSpec,
-                     LARGE_MAX_PAYLOAD, MAX_ATOM_LEN, MAX_FACTS, MAX_HOLDING, MAX_ID_LEN, MAX_INIT_LITERALS,
-                     MAX_MAP_ENTRIES, MAX_PLAN_STEPS, MAX_SOURCE_TEXT, MAX_STATE_ATOMS, PLAN_STATUSES,
-                     SCHEMA_VERSION, SOURCE_KINDS, VARIANCES)
+from .fields import (atom, atoms, check_field, content_hash, declare, declared_spec, DEFAULT_MAX_PAYLOAD, detail_map,
+                     FieldSpec, flag, ident, integer, key_name, LARGE_MAX_PAYLOAD, MAX_FACTS, MAX_HOLDING, MAX_ID_LEN,
+                     MAX_INIT_LITERALS, MAX_PLAN_STEPS, MAX_SOURCE_TEXT, MAX_STATE_ATOMS, number, one_of,
+                     PLAN_STATUSES, scalar_map, SCHEMA_VERSION, seq_number, SOURCE_KINDS, text, VARIANCES, wall_time)
 
 
 class Message:
@@ -28,14 +34,12 @@ class Message:
 
     TYPE: ClassVar[str] = ""
     MAX_PAYLOAD: ClassVar[int] = DEFAULT_MAX_PAYLOAD
-    SPECS: ClassVar[dict[str, FieldSpec]] = {}
+    SPECS: ClassVar[Mapping[str, FieldSpec]] = MappingProxyType({})  # derived by @wire_message
     VERSION: ClassVar[int] = SCHEMA_VERSION  # the "v" this type carries on the wire
 
     def __post_init__(self) -> None:
-        for f in fields(self):  # type: ignore[arg-type]
-            where = f"{self.TYPE}.{f.name}"
-            spec = self.SPECS[f.name]
-            object.__setattr__(self, f.name, check_field(where, spec, getattr(self, f.name)))
+        for name, spec in self.SPECS.items():
+            object.__setattr__(self, name, check_field(f"{self.TYPE}.{name}", spec, getattr(self, name)))
         self._check_consistency()
 
     def _check_consistency(self) -> None:
@@ -44,8 +48,8 @@ class Message:
     def wire_dict(self) -> dict[str, Any]:
         """The map that is packed on the wire (envelope included)."""
         out: dict[str, Any] = {"v": self.VERSION, "type": self.TYPE}
-        for f in fields(self):  # type: ignore[arg-type]
-            out[f.name] = _plain(getattr(self, f.name))
+        for name in self.SPECS:
+            out[name] = _plain(getattr(self, name))
         return out
 
     def encode(self) -> bytes:
@@ -77,196 +81,155 @@ def _plain(value: Any) -> Any:
     return value
 
 
-@dataclass(frozen=True)
+MessageClass = TypeVar("MessageClass", bound=type[Message])
+
+
+@dataclass_transform(frozen_default=True, field_specifiers=(declare,))
+def wire_message(cls: MessageClass) -> MessageClass:
+    """Make ``cls`` a frozen dataclass of the fields it declares and derive its ``SPECS`` (field
+    name -> :class:`FieldSpec`, in field order) from them. Raises ``TypeError`` for a class without
+    its own ``TYPE`` or a field declared without its rule."""
+    if not cls.__dict__.get("TYPE"):
+        raise TypeError(f"{cls.__name__}: a message type names its TYPE")
+    cls = dataclass(frozen=True)(cls)
+    specs: dict[str, FieldSpec] = {}
+    for f in fields(cls):
+        spec = declared_spec(f)
+        if spec is None:
+            raise TypeError(f"{cls.__name__}.{f.name}: a message field is declared with its rule "
+                            "(transport.fields.declare or one of its kinds)")
+        specs[f.name] = spec
+    cls.SPECS = MappingProxyType(specs)
+    return cls
+
+
+@wire_message
 class Action(Message):
     """An action for the robot to execute (coordinator -> robot)."""
 
     TYPE: ClassVar[str] = "Action"
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "seq": _seq("action number, strictly increasing within an episode"),
-        "episode": _id("episode id"),
-        "action": _atom('ground action, e.g. "move c1 c2"'),
-        "stamp": _stamp("sender wall-clock time, seconds"),
-    }
 
-    seq: int
-    episode: str
-    action: str
-    stamp: float
+    seq: int = seq_number("action number: 0, 1, 2, ... strictly increasing within an episode")
+    episode: str = ident("episode id; a new id starts a new episode")
+    action: str = atom('a ground action, e.g. "move c1 c2"')
+    stamp: float = wall_time()
 
 
-@dataclass(frozen=True)
+@wire_message
 class Observation(Message):
     """The robot's answer to one Action, with the same seq (robot -> coordinator)."""
 
     TYPE: ClassVar[str] = "Observation"
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "seq": _seq("seq of the Action this observation answers"),
-        "episode": _id("episode id of that Action"),
-        "action": _atom("the action that was executed"),
-        "failed": FieldSpec("bool", doc="true if the action failed"),
-        "facts": _atoms(MAX_FACTS, 'atoms revealed true, e.g. "at cup t1"'),
-        "reached_goal": FieldSpec("bool", doc="true if the robot believes the goal holds"),
-        "stamp": _stamp("sender wall-clock time, seconds"),
-    }
 
-    seq: int
-    episode: str
-    action: str
-    failed: bool
-    facts: tuple[str, ...]
-    reached_goal: bool
-    stamp: float
+    seq: int = seq_number("the seq of the Action it answers")
+    episode: str = ident("the episode of that Action")
+    action: str = atom("the action executed (echo of Action.action)")
+    failed: bool = flag("true if the action failed (the world may not have changed as planned)")
+    facts: tuple[str, ...] = atoms(MAX_FACTS, 'the atoms the robot observed to be true, e.g. "at cup t1"')
+    reached_goal: bool = flag("true if the robot believes the goal holds")
+    stamp: float = wall_time()
 
 
-@dataclass(frozen=True)
+@wire_message
 class RobotState(Message):
     """Where the robot is and what it holds (robot -> anyone; x/y for plotting)."""
 
     TYPE: ClassVar[str] = "RobotState"
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "seq": _seq("per-episode counter of RobotState messages"),
-        "episode": _id("episode id"),
-        "position": _id('cell name, e.g. "c3"'),
-        "x": FieldSpec("float", doc="x coordinate for plotting"),
-        "y": FieldSpec("float", doc="y coordinate for plotting"),
-        "holding": _atoms(MAX_HOLDING, "objects held"),
-        "stamp": _stamp("sender wall-clock time, seconds"),
-    }
 
-    seq: int
-    episode: str
-    position: str
-    x: float
-    y: float
-    holding: tuple[str, ...]
-    stamp: float
+    seq: int = seq_number("per-episode counter of RobotState messages: 0, 1, 2, ...")
+    episode: str = ident('episode id (the last Action\'s, or e.g. "idle" before any)')
+    position: str = ident('the cell the robot is in, e.g. "c3"')
+    x: float = number("x coordinate of the robot, for plotting")
+    y: float = number("y coordinate of the robot, for plotting")
+    holding: tuple[str, ...] = atoms(MAX_HOLDING, "objects held")
+    stamp: float = wall_time()
 
 
-@dataclass(frozen=True)
+@wire_message
 class PlanJob(Message):
     """A Fast Downward planning job for one worker (coordinator -> worker)."""
 
     TYPE: ClassVar[str] = "PlanJob"
     MAX_PAYLOAD: ClassVar[int] = LARGE_MAX_PAYLOAD
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "job_id": _id("unique job id, echoed by the PlanResult"),
-        "episode": _id("episode id"),
-        "state": _atoms(MAX_STATE_ATOMS, "true atoms of the determinized world"),
-        "config": _id('Fast Downward configuration name, e.g. "optimal"'),
-        "time_limit": FieldSpec("float", minimum=0.0, exclusive_minimum=True, doc="seconds"),
-        "task": _task("content hash of the task; its ProblemSource is at portal/tasks/<task>/definition"),
-        "robot": _name("the robot whose task this is (the recorder of that robot keeps the job)"),
-        "stamp": _stamp("sender wall-clock time, seconds"),
-    }
 
-    job_id: str
-    episode: str
-    state: tuple[str, ...]
-    config: str
-    time_limit: float
-    task: str
-    robot: str
-    stamp: float
+    job_id: str = ident("unique job id; the PlanResult echoes it")
+    episode: str = ident("episode id")
+    state: tuple[str, ...] = atoms(MAX_STATE_ATOMS, "the true atoms of the determinized world")
+    config: str = ident('Fast Downward configuration name, e.g. "optimal"')
+    time_limit: float = number("seconds the worker may search", minimum=0.0, exclusive=True)
+    task: str = content_hash("content hash of the task the job belongs to; its ProblemSource is at "
+                             "portal/tasks/<task>/definition")
+    robot: str = key_name("the robot whose task it is (its recorder keeps the job)")
+    stamp: float = wall_time()
 
 
-@dataclass(frozen=True)
+@wire_message
 class PlanResult(Message):
     """A worker's answer to one PlanJob (worker -> coordinator)."""
 
     TYPE: ClassVar[str] = "PlanResult"
     MAX_PAYLOAD: ClassVar[int] = LARGE_MAX_PAYLOAD
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "job_id": _id("job_id of the PlanJob answered"),
-        "worker": FieldSpec("str", max_len=64, name_pattern=True, doc="worker id"),
-        "status": FieldSpec("enum", choices=PLAN_STATUSES, doc="outcome of the search"),
-        "plan": _atoms(MAX_PLAN_STEPS, 'ground actions; empty unless status is "plan"'),
-        "cost": FieldSpec("int", minimum=0, doc="plan cost"),
-        "search_time": FieldSpec("float", minimum=0.0, doc="seconds spent searching"),
-        "cached": FieldSpec("bool", doc="true if served from the worker's cache"),
-        "task": _task("task of the PlanJob answered"),
-        "robot": _name("robot of the PlanJob answered"),
-        "stamp": _stamp("sender wall-clock time, seconds"),
-    }
 
-    job_id: str
-    worker: str
-    status: str
-    plan: tuple[str, ...]
-    cost: int
-    search_time: float
-    cached: bool
-    task: str
-    robot: str
-    stamp: float
+    job_id: str = ident("the job_id of the PlanJob answered")
+    worker: str = key_name("the worker id (the same as in the key)")
+    status: str = one_of(PLAN_STATUSES, "outcome of the search")
+    plan: tuple[str, ...] = atoms(MAX_PLAN_STEPS, 'ground actions; empty unless status is "plan"')
+    cost: int = integer("plan cost (0 without a plan)", minimum=0)
+    search_time: float = number("seconds spent searching", minimum=0.0)
+    cached: bool = flag("true if the worker answered from its cache")
+    task: str = content_hash("the task of the PlanJob answered")
+    robot: str = key_name("the robot of the PlanJob answered")
+    stamp: float = wall_time()
 
     def _check_consistency(self) -> None:
         if self.status != "plan" and self.plan:
             raise MessageError(f"PlanResult.plan: must be empty when status is {self.status!r}")
 
 
-@dataclass(frozen=True)
+@wire_message
 class Stats(Message):
     """Planning statistics after one decision (coordinator -> anyone)."""
 
     TYPE: ClassVar[str] = "Stats"
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "seq": _seq("seq of the Action this decision produced"),
-        "episode": _id("episode id"),
-        "payload": FieldSpec("scalarmap", doc="statistic name -> int | float | str | bool"),
-    }
 
-    seq: int
-    episode: str
-    payload: dict[str, int | float | str | bool]
+    seq: int = seq_number("the seq of the Action this decision produced")
+    episode: str = ident("episode id")
+    payload: dict[str, int | float | str | bool] = scalar_map(
+        "statistic name (1..64 characters) -> int, float, str (<= 4096 characters) or bool")
 
 
-@dataclass(frozen=True)
+@wire_message
 class Event(Message):
     """Something that happened (episode start/end, worker joined/left, job re-sent, warning)."""
 
     TYPE: ClassVar[str] = "Event"
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "episode": _id("episode id"),
-        "kind": _id('what happened, e.g. "worker_joined"'),
-        "detail": FieldSpec("detailmap", doc="name -> int | float | str | bool | list[str]"),
-        "stamp": _stamp("sender wall-clock time, seconds"),
-    }
 
-    episode: str
-    kind: str
-    detail: dict[str, int | float | str | bool | tuple[str, ...]]
-    stamp: float
+    episode: str = ident('episode id ("none" outside an episode)')
+    kind: str = ident('what happened, e.g. "episode_start", "episode_end", "worker_joined", "worker_left", '
+                      '"job_resent", "warning"')
+    detail: dict[str, int | float | str | bool | tuple[str, ...]] = detail_map(
+        "name (1..64 characters) -> int, float, str (<= 4096 characters), bool or list of <= 256 str")
+    stamp: float = wall_time()
 
 
-@dataclass(frozen=True)
+@wire_message
 class ProblemSource(Message):
     """A problem as it travels: a built-in by its generator settings, or the three files inline,
     plus literals that override its ``:init`` (the reply to a task-definition query)."""
 
     TYPE: ClassVar[str] = "ProblemSource"
     MAX_PAYLOAD: ClassVar[int] = LARGE_MAX_PAYLOAD
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "kind": FieldSpec("enum", choices=SOURCE_KINDS, doc='"builtin": name and generator settings; "inline": the three texts'),
-        "name": FieldSpec("str", min_len=0, max_len=MAX_ID_LEN, doc="built-in scenario name (inline: a label, may be empty)"),
-        "locations": FieldSpec("int", minimum=0, doc="generator: candidate locations per entity (inline: 0)"),
-        "variance": FieldSpec("enum", choices=VARIANCES, doc="generator: probability spread (inline: ignored)"),
-        "seed": FieldSpec("int", minimum=0, doc="generator seed (inline: 0)"),
-        "domain": FieldSpec("str", min_len=0, max_len=MAX_SOURCE_TEXT, doc="domain.pddl text (builtin: empty)"),
-        "problem": FieldSpec("str", min_len=0, max_len=MAX_SOURCE_TEXT, doc="problem.pddl text (builtin: empty)"),
-        "uncertainty": FieldSpec("str", min_len=0, max_len=MAX_SOURCE_TEXT, doc="uncertainty.toml text (builtin: empty)"),
-        "init": _atoms(MAX_INIT_LITERALS, '":init" overrides: "robot-at c3" adds a fact, "not robot-at h0" removes one'),
-    }
 
-    kind: str
-    name: str
-    locations: int
-    variance: str
-    seed: int
-    domain: str
-    problem: str
-    uncertainty: str
-    init: tuple[str, ...]
+    kind: str = one_of(SOURCE_KINDS, '"builtin": the name and generator settings; "inline": the three texts')
+    name: str = text(MAX_ID_LEN, 'the built-in\'s name ("office", ...); inline: a label, may be empty')
+    locations: int = integer("generator: candidate locations per entity (inline: 0)", minimum=0)
+    variance: str = one_of(VARIANCES, "generator: probability spread (inline: ignored)")
+    seed: int = integer("generator seed (inline: 0)", minimum=0)
+    domain: str = text(MAX_SOURCE_TEXT, "domain.pddl text; empty for a built-in")
+    problem: str = text(MAX_SOURCE_TEXT, "problem.pddl text; empty for a built-in")
+    uncertainty: str = text(MAX_SOURCE_TEXT, "uncertainty.toml text; empty for a built-in")
+    init: tuple[str, ...] = atoms(MAX_INIT_LITERALS, '"robot-at c3" adds the fact to :init; "not robot-at h0" '
+                                                     'removes it (it must be there)')
 
     def _check_consistency(self) -> None:
         texts = (self.domain, self.problem, self.uncertainty)
@@ -289,36 +252,9 @@ MESSAGE_TYPES: dict[str, type[Message]] = {
 }
 
 
-
-
 def iter_message_types() -> Iterable[type[Message]]:
     """Every message class, in the order of :data:`MESSAGE_TYPES`."""
     return tuple(MESSAGE_TYPES.values())
-
-
-def _type_text(spec: FieldSpec) -> str:
-    """A field's type and bounds as the field table shows them."""
-    if spec.kind == "int":
-        return "int" if spec.minimum is None else f"int >= {spec.minimum:g}"
-    if spec.kind == "float":
-        if spec.minimum is None:
-            return "float"
-        return f"float {'>' if spec.exclusive_minimum else '>='} {spec.minimum:g}"
-    if spec.kind == "str":
-        if spec.name_pattern:
-            return "name"
-        if spec.min_len == 1 and spec.max_len in (MAX_ID_LEN, MAX_ATOM_LEN):
-            return "id" if spec.max_len == MAX_ID_LEN else "atom"
-        return f"str ({spec.min_len}..{spec.max_len})"
-    if spec.kind == "task":
-        return "task (16 hex)"
-    if spec.kind == "enum":
-        return "one of " + "|".join(spec.choices)
-    if spec.kind == "strlist":
-        return f"list[atom] <= {spec.max_items}"
-    if spec.kind in ("scalarmap", "detailmap"):
-        return f"map <= {MAX_MAP_ENTRIES} entries"
-    return spec.kind
 
 
 def field_table() -> str:
@@ -326,13 +262,23 @@ def field_table() -> str:
     rows = [("(all)", "v", "int", f"schema version, == {SCHEMA_VERSION}"),
             ("(all)", "type", "str", "message type name")]
     for cls in MESSAGE_TYPES.values():
-        rows += [(cls.TYPE, name, _type_text(spec), spec.doc) for name, spec in cls.SPECS.items()]
+        rows += [(cls.TYPE, name, spec.rule_text, spec.doc) for name, spec in cls.SPECS.items()]
     widths = [max(len(row[i]) for row in rows + [("type", "field", "type", "meaning / constraint")])
               for i in range(4)]
     rule = "  ".join("=" * w for w in widths)
 
     def line(row) -> str:
-        return "  ".join(text.ljust(w) for text, w in zip(row, widths)).rstrip()
+        return "  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip()
 
     return "\n".join([rule, line(("type", "field", "type", "meaning / constraint")), rule,
                       *map(line, rows), rule])
+
+
+def markdown_field_table(cls: type[Message]) -> str:
+    """The fields of one type as PROTOCOL.md's Markdown table shows them: generated from ``SPECS``."""
+
+    def cell(value: str) -> str:
+        return value.replace("|", "\\|")
+
+    rows = [f"| `{name}` | {cell(spec.rule_text)} | {cell(spec.doc)} |" for name, spec in cls.SPECS.items()]
+    return "\n".join(["| field | type | meaning |", "| --- | --- | --- |", *rows])

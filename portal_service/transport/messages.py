@@ -5,8 +5,9 @@ version, an int, currently ``SCHEMA_VERSION == 2``) and ``"type"`` (the
 message type name below), plus exactly the fields of its type: no field may be
 missing and no unknown field is accepted.  A change to any field is a new
 schema version.  The robot-facing part of the protocol (keys, seq rules) is
-documented in ``PROTOCOL.md`` next to this file. The field table below is generated from
-the types' ``SPECS``, the one place it is written; a test checks PROTOCOL.md against them.
+documented in ``PROTOCOL.md`` next to this file. Each field is declared once, in its type's
+class body (:func:`wire_message`); the types' ``SPECS``, the JSON Schema, the field table below
+and PROTOCOL.md's tables (:func:`markdown_field_table`; a test checks them) come from that.
 
 Keys (``<robot>`` and ``<worker_id>``: 1..64 chars of ``[A-Za-z0-9_-]``; ``<task>``: 16 hex
 digits, a task's content hash):
@@ -58,8 +59,7 @@ from .fields import (DEFAULT_MAX_PAYLOAD, INT64_MAX, INT64_MIN, LARGE_MAX_PAYLOA
                      MAX_STATE_ATOMS, MAX_TEXT_LEN, PLAN_STATUSES, SCHEMA_VERSION)
 from .json_twins import json_schema, to_json_dict
 from .message_types import (MESSAGE_TYPES, Action, Event, Message, Observation, PlanJob, PlanResult, ProblemSource,
-                            RobotState,
-                            Stats, field_table, iter_message_types)
+                            RobotState, Stats, field_table, iter_message_types, markdown_field_table, wire_message)
 from .receiving import DropCounter, SeqTracker, SeqVerdict
 
 # The one import for the message layer: its parts are fields (field rules), message_types (the
@@ -103,6 +103,8 @@ __all__ = [
     "to_json_dict",
     "json_schema",
     "field_table",
+    "markdown_field_table",
+    "wire_message",
     "iter_message_types",
     "DropCounter",
     "SeqTracker",

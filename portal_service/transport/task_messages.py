@@ -8,26 +8,27 @@ Goal, feedback, result and cancel, as ROS 2 actions have them: a robot program s
 ``portal/tasks/cancel`` stops it (reply: a :class:`TaskReply`); a query on
 ``portal/tasks/list`` is answered with a :class:`TaskList`.
 
-These types share the field rules of the other messages (:mod:`.fields`); they are decoded
-apart (:func:`decode_task`) so that a refusal says its kind, and carry a version of their
-own: 2 added them, 3 added ``TaskSubmit.request`` (the robot and worker messages stay at
-2: a change to the fields is a new version, and only this interface changed). A request of another version, a malformed or an oversized one is refused with
-a reason (see ``PROTOCOL.md``) and counted by serve.
+These types are declared as the other messages are (:func:`.message_types.wire_message`, each
+field once with its rule from :mod:`.fields`); they are decoded apart (:func:`decode_task`) so
+that a refusal says its kind, and carry a version of their own: 2 added them, 3 added
+``TaskSubmit.request`` (the robot and worker messages stay at 2: a change to the fields is a
+new version, and only this interface changed). A request of another version, a malformed or
+an oversized one is refused with a reason (see ``PROTOCOL.md``) and counted by serve.
 """
 
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
 from typing import ClassVar
 
 import msgpack
 
-from .decoding import _unpack
+from .decoding import unpack_payload
 from .errors import MessageError
-from .fields import (ENVELOPE, FieldSpec, LARGE_MAX_PAYLOAD, MAX_DETAIL_LIST, MAX_FACTS, MAX_ID_LEN, _atom, _atoms,
-                     _id, _seq, _stamp, describe_type)
-from .message_types import Message
+from .fields import (atom, atoms, describe_type, detail_map, ENVELOPE, flag, ident, integer, key_name,
+                     LARGE_MAX_PAYLOAD, MAX_DETAIL_LIST, MAX_FACTS, MAX_ID_LEN, number, one_of, scalar_map,
+                     seq_number, text, wall_time)
+from .message_types import Message, wire_message
 
 TASK_SCHEMA_VERSION = 3  # 2 added the task interface, 3 TaskSubmit.request; the robot and worker messages stay at 2
 MAX_REQUEST_LEN = 64
@@ -36,61 +37,37 @@ MAX_SETTINGS_TEXT = 4096
 OUTCOMES = ("goal", "cancelled", "failed", "preempted", "not_reached")
 
 
-def _text(max_len: int, doc: str) -> FieldSpec:
-    return FieldSpec("str", min_len=0, max_len=max_len, doc=doc)
-
-
 class TaskMessage(Message):
     """A message of the task interface: version 3 on the wire."""
 
     VERSION: ClassVar[int] = TASK_SCHEMA_VERSION
 
 
-@dataclass(frozen=True)
+@wire_message
 class TaskSubmit(TaskMessage):
     """A goal for one robot: the problem (built-in or inline), init overrides, solver, budget."""
 
     TYPE: ClassVar[str] = "TaskSubmit"
     MAX_PAYLOAD: ClassVar[int] = LARGE_MAX_PAYLOAD
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "robot": FieldSpec("str", max_len=64, name_pattern=True, doc="the robot that executes the task"),
-        "problem": _text(MAX_ID_LEN, 'a built-in scenario name, or "" with the three files inline'),
-        "locations": FieldSpec("int", minimum=0, doc="built-in generator: candidates per entity (0: default 4)"),
-        "variance": _text(16, 'built-in generator: low|medium|high ("": low)'),
-        "problem_seed": FieldSpec("int", minimum=0, doc="built-in generator seed"),
-        "domain": _text(MAX_FILE_TEXT, "inline domain.pddl text (with problem \"\")"),
-        "problem_text": _text(MAX_FILE_TEXT, "inline problem.pddl text"),
-        "uncertainty": _text(MAX_FILE_TEXT, "inline uncertainty.toml text"),
-        "init": _atoms(MAX_FACTS, "facts overriding :init: each replaces every :init fact of its predicate"),
-        "algo": _id('solver, e.g. "portal"'),
-        "settings": _text(MAX_SETTINGS_TEXT, "the solver's settings record as JSON ({} or \"\": defaults)"),
-        "iterations": FieldSpec("int", minimum=0, doc="iterations per action (0: use seconds)"),
-        "seconds": FieldSpec("float", minimum=0.0, doc="planning seconds per action (with iterations 0)"),
-        "seed": FieldSpec("int", minimum=0, doc="the solver's random seed"),
-        "max_steps": FieldSpec("int", minimum=1, doc="give up after this many actions"),
-        "preempt": FieldSpec("bool", doc="cancel the robot's running task instead of being refused"),
-        "request": _text(MAX_REQUEST_LEN, 'client-chosen id of this submit, the same on every retry ("": none)'),
-        "stamp": _stamp("sender wall-clock time, seconds"),
-    }
 
-    robot: str
-    problem: str
-    locations: int
-    variance: str
-    problem_seed: int
-    domain: str
-    problem_text: str
-    uncertainty: str
-    init: tuple[str, ...]
-    algo: str
-    settings: str
-    iterations: int
-    seconds: float
-    seed: int
-    max_steps: int
-    preempt: bool
-    request: str
-    stamp: float
+    robot: str = key_name("the robot that executes the task")
+    problem: str = text(MAX_ID_LEN, 'a built-in scenario name, or "" with the three files inline')
+    locations: int = integer("built-in generator: candidates per entity (0: default 4)", minimum=0)
+    variance: str = text(16, 'built-in generator: low, medium or high ("": low)')
+    problem_seed: int = integer("built-in generator seed", minimum=0)
+    domain: str = text(MAX_FILE_TEXT, 'inline domain.pddl text (with problem "")')
+    problem_text: str = text(MAX_FILE_TEXT, "inline problem.pddl text")
+    uncertainty: str = text(MAX_FILE_TEXT, "inline uncertainty.toml text")
+    init: tuple[str, ...] = atoms(MAX_FACTS, "facts overriding :init: each replaces every :init fact of its predicate")
+    algo: str = ident('solver, e.g. "portal"')
+    settings: str = text(MAX_SETTINGS_TEXT, 'the solver\'s settings record as JSON ({} or "": defaults)')
+    iterations: int = integer("iterations per action (0: use seconds)", minimum=0)
+    seconds: float = number("planning seconds per action (with iterations 0)", minimum=0.0)
+    seed: int = integer("the solver's random seed", minimum=0)
+    max_steps: int = integer("give up after this many actions", minimum=1)
+    preempt: bool = flag("cancel the robot's running task instead of being refused")
+    request: str = text(MAX_REQUEST_LEN, 'client-chosen id of this submit, the same on every retry ("": none)')
+    stamp: float = wall_time()
 
     def fingerprint(self) -> str:
         """The request without its stamp: a retry has the same one, another submit reusing
@@ -107,104 +84,70 @@ class TaskSubmit(TaskMessage):
             raise MessageError("TaskSubmit: no problem name and not all three files inline")
 
 
-@dataclass(frozen=True)
+@wire_message
 class TaskReply(TaskMessage):
     """The answer to a submit or a cancel: accepted with a task id, or refused with a reason."""
 
     TYPE: ClassVar[str] = "TaskReply"
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "accepted": FieldSpec("bool", doc="true if the task was accepted (or cancelled)"),
-        "task": _text(MAX_ID_LEN, 'the task id ("" when refused before one was given)'),
-        "reason": _text(4096, 'why it was refused ("" when accepted)'),
-        "stamp": _stamp("sender wall-clock time, seconds"),
-    }
 
-    accepted: bool
-    task: str
-    reason: str
-    stamp: float
+    accepted: bool = flag("true if the task was accepted (or cancelled)")
+    task: str = text(MAX_ID_LEN, 'the task id ("" when refused before one was given)')
+    reason: str = text(4096, 'why it was refused ("" when accepted)')
+    stamp: float = wall_time()
 
 
-@dataclass(frozen=True)
+@wire_message
 class TaskFeedback(TaskMessage):
     """After every step: the action, its observation, planning statistics and the belief."""
 
     TYPE: ClassVar[str] = "TaskFeedback"
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "task": _id("task id"),
-        "seq": _seq("seq of the Action of this step"),
-        "action": _atom("the action executed"),
-        "failed": FieldSpec("bool", doc="true if the action failed"),
-        "facts": _atoms(MAX_FACTS, "atoms the observation revealed true"),
-        "stats": FieldSpec("scalarmap", doc="planning statistics of the decision"),
-        "belief": FieldSpec("detailmap", doc='entity -> list of "<probability> <candidate facts>"'),
-        "stamp": _stamp("sender wall-clock time, seconds"),
-    }
 
-    task: str
-    seq: int
-    action: str
-    failed: bool
-    facts: tuple[str, ...]
-    stats: dict[str, int | float | str | bool]
-    belief: dict[str, tuple[str, ...]]
-    stamp: float
+    task: str = ident("task id")
+    seq: int = seq_number("seq of the Action of this step")
+    action: str = atom("the action executed")
+    failed: bool = flag("true if the action failed")
+    facts: tuple[str, ...] = atoms(MAX_FACTS, "atoms the observation revealed true")
+    stats: dict[str, int | float | str | bool] = scalar_map("planning statistics of the decision")
+    belief: dict[str, tuple[str, ...]] = detail_map('entity -> list of "<probability> <candidate facts>"')
+    stamp: float = wall_time()
 
 
-@dataclass(frozen=True)
+@wire_message
 class TaskResult(TaskMessage):
     """How a task ended (published once)."""
 
     TYPE: ClassVar[str] = "TaskResult"
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "task": _id("task id"),
-        "outcome": FieldSpec("enum", choices=OUTCOMES, doc="how the task ended"),
-        "reason": _text(4096, 'why it failed ("" otherwise)'),
-        "steps": FieldSpec("int", minimum=0, doc="actions executed"),
-        "cost": FieldSpec("float", minimum=0.0, doc="the executed actions' cost"),
-        "seconds": FieldSpec("float", minimum=0.0, doc="wall time from acceptance to the end"),
-        "stamp": _stamp("sender wall-clock time, seconds"),
-    }
 
-    task: str
-    outcome: str
-    reason: str
-    steps: int
-    cost: float
-    seconds: float
-    stamp: float
+    task: str = ident("task id")
+    outcome: str = one_of(OUTCOMES, "how the task ended")
+    reason: str = text(4096, 'why it failed ("" otherwise)')
+    steps: int = integer("actions executed", minimum=0)
+    cost: float = number("the executed actions' cost", minimum=0.0)
+    seconds: float = number("wall time from acceptance to the end", minimum=0.0)
+    stamp: float = wall_time()
 
 
-@dataclass(frozen=True)
+@wire_message
 class TaskCancel(TaskMessage):
     """Cancel a robot's task: the robot gets no further action of it."""
 
     TYPE: ClassVar[str] = "TaskCancel"
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "robot": FieldSpec("str", max_len=64, name_pattern=True, doc="the task's robot"),
-        "task": _id("task id"),
-        "stamp": _stamp("sender wall-clock time, seconds"),
-    }
 
-    robot: str
-    task: str
-    stamp: float
+    robot: str = key_name("the task's robot")
+    task: str = ident("task id")
+    stamp: float = wall_time()
 
 
-@dataclass(frozen=True)
+@wire_message
 class TaskList(TaskMessage):
     """serve's tasks and its refusal counts (the answer to a query on ``portal/tasks/list``)."""
 
     TYPE: ClassVar[str] = "TaskList"
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "tasks": FieldSpec("detailmap", doc='task id -> [robot, status, steps, outcome]'),
-        "refused": FieldSpec("scalarmap", doc="refusals by reason kind (malformed, version, oversized...)"),
-        "stamp": _stamp("sender wall-clock time, seconds"),
-    }
 
-    tasks: dict[str, tuple[str, ...]]
-    refused: dict[str, int | float | str | bool]
-    stamp: float
+    tasks: dict[str, tuple[str, ...]] = detail_map("task id -> [robot, status, steps, outcome]")
+    refused: dict[str, int | float | str | bool] = scalar_map(
+        "refusals by reason kind (malformed, version, oversized...)")
+    stamp: float = wall_time()
 
 
 TASK_MESSAGE_TYPES: dict[str, type[TaskMessage]] = {
@@ -232,7 +175,7 @@ def decode_task(payload: object, expected: type[TaskMessage]) -> TaskMessage:
     if not payload:
         raise TaskMessageError("malformed", "empty payload")
     try:
-        obj = _unpack(payload, expected.MAX_PAYLOAD, max([MAX_DETAIL_LIST, MAX_FACTS]))
+        obj = unpack_payload(payload, expected.MAX_PAYLOAD, max([MAX_DETAIL_LIST, MAX_FACTS]))
     except MessageError as exc:
         raise TaskMessageError("malformed", exc.reason) from None
     if not isinstance(obj, dict):
