@@ -7,14 +7,20 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import re
+from pathlib import Path
+from typing import ClassVar
 
 import pytest
 
+from portal_service.transport import fields as f
 from portal_service.transport import messages as m
 from portal_service.transport import task_messages as tm
+from portal_service.transport.errors import MessageError
 
 TASK = "0123456789abcdef"
 ALL_TYPES = [*m.MESSAGE_TYPES.values(), *tm.TASK_MESSAGE_TYPES.values()]
+PROTOCOL = Path(m.__file__).with_name("PROTOCOL.md")
 
 # One message of every type, with a value in every field (maps and lists non-empty where they can be).
 SAMPLES = [
@@ -179,3 +185,110 @@ def test_field_rules_are_the_pinned_ones(cls):
 def test_json_schema_rules_are_the_pinned_ones(cls):
     schema = _without_descriptions(m.json_schema(cls))
     assert _digest(json.dumps(schema, sort_keys=True)) == PINNED_SCHEMA[cls.TYPE]
+
+
+# ------------------------------------------------------------ declared once
+
+
+@pytest.mark.parametrize("cls", ALL_TYPES, ids=lambda c: c.TYPE)
+def test_specs_are_the_dataclass_fields_in_order(cls):
+    declared = dataclasses.fields(cls)
+    assert list(cls.SPECS) == [fld.name for fld in declared]
+    assert all(cls.SPECS[fld.name] is f.declared_spec(fld) for fld in declared)
+    with pytest.raises(TypeError):
+        cls.SPECS["extra"] = f.FieldSpec("int")  # read-only: the declarations are the only source
+
+
+@pytest.mark.parametrize("cls", list(m.MESSAGE_TYPES.values()), ids=lambda c: c.TYPE)
+def test_json_schema_follows_the_declarations(cls):
+    schema = m.json_schema(cls)
+    assert list(schema["properties"]) == ["v", "type", *cls.SPECS]
+    assert schema["required"] == ["v", "type", *cls.SPECS]
+    for name, spec in cls.SPECS.items():
+        assert schema["properties"][name]["description"] == spec.doc
+
+
+def test_a_field_is_one_line():
+    """A new type (or a field more) is its declaration: the class, SPECS, validation, the wire
+    order and the tables follow from it."""
+
+    @m.wire_message
+    class Ping(m.Message):
+        TYPE: ClassVar[str] = "Ping"
+
+        seq: int = f.seq_number("ping number")
+        robot: str = f.key_name("who pings")
+        stamp: float = f.wall_time()
+
+    assert list(Ping.SPECS) == ["seq", "robot", "stamp"]
+    ping = Ping(seq=1, robot="r1", stamp=2)
+    assert ping.stamp == 2.0 and isinstance(ping.stamp, float)
+    assert list(ping.wire_dict()) == ["v", "type", "seq", "robot", "stamp"]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ping.seq = 2  # type: ignore[misc]
+    with pytest.raises(MessageError, match="Ping.robot"):
+        Ping(seq=1, robot="r/1", stamp=0.0)
+    with pytest.raises(MessageError, match=">= 0"):
+        Ping(seq=-1, robot="r1", stamp=0.0)
+    assert m.markdown_field_table(Ping).splitlines()[2:] == [
+        "| `seq` | int >= 0 | ping number |",
+        "| `robot` | name | who pings |",
+        "| `stamp` | float >= 0 | sender wall-clock time, seconds |",
+    ]
+
+
+def test_a_field_without_its_rule_or_a_type_without_its_name_is_refused():
+    with pytest.raises(TypeError, match="Bare.seq"):
+        @m.wire_message
+        class Bare(m.Message):
+            TYPE: ClassVar[str] = "Bare"
+
+            seq: int
+
+    with pytest.raises(TypeError, match="TYPE"):
+        @m.wire_message
+        class Nameless(m.Message):
+            seq: int = f.seq_number("n")
+
+
+def test_markdown_cells_escape_the_pipe():
+    @m.wire_message
+    class Piped(m.Message):
+        TYPE: ClassVar[str] = "Piped"
+
+        detail: dict = f.scalar_map("name -> int | str")
+
+    assert m.markdown_field_table(Piped).splitlines()[2] == "| `detail` | map <= 64 entries | name -> int \\| str |"
+
+
+# -------------------------------------------------------------- PROTOCOL.md
+
+
+def protocol_table(protocol: str, type_name: str) -> str:
+    """The field table of a type's section (``### `Type` ...``) in PROTOCOL.md, as its text."""
+    section = re.search(rf"^### `{type_name}`[^\n]*\n(.*?)(?=^#|\Z)", protocol, re.M | re.S)
+    assert section, f"PROTOCOL.md has no section for {type_name}"
+    lines = section.group(1).splitlines()
+    assert "| field | type | meaning |" in lines, f"PROTOCOL.md's {type_name} section has no field table"
+    start = lines.index("| field | type | meaning |")
+    end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
+    return "\n".join(lines[start:end])
+
+
+@pytest.mark.parametrize("cls", ALL_TYPES, ids=lambda c: c.TYPE)
+def test_protocol_md_table_is_the_generated_one(cls):
+    """Every type's table in PROTOCOL.md is what its declarations generate: the fields, in order,
+    with their rules and docs (on a difference, paste ``messages.markdown_field_table(cls)``)."""
+    want = m.markdown_field_table(cls)
+    assert protocol_table(PROTOCOL.read_text(encoding="utf-8"), cls.TYPE) == want, f"generated:\n{want}"
+
+
+def test_protocol_table_check_can_fail():
+    """The check sees a dropped field, a swapped order and a changed doc."""
+    protocol = PROTOCOL.read_text(encoding="utf-8")
+    table = protocol_table(protocol, "Action")
+    rows = table.splitlines()
+    for edited in (rows[:-1], rows[:2] + [rows[3], rows[2]] + rows[4:],
+                   [*rows[:-1], rows[-1].replace("seconds", "minutes")]):
+        changed = protocol.replace(table, "\n".join(edited))
+        assert protocol_table(changed, "Action") != m.markdown_field_table(m.Action)
