@@ -251,7 +251,19 @@ def _replay_actions(problem, sim, records, start: m.Event) -> tuple[Verdict, str
     budget = Budget(iterations=int(d["iterations"])) if recorded_budget_kind(d) == "iterations" else None
     solver = build_solver(str(d["algo"]), problem, planner, int(d["seed"]), settings, budget, simulator=sim)
     world = RecordedWorld(problem, sim, actions, observations)
-    episode = Episode(solver, world, max_steps=max(actions, default=0) + 1)
+    # Observations the recorded run found no world to explain (it recovered): the re-run must
+    # find the same ones, and no others (a belief that recovered elsewhere is another run's).
+    surprised = {int(r.message.detail.get("seq", 0)) for r in records if isinstance(r.message, m.Event)
+                 and r.message.episode == start.episode and r.message.kind == "unexpected_observation"
+                 and "recovery" in r.message.detail}
+
+    def check_surprise(record) -> None:
+        if bool(record.surprise) != (record.step in surprised):
+            raise _Diverged(f"step {record.step}: the recorded observation {record.observation} "
+                            + ("contradicts the model, and the recorded run did not find it so" if record.surprise
+                               else "was explained by no world in the recorded run, but is in the re-run"))
+
+    episode = Episode(solver, world, max_steps=max(actions, default=0) + 1, on_step=check_surprise)
     try:
         end = episode.run()
     except _RecordingEnds as ended:
@@ -270,10 +282,9 @@ def recorded_budget_kind(detail: dict) -> str:
     """The budget an episode_start or task_start names: "iterations", "seconds" or "none" (a
     solver that takes no budget); recordings made before the kind was recorded say it by which
     figure is set."""
-    kind = detail.get("budget")
-    if kind in ("iterations", "seconds", "none"):
-        return str(kind)
-    return "iterations" if detail.get("iterations") else "seconds"
+    if detail.get("iterations"):
+        return "iterations"
+    return "none" if detail.get("budget") == "none" else "seconds"
 
 
 def publish(records, args) -> int:
