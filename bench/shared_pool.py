@@ -32,6 +32,7 @@ from bench import machine
 
 from portal_service import scenarios
 from portal_service.service.processes import free_port
+from portal_service.scenarios.reference import ProblemRef
 from portal_service.service.task_definitions import TaskDefinitions, source_of
 from portal_service.service.worker_pool import WorkerPool
 from portal_service.transport.session import close_session, hub_options, open_session
@@ -67,7 +68,7 @@ def run(mode: str, problems, states, warm) -> dict:
     session = open_session(hub_options(port))
     definitions = TaskDefinitions(session)
     for problem, seed in zip(problems, SEEDS):
-        definitions.register(problem.problem_id, source_of("office", 4, "high", seed))
+        definitions.register(problem.problem_id, source_of(ProblemRef.builtin("office", 4, "high", seed)))
     procs = start_workers(port)
     try:
         pool = WorkerPool(session)

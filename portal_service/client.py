@@ -23,6 +23,9 @@ from pathlib import Path
 
 import zenoh
 
+from portal_service.scenarios import BUILTINS
+from portal_service.scenarios.reference import ProblemRef, literal
+from portal_service.transport import messages as m
 from portal_service.transport import task_keys
 from portal_service.transport import task_messages as tm
 from portal_service.transport.session import ZenohOptions, close_session, open_session
@@ -149,23 +152,25 @@ class TaskClient:
             raise TaskRefused(reply.reason)
         return TaskHandle(self, msg.robot, reply.task, subs, inbox)
 
-    def submit(self, robot: str, problem: str, *, locations: int = 0, variance: str = "", problem_seed: int = 0,
-               init: tuple[str, ...] = (), algo: str = "portal", settings: dict | None = None,
+    def submit(self, robot: str, problem: "str | ProblemRef", *, locations: int = 0, variance: str = "",
+               problem_seed: int = 0, init: tuple[str, ...] = (), algo: str = "portal", settings: dict | None = None,
                iterations: int = 0, seconds: float = 0.0, seed: int = 0, max_steps: int = 300,
                preempt: bool = False, request: str | None = None) -> TaskHandle:
-        """A built-in scenario's name, or a folder (its three files go inline). ``request``: the
-        submit's request id (default: a new UUID); give the same one to submit the same again."""
-        files = {"domain": "", "problem_text": "", "uncertainty": ""}
-        if Path(problem).is_dir():
-            folder = Path(problem)
-            files = {"domain": (folder / "domain.pddl").read_text(),
-                     "problem_text": (folder / "problem.pddl").read_text(),
-                     "uncertainty": (folder / "uncertainty.toml").read_text()}
-            problem = ""
+        """``problem``: a built-in scenario's name (with its generator options), a folder (its
+        three files go inline), or a :class:`ProblemRef`. ``request``: the submit's request id
+        (default: a new UUID); give the same one to submit the same again."""
+        if isinstance(problem, ProblemRef):
+            source = m.ProblemSource(**problem.with_init(tuple(init) or problem.init).wire())
+        elif problem in BUILTINS or Path(problem).is_dir():
+            source = m.ProblemSource(**ProblemRef.named(problem, locations or 4, variance or "low", problem_seed,
+                                                        tuple(init)).wire())
+        else:  # neither: serve says why it is no problem (and counts the refusal)
+            source = m.ProblemSource(kind="builtin", name=problem, locations=locations or 4,
+                                     variance=variance or "low", seed=problem_seed, domain="", problem="",
+                                     uncertainty="", init=tuple(literal(f) for f in init))
         if not iterations and not seconds:
-            seconds = 1.0
-        msg = tm.TaskSubmit(robot=robot, problem=problem, locations=locations, variance=variance,
-                            problem_seed=problem_seed, **files, init=tuple(init), algo=algo,
+            seconds = 1.0  # serve disregards a budget for a solver that takes none
+        msg = tm.TaskSubmit(robot=robot, problem=source, algo=algo,
                             settings=json.dumps(settings or {}), iterations=iterations, seconds=float(seconds),
                             seed=seed, max_steps=max_steps, preempt=preempt,
                             request=uuid.uuid4().hex if request is None else request, stamp=time.time())

@@ -36,8 +36,9 @@ SAMPLES = [
     m.Event(episode="ep-1", kind="worker_joined", detail={"worker": "w_1", "ids": ["a", "b"]}, stamp=5.0),
     m.ProblemSource(kind="builtin", name="office", locations=4, variance="low", seed=1, domain="", problem="",
                     uncertainty="", init=["robot-at h1", "not robot-at h0"]),
-    tm.TaskSubmit(robot="r1", problem="office", locations=2, variance="low", problem_seed=7, domain="",
-                  problem_text="", uncertainty="", init=["(robot-at h1)"], algo="portal", settings="{}",
+    tm.TaskSubmit(robot="r1", problem=m.ProblemSource(kind="builtin", name="office", locations=2, variance="low",
+                                                      seed=7, domain="", problem="", uncertainty="",
+                                                      init=["robot-at h1"]), algo="portal", settings="{}",
                   iterations=10, seconds=0.0, seed=3, max_steps=50, preempt=False, request="q-1", stamp=6.0),
     tm.TaskReply(accepted=True, task="t-1", reason="", stamp=7.0),
     tm.TaskFeedback(task="t-1", seq=1, action="move c1 c2", failed=False, facts=["at cup t1"], stats={"nodes": 5},
@@ -47,7 +48,8 @@ SAMPLES = [
     tm.TaskList(tasks={"t-1": ["r1", "done", "4", "goal"]}, refused={"malformed": 1}, stamp=11.0),
 ]
 
-# The bytes each sample encoded to when every field was still written twice (SPECS and the dataclass).
+# The bytes each sample encoded to when every field was still written twice (SPECS and the dataclass);
+# the task interface's since at its version 4 (TaskSubmit.problem a ProblemSource).
 PINNED_WIRE = {
     "Action": (
         "86a17602a474797065a6416374696f6ea373657103a7657069736f6465a465702d31a6616374696f6eaa6d6f76652063"
@@ -87,34 +89,34 @@ PINNED_WIRE = {
         "a96c6f636174696f6e7304a876617269616e6365a36c6f77a47365656401a6646f6d61696ea0a770726f626c656da0ab"
         "756e6365727461696e7479a0a4696e697492ab726f626f742d6174206831af6e6f7420726f626f742d6174206830"
     ),
-    "TaskSubmit": (
-        "de0014a17603a474797065aa5461736b5375626d6974a5726f626f74a27231a770726f626c656da66f6666696365a96c"
-        "6f636174696f6e7302a876617269616e6365a36c6f77ac70726f626c656d5f7365656407a6646f6d61696ea0ac70726f"
-        "626c656d5f74657874a0ab756e6365727461696e7479a0a4696e697491ad28726f626f742d617420683129a4616c676f"
-        "a6706f7274616ca873657474696e6773a27b7daa697465726174696f6e730aa77365636f6e6473cb0000000000000000"
-        "a47365656403a96d61785f737465707332a7707265656d7074c2a772657175657374a3712d31a57374616d70cb401800"
-        "0000000000"
+    "TaskSubmit": (  # version 4: the problem is a ProblemSource's fields
+        "8da17604a474797065aa5461736b5375626d6974a5726f626f74a27231a770726f626c656d89a46b696e64a76275696c"
+        "74696ea46e616d65a66f6666696365a96c6f636174696f6e7302a876617269616e6365a36c6f77a47365656407a6646f"
+        "6d61696ea0a770726f626c656da0ab756e6365727461696e7479a0a4696e697491ab726f626f742d6174206831a4616c"
+        "676fa6706f7274616ca873657474696e6773a27b7daa697465726174696f6e730aa77365636f6e6473cb000000000000"
+        "0000a47365656403a96d61785f737465707332a7707265656d7074c2a772657175657374a3712d31a57374616d70cb40"
+        "18000000000000"
     ),
     "TaskReply": (
-        "86a17603a474797065a95461736b5265706c79a86163636570746564c3a47461736ba3742d31a6726561736f6ea0a573"
+        "86a17604a474797065a95461736b5265706c79a86163636570746564c3a47461736ba3742d31a6726561736f6ea0a573"
         "74616d70cb401c000000000000"
     ),
     "TaskFeedback": (
-        "8aa17603a474797065ac5461736b466565646261636ba47461736ba3742d31a373657101a6616374696f6eaa6d6f7665"
+        "8aa17604a474797065ac5461736b466565646261636ba47461736ba3742d31a373657101a6616374696f6eaa6d6f7665"
         "206331206332a66661696c6564c2a5666163747391a9617420637570207431a5737461747381a56e6f64657305a66265"
         "6c69656681a363757091b2302e35303030202861742063757020743129a57374616d70cb4020000000000000"
     ),
     "TaskResult": (
-        "89a17603a474797065aa5461736b526573756c74a47461736ba3742d31a76f7574636f6d65a4676f616ca6726561736f"
+        "89a17604a474797065aa5461736b526573756c74a47461736ba3742d31a76f7574636f6d65a4676f616ca6726561736f"
         "6ea0a5737465707304a4636f7374cb4010000000000000a77365636f6e6473cb3ff4000000000000a57374616d70cb40"
         "22000000000000"
     ),
     "TaskCancel": (
-        "85a17603a474797065aa5461736b43616e63656ca5726f626f74a27231a47461736ba3742d31a57374616d70cb402400"
+        "85a17604a474797065aa5461736b43616e63656ca5726f626f74a27231a47461736ba3742d31a57374616d70cb402400"
         "0000000000"
     ),
     "TaskList": (
-        "85a17603a474797065a85461736b4c697374a57461736b7381a3742d3194a27231a4646f6e65a134a4676f616ca77265"
+        "85a17604a474797065a85461736b4c697374a57461736b7381a3742d3194a27231a4646f6e65a134a4676f616ca77265"
         "667573656481a96d616c666f726d656401a57374616d70cb4026000000000000"
     ),
 }
@@ -130,7 +132,7 @@ PINNED_RULES = {
     "Stats": "5fb33f489c9acf47",
     "Event": "a3724552d9241bd6",
     "ProblemSource": "0829e3ce519927bd",
-    "TaskSubmit": "bf943e842a33fd37",
+    "TaskSubmit": "330a56a5a4a550a9",
     "TaskReply": "6745902e1cfed490",
     "TaskFeedback": "86ac5272ee813dd6",
     "TaskResult": "0bc126eb9eadfdcb",

@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from portal_service import scenarios
+from portal_service.scenarios.reference import ProblemRef
 from portal_service.errors import ProblemError
 from portal_service.transport import messages as m
 from portal_service.transport.mcap_reader import Recording
@@ -75,23 +76,41 @@ def test_check_without_a_problem_says_what_to_name(portal_cli):
 
 def test_a_recorded_folder_is_named_by_path_and_content_hash(folder):
     problem = scenarios.load(str(folder))
-    spec = scenarios.problem_spec(str(folder), 4, "low", problem)
-    assert spec == {"problem": str(folder.resolve()), "content_hash": problem.problem_id}
-    assert scenarios.load_recorded({**spec, "seed": 0}).problem_id == problem.problem_id
+    record = ProblemRef.folder(folder).record()
+    assert record == {"kind": "folder", "problem": str(folder.resolve()), "init": [],
+                      "content_hash": problem.problem_id}
+    assert ProblemRef.from_record({**record, "seed": 0}).load().problem_id == problem.problem_id
     # A changed file: the recording is not of this problem any more.
     unc = folder / "uncertainty.toml"
     unc.write_text(unc.read_text().replace("p = 0.2", "p = 0.3").replace("p = 0.8", "p = 0.7"))
     with pytest.raises(ProblemError, match="changed since the recording"):
-        scenarios.load_recorded({**spec, "seed": 0})
+        ProblemRef.from_record({**record, "seed": 0})
 
 
 def test_a_built_in_is_named_by_its_generator_settings(load_scenario):
     office = load_scenario("office", 2, "high", 3)
-    assert scenarios.problem_spec("office", 2, "high", office) == {"problem": "office", "locations": 2,
-                                                                   "variance": "high"}
-    assert scenarios.load_recorded({"problem": "office", "locations": 2, "variance": "high",
-                                    "seed": 3}).problem_id == office.problem_id
-    assert scenarios.problem_spec("teaser", 4, "low", load_scenario("teaser")) == {"problem": "teaser"}
+    record = ProblemRef.builtin("office", 2, "high", 3).record()
+    assert record == {"kind": "builtin", "problem": "office", "init": [], "locations": 2, "variance": "high",
+                      "problem_seed": 3, "content_hash": office.problem_id}
+    assert ProblemRef.from_record(record).load().problem_id == office.problem_id
+    # Recordings made before the kind was recorded: the episode's seed is the generator's.
+    assert ProblemRef.from_record({"problem": "office", "locations": 2, "variance": "high",
+                                   "seed": 3}).load().problem_id == office.problem_id
+    # The teaser's uncertainty is fixed: the generator options do not name another problem.
+    assert ProblemRef.builtin("teaser", 2, "high", 5) == ProblemRef.builtin("teaser")
+
+
+def test_one_reference_names_the_same_problem_on_every_path(folder):
+    """The command line's, the wire's and the recording's forms of one problem are one ProblemRef
+    and one content hash; overrides in their PDDL form are the same overrides."""
+    built = ProblemRef.builtin("office", 2, "low", 3, init=("(robot-at h1)", "(not (robot-at h0))"))
+    assert built.init == ("robot-at h1", "not robot-at h0")
+    assert ProblemRef.from_wire(m.ProblemSource(**built.wire())) == built
+    assert ProblemRef.from_record(built.record()) == built
+    assert built.load().problem_id == built.content_hash() != ProblemRef.builtin("office", 2, "low", 3).content_hash()
+    on_disk = ProblemRef.folder(folder)
+    sent = ProblemRef.from_wire(m.ProblemSource(**on_disk.wire()))
+    assert sent.kind == "inline" and sent.content_hash() == on_disk.content_hash() == on_disk.load().problem_id
 
 
 def test_up_with_a_folder_records_its_path_and_hash_and_verifies(portal_cli, folder, tmp_path):

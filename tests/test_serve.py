@@ -22,6 +22,8 @@ from portal_service.transport import task_messages as tm
 from portal_service.transport.session import ZenohOptions
 
 TEASER = Path(__file__).resolve().parents[1] / "portal_service" / "scenarios" / "teaser"
+TEASER_SOURCE = m.ProblemSource(kind="builtin", name="teaser", locations=4, variance="low", seed=0, domain="",
+                                problem="", uncertainty="", init=())
 
 
 class Cluster:
@@ -180,8 +182,7 @@ def test_a_repeated_submit_or_cancel_is_answered_as_the_first_before_and_after_a
     cluster.robot("r1", "teaser", action_time=0.3)
     serve = cluster.serve()
     with cluster.client() as client:
-        submit = tm.TaskSubmit(robot="r1", problem="teaser", locations=0, variance="", problem_seed=0, domain="",
-                               problem_text="", uncertainty="", init=(), algo="portal", settings="{}",
+        submit = tm.TaskSubmit(robot="r1", problem=TEASER_SOURCE, algo="portal", settings="{}",
                                iterations=10, seconds=0.0, seed=1, max_steps=300, preempt=False,
                                request="a-retried-submit", stamp=time.time())
         task = client.submit_message(submit)
@@ -220,8 +221,7 @@ def test_a_repeated_submit_or_cancel_is_answered_as_the_first_before_and_after_a
 
 def test_a_task_cancelled_just_before_serve_died_is_ended_not_resumed(cluster):
     # The journal serve leaves when it is killed between journaling a cancel and the task's end.
-    submit = tm.TaskSubmit(robot="r1", problem="teaser", locations=0, variance="", problem_seed=0, domain="",
-                           problem_text="", uncertainty="", init=(), algo="portal", settings="{}", iterations=10,
+    submit = tm.TaskSubmit(robot="r1", problem=TEASER_SOURCE, algo="portal", settings="{}", iterations=10,
                            seconds=0.0, seed=1, max_steps=300, preempt=False, request="req-1", stamp=time.time())
     entries = [{"kind": "task", "task": "t1", "submit": submit.wire_dict()},
                {"kind": "action", "task": "t1", "seq": 1, "action": "(move start hall)"},
@@ -241,12 +241,12 @@ def test_a_task_cancelled_just_before_serve_died_is_ended_not_resumed(cluster):
 def test_malformed_oversized_and_wrong_version_requests_are_refused_and_counted(cluster):
     cluster.serve()
     with cluster.client() as client:
-        good = tm.TaskSubmit(robot="r9", problem="teaser", locations=0, variance="", problem_seed=0, domain="",
-                             problem_text="", uncertainty="", init=(), algo="portal", settings="{}", iterations=5,
+        good = tm.TaskSubmit(robot="r9", problem=TEASER_SOURCE, algo="portal", settings="{}", iterations=5,
                              seconds=0.0, seed=0, max_steps=10, preempt=False, request="", stamp=time.time())
         wrong_version = {**good.wire_dict(), "v": 1}
-        oversized = {**good.wire_dict(), "problem": "", "domain": "x" * (tm.MAX_FILE_TEXT + 1),
-                     "problem_text": "p", "uncertainty": "u"}
+        oversized = {**good.wire_dict(), "problem": {**good.wire_dict()["problem"], "kind": "inline", "name": "",
+                                                     "domain": "x" * (m.MAX_SOURCE_TEXT + 1), "problem": "p",
+                                                     "uncertainty": "u"}}
         cases = {"malformed": b"\xc1not msgpack", "version": msgpack.packb(wrong_version),
                  "oversized": b"\x00" * (tm.TaskSubmit.MAX_PAYLOAD + 1)}
         for kind, payload in cases.items():
@@ -254,7 +254,8 @@ def test_malformed_oversized_and_wrong_version_requests_are_refused_and_counted(
             assert not reply.accepted and reply.reason.startswith(kind), reply.reason
         reply = client.query(task_keys.SUBMIT, msgpack.packb(oversized), tm.TaskReply)
         assert not reply.accepted and "longer than" in reply.reason
-        reply = client.query(task_keys.SUBMIT, msgpack.packb({**good.wire_dict(), "problem": "nowhere"}), tm.TaskReply)
+        nowhere = {**good.wire_dict(), "problem": {**good.wire_dict()["problem"], "name": "nowhere"}}
+        reply = client.query(task_keys.SUBMIT, msgpack.packb(nowhere), tm.TaskReply)
         assert not reply.accepted and reply.reason.startswith("bad problem")
         listing = client.list()
         assert listing.refused == {"malformed": 2, "version": 1, "oversized": 1, "bad_problem": 1, "total": 5}
@@ -311,10 +312,10 @@ def test_every_task_message_field_is_in_protocol_md(cls):
 
 def _example(cls) -> dict:
     values = {"int": 1, "float": 1.0, "bool": False, "str": "x", "strlist": ("(a b)",), "scalarmap": {},
-              "detailmap": {}}
+              "detailmap": {}, "message": TEASER_SOURCE}
     out = {name: (spec.choices[0] if spec.kind == "enum" else values[spec.kind]) for name, spec in cls.SPECS.items()}
     if cls is tm.TaskSubmit:
-        out.update(robot="r1", problem="teaser", domain="", problem_text="", uncertainty="")
+        out.update(robot="r1", problem=TEASER_SOURCE)
     if cls is tm.TaskCancel:
         out.update(robot="r1")
     return out

@@ -15,7 +15,7 @@ from child_process import Child, wait_until
 from portal_service.errors import ProblemError
 from portal_service import scenarios
 from portal_service.planning.fast_downward import planner_available
-from portal_service.scenarios import sources
+from portal_service.scenarios.reference import ProblemRef
 from portal_service.service.processes import free_port
 from portal_service.service.task_definitions import TaskDefinitions, fetch_definition, source_of
 from portal_service.service.worker_pool import MAX_ATTEMPTS, WorkerPool
@@ -25,6 +25,14 @@ from portal_service.transport.mcap_reader import iter_messages
 from portal_service.transport.recorder import Recorder
 from portal_service.transport.session import ZenohOptions, close_session, hub_options, open_session
 from workers.worker import Worker
+
+
+def load_source(source):
+    return ProblemRef.from_wire(source).load()
+
+
+def source_hash(source):
+    return ProblemRef.from_wire(source).content_hash()
 
 needs_planner = pytest.mark.skipif(not planner_available(), reason="Fast Downward is not installed")
 
@@ -80,30 +88,30 @@ def in_process_worker(port: int, worker_id: str, **kwargs):
 
 
 def test_a_builtin_source_is_the_problem_the_cli_loads():
-    source = source_of("office", 2, "low", 3)
-    problem = sources.load(source)
-    assert problem.problem_id == scenarios.load("office", 2, "low", 3).problem_id == sources.task_hash(source)
-    assert sources.task_hash(source_of("office", 2, "low", 4)) != problem.problem_id
+    source = source_of(ProblemRef.builtin("office", 2, "low", 3))
+    problem = load_source(source)
+    assert problem.problem_id == scenarios.load("office", 2, "low", 3).problem_id == source_hash(source)
+    assert source_hash(source_of(ProblemRef.builtin("office", 2, "low", 4))) != problem.problem_id
 
 
 def test_init_overrides_change_the_start_and_the_hash():
-    plain = sources.load(source_of("office", 2, "low", 3))
-    moved = sources.load(source_of("office", 2, "low", 3, init=("robot-at h1", "not robot-at h0")))
+    plain = load_source(source_of(ProblemRef.builtin("office", 2, "low", 3)))
+    moved = load_source(source_of(ProblemRef.builtin("office", 2, "low", 3, init=("robot-at h1", "not robot-at h0"))))
     start = set(moved.task.atoms_of(moved.task.known_init))
     assert "(robot-at h1)" in start and "(robot-at h0)" not in start
     assert "(robot-at h0)" in set(plain.task.atoms_of(plain.task.known_init))
     assert moved.problem_id != plain.problem_id
-    assert moved.problem_id == sources.task_hash(source_of("office", 2, "low", 3, init=("robot-at h1", "not robot-at h0")))
+    assert moved.problem_id == source_hash(source_of(ProblemRef.builtin("office", 2, "low", 3, init=("robot-at h1", "not robot-at h0"))))
     with pytest.raises(ProblemError, match="is not in :init"):
-        sources.load(source_of("office", 2, "low", 3, init=("not robot-at h7",)))
+        load_source(source_of(ProblemRef.builtin("office", 2, "low", 3, init=("not robot-at h7",))))
 
 
 def test_an_inline_source_is_the_folder_it_was_read_from(tmp_path):
     folder = scenarios.write_folder(scenarios.builtin_files("office", 2, "low", 5), tmp_path / "office")
-    source = source_of(str(folder))
+    source = source_of(ProblemRef.folder(folder))
     assert source.kind == "inline" and source.domain and source.problem and source.uncertainty
     back = m.decode(source.encode(), m.ProblemSource)
-    assert sources.load(back).problem_id == scenarios.load(str(folder)).problem_id
+    assert load_source(back).problem_id == scenarios.load(str(folder)).problem_id
 
 
 # ------------------------------------------------------- definitions by query
@@ -113,8 +121,8 @@ def test_definitions_are_answered_by_their_owner_only(hub, peers):
     _port, session = hub
     definitions = TaskDefinitions(session)
     try:
-        source = source_of("office", 2, "low", 3)
-        task = sources.task_hash(source)
+        source = source_of(ProblemRef.builtin("office", 2, "low", 3))
+        task = source_hash(source)
         definitions.register(task, source)
         other = peers()
         answered_from(other, task)
@@ -161,9 +169,9 @@ def test_a_worker_fetches_each_task_once_and_forgets_the_least_recently_used(hub
     worker, stop, thread = in_process_worker(port, "lru", max_tasks=2)
     pool = WorkerPool(session)
     try:
-        problems = [sources.load(source_of("office", 2, "low", seed)) for seed in (1, 2, 3)]
+        problems = [load_source(source_of(ProblemRef.builtin("office", 2, "low", seed))) for seed in (1, 2, 3)]
         for problem, seed in zip(problems, (1, 2, 3)):
-            definitions.register(problem.problem_id, source_of("office", 2, "low", seed))
+            definitions.register(problem.problem_id, source_of(ProblemRef.builtin("office", 2, "low", seed)))
         planners = [pool.planner_for(f"t{i}", p, robot=f"r{i}") for i, p in enumerate(problems)]
         assert pool.roster.wait_for(lambda alive: "lru" in alive, timeout=10)
 
@@ -270,7 +278,7 @@ def test_two_tasks_share_two_worker_processes_fairly(hub):
         a_problem, b_problem = (scenarios.load("office", 4, "high", seed) for seed in (0, 1))
         assert a_problem.problem_id != b_problem.problem_id
         for problem, seed in ((a_problem, 0), (b_problem, 1)):
-            definitions.register(problem.problem_id, source_of("office", 4, "high", seed))
+            definitions.register(problem.problem_id, source_of(ProblemRef.builtin("office", 4, "high", seed)))
         assert pool.roster.wait_for(lambda alive: {"fa", "fb"} <= alive, timeout=10)
         a = pool.planner_for("A", a_problem, robot="ra")
         b = pool.planner_for("B", b_problem, robot="rb")

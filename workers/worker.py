@@ -22,7 +22,7 @@ from collections import OrderedDict
 from portal_service.errors import PlannerError, ProblemError
 from portal_service.model.problem import Problem
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, CONFIGS, FastDownward
-from portal_service.scenarios import sources
+from portal_service.scenarios.reference import ProblemRef
 from portal_service.service.task_definitions import DEFINITION_TIMEOUT, fetch_definition
 from portal_service.transport import keys
 from portal_service.transport import messages as m
@@ -100,7 +100,7 @@ class Worker:
             log.warning("worker %s: no definition of task %s", self.worker_id, task_id)
             return None
         try:
-            problem = sources.load(source)
+            problem = ProblemRef.from_wire(source).load()
         except (ProblemError, PlannerError) as exc:
             self.stats["fetch_failed"] += 1
             self.drops.record(keys.definition_key(task_id), "invalid", str(exc)[:200])

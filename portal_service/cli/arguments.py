@@ -95,11 +95,17 @@ def resolve_problem(args) -> None:
     args.problem_resolved = True
 
 
-def load_problem(args):
-    from portal_service import scenarios
+def problem_ref(args):
+    """The problem the arguments name (:class:`~portal_service.scenarios.reference.ProblemRef`):
+    a built-in with its generator options and ``--seed``, or a folder."""
+    from portal_service.scenarios.reference import ProblemRef
 
     resolve_problem(args)
-    return scenarios.load(args.problem, args.locations, args.variance, args.seed)
+    return ProblemRef.named(args.problem, args.locations, args.variance, args.seed)
+
+
+def load_problem(args):
+    return problem_ref(args).load()
 
 
 def add_budget_args(p: argparse.ArgumentParser) -> None:
@@ -149,11 +155,5 @@ def zenoh_options(args, role: str = "member"):
 
 
 def problem_argv(args) -> list[str]:
-    """The problem arguments of a child process: the same problem, named as the user named it."""
-    from portal_service.scenarios import BUILTINS
-
-    resolve_problem(args)
-    if args.problem not in BUILTINS:  # a folder: no generator options; its path from any cwd
-        return ["--scenario", str(Path(args.problem).resolve()), "--seed", str(args.seed)]
-    return ["--scenario", args.problem, "--locations", str(args.locations), "--variance", args.variance,
-            "--seed", str(args.seed)]
+    """The problem arguments of a child process: the same problem, and the same seed."""
+    return [*problem_ref(args).argv(), "--seed", str(args.seed)]

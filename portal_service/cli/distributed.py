@@ -9,7 +9,7 @@ from pathlib import Path
 
 from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, add_budget_args, add_problem_args,
                                           budget_from_args, load_problem, nonnegative_float, nonnegative_int,
-                                          positive_float, positive_int, problem_argv, resolve_problem,
+                                          positive_float, positive_int, problem_argv, problem_ref, resolve_problem,
                                           settings_from_args, zenoh_options)
 
 
@@ -42,12 +42,10 @@ def cmd_coordinator(args) -> int:
     from portal_service.service.coordinator import Coordinator, EpisodeAborted
     from portal_service.service.processes import announce, report_sent, stop_on_signals
 
-    from portal_service import scenarios
-
-    problem = load_problem(args)
-    spec = scenarios.problem_spec(args.problem, args.locations, args.variance, problem)
+    ref = problem_ref(args)
+    problem = ref.load()
     coordinator = Coordinator(problem, args.robot, zenoh_options(args), args.algo,
-                              budget_from_args(args, "coordinator"), args.seed, spec,
+                              budget_from_args(args, "coordinator"), args.seed, ref,
                               planner_config=args.planner_config, max_steps=args.max_steps,
                               job_timeout=args.job_timeout, action_timeout=args.action_timeout,
                               settings=settings_from_args(args, "coordinator", args.solver_settings),

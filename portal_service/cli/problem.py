@@ -8,7 +8,7 @@ from pathlib import Path
 
 from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, UsageError, add_budget_args,
                                           add_problem_args, budget_from_args, load_problem, nonnegative_int,
-                                          positive_float, positive_int, resolve_problem, settings_from_args)
+                                          positive_float, positive_int, problem_ref, resolve_problem, settings_from_args)
 from portal_service.errors import ProblemError
 
 
@@ -48,9 +48,9 @@ def cmd_export(args) -> int:
     from portal_service import scenarios
 
     resolve_problem(args)
-    files = scenarios.problem_files(args.problem, args.locations, args.variance, args.seed)
-    scenarios.Problem(files)  # validate before writing
-    out = scenarios.write_folder(files, Path(args.out))
+    ref = problem_ref(args)
+    ref.load()  # validate before writing
+    out = scenarios.write_folder(ref.given_files(Path(args.out)), Path(args.out))
     print(f"wrote {out}/domain.pddl, problem.pddl, uncertainty.toml")
     return EXIT_OK
 

@@ -87,40 +87,11 @@ def builtin_files(name: str, locations: int = 4, variance: str = "low", seed: in
                         Path(f"<{label}>/uncertainty.toml"), text, folder / "scenario.toml", label)
 
 
-def problem_files(spec: str, locations: int = 4, variance: str = "low", seed: int = 0) -> ProblemFiles:
-    """A built-in scenario's name, or a folder the user brings."""
-    if spec in BUILTINS:
-        return builtin_files(spec, locations, variance, seed)
-    return ProblemFiles.folder(spec)
-
-
-def problem_spec(spec: str, locations: int, variance: str, problem: Problem) -> dict:
-    """How a recording names its problem: a built-in by its generator settings, a folder by its
-    path and the content hash of its three files (``problem_id``), which it has no settings for."""
-    if spec in BUILTINS:
-        if spec == "teaser":  # fixed uncertainty: the generator settings do not apply
-            return {"problem": spec}
-        return {"problem": spec, "locations": locations, "variance": variance}
-    return {"problem": str(Path(spec).resolve()), "content_hash": problem.problem_id}
-
-
-def load_recorded(detail: dict) -> Problem:
-    """The problem an ``episode_start`` event names (see :func:`problem_spec`); a folder whose
-    files changed since the recording is refused, since the recording is not of them."""
-    name = str(detail["problem"])
-    if name in BUILTINS:
-        return load(name, int(detail.get("locations", 4)), str(detail.get("variance", "low")),
-                    int(detail.get("seed", 0)))
-    problem = load(name)
-    recorded = detail.get("content_hash", detail.get("problem_id"))
-    if recorded is not None and recorded != problem.problem_id:
-        raise ProblemError(name, f"its files changed since the recording (content hash {problem.problem_id}, "
-                                 f"recorded {recorded})")
-    return problem
-
-
 def load(spec: str, locations: int = 4, variance: str = "low", seed: int = 0) -> Problem:
-    return Problem(problem_files(spec, locations, variance, seed))
+    """A built-in scenario's variant, or a folder, as a grounded problem (see :mod:`.reference`)."""
+    from .reference import ProblemRef
+
+    return ProblemRef.named(spec, locations, variance, seed).load()
 
 
 def write_folder(files: ProblemFiles, out: Path) -> Path:

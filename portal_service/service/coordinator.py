@@ -24,7 +24,9 @@ from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG
 from portal_service.service.exchange import ActionExchange, RobotLink
-from portal_service.service.task_definitions import TaskDefinitions, source_of
+from portal_service.errors import ProblemError
+from portal_service.scenarios.reference import ProblemRef
+from portal_service.service.task_definitions import TaskDefinitions
 from portal_service.service.worker_pool import WorkerPool
 from portal_service.solvers.base import Budget, budget_kind
 from portal_service.solvers import registry
@@ -43,7 +45,7 @@ class EpisodeAborted(Exception):
 
 class Coordinator:
     def __init__(self, problem: Problem, robot: str, zenoh_options: ZenohOptions, algo: str, budget: Budget,
-                 seed: int, spec: dict, planner_config: str = DEFAULT_CONFIG, max_steps: int = MAX_STEPS,
+                 seed: int, ref: ProblemRef, planner_config: str = DEFAULT_CONFIG, max_steps: int = MAX_STEPS,
                  job_timeout: float = JOB_TIMEOUT, action_timeout: float = ACTION_TIMEOUT, robot_wait: float = 60.0,
                  episode: str | None = None, settings=None, setting_texts: tuple[str, ...] = ()):
         """``settings``: the solver's settings record (a map of fields is taken over its defaults);
@@ -57,7 +59,7 @@ class Coordinator:
         self.setting_texts = list(setting_texts)
         self.budget = budget
         self.seed = seed
-        self.spec = spec
+        self.ref = ref
         self.planner_config = registry.planner_config(algo, self.settings, planner_config)
         self.max_steps = max_steps
         self.job_timeout = job_timeout
@@ -101,7 +103,7 @@ class Coordinator:
                 planner = pool
             solver = build_solver(self.algo, self.problem, planner, self.seed, self.settings, self.budget,
                                   simulator=self.sim)
-            event("episode_start", {**self.spec, "algo": self.algo, "seed": self.seed,
+            event("episode_start", {**self.ref.record(), "algo": self.algo, "seed": self.seed,
                                     "iterations": (self.budget.iterations or 0) if self.budget else 0,
                                     "seconds": float(self.budget.seconds or 0.0) if self.budget else 0.0,
                                     "budget": budget_kind(self.budget),
@@ -130,20 +132,11 @@ class Coordinator:
             close_session(session)
 
     def _register(self, definitions: TaskDefinitions) -> None:
-        from portal_service.errors import ProblemError
-        from portal_service.scenarios import sources
-
         try:
-            source = source_of(str(self.spec.get("problem", "")), int(self.spec.get("locations", 4)),
-                               str(self.spec.get("variance", "low")), int(self.seed))
-            if sources.task_hash(source) == self.problem.problem_id:
-                definitions.register_problem(self.problem, source)
-                return
-        except (ProblemError, m.MessageError, ValueError) as exc:
-            log.warning("task %s has no definition to hand out: %s", self.problem.problem_id, exc)
-            return
-        log.warning("task %s: its source names another task; workers must be given the problem",
-                    self.problem.problem_id)
+            definitions.register(self.problem.problem_id, m.ProblemSource(**self.ref.wire()))
+        except (ProblemError, m.MessageError) as exc:  # e.g. a folder's file over the size limit
+            log.warning("task %s has no definition to hand out (workers must be given the problem): %s",
+                        self.problem.problem_id, exc)
 
     def _wait_for_robot(self, stop: threading.Event) -> None:
         deadline = time.perf_counter() + self.robot_wait

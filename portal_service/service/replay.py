@@ -17,6 +17,7 @@ import sys
 import time
 
 from portal_service.episode import Episode, Executed
+from portal_service.scenarios.reference import ProblemRef
 from portal_service.transport import messages as m
 from portal_service.transport import task_messages as tm
 from portal_service.transport.task_keys import task_message_type
@@ -83,7 +84,6 @@ def verify(records) -> tuple[bool, str]:
 
 def check(records, recording: Recording | None = None) -> tuple[Verdict, str]:
     """The verdict of re-running ``records``; ``recording`` says whether chunks were skipped."""
-    from portal_service import scenarios
     from portal_service.model.simulator import Simulator
 
     gap = _gap_text(recording)
@@ -99,7 +99,7 @@ def check(records, recording: Recording | None = None) -> tuple[Verdict, str]:
     if recorded_budget_kind(d) == "seconds":
         return Verdict.NOT_VERIFIED, ("not verified: the episode ran on a time budget; "
                                       "only iteration budgets (or none) can be verified")
-    problem = scenarios.load_recorded(d)
+    problem = ProblemRef.from_record(d).load()
     sim = Simulator(problem)
     # Recordings made before the settings were recorded re-run with today's defaults, which
     # have changed since; a divergence there may be that, so every verdict says it.
@@ -146,10 +146,10 @@ def check_tasks(records, gap: str = "") -> tuple[Verdict, str]:
             verdict, text = Verdict.NOT_VERIFIED, "not verified: resumed after a restart of serve"
         elif recorded_budget_kind(d) == "seconds":
             verdict, text = Verdict.NOT_VERIFIED, "not verified: a time budget; only iteration budgets (or none) can be verified"
-        elif d.get("inline"):
+        elif d.get("inline") or d.get("kind") == "inline":
             verdict, text = Verdict.NOT_VERIFIED, "not verified: its problem was sent inline, which the recording lacks"
         else:
-            problem = _task_problem(d)
+            problem = ProblemRef.from_record(d).load()
             solver_start = m.Event(episode=start.episode, kind=start.kind, stamp=start.stamp,
                                    detail={**d, "seed": int(d.get("solver_seed", 0))})
             verdict, text = _replay_actions(problem, Simulator(problem), records, solver_start)
@@ -158,16 +158,6 @@ def check_tasks(records, gap: str = "") -> tuple[Verdict, str]:
     worst = Verdict.DIVERGED if Verdict.DIVERGED in verdicts else \
         Verdict.NOT_VERIFIED if Verdict.NOT_VERIFIED in verdicts else Verdict.VERIFIED
     return worst, "\n".join(lines)
-
-
-def _task_problem(detail: dict):
-    """A built-in task's problem from its task_start event, its :init overrides applied."""
-    from portal_service.scenarios import sources
-
-    source = m.ProblemSource(kind="builtin", name=str(detail["problem"]), locations=int(detail.get("locations", 4)),
-                             variance=str(detail.get("variance", "low")), seed=int(detail.get("seed", 0)),
-                             domain="", problem="", uncertainty="", init=tuple(detail.get("init", ())))
-    return sources.load(source)
 
 
 def _gap_text(recording: Recording | None) -> str:

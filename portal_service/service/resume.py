@@ -18,7 +18,7 @@ from typing import Iterator
 from portal_service.errors import ProblemError
 from portal_service.model.simulator import Simulator
 from portal_service.service.journal import JournaledTask, TaskJournal
-from portal_service.service.task_problem import load_task_problem
+from portal_service.scenarios.reference import ProblemRef
 from portal_service.transport import task_keys
 from portal_service.transport import task_messages as tm
 from portal_service.transport.pubsub import MessagePublisher
@@ -42,7 +42,7 @@ def resume_tasks(path: str | Path, journal: TaskJournal, session,
 def _end_cancelled(entry: JournaledTask, submit: tm.TaskSubmit, journal: TaskJournal, session) -> None:
     executed = [name for _seq, name, obs in entry.steps() if obs is not None]
     try:
-        problem = load_task_problem(submit)[0]
+        problem = ProblemRef.from_wire(submit.problem).load()
         cost = Simulator(problem).plan_cost([problem.task.action_index[name] for name in executed])
     except (ProblemError, ValueError, OSError, KeyError):
         cost = 0.0  # the problem no longer loads: the steps are still known

@@ -40,7 +40,7 @@ from portal_service.planning.fast_downward import DEFAULT_CONFIG
 from portal_service.service.journal import TaskJournal
 from portal_service.service.resume import resume_tasks
 from portal_service.service.task_definitions import TaskDefinitions
-from portal_service.service.task_problem import load_task_problem
+from portal_service.scenarios.reference import ProblemRef
 from portal_service.service.task_runner import TaskRunner
 from portal_service.service.worker_pool import WorkerPool
 from portal_service.solvers import registry
@@ -239,7 +239,8 @@ class TaskServer:
         if running is None and sum(r.status == "running" for r in self.tasks.values()) >= self.max_tasks:
             return self._refuse("limit", f"over a limit: {self.max_tasks} tasks are running")
         try:
-            problem, spec, source = load_task_problem(submit)
+            ref = ProblemRef.from_wire(submit.problem)
+            problem = ref.load()
         except (ProblemError, ValueError, OSError) as exc:
             return self._refuse("bad_problem", f"bad problem: {exc}"[:4000])
         if running is not None:
@@ -247,7 +248,7 @@ class TaskServer:
         task_id = uuid.uuid4().hex[:12]
         self.journal.write({"kind": "task", "task": task_id, "submit": submit.wire_dict(),
                             "hash": problem.problem_id})
-        self._start(TaskRunner(self, task_id, submit, problem, spec, source))
+        self._start(TaskRunner(self, task_id, submit, problem, ref))
         self.accepted += 1
         return tm.TaskReply(accepted=True, task=task_id, reason="", stamp=time.time())
 
@@ -295,13 +296,14 @@ class TaskServer:
             if entry.ended or entry.cancelled:
                 continue
             try:
-                problem, spec_, source = load_task_problem(submit)
+                ref = ProblemRef.from_wire(submit.problem)
+                problem = ref.load()
             except (ProblemError, ValueError, OSError) as exc:
                 log.error("task %s cannot be resumed: %s", entry.task, exc)
                 self.journal.write({"kind": "end", "task": entry.task, "outcome": "failed"})
                 continue
             log.info("resuming task %s of robot %s after %d actions", entry.task, submit.robot, len(entry.actions))
-            self._start(TaskRunner(self, entry.task, submit, problem, spec_, source, resumed=entry.steps()))
+            self._start(TaskRunner(self, entry.task, submit, problem, ref, resumed=entry.steps()))
 
 
 class _Definitions:

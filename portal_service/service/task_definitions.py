@@ -11,11 +11,9 @@ from __future__ import annotations
 
 import logging
 import threading
-from pathlib import Path
 
-from portal_service.errors import ProblemError
 from portal_service.model.problem import Problem
-from portal_service.scenarios import BUILTINS
+from portal_service.scenarios.reference import ProblemRef
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 
@@ -24,22 +22,10 @@ log = logging.getLogger(__name__)
 DEFINITION_TIMEOUT = 5.0  # seconds a worker waits for a definition before answering "error"
 
 
-def source_of(spec: str, locations: int = 4, variance: str = "low", seed: int = 0,
-              init: tuple[str, ...] = ()) -> m.ProblemSource:
-    """The ProblemSource of a problem named as on the command line: a built-in by its generator
-    settings, a folder by its three files inline (MessageError if one is over the size limit)."""
-    if spec in BUILTINS:
-        return m.ProblemSource(kind="builtin", name=spec, locations=locations, variance=variance, seed=seed,
-                               domain="", problem="", uncertainty="", init=tuple(init))
-    folder = Path(spec)
-    texts = []
-    for name in ("domain.pddl", "problem.pddl", "uncertainty.toml"):
-        try:
-            texts.append((folder / name).read_text(encoding="utf-8", errors="replace"))
-        except OSError as exc:
-            raise ProblemError(folder / name, exc.strerror or "cannot be read") from None
-    return m.ProblemSource(kind="inline", name=folder.name[:m.MAX_ID_LEN], locations=0, variance="low", seed=0,
-                           domain=texts[0], problem=texts[1], uncertainty=texts[2], init=tuple(init))
+def source_of(ref: ProblemRef) -> m.ProblemSource:
+    """The ProblemSource of a problem: a built-in by its generator options, a folder by its three
+    files inline (MessageError if one is over the size limit)."""
+    return m.ProblemSource(**ref.wire())
 
 
 class TaskDefinitions:
@@ -53,8 +39,8 @@ class TaskDefinitions:
         self._queryable = session.declare_queryable(keys.definitions_pattern(), self._on_query)
 
     def register(self, task: str, source: m.ProblemSource) -> None:
-        """Answer for ``task`` from now on (its content hash, as :func:`scenarios.sources.load`
-        names the source's problem)."""
+        """Answer for ``task`` from now on (its content hash, as
+        :meth:`~portal_service.scenarios.reference.ProblemRef.content_hash` names the source's problem)."""
         payload = source.encode()
         with self._lock:
             self._payloads[keys.validate_task(task)] = payload

@@ -23,10 +23,11 @@ from portal_service.episode import CONTRADICTED, GOAL, MAX_STEPS_REACHED, Episod
 from portal_service.model.belief import WorldBelief
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
+from portal_service.scenarios.reference import ProblemRef
 from portal_service.service.exchange import ActionExchange, RobotLink
 from portal_service.solvers.base import Budget, budget_kind
 from portal_service.solvers.registry import build_solver, needs_planner, planner_config, settings_from_json, \
-    settings_json
+    settings_json, spec
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport import task_keys
@@ -46,20 +47,20 @@ def belief_lines(belief: WorldBelief) -> dict[str, tuple[str, ...]]:
 class TaskRunner:
     """One task on its own thread: its solver, its episode, its pool, its actions."""
 
-    def __init__(self, server, task_id: str, submit: tm.TaskSubmit, problem: Problem, spec: dict,
-                 source: m.ProblemSource, resumed: list[tuple[int, str, dict | None]] | None = None):
+    def __init__(self, server, task_id: str, submit: tm.TaskSubmit, problem: Problem, ref: ProblemRef,
+                 resumed: list[tuple[int, str, dict | None]] | None = None):
         self.server = server
         self.task = task_id
         self.submit = submit
         self.robot = submit.robot
         self.problem = problem
-        self.spec = spec
-        self.source = source
+        self.ref = ref
         self.sim = Simulator(problem)
         self.settings = settings_from_json(submit.algo, submit.settings or "{}")
         self.planner_config = planner_config(submit.algo, self.settings, server.planner_config)
-        self.budget = Budget(iterations=submit.iterations) if submit.iterations else \
-            Budget(seconds=submit.seconds) if submit.seconds else None
+        # A solver that takes no budget gets none, whatever was sent, so its recording verifies.
+        self.budget = None if not spec(submit.algo).budgets else \
+            Budget(iterations=submit.iterations) if submit.iterations else Budget(seconds=submit.seconds)
         self.resumed = resumed or []
         self.inbox = server.inbox_for(self)
         self.lock = threading.Lock()  # held from the cancel check to the publish of an action
@@ -175,7 +176,7 @@ class TaskRunner:
     def _episode(self):
         sub = self.submit
         planner = None
-        self.server.definitions.register(self.problem.problem_id, self.task, self.source)
+        self.server.definitions.register(self.problem.problem_id, self.task, self.submit.problem)
         if needs_planner(sub.algo, self.settings):
             self.planner = planner = self.server.pool.planner_for(self.task, self.problem, robot=self.robot,
                                                                   config=self.planner_config, on_event=self.event)
@@ -198,9 +199,7 @@ class TaskRunner:
             episode.advance(self.problem.task.action_index[name], observation, report=False)
             episode.seq = seq
         kind = "task_resumed" if self.resumed else "task_start"
-        self.event(kind, {**{k: v for k, v in self.spec.items() if isinstance(v, (str, int, float))},
-                          # "seed" stays the spec's (the generator's, as load_recorded reads it)
-                          "task": self.task, "algo": sub.algo, "solver_seed": sub.seed, "iterations": sub.iterations,
+        self.event(kind, {**self.ref.record(), "task": self.task, "algo": sub.algo, "solver_seed": sub.seed, "iterations": sub.iterations,
                           "seconds": float(sub.seconds), "budget": budget_kind(self.budget),
                           "planner_config": self.planner_config, "problem_id": self.problem.problem_id,
                           "solver_settings": settings_json(self.settings), "steps": self.steps, "seq": seq})

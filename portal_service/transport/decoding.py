@@ -32,7 +32,8 @@ def _pairs_to_dict(pairs: list[tuple[Any, Any]]) -> dict[Any, Any]:
 def _max_items(cls: type[Message] | None) -> int:
     if cls is None:
         return max(_max_items(c) for c in MESSAGE_TYPES.values())
-    return max([MAX_DETAIL_LIST] + [s.max_items for s in cls.SPECS.values()])
+    return max([MAX_DETAIL_LIST] + [_max_items(s.message) if s.kind == "message" else s.max_items
+                                    for s in cls.SPECS.values()])
 
 
 def unpack_payload(payload: bytes, limit: int, max_items: int) -> Any:

@@ -45,7 +45,7 @@ ENVELOPE = ("v", "type")
 class FieldSpec:
     """How one field is checked, normalised and described in JSON Schema."""
 
-    kind: str  # int | float | bool | str | task | strlist | scalarmap | detailmap | enum
+    kind: str  # int | float | bool | str | task | strlist | scalarmap | detailmap | enum | message
     minimum: float | None = None
     exclusive_minimum: bool = False
     min_len: int = 1
@@ -54,6 +54,7 @@ class FieldSpec:
     choices: tuple[str, ...] = ()
     name_pattern: bool = False
     doc: str = ""
+    message: Any = field(default=None, repr=False)  # kind "message": the message class whose fields it holds
 
     @property
     def rule_text(self) -> str:
@@ -78,6 +79,8 @@ class FieldSpec:
             return f"list[atom] <= {self.max_items}"
         if self.kind in ("scalarmap", "detailmap"):
             return f"map <= {MAX_MAP_ENTRIES} entries"
+        if self.kind == "message":
+            return f"{self.message.TYPE} (its fields)"
         return self.kind
 
 
@@ -166,6 +169,11 @@ def scalar_map(doc: str) -> Any:
 def detail_map(doc: str) -> Any:
     """A map like :func:`scalar_map` whose values may also be lists of str."""
     return declare(FieldSpec("detailmap", doc=doc))
+
+
+def nested(message: Any, doc: str) -> Any:
+    """Another message type's fields, as a map (without its envelope): one shape, declared once."""
+    return declare(FieldSpec("message", doc=doc, message=message))
 
 
 def _fail(where: str, problem: str) -> MessageError:
@@ -285,4 +293,19 @@ def check_field(where: str, spec: FieldSpec, value: object) -> Any:
         return _check_map(where, value, allow_lists=False)
     if kind == "detailmap":
         return _check_map(where, value, allow_lists=True)
+    if kind == "message":
+        cls = spec.message
+        if isinstance(value, cls):
+            return value
+        if not isinstance(value, Mapping):
+            raise _fail(where, f"expected a map of {cls.TYPE} fields, got {describe_type(value)}")
+        unknown = set(value) - set(cls.SPECS)
+        missing = [name for name in cls.SPECS if name not in value]
+        if unknown or missing:
+            which = sorted(map(repr, unknown)) or [repr(missing[0])]
+            raise _fail(where, f"{'unknown' if unknown else 'missing'} field {', '.join(which)[:200]}")
+        try:
+            return cls(**value)
+        except MessageError as exc:
+            raise _fail(where, str(exc)) from None
     raise AssertionError(f"unknown field kind {kind}")  # pragma: no cover

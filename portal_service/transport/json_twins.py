@@ -66,6 +66,9 @@ def _spec_schema(spec: FieldSpec) -> dict[str, Any]:
             "propertyNames": {"minLength": 1, "maxLength": MAX_MAP_KEY_LEN},
             "additionalProperties": value,
         }
+    elif kind == "message":
+        out = {"type": "object", "properties": {name: _spec_schema(s) for name, s in spec.message.SPECS.items()},
+               "required": list(spec.message.SPECS), "additionalProperties": False}
     else:  # pragma: no cover
         raise AssertionError(kind)
     if spec.doc:

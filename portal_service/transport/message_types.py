@@ -74,6 +74,8 @@ class Message:
 
 
 def _plain(value: Any) -> Any:
+    if isinstance(value, Message):  # a nested message: its fields, without its envelope
+        return {name: _plain(getattr(value, name)) for name in value.SPECS}
     if isinstance(value, tuple):
         return list(value)
     if isinstance(value, dict):

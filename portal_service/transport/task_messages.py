@@ -1,4 +1,4 @@
-"""The task interface's messages (schema version 3): a task is a ROS 2 action over Zenoh.
+"""The task interface's messages (schema version 4): a task is a ROS 2 action over Zenoh.
 
 Goal, feedback, result and cancel, as ROS 2 actions have them: a robot program sends a
 :class:`TaskSubmit` as a query on ``portal/tasks/submit`` and gets a :class:`TaskReply`
@@ -11,8 +11,9 @@ Goal, feedback, result and cancel, as ROS 2 actions have them: a robot program s
 These types are declared as the other messages are (:func:`.message_types.wire_message`, each
 field once with its rule from :mod:`.fields`); they are decoded apart (:func:`decode_task`) so
 that a refusal says its kind, and carry a version of their own: 2 added them, 3 added
-``TaskSubmit.request`` (the robot and worker messages stay at 2: a change to the fields is a
-new version, and only this interface changed). A request of another version, a malformed or
+``TaskSubmit.request``, 4 made ``TaskSubmit.problem`` a ``ProblemSource`` (the one shape a
+problem travels in; the robot and worker messages stay at 2: a change to the fields is a new
+version, and only this interface changed). A request of another version, a malformed or
 an oversized one is refused with a reason (see ``PROTOCOL.md``) and counted by serve.
 """
 
@@ -26,19 +27,18 @@ import msgpack
 from .decoding import unpack_payload
 from .errors import MessageError
 from .fields import (atom, atoms, describe_type, detail_map, ENVELOPE, flag, ident, integer, key_name,
-                     LARGE_MAX_PAYLOAD, MAX_DETAIL_LIST, MAX_FACTS, MAX_ID_LEN, number, one_of, scalar_map,
+                     LARGE_MAX_PAYLOAD, MAX_DETAIL_LIST, MAX_FACTS, MAX_ID_LEN, nested, number, one_of, scalar_map,
                      seq_number, text, wall_time)
-from .message_types import Message, wire_message
+from .message_types import Message, ProblemSource, wire_message
 
-TASK_SCHEMA_VERSION = 3  # 2 added the task interface, 3 TaskSubmit.request; the robot and worker messages stay at 2
+TASK_SCHEMA_VERSION = 4  # 2 added the task interface, 3 TaskSubmit.request, 4 TaskSubmit.problem as a ProblemSource
 MAX_REQUEST_LEN = 64
-MAX_FILE_TEXT = 256 * 1024  # one inline PDDL or TOML file
 MAX_SETTINGS_TEXT = 4096
 OUTCOMES = ("goal", "cancelled", "failed", "preempted", "not_reached")
 
 
 class TaskMessage(Message):
-    """A message of the task interface: version 3 on the wire."""
+    """A message of the task interface: version 4 on the wire."""
 
     VERSION: ClassVar[int] = TASK_SCHEMA_VERSION
 
@@ -51,14 +51,8 @@ class TaskSubmit(TaskMessage):
     MAX_PAYLOAD: ClassVar[int] = LARGE_MAX_PAYLOAD
 
     robot: str = key_name("the robot that executes the task")
-    problem: str = text(MAX_ID_LEN, 'a built-in scenario name, or "" with the three files inline')
-    locations: int = integer("built-in generator: candidates per entity (0: default 4)", minimum=0)
-    variance: str = text(16, 'built-in generator: low, medium or high ("": low)')
-    problem_seed: int = integer("built-in generator seed", minimum=0)
-    domain: str = text(MAX_FILE_TEXT, 'inline domain.pddl text (with problem "")')
-    problem_text: str = text(MAX_FILE_TEXT, "inline problem.pddl text")
-    uncertainty: str = text(MAX_FILE_TEXT, "inline uncertainty.toml text")
-    init: tuple[str, ...] = atoms(MAX_FACTS, "facts overriding :init: each replaces every :init fact of its predicate")
+    problem: ProblemSource = nested(ProblemSource, "the problem: a built-in with its generator options, or the "
+                                                   "three files inline, with its :init overrides")
     algo: str = ident('solver, e.g. "portal"')
     settings: str = text(MAX_SETTINGS_TEXT, 'the solver\'s settings record as JSON ({} or "": defaults)')
     iterations: int = integer("iterations per action (0: use seconds)", minimum=0)
@@ -75,13 +69,6 @@ class TaskSubmit(TaskMessage):
         wire = self.wire_dict()
         del wire["stamp"]
         return hashlib.sha256(msgpack.packb(wire, use_bin_type=True)).hexdigest()
-
-    def _check_consistency(self) -> None:
-        inline = (self.domain, self.problem_text, self.uncertainty)
-        if self.problem and any(inline):
-            raise MessageError("TaskSubmit: a built-in problem name and inline files together")
-        if not self.problem and not all(inline):
-            raise MessageError("TaskSubmit: no problem name and not all three files inline")
 
 
 @wire_message

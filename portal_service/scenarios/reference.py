@@ -1,0 +1,219 @@
+"""What names a problem, one type for every caller: :class:`ProblemRef`.
+
+A problem is a built-in scenario with its variant options (candidate locations, variance,
+generator seed), a folder a user brings, or the three files' texts inline (what travels to a
+worker or to ``portal serve``); with literals that override its ``:init`` (where the robot really
+is, what it holds). The command line builds one (``cli/arguments.py``), recordings store it
+(:meth:`ProblemRef.record`, read back by :meth:`ProblemRef.from_record`), task messages and task
+definitions carry it (:meth:`ProblemRef.wire`, read back by :meth:`ProblemRef.from_wire`, as the
+fields of the wire message ``ProblemSource``), and workers and serve load it (:meth:`ProblemRef.load`).
+
+Its content hash (:meth:`ProblemRef.content_hash`) is the hash of the three files as given plus
+the overrides: the one name of a task on the wire, the same wherever the problem is loaded.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Mapping
+
+from portal_service.errors import ProblemError
+from portal_service.model.problem import Problem, ProblemFiles, content_hash
+
+from . import BUILTINS, VARIANCES, builtin_files
+from .sources import override_init
+
+BUILTIN, FOLDER, INLINE = "builtin", "folder", "inline"
+FILE_NAMES = ("domain.pddl", "problem.pddl", "uncertainty.toml")
+
+
+@dataclass(frozen=True)
+class ProblemRef:
+    """A problem by name (see the module doc). ``name``: the built-in's name, the folder's path,
+    or an inline problem's label; ``texts``: an inline problem's domain, problem and uncertainty
+    texts; ``locations``, ``variance``, ``seed``: a built-in's generator options."""
+
+    kind: str
+    name: str
+    locations: int = 4
+    variance: str = "low"
+    seed: int = 0
+    texts: tuple[str, str, str] = ("", "", "")
+    init: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        object.__setattr__(self, "init", tuple(literal(f) for f in self.init))
+        if self.kind not in (BUILTIN, FOLDER, INLINE):
+            raise ValueError(f"unknown problem kind {self.kind!r}")
+        if self.kind == BUILTIN and self.name not in BUILTINS:
+            raise ProblemError(self.name, f"unknown built-in scenario (choose from {', '.join(BUILTINS)})")
+        if self.kind == BUILTIN and self.variance not in VARIANCES:
+            raise ValueError(f"variance must be one of {', '.join(VARIANCES)}, not {self.variance!r}")
+        if self.kind == INLINE and not all(self.texts):
+            raise ValueError("an inline problem needs its domain, problem and uncertainty texts")
+
+    # ---- the three ways to name one ------------------------------------------------------------
+
+    @classmethod
+    def builtin(cls, name: str, locations: int = 4, variance: str = "low", seed: int = 0,
+                init: tuple[str, ...] = ()) -> "ProblemRef":
+        if name == "teaser":  # its uncertainty is fixed: the generator options do not apply
+            locations, variance, seed = 4, "low", 0
+        return cls(BUILTIN, name, locations, variance, seed, init=tuple(init))
+
+    @classmethod
+    def folder(cls, path: str | Path, init: tuple[str, ...] = ()) -> "ProblemRef":
+        return cls(FOLDER, str(Path(path).resolve()), init=tuple(init))
+
+    @classmethod
+    def inline(cls, domain: str, problem: str, uncertainty: str, label: str = "",
+               init: tuple[str, ...] = ()) -> "ProblemRef":
+        return cls(INLINE, label, texts=(domain, problem, uncertainty), init=tuple(init))
+
+    @classmethod
+    def named(cls, spec: str, locations: int = 4, variance: str = "low", seed: int = 0,
+              init: tuple[str, ...] = ()) -> "ProblemRef":
+        """A built-in by its name, else a folder by its path (as the command line names one)."""
+        if spec in BUILTINS:
+            return cls.builtin(spec, locations, variance, seed, init)
+        return cls.folder(spec, init)
+
+    def with_init(self, init: tuple[str, ...]) -> "ProblemRef":
+        return replace(self, init=tuple(init))
+
+    @property
+    def label(self) -> str:
+        if self.kind == BUILTIN:
+            return self.name if self.name == "teaser" else \
+                f"{self.name}[locations={self.locations},variance={self.variance},seed={self.seed}]"
+        return self.name or "<inline>"
+
+    # ---- the files and the problem -------------------------------------------------------------
+
+    def given_files(self, scratch: Path) -> ProblemFiles:
+        """The three files as given (an inline problem's written into ``scratch``), before the
+        overrides. Raises ProblemError if a folder's files are missing."""
+        if self.kind == BUILTIN:
+            return builtin_files(self.name, self.locations, self.variance, self.seed)
+        if self.kind == FOLDER:
+            return ProblemFiles.folder(self.name)
+        for file_name, text in zip(FILE_NAMES, self.texts):
+            (scratch / file_name).write_text(text, encoding="utf-8")
+        files = ProblemFiles.folder(scratch)
+        return replace(files, layout=None, label=self.label)
+
+    def content_hash(self) -> str:
+        """The task's name: the hash of the files as given and the overrides (no grounding)."""
+        with tempfile.TemporaryDirectory(prefix="portal-problem-") as tmp:
+            files = self.given_files(Path(tmp))
+            return content_hash(Path(files.domain).read_bytes(), Path(files.problem).read_bytes(),
+                                files.uncertainty_text.encode(), self.init)
+
+    def load(self) -> Problem:
+        """The grounded problem; raises ProblemError if it is not a valid one. Inline texts and
+        an overridden ``:init`` are written to a scratch folder that lives as long as the problem
+        (Fast Downward reads the files when it translates)."""
+        tmp = tempfile.TemporaryDirectory(prefix="portal-problem-")
+        folder = Path(tmp.name)
+        try:
+            files = self.given_files(folder)
+            if self.init:
+                given = Path(files.problem).read_bytes()
+                key = content_hash(Path(files.domain).read_bytes(), given, files.uncertainty_text.encode(),
+                                   self.init)
+                derived = folder / "problem-init.pddl"
+                derived.write_text(override_init(given.decode("utf-8", errors="replace"), self.init,
+                                                 str(files.problem)), encoding="utf-8")
+                files = replace(files, problem=derived, content_id=key)
+            problem = Problem(files)
+        except BaseException:
+            tmp.cleanup()
+            raise
+        problem._scratch = tmp  # kept alive with the problem; removed when it is collected
+        return problem
+
+    # ---- as a recording stores it -------------------------------------------------------------
+
+    def record(self) -> dict[str, Any]:
+        """The fields an ``episode_start`` or ``task_start`` event stores: a built-in by its
+        options, a folder by its path, each with the content hash; an inline problem by its hash
+        alone (the recording does not hold its files)."""
+        out: dict[str, Any] = {"kind": self.kind, "problem": self.name or "<inline>", "init": list(self.init)}
+        if self.kind == BUILTIN:
+            out.update(locations=self.locations, variance=self.variance, problem_seed=self.seed)
+        try:
+            out["content_hash"] = self.content_hash()
+        except (ProblemError, OSError):
+            pass  # a folder that went away: the recording still names it
+        return out
+
+    @classmethod
+    def from_record(cls, detail: Mapping[str, Any]) -> "ProblemRef":
+        """The problem a recording names. Recordings made before the kind was recorded name a
+        built-in by ``problem`` and its generator ``seed``, a folder by its path. Raises
+        ProblemError for an inline problem (its files are not in the recording) and for a folder
+        whose files changed since."""
+        name = str(detail["problem"])
+        kind = str(detail.get("kind") or (BUILTIN if name in BUILTINS else INLINE if detail.get("inline")
+                                          else FOLDER))
+        init = tuple(str(f) for f in detail.get("init", ()))
+        if kind == INLINE:
+            raise ProblemError(name, "its problem was sent inline, which the recording does not hold")
+        if kind == BUILTIN:
+            seed = detail.get("problem_seed", detail.get("seed", 0))
+            ref = cls.builtin(name, int(detail.get("locations", 4)), str(detail.get("variance", "low")), int(seed),
+                              init)
+        else:
+            ref = cls(FOLDER, name, init=init)
+        recorded = detail.get("content_hash", detail.get("problem_id"))
+        if kind == FOLDER and recorded is not None and recorded != ref.content_hash():
+            raise ProblemError(name, f"its files changed since the recording (content hash {ref.content_hash()}, "
+                                     f"recorded {recorded})")
+        return ref
+
+    # ---- as it travels (the fields of transport's ProblemSource) -----------------------------
+
+    def wire(self) -> dict[str, Any]:
+        """The fields of the ``ProblemSource`` message: a folder travels as its three texts."""
+        if self.kind == BUILTIN:
+            return {"kind": BUILTIN, "name": self.name, "locations": self.locations, "variance": self.variance,
+                    "seed": self.seed, "domain": "", "problem": "", "uncertainty": "", "init": self.init}
+        texts = self.texts if self.kind == INLINE else _read_folder(Path(self.name))
+        label = Path(self.name).name if self.kind == FOLDER else self.name
+        return {"kind": INLINE, "name": label, "locations": 0, "variance": "low", "seed": 0,
+                "domain": texts[0], "problem": texts[1], "uncertainty": texts[2], "init": self.init}
+
+    @classmethod
+    def from_wire(cls, source: Any) -> "ProblemRef":
+        """The problem a ``ProblemSource`` message names (any object with its fields)."""
+        init = tuple(source.init)
+        if source.kind == BUILTIN:
+            return cls.builtin(source.name, source.locations, source.variance, source.seed, init)
+        return cls.inline(source.domain, source.problem, source.uncertainty, source.name, init)
+
+    # ---- as a child process's command line names it ------------------------------------------
+
+    def argv(self) -> list[str]:
+        """The problem options of a ``portal`` command (``--scenario`` and the generator's)."""
+        if self.kind == BUILTIN:
+            return ["--scenario", self.name, "--locations", str(self.locations), "--variance", self.variance]
+        if self.kind == FOLDER:
+            return ["--scenario", self.name]
+        raise ValueError("an inline problem has no command line")
+
+
+def literal(text: str) -> str:
+    """An override in its one form: ``(not (p a))`` -> ``not p a``; ``(p a)`` -> ``p a``."""
+    return " ".join(text.replace("(", " ").replace(")", " ").split())
+
+
+def _read_folder(folder: Path) -> tuple[str, str, str]:
+    texts = []
+    for file_name in FILE_NAMES:
+        try:
+            texts.append((folder / file_name).read_text(encoding="utf-8", errors="replace"))
+        except OSError as exc:
+            raise ProblemError(folder / file_name, exc.strerror or "cannot be read") from None
+    return texts[0], texts[1], texts[2]
