@@ -300,7 +300,7 @@ def test_queries_are_refused(deployment):
 def test_only_workers_query_task_definitions_and_only_the_coordinator_answers(deployment):
     """Workers fetch a task they have not seen from its owner (portal/tasks/<task>/definition)."""
     from portal_service.scenarios.reference import ProblemRef
-from portal_service.service.task_definitions import TaskDefinitions, fetch_definition, source_of
+    from portal_service.service.task_definitions import TaskDefinitions, fetch_definition, source_of
     from portal_service.transport import messages as m
 
     source = source_of(ProblemRef.builtin("office", 2, "low", 3))
