@@ -18,6 +18,7 @@ from pathlib import Path
 import msgpack
 import pytest
 
+from portal_service.scenarios.reference import ProblemRef
 from portal_service.service.coordinator import Coordinator
 from portal_service.service.processes import Part, free_port
 from portal_service.solvers.base import Budget
@@ -170,7 +171,7 @@ def test_coordinator_ignores_observations_of_another_seq_or_episode(hub, load_sc
         for part in parts:
             part.wait_ready(60)
         coordinator = Coordinator(problem, robot, ZenohOptions(connect=(endpoint,)), "portal",
-                                  Budget(iterations=10), seed=0, spec={"problem": "teaser"}, episode="seqepisode")
+                                  Budget(iterations=10), seed=0, ref=ProblemRef.builtin("teaser"), episode="seqepisode")
         watchdog.start()
         result = coordinator.run(stop)
     finally:
