@@ -15,6 +15,8 @@ key                                                   direction                 
 ``portal/workers/<worker_id>/result``                 worker -> coordinator       ``PlanResult``
 ``portal/workers/<worker_id>/alive``                  liveliness token of worker  (none)
 ``portal/tasks/<task>/definition``                    worker -> task owner        query, reply ``ProblemSource``
+``portal/<robot>/viz/<name>``                         planner -> anyone           JSON picture (``VIZ_CHANNELS``)
+``portal/tasks/status``                               anyone -> serve             query, reply ``ServiceStatus``
 ``portal/<robot>/**``                                 recorder subscription       a robot's own keys
 ``portal/workers/**``                                 recorder subscription       filtered by ``robot``
 ====================================================  ==========================  ===================
@@ -56,6 +58,11 @@ __all__ = [
     "definitions_pattern",
     "parse_key",
     "message_type_for_key",
+    "VIZ_CHANNELS",
+    "viz_key",
+    "viz_pattern",
+    "parse_viz_key",
+    "STATUS_KEY",
 ]
 
 NAMESPACE = "portal"
@@ -236,3 +243,39 @@ def message_type_for_key(key: str) -> str | None:
     """Name of the message type carried on ``key`` (``None`` if unknown)."""
     info = parse_key(key)
     return None if info is None else info.message_type
+
+
+# ---- pictures and the service's status -----------------------------------------------------
+
+# The picture channels under ``portal/<robot>/viz/<name>``: name -> the JSON schema its messages
+# follow (Foxglove's well-known schemas, and two of this project's). The payload is the JSON
+# text of one message; ``portal_service.viz.SCHEMAS`` builds the same names.
+VIZ_CHANNELS: dict[str, str] = {
+    "scene": "foxglove.SceneUpdate",
+    "pose": "foxglove.FrameTransform",
+    "log": "foxglove.Log",
+    "belief": "portal.Belief",
+    "stats": "portal.PlanningStats",
+}
+STATUS_KEY = f"{TASKS}/status"  # query it for serve's ServiceStatus
+
+
+def viz_key(robot: str, name: str) -> str:
+    """``portal/<robot>/viz/<name>`` -- one picture channel of a robot (``VIZ_CHANNELS``)."""
+    if name not in VIZ_CHANNELS:
+        raise ValueError(f"unknown picture channel {name!r} (one of {', '.join(VIZ_CHANNELS)})")
+    return f"{robot_prefix(robot)}/viz/{name}"
+
+
+def viz_pattern(robot: str | None = None) -> str:
+    """``portal/*/viz/*`` (every robot's pictures), or one robot's ``portal/<robot>/viz/*``."""
+    return f"{NAMESPACE}/*/viz/*" if robot is None else f"{robot_prefix(robot)}/viz/*"
+
+
+def parse_viz_key(key: str) -> tuple[str, str] | None:
+    """(robot, channel name) of a picture key, None for any other key."""
+    parts = key.split("/")
+    if (len(parts) != 4 or parts[0] != NAMESPACE or parts[2] != "viz" or parts[3] not in VIZ_CHANNELS
+            or parts[1] in RESERVED or NAME_PATTERN.fullmatch(parts[1]) is None):
+        return None
+    return parts[1], parts[3]

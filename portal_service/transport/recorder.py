@@ -19,6 +19,12 @@ drains the queue, decodes, and writes:
   plot panel can use.  Payloads that fail to decode are recorded raw only,
   and counted.
 
+Pictures (``portal/<robot>/viz/<name>``, :mod:`.picture_channels`) are JSON already: each is
+written once, as its wire bytes, on a channel of its own (topic = the key, message_encoding
+``"json"``, the channel's Foxglove or portal JSON Schema, schema encoding ``"jsonschema"``), so
+Foxglove draws a recording with the messages the live view showed. A picture that is not a JSON
+object is recorded raw, like any undecodable payload, and counted.
+
 Crash safety: chunks are zstd-compressed; at least every ``flush_interval``
 seconds (default 1 s) the writer closes the open chunk with
 ``mcap.writer.Writer.flush()`` (mcap >= 1.6: finishes the chunk in progress,
@@ -48,7 +54,8 @@ from mcap.writer import CompressionType, Writer
 from . import messages as _m
 from .task_keys import task_message_type
 from .errors import MessageError, RecordingError
-from .keys import all_keys, message_type_for_key, parse_key, validate_robot, workers_keys
+from .keys import all_keys, message_type_for_key, parse_key, parse_viz_key, validate_robot, workers_keys
+from .picture_channels import channel_schema, decode_picture
 
 __all__ = ["Recorder", "RecorderStats", "default_recording_path", "JSON_TWIN_SUFFIX"]
 
@@ -84,6 +91,7 @@ class RecorderStats:
     flushed_messages: int    # raw messages on disk as of the last flush
     per_key: dict[str, int]  # raw messages written, by key
     other_robots: int = 0    # shared workers' jobs and results of other robots (not recorded)
+    pictures: int = 0        # picture messages written on their JSON channels (in ``written`` too)
 
 
 def _close_chunk(writer: Writer) -> None:
@@ -141,6 +149,7 @@ class Recorder:
         self._flushed_messages = 0
         self._per_key: dict[str, int] = {}
         self._other_robots = 0
+        self._pictures = 0
         self._subscriber: Any = None
         self._workers_subscriber: Any = None
         self._thread: threading.Thread | None = None
@@ -153,6 +162,8 @@ class Recorder:
         self._raw_channels: dict[str, int] = {}
         self._twin_channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
+        self._picture_channels: dict[str, int] = {}
+        self._picture_schemas: dict[str, int] = {}
 
     # ------------------------------------------------------------------ API
 
@@ -231,7 +242,7 @@ class Recorder:
                 undecodable=self._undecodable, dropped_queue_full=self._queue_full,
                 dropped_oversize=self._oversize, ignored_deletes=self._deletes,
                 flushes=self._flushes, flushed_messages=self._flushed_messages,
-                per_key=dict(self._per_key), other_robots=self._other_robots)
+                per_key=dict(self._per_key), other_robots=self._other_robots, pictures=self._pictures)
 
     @property
     def flushed_messages(self) -> int:
@@ -364,8 +375,51 @@ class Recorder:
             self._twin_channels[key] = cid
         return cid
 
+    def _picture_channel(self, key: str, name: str) -> int:
+        cid = self._picture_channels.get(key)
+        if cid is None:
+            assert self._writer is not None
+            schema_name, schema = channel_schema(name)
+            sid = self._picture_schemas.get(schema_name)
+            if sid is None:
+                sid = self._writer.register_schema(name=schema_name, encoding="jsonschema", data=schema)
+                self._picture_schemas[schema_name] = sid
+            cid = self._writer.register_channel(
+                topic=key, message_encoding="json", schema_id=sid,
+                metadata={"portal_type": "picture", "picture": name, "content": "exact wire bytes"})
+            self._picture_channels[key] = cid
+        return cid
+
+    def _write_picture(self, key: str, name: str, payload: bytes, receive_ns: int) -> bool:
+        """Write a picture on its JSON channel; False (not written) if it is not a JSON object."""
+        try:
+            value = decode_picture(payload)
+        except MessageError:  # recorded raw and counted by the caller, as any undecodable payload
+            return False
+        publish_ns = receive_ns
+        stamp = value.get("timestamp")
+        entities = value.get("entities")
+        if stamp is None and isinstance(entities, list) and entities and isinstance(entities[0], dict):
+            stamp = entities[0].get("timestamp")  # a SceneUpdate's time is its entities'
+        if isinstance(stamp, dict) and all(type(stamp.get(f)) is int and stamp[f] >= 0 for f in ("sec", "nsec")):
+            publish_ns = min(stamp["sec"] * 1_000_000_000 + stamp["nsec"], 2**64 - 1)
+        cid = self._picture_channel(key, name)
+        with self._lock:
+            seq = self._per_key.get(key, 0)
+        assert self._writer is not None
+        self._writer.add_message(channel_id=cid, log_time=receive_ns, data=payload,
+                                 publish_time=publish_ns, sequence=seq & 0xFFFFFFFF)
+        with self._lock:
+            self._written += 1
+            self._pictures += 1
+            self._per_key[key] = seq + 1
+        return True
+
     def _write(self, key: str, payload: bytes, receive_ns: int) -> None:
         assert self._writer is not None
+        picture = parse_viz_key(key)
+        if picture is not None and self._write_picture(key, picture[1], payload, receive_ns):
+            return
         type_name = message_type_for_key(key)
         msg: _m.Message | None = None
         try:
@@ -434,6 +488,7 @@ class Recorder:
                     "flushes": str(stats.flushes),
                     "per_key": json.dumps(stats.per_key, sort_keys=True),
                     "other_robots": str(stats.other_robots),
+                    "pictures": str(stats.pictures),
                     "schema_version": str(_m.SCHEMA_VERSION),
                 })
                 writer.finish()
