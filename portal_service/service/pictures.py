@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import time
 
+from portal_service.model.belief import WorldFilter
 from portal_service.model.layout import Layout, layout_of
 from portal_service.model.problem import Problem
 from portal_service.transport.errors import MessageError
@@ -17,6 +18,28 @@ from portal_service.transport.picture_channels import PicturePublisher
 from portal_service.viz import StepView, pictures
 
 log = logging.getLogger(__name__)
+
+
+def belief_of(problem: Problem, wfilter: WorldFilter) -> dict[str, tuple[tuple[str, float], ...]]:
+    """Each entity's candidates with their probability under the exact world filter, as a
+    :class:`StepView` holds them (empty when the filter is not exact or holds no world)."""
+    if not wfilter.exact or not len(wfilter):
+        return {}
+    sums = [[0.0] * r for r in problem.radix]
+    for world, p in zip(wfilter.worlds, wfilter.posterior()):
+        for i, d in enumerate(problem.world_choice(int(world))):
+            sums[i][d] += float(p)
+    return {ent.name: tuple((" ".join(c.facts), p) for c, p in zip(ent.candidates, probs))
+            for ent, probs in zip(problem.uncertainty.entities, sums)}
+
+
+def position_of(layout: Layout, problem: Problem, wfilter: WorldFilter) -> str | None:
+    """The robot's place in the most likely world's current state (None when the filter is not
+    exact or holds no world)."""
+    if not wfilter.exact or not len(wfilter):
+        return None
+    _world, state = wfilter.most_likely()
+    return layout.place_of(problem.task.atoms_of(state))
 
 
 class EpisodePictures:

@@ -1,0 +1,158 @@
+"""Clients nobody here wrote (tests/node: @foxglove/ws-protocol, @mcap/core, @foxglove/schemas
+and ajv from the npm registry) against the live view and a recording this test writes: the live
+client decodes the scene and log channels with the schemas the server advertises; the MCAP
+reader validates every picture message against Foxglove's published JSON schemas.
+
+Skipped, with the reason, where node or the installed packages are missing (``.ci/run`` runs
+``npm ci`` in tests/node where npm is installed)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from portal_service.model.belief import WorldFilter
+from portal_service.model.layout import layout_of
+from portal_service.model.simulator import Simulator
+from portal_service.service.pictures import EpisodePictures, belief_of, position_of
+from portal_service.service.processes import free_port
+from portal_service.transport import keys
+from portal_service.transport import session as s
+from portal_service.transport.foxglove_live import STATUS_TOPIC, live_topic
+from portal_service.transport.picture_channels import SCHEMA_DIR
+from portal_service.transport.recorder import Recorder
+from portal_service.viz import StepView
+
+try:
+    from child_process import wait_until
+    from test_foxglove_live import Service
+except ImportError:  # pragma: no cover - tests imported as a package
+    from tests.child_process import wait_until
+    from tests.test_foxglove_live import Service
+
+NODE_DIR = Path(__file__).with_name("node")
+# The teaser's best policy when the cup is on the kitchen table: look there first.
+TEASER_ACTIONS = ["(move start hall)", "(move hall kitchen)", "(move kitchen ktable)", "(sense ktable)",
+                  "(grab cup ktable)", "(move ktable kitchen)", "(put cup kitchen)"]
+
+
+@pytest.fixture(scope="module")
+def node() -> str:
+    exe = shutil.which("node")
+    if exe is None:
+        pytest.skip("node is not installed: these checks run Foxglove's own JavaScript clients "
+                    "(install nodejs and npm, then `npm ci --prefix tests/node`)")
+    if not (NODE_DIR / "node_modules" / "@foxglove" / "ws-protocol").is_dir():
+        pytest.skip("tests/node has no node_modules: run `npm ci --prefix tests/node` (.ci/run does)")
+    return exe
+
+
+def run_node(node: str, script: str, *args: str, timeout: float = 120) -> tuple[int, dict]:
+    done = subprocess.run([node, script, *args], cwd=NODE_DIR, capture_output=True, text=True, timeout=timeout)
+    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
+    assert lines, f"{script} printed no summary (exit {done.returncode}): {done.stderr[-2000:]}"
+    return done.returncode, json.loads(lines[-1])
+
+
+def teaser_episode(problem, layout, robot: str = "robot1"):
+    """The StepViews of the teaser's episode in the world where the cup is on the kitchen table,
+    with the exact belief after each step."""
+    sim = Simulator(problem)
+    wfilter = WorldFilter(problem, sim)
+    world = next(w for w, _p, _s in problem.iter_worlds()
+                 if "(at cup ktable)" in problem.task.atoms_of(problem.initial_state(w)))
+    state = problem.initial_state(world)
+    views = []
+    for seq, name in enumerate(TEASER_ACTIONS, start=1):
+        action = problem.task.action_index[name]
+        step = sim.step(state, action)
+        state = step.state
+        wfilter.update(action, step.observation)
+        facts = sim.observation_facts(step.observation) if step.observation != 0 else []
+        views.append(StepView(robot=robot, episode="teaser-ep", seq=seq, stamp=time.time(), action=name,
+                              observation=" ".join(facts), failed=sim.describe_observation(step.observation) == "failed",
+                              belief=belief_of(problem, wfilter), position=position_of(layout, problem, wfilter),
+                              plan_branch=tuple(TEASER_ACTIONS[seq - 1:]),
+                              stats={"iterations": 10, "planner_calls": 2, "seconds": 0.05},
+                              events=(("replan", "new plan from kitchen"),) if seq == 3 else ()))
+    return views
+
+
+def test_the_shipped_foxglove_schemas_are_the_published_ones(node):
+    code, result = run_node(node, "check_schemas.mjs", str(SCHEMA_DIR))
+    assert code == 0 and result == {f"foxglove.{n}.json": True for n in ("FrameTransform", "Log", "SceneUpdate")}
+
+
+def test_mcap_core_reads_a_recording_and_every_picture_validates(node, tmp_path, load_scenario):
+    problem = load_scenario("teaser")
+    layout = layout_of(problem)
+    views = teaser_episode(problem, layout)
+    assert views[3].belief["cup"] == (("(at cup ktable)", 1.0), ("(at cup desk)", 0.0))  # sensed it
+    port = free_port()
+    hub = s.open_session(s.hub_options(port))
+    member = s.open_session(s.ZenohOptions(connect=(f"tcp/127.0.0.1:{port}",)))
+    try:
+        rec = Recorder("robot1", hub, path=tmp_path / "teaser.mcap", flush_interval=0.2).start()
+        try:
+            with EpisodePictures(member, "robot1", problem, layout) as pictures:
+                probe = member.declare_publisher(keys.viz_key("robot1", "log"))
+                assert wait_until(lambda: probe.matching_status.matching, 10)
+                probe.undeclare()
+                sent = sum(pictures.step(view) for view in views)
+            assert wait_until(lambda: rec.stats().pictures == sent, 10)
+        finally:
+            rec.stop()
+    finally:
+        s.close_session(member)
+        s.close_session(hub)
+    code, result = run_node(node, "validate_mcap.mjs", str(rec.path))
+    assert code == 0, result
+    topics = result["topics"]
+    assert set(topics) == {keys.viz_key("robot1", n) for n in keys.VIZ_CHANNELS}
+    for topic, entry in topics.items():
+        assert entry["invalid"] == 0 and entry["valid"] == entry["messages"] > 0, topic
+        if entry["schemaName"].startswith("foxglove."):
+            assert entry["source"] == "@foxglove/schemas" and entry["sameAsPublished"] is True
+    assert topics[keys.viz_key("robot1", "scene")]["valid"] == len(views)
+    assert sum(t["valid"] for t in topics.values()) == sent
+    print("validation counts:", json.dumps({t.rsplit("/", 1)[1]: e["valid"] for t, e in topics.items()}))
+
+
+def test_the_ws_protocol_client_decodes_the_live_view(node, load_scenario):
+    service = Service(load_scenario)
+    try:
+        topics = [live_topic(r, n) for r in ("robot1", "robot2") for n in ("scene", "log")] + [STATUS_TOPIC]
+        code, result = run_node(node, "live_client.mjs", str(service.ws_port), "40", "5", *topics, timeout=90)
+    finally:
+        service.close()
+    assert code == 0, result["errors"]
+    assert result["server"] == "portal" and result["subprotocol"] == "foxglove.sdk.v1"
+    advertised = {c["topic"]: c for c in result["channels"]}
+    for robot in ("robot1", "robot2"):
+        for name, schema in keys.VIZ_CHANNELS.items():
+            channel = advertised[live_topic(robot, name)]
+            assert (channel["schemaName"], channel["encoding"], channel["schemaEncoding"]) == (schema, "json",
+                                                                                           "jsonschema")
+    assert advertised[STATUS_TOPIC]["schemaName"] == "portal.ServiceStatus"
+    for topic in topics:
+        entry = result["received"][topic]
+        assert entry["valid"] >= 5 and entry["invalid"] == 0, topic
+    assert result["errors"] == []
+    print("ws-protocol client received:", json.dumps(
+        {t: {k: e[k] for k in ("schemaName", "messages", "per_second")} for t, e in result["received"].items()}))
+
+
+def test_the_mcap_check_fails_a_picture_that_breaks_its_schema(node, tmp_path):
+    rec = Recorder("robot1", path=tmp_path / "broken.mcap").start()
+    rec.record(keys.viz_key("robot1", "scene"), json.dumps({"entities": []}).encode())  # no "deletions"
+    rec.record(keys.viz_key("robot1", "log"), json.dumps({"level": 2, "message": "no timestamp"}).encode())
+    rec.stop()
+    code, result = run_node(node, "validate_mcap.mjs", str(rec.path))
+    assert code == 1
+    assert [(e["messages"], e["invalid"]) for e in result["topics"].values()] == [(1, 1), (1, 1)]
+    assert any("deletions" in error for error in result["errors"])
