@@ -11,34 +11,29 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
 
-from portal_service.model.belief import WorldFilter
 from portal_service.model.layout import layout_of
-from portal_service.model.simulator import Simulator
-from portal_service.service.pictures import EpisodePictures, belief_of, position_of
+from portal_service.service.pictures import EpisodePictures
 from portal_service.service.processes import free_port
 from portal_service.transport import keys
 from portal_service.transport import session as s
 from portal_service.transport.foxglove_live import STATUS_TOPIC, live_topic
 from portal_service.transport.picture_channels import SCHEMA_DIR
 from portal_service.transport.recorder import Recorder
-from portal_service.viz import StepView
 
 try:
     from child_process import wait_until
+    from picture_episodes import teaser_episode
     from test_foxglove_live import Service
 except ImportError:  # pragma: no cover - tests imported as a package
     from tests.child_process import wait_until
+    from tests.picture_episodes import teaser_episode
     from tests.test_foxglove_live import Service
 
 NODE_DIR = Path(__file__).with_name("node")
-# The teaser's best policy when the cup is on the kitchen table: look there first.
-TEASER_ACTIONS = ["(move start hall)", "(move hall kitchen)", "(move kitchen ktable)", "(sense ktable)",
-                  "(grab cup ktable)", "(move ktable kitchen)", "(put cup kitchen)"]
 
 
 @pytest.fixture(scope="module")
@@ -59,30 +54,6 @@ def run_node(node: str, script: str, *args: str, timeout: float = 120) -> tuple[
     return done.returncode, json.loads(lines[-1])
 
 
-def teaser_episode(problem, layout, robot: str = "robot1"):
-    """The StepViews of the teaser's episode in the world where the cup is on the kitchen table,
-    with the exact belief after each step."""
-    sim = Simulator(problem)
-    wfilter = WorldFilter(problem, sim)
-    world = next(w for w, _p, _s in problem.iter_worlds()
-                 if "(at cup ktable)" in problem.task.atoms_of(problem.initial_state(w)))
-    state = problem.initial_state(world)
-    views = []
-    for seq, name in enumerate(TEASER_ACTIONS, start=1):
-        action = problem.task.action_index[name]
-        step = sim.step(state, action)
-        state = step.state
-        wfilter.update(action, step.observation)
-        facts = sim.observation_facts(step.observation) if step.observation != 0 else []
-        views.append(StepView(robot=robot, episode="teaser-ep", seq=seq, stamp=time.time(), action=name,
-                              observation=" ".join(facts), failed=sim.describe_observation(step.observation) == "failed",
-                              belief=belief_of(problem, wfilter), position=position_of(layout, problem, wfilter),
-                              plan_branch=tuple(TEASER_ACTIONS[seq - 1:]),
-                              stats={"iterations": 10, "planner_calls": 2, "seconds": 0.05},
-                              events=(("replan", "new plan from kitchen"),) if seq == 3 else ()))
-    return views
-
-
 def test_the_shipped_foxglove_schemas_are_the_published_ones(node):
     code, result = run_node(node, "check_schemas.mjs", str(SCHEMA_DIR))
     assert code == 0 and result == {f"foxglove.{n}.json": True for n in ("FrameTransform", "Log", "SceneUpdate")}
@@ -91,7 +62,7 @@ def test_the_shipped_foxglove_schemas_are_the_published_ones(node):
 def test_mcap_core_reads_a_recording_and_every_picture_validates(node, tmp_path, load_scenario):
     problem = load_scenario("teaser")
     layout = layout_of(problem)
-    views = teaser_episode(problem, layout)
+    views, _wire = teaser_episode(problem, layout)
     assert views[3].belief["cup"] == (("(at cup ktable)", 1.0), ("(at cup desk)", 0.0))  # sensed it
     port = free_port()
     hub = s.open_session(s.hub_options(port))

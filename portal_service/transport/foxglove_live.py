@@ -57,8 +57,9 @@ class _Bridge:
     def channel(self, topic: str, schema_name: str, schema: bytes, metadata: dict[str, str]) -> foxglove.Channel:
         found = self.channels.get(topic)
         if found is None:
-            found = foxglove.Channel(topic, schema=foxglove.Schema(name=schema_name, encoding="jsonschema", data=schema),
-                                     message_encoding="json", context=self.context, metadata=metadata)
+            described = foxglove.Schema(name=schema_name, encoding="jsonschema", data=schema)
+            found = foxglove.Channel(topic, schema=described, message_encoding="json", context=self.context,
+                                     metadata=metadata)
             self.channels[topic] = found
             log.info("live view: channel %s (%s)", topic, schema_name)
         return found
