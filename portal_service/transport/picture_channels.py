@@ -21,7 +21,7 @@ from .errors import MessageError
 from .keys import VIZ_CHANNELS, validate_robot, viz_key
 
 __all__ = ["SCHEMA_DIR", "MAX_PICTURE_PAYLOAD", "schema_bytes", "schema_of", "channel_schema", "decode_picture",
-           "encode_picture", "PicturePublisher"]
+           "encode_picture", "picture_time_ns", "PicturePublisher"]
 
 log = logging.getLogger(__name__)
 
@@ -71,6 +71,18 @@ def decode_picture(payload: bytes) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise MessageError(f"picture must be a JSON object, got {type(value).__name__}")
     return value
+
+
+def picture_time_ns(value: dict[str, Any]) -> int | None:
+    """A picture's own time in nanoseconds: its ``timestamp``, or a SceneUpdate's first entity's
+    (None when it has none that is a valid Foxglove time)."""
+    stamp = value.get("timestamp")
+    entities = value.get("entities")
+    if stamp is None and isinstance(entities, list) and entities and isinstance(entities[0], dict):
+        stamp = entities[0].get("timestamp")
+    if isinstance(stamp, dict) and all(type(stamp.get(f)) is int and stamp[f] >= 0 for f in ("sec", "nsec")):
+        return min(stamp["sec"] * 1_000_000_000 + stamp["nsec"], 2**64 - 1)
+    return None
 
 
 class PicturePublisher:

@@ -55,7 +55,7 @@ from . import messages as _m
 from .task_keys import task_message_type
 from .errors import MessageError, RecordingError
 from .keys import all_keys, message_type_for_key, parse_key, parse_viz_key, validate_robot, workers_keys
-from .picture_channels import channel_schema, decode_picture
+from .picture_channels import channel_schema, decode_picture, picture_time_ns
 
 __all__ = ["Recorder", "RecorderStats", "default_recording_path", "JSON_TWIN_SUFFIX"]
 
@@ -380,12 +380,11 @@ class Recorder:
         if cid is None:
             assert self._writer is not None
             schema_name, schema = channel_schema(name)
-            sid = self._picture_schemas.get(schema_name)
-            if sid is None:
-                sid = self._writer.register_schema(name=schema_name, encoding="jsonschema", data=schema)
-                self._picture_schemas[schema_name] = sid
+            if schema_name not in self._picture_schemas:
+                self._picture_schemas[schema_name] = self._writer.register_schema(
+                    name=schema_name, encoding="jsonschema", data=schema)
             cid = self._writer.register_channel(
-                topic=key, message_encoding="json", schema_id=sid,
+                topic=key, message_encoding="json", schema_id=self._picture_schemas[schema_name],
                 metadata={"portal_type": "picture", "picture": name, "content": "exact wire bytes"})
             self._picture_channels[key] = cid
         return cid
@@ -396,18 +395,11 @@ class Recorder:
             value = decode_picture(payload)
         except MessageError:  # recorded raw and counted by the caller, as any undecodable payload
             return False
-        publish_ns = receive_ns
-        stamp = value.get("timestamp")
-        entities = value.get("entities")
-        if stamp is None and isinstance(entities, list) and entities and isinstance(entities[0], dict):
-            stamp = entities[0].get("timestamp")  # a SceneUpdate's time is its entities'
-        if isinstance(stamp, dict) and all(type(stamp.get(f)) is int and stamp[f] >= 0 for f in ("sec", "nsec")):
-            publish_ns = min(stamp["sec"] * 1_000_000_000 + stamp["nsec"], 2**64 - 1)
+        publish_ns = picture_time_ns(value) or receive_ns
         cid = self._picture_channel(key, name)
         with self._lock:
             seq = self._per_key.get(key, 0)
-        assert self._writer is not None
-        self._writer.add_message(channel_id=cid, log_time=receive_ns, data=payload,
+        self._writer.add_message(channel_id=cid, log_time=receive_ns, data=payload,  # type: ignore[union-attr]
                                  publish_time=publish_ns, sequence=seq & 0xFFFFFFFF)
         with self._lock:
             self._written += 1
