@@ -203,3 +203,15 @@ def test_episode_pictures_reach_a_recorder_over_zenoh(tmp_path, teaser_layout, l
         s.close_session(hub)
     scenes = [t.value for t in Recording(rec.path).json_twins() if t.topic == keys.viz_key(ROBOT, "scene")]
     assert [by_id(scene)["action"]["texts"][0]["text"][:2] for scene in scenes] == ["1:", "2:", "3:"]
+
+
+def test_viz_imports_neither_the_transport_nor_the_solvers():
+    import subprocess
+    import sys
+
+    code = ("import json, sys, portal_service.viz, portal_service.viz.plot; "
+            "print(json.dumps(sorted({m.split('.')[1] for m in sys.modules if m.startswith('portal_service.')})))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    layers = json.loads(done.stdout)
+    assert "transport" not in layers and "solvers" not in layers and "service" not in layers, layers
