@@ -124,3 +124,12 @@ def test_protocol_md_lists_exactly_the_fields_of_service_status():
     assert rows == list(ServiceStatus.SPECS)
     for key in ("portal/<robot>/viz/<name>", "portal/tasks/status"):
         assert key in protocol
+
+
+def test_protocol_md_status_table_is_the_generated_one():
+    """ServiceStatus is declared like every message: its PROTOCOL.md table is what it generates."""
+    from test_message_declarations import PROTOCOL, protocol_table
+
+    from portal_service.transport.message_types import markdown_field_table
+
+    assert protocol_table(PROTOCOL.read_text(encoding="utf-8"), "ServiceStatus") == markdown_field_table(ServiceStatus)

@@ -1,4 +1,4 @@
-"""The service's status (schema version 3, the task interface's): what ``portal status`` prints
+"""The service's status (the task interface's schema version): what ``portal status`` prints
 and the live Foxglove view's ``/service/status`` channel shows.
 
 A query on ``portal/tasks/status`` (:data:`.keys.STATUS_KEY`) is answered by ``portal serve``
@@ -13,14 +13,14 @@ from __future__ import annotations
 
 import collections
 import time
-from dataclasses import dataclass
 from typing import Any, ClassVar, Iterable, Mapping
 
 import zenoh
 
 from .errors import TransportError
-from .fields import MAX_MAP_ENTRIES, MAX_MAP_KEY_LEN, MAX_TEXT_LEN, FieldSpec
+from .fields import MAX_MAP_ENTRIES, MAX_MAP_KEY_LEN, MAX_TEXT_LEN, detail_map, integer, number, scalar_map, wall_time
 from .keys import STATUS_KEY
+from .message_types import wire_message
 from .task_messages import TaskMessage, decode_task
 
 __all__ = ["ServiceStatus", "JobRate", "StatusUnavailable", "service_status", "reply_status", "query_status",
@@ -30,32 +30,22 @@ RATE_WINDOW = 10.0  # seconds over which jobs per second are counted
 VIEW_SCHEMA = "portal.ServiceStatus"  # the JSON view's schema (schemas/portal.ServiceStatus.json)
 
 
-@dataclass(frozen=True)
+@wire_message
 class ServiceStatus(TaskMessage):
     """What a running ``portal serve`` is doing (the answer to a query on ``portal/tasks/status``)."""
 
     TYPE: ClassVar[str] = "ServiceStatus"
-    SPECS: ClassVar[dict[str, FieldSpec]] = {
-        "robots": FieldSpec("detailmap", doc="robot -> [task id, task status, steps done] of its current or last task"),
-        "tasks": FieldSpec("detailmap", doc="task id -> [robot, status, steps, outcome]"),
-        "workers": FieldSpec("scalarmap", doc="worker alive -> jobs it has in flight now"),
-        "jobs_done": FieldSpec("scalarmap", doc="worker -> jobs it has answered since serve started"),
-        "queued": FieldSpec("int", minimum=0, doc="jobs waiting for a free worker slot"),
-        "jobs_per_second": FieldSpec("float", minimum=0.0, doc="jobs answered per second over the last window"),
-        "window": FieldSpec("float", minimum=0.0, doc="that window, seconds"),
-        "uptime": FieldSpec("float", minimum=0.0, doc="seconds since serve started"),
-        "stamp": FieldSpec("float", minimum=0.0, doc="sender wall-clock time, seconds"),
-    }
 
-    robots: dict[str, tuple[str, ...]]
-    tasks: dict[str, tuple[str, ...]]
-    workers: dict[str, int | float | str | bool]
-    jobs_done: dict[str, int | float | str | bool]
-    queued: int
-    jobs_per_second: float
-    window: float
-    uptime: float
-    stamp: float
+    robots: dict[str, tuple[str, ...]] = detail_map("robot -> [task id, task status, steps done] of its current or "
+                                                    "last task")
+    tasks: dict[str, tuple[str, ...]] = detail_map("task id -> [robot, status, steps, outcome]")
+    workers: dict[str, int | float | str | bool] = scalar_map("worker alive -> jobs it has in flight now")
+    jobs_done: dict[str, int | float | str | bool] = scalar_map("worker -> jobs it has answered since serve started")
+    queued: int = integer("jobs waiting for a free worker slot", minimum=0)
+    jobs_per_second: float = number("jobs answered per second over the last window", minimum=0.0)
+    window: float = number("that window, seconds", minimum=0.0)
+    uptime: float = number("seconds since serve started", minimum=0.0)
+    stamp: float = wall_time()
 
 
 class StatusUnavailable(TransportError):
