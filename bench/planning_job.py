@@ -45,7 +45,7 @@ import numpy as np
 from bench import machine
 
 from portal_service import scenarios
-from portal_service.planning import fast_downward
+from portal_service.planning import planner_process
 from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG, SEARCH_BINARY, FastDownward
 from portal_service.runner import run_episode
 from portal_service.solvers.base import Budget
@@ -72,12 +72,12 @@ def polling_wait(proc: subprocess.Popen, timeout: float) -> bool:
 
 
 def fast_before(planner: FastDownward, state: int) -> None:
-    saved = fast_downward.wait_for_exit, fast_downward.JOB_ROOT
-    fast_downward.wait_for_exit, fast_downward.JOB_ROOT = polling_wait, None
+    saved = planner_process.wait_for_exit, planner_process.JOB_ROOT
+    planner_process.wait_for_exit, planner_process.JOB_ROOT = polling_wait, None
     try:
         planner.plan_fast(state)
     finally:
-        fast_downward.wait_for_exit, fast_downward.JOB_ROOT = saved
+        planner_process.wait_for_exit, planner_process.JOB_ROOT = saved
 
 
 def floor_search(sas: Path, cmd: list[str], log: Path) -> None:
@@ -138,7 +138,7 @@ def main() -> None:
     cpu: dict[str, list[float]] = {}
     downward_total: list[float] = []
     costs: dict[str, list[int]] = {"driver": [], "fast": [], "fast_fresh": []}
-    with tempfile.TemporaryDirectory(prefix="bench-fd-", dir=fast_downward.JOB_ROOT) as tmp:
+    with tempfile.TemporaryDirectory(prefix="bench-fd-", dir=planner_process.JOB_ROOT) as tmp:
         sas, log = Path(tmp) / "task.sas", Path(tmp) / "log"
         cmd = [str(SEARCH_BINARY), *planner.search_args, "--internal-plan-file", str(Path(tmp) / "plan")]
         contenders = {

@@ -172,6 +172,26 @@ def test_a_state_with_no_plan_gives_unsolvable(tmp_path):
 
 # ---- (e) a per-job time limit ----------------------------------------------------------------
 
+def test_the_exit_codes_are_named_as_the_installed_driver_names_them():
+    """Every name of planning/exit_codes.py is the number Fast Downward's own driver/returncodes.py
+    gives it, and every code that file names is there; a code outside the contract is an error."""
+    import importlib.util
+
+    from portal_service.planning.downward_install import DOWNWARD_ROOT
+    from portal_service.planning.exit_codes import ExitCode, status_of
+
+    spec = importlib.util.spec_from_file_location("fd_returncodes", DOWNWARD_ROOT / "driver" / "returncodes.py")
+    returncodes = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(returncodes)
+    theirs = {name: value for name, value in vars(returncodes).items() if name.isupper() and isinstance(value, int)}
+    assert {code.name: code.value for code in ExitCode} == theirs
+    assert status_of(ExitCode.SUCCESS) is PlanStatus.PLAN
+    assert status_of(ExitCode.SEARCH_UNSOLVABLE) is PlanStatus.UNSOLVABLE
+    assert status_of(ExitCode.SEARCH_OUT_OF_TIME) is PlanStatus.TIMEOUT
+    assert status_of(ExitCode.SEARCH_OUT_OF_MEMORY) is PlanStatus.ERROR
+    assert status_of(-9) is PlanStatus.ERROR  # killed by a signal
+
+
 @pytest.mark.parametrize("fast_path", [True, False], ids=["fast", "driver"])
 def test_a_tiny_time_limit_gives_timeout(load_scenario, fast_path):
     problem = load_scenario("elevator", 4, "low", 0)
