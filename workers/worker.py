@@ -23,9 +23,9 @@ from portal_service.errors import PlannerError, ProblemError
 from portal_service.model.problem import Problem
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, CONFIGS, FastDownward
 from portal_service.scenarios import sources
-from portal_service.service.task_definitions import DEFINITION_TIMEOUT, fetch_definition
 from portal_service.transport import keys
 from portal_service.transport import messages as m
+from portal_service.transport.definition_query import DEFINITION_TIMEOUT, fetch_definition
 from portal_service.transport.pubsub import MessagePublisher
 from portal_service.transport.session import (WORKER_LEASE_MS, ZenohOptions, close_session,
                                               declare_worker_token, open_session)
@@ -146,9 +146,9 @@ class Worker:
             close_session(session)
 
     def answer(self, job: m.PlanJob) -> m.PlanResult:
-        def result(status, plan=(), search_time=0.0, cached=False):
+        def result(status, plan=(), cost=0, search_time=0.0, cached=False):
             return m.PlanResult(job_id=job.job_id, worker=self.worker_id, status=status, plan=tuple(plan),
-                                cost=len(plan), search_time=float(search_time), cached=cached, task=job.task,
+                                cost=cost, search_time=float(search_time), cached=cached, task=job.task,
                                 robot=job.robot, stamp=time.time())
 
         task = self.task(job.task)
@@ -166,4 +166,5 @@ class Worker:
         planner.time_limit = min(job.time_limit, 600.0)
         res = planner.plan(task.problem.task.state_of(job.state))
         self.served += 1
-        return result(res.status.value, planner.action_names(res.plan), res.search_time, res.cached)
+        # The plan's cost as the search result carries it (from the model), never its length.
+        return result(res.status.value, planner.action_names(res.plan), res.cost, res.search_time, res.cached)

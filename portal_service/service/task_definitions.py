@@ -1,5 +1,6 @@
 """Task definitions over Zenoh: the owner of a task answers ``portal/tasks/<task>/definition``
-with the task's :class:`ProblemSource`, and a worker that meets an unknown task asks for it.
+with the task's :class:`ProblemSource`, and a worker that meets an unknown task asks for it
+(the asking side is :mod:`portal_service.transport.definition_query`, re-exported here).
 
 The owner (a coordinator, or ``portal serve`` for every task it accepted) registers each task it
 plans with one :class:`TaskDefinitions`; a query for a task it does not own gets no reply from
@@ -18,10 +19,11 @@ from portal_service.model.problem import Problem
 from portal_service.scenarios import BUILTINS
 from portal_service.transport import keys
 from portal_service.transport import messages as m
+from portal_service.transport.definition_query import DEFINITION_TIMEOUT, fetch_definition
+
+__all__ = ["TaskDefinitions", "source_of", "fetch_definition", "DEFINITION_TIMEOUT"]
 
 log = logging.getLogger(__name__)
-
-DEFINITION_TIMEOUT = 5.0  # seconds a worker waits for a definition before answering "error"
 
 
 def source_of(spec: str, locations: int = 4, variance: str = "low", seed: int = 0,
@@ -90,18 +92,3 @@ class TaskDefinitions:
             self._queryable.undeclare()
         except Exception:  # undeclaring after the session closed is harmless
             pass
-
-
-def fetch_definition(session, task: str, drops: m.DropCounter,
-                     timeout: float = DEFINITION_TIMEOUT) -> m.ProblemSource | None:
-    """Ask for ``task``'s definition; the first valid reply, or None (invalid ones are counted)."""
-    key = keys.definition_key(task)
-    for reply in session.get(key, timeout=timeout):
-        sample = reply.ok
-        if sample is None:
-            drops.record(key, "error_reply", bytes(reply.err.payload)[:200].decode("utf-8", "replace"))
-            continue
-        source = m.decode_or_drop(bytes(sample.payload), m.ProblemSource, key, drops)
-        if source is not None:
-            return source
-    return None
