@@ -91,7 +91,8 @@ def test_a_part_stuck_past_sigterm_is_killed_with_its_stacks_in_its_log():
     does not end) is killed by kill_stuck, and its stderr says where it was."""
     stuck = Child.python("""
         import time
-        from portal_service.service.processes import announce, stop_on_signals
+        from portal_service.cli.distributed import announce
+        from portal_service.service.processes import stop_on_signals
         stop_on_signals()
         announce("stuck")
         time.sleep(600)  # stuck here
@@ -106,8 +107,8 @@ def test_a_part_stuck_past_sigterm_is_killed_with_its_stacks_in_its_log():
     assert wait_until(lambda: any("<module>" in line for line in stuck.stderr), 10), stuck.stderr
     where = next(line for line in stuck.stderr if "<module>" in line)
     # READY is read as soon as it is printed: under load the main thread may still be returning
-    # from announce (line 5) rather than asleep (line 6) when the signal comes
-    assert re.search(r'File "<string>", line [56] in <module>', where), stuck.stderr
+    # from announce (line 6) rather than asleep (line 7) when the signal comes
+    assert re.search(r'File "<string>", line [67] in <module>', where), stuck.stderr
 
 
 def test_a_part_not_ready_in_time_is_named_and_asked_for_its_stacks(tmp_path, monkeypatch):

@@ -13,12 +13,24 @@ from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, add_
                                           settings_from_args, zenoh_options)
 
 
+def announce(role: str) -> None:
+    """A part's ``READY <role>`` line: what ``portal up`` (and the tests) wait for."""
+    print(f"READY {role}", flush=True)
+
+
+def report_sent(sent: dict) -> None:
+    """A part's ``SENT <json>`` line when it stops: its messages sent, by key."""
+    print("SENT " + json.dumps(sent, sort_keys=True), flush=True)
+
+
 def cmd_worker(args) -> int:
     from portal_service.service.processes import run_worker
 
     given = args.problem is not None or args.scenario is not None
-    return run_worker(load_problem(args) if given else None, args.id, zenoh_options(args), args.planner_config,
-                      args.max_tasks)
+    sent = run_worker(load_problem(args) if given else None, args.id, zenoh_options(args), args.planner_config,
+                      args.max_tasks, ready=lambda: announce(f"worker {args.id}"))
+    report_sent(sent)
+    return EXIT_OK
 
 
 def cmd_robot(args) -> int:
@@ -29,18 +41,29 @@ def cmd_robot(args) -> int:
     world = draw_world(problem, args.seed) if args.world is None else args.world
     if not 0 <= world < problem.n_worlds:
         raise UsageError(f"portal robot: --world {world} is out of range 0..{problem.n_worlds - 1}")
-    return run_robot(problem, args.robot, world, zenoh_options(args), args.action_time, args.journal)
+    sent = run_robot(problem, args.robot, world, zenoh_options(args), args.action_time, args.journal,
+                     ready=lambda: announce("robot"))
+    report_sent(sent)
+    return EXIT_OK
 
 
 def cmd_record(args) -> int:
     from portal_service.service.processes import run_recorder
 
-    return run_recorder(args.robot, zenoh_options(args, role="hub"), args.out_dir, args.path)
+    def started(path) -> None:
+        print(f"RECORDING {path}", flush=True)
+        announce("recorder")
+
+    recorded = run_recorder(args.robot, zenoh_options(args, role="hub"), args.out_dir, args.path, started,
+                            control=sys.stdin if args.stop_on_expect else None)
+    print("RECORDED " + json.dumps(recorded.counts, sort_keys=True), flush=True)
+    print(f"RECORDER_CPU {recorded.cpu_seconds:.3f}", flush=True)
+    return EXIT_OK
 
 
 def cmd_coordinator(args) -> int:
     from portal_service.service.coordinator import Coordinator, EpisodeAborted
-    from portal_service.service.processes import announce, report_sent, stop_on_signals
+    from portal_service.service.processes import stop_on_signals
 
     from portal_service import scenarios
 
@@ -103,7 +126,8 @@ def cmd_up(args) -> int:
 
 def _up_many(args, settings, budget) -> int:
     """``portal up --robots N``: N robots, each its own variant and true world (seeds S, S+1,
-    ...), served at once by one ``portal serve``."""
+    ...), served at once by one ``portal serve``, to which a task client submits their tasks."""
+    from portal_service.client import TaskClient
     from portal_service.scenarios import BUILTINS
     from portal_service.service.processes import up_many
     from portal_service.solvers.registry import settings_json
@@ -125,7 +149,13 @@ def _up_many(args, settings, budget) -> int:
         submits.append({**problem, "algo": args.algo, "settings": json.loads(settings_json(settings)),
                         "iterations": budget.iterations or 0, "seconds": float(budget.seconds or 0.0),
                         "seed": seed, "max_steps": args.max_steps})
-    result = up_many(argvs, robots, args.workers, submits, args.action_time, args.out_dir, args.json,
+
+    def run_tasks(endpoint: str) -> list:
+        with TaskClient(connect=endpoint) as client:
+            handles = [client.submit(robot, **submit) for robot, submit in zip(robots, submits)]
+            return [(h.task, h.result()) for h in handles]
+
+    result = up_many(argvs, robots, args.workers, run_tasks, args.action_time, args.out_dir, args.json,
                      args.planner_config, args.hub_port, args.action_timeout)
     for robot, r in result["robots"].items():
         jobs = ", ".join(f"{w} {n}" for w, n in r["jobs_per_worker"].items())
@@ -140,7 +170,7 @@ def _up_many(args, settings, budget) -> int:
 def cmd_router(args) -> int:
     import threading
 
-    from portal_service.service.processes import announce, stop_on_signals
+    from portal_service.service.processes import stop_on_signals
     from portal_service.transport.session import run_router
 
     stop = stop_on_signals()
@@ -241,6 +271,9 @@ def add_record(sub) -> None:
     p = sub.add_parser("record", help="record every message of a robot's namespace to MCAP")
     p.add_argument("--out-dir", default="logs")
     p.add_argument("--path", help="exact file to write (default: logs/<robot>-<UTC time>.mcap)")
+    p.add_argument("--stop-on-expect", action="store_true",
+                   help="also stop once an 'EXPECT <json counts by key>' line on stdin is recorded (portal up "
+                        "sends it when the other parts have stopped, with what they sent)")
     _robot_flag(p)
     add_argparse_flags(p)
     p.set_defaults(func=cmd_record)

@@ -12,7 +12,8 @@ from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, 
 
 
 def cmd_serve(args) -> int:
-    from portal_service.service.processes import announce, stop_on_signals
+    from portal_service.cli.distributed import announce
+    from portal_service.service.processes import stop_on_signals
     from portal_service.service.serve import TaskServer, summary_json
 
     server = TaskServer(zenoh_options(args), args.journal, planner_config=args.planner_config,

@@ -1,19 +1,24 @@
 """Each part as a process (``portal worker|robot|coordinator|record``) and ``portal up``.
 
 A part prints ``READY <role>`` on stdout once its Zenoh session, subscriptions and tokens are
-declared, and ``SENT <json>`` (its counts of messages sent, by key) when it stops. It stops on
-SIGTERM or SIGINT through a stop event, never by being killed mid-write. A part that does not stop
-can be asked where it is stuck: SIGUSR1 writes every thread's stack to its stderr.
+declared, and ``SENT <json>`` (its counts of messages sent, by key) when it stops (the printing
+is the command line's, ``cli/distributed.py``; the functions here run the part and say when it
+is ready and what it sent). It stops on SIGTERM or SIGINT through a stop event, never by being
+killed mid-write. A part that does not stop can be asked where it is stuck: SIGUSR1 writes every
+thread's stack to its stderr.
 
 ``portal up`` starts the recorder first, as the hub listening on a free loopback port, then the
-workers, the robot and the coordinator, each connecting to it; when the coordinator ends the
-episode it stops the others (the recorder last, so it has every message) and reports.
+workers, the robot and the coordinator, each connecting to it. When the coordinator ends the
+episode, the others are stopped and say what they sent; the recorder is told those counts (an
+``EXPECT`` line on its stdin) and stops itself once it has written as many messages of each key,
+so nothing in flight is cut off, and ``portal up`` reports.
 """
 
 from __future__ import annotations
 
 import faulthandler
 import json
+import logging
 import resource
 import signal
 import socket
@@ -21,11 +26,18 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping
 
 from portal_service.errors import PartError
-from portal_service.transport.recorder import default_recording_path
+from portal_service.transport.recorder import Recorder, default_recording_path
 from portal_service.transport.session import ZenohOptions
+
+log = logging.getLogger(__name__)
+
+EXPECT = "EXPECT"  # the line portal up writes to its recorder's stdin: what every other part sent
+RECORDED_WAIT = 10.0  # seconds a recorder told what was sent waits for it before it stops anyway
 
 
 def stop_on_signals() -> threading.Event:
@@ -42,56 +54,93 @@ def stop_on_signals() -> threading.Event:
     return stop
 
 
-def announce(role: str) -> None:
-    print(f"READY {role}", flush=True)
-
-
-def report_sent(sent: dict) -> None:
-    print("SENT " + json.dumps(sent, sort_keys=True), flush=True)
-
-
-def run_worker(problem, worker_id: str, options: ZenohOptions, config: str, max_tasks: int) -> int:
-    """A shared worker; ``problem`` (or None) is translated before it takes jobs."""
+def run_worker(problem, worker_id: str, options: ZenohOptions, config: str, max_tasks: int,
+               ready: Callable[[], None]) -> dict[str, int]:
+    """A shared worker until SIGTERM; ``problem`` (or None) is translated before it takes jobs.
+    ``ready()`` is called once it serves; returns what it sent, by key."""
+    from portal_service.transport import keys
     from workers.worker import Worker
 
     worker = Worker(worker_id, options, problem, config, max_tasks)
     stop = stop_on_signals()
-    worker.serve(stop, ready=lambda: announce(f"worker {worker_id}"))
-    from portal_service.transport import keys
-    report_sent({keys.result_key(worker_id): worker.sent})
-    return 0
+    worker.serve(stop, ready=ready)
+    return {keys.result_key(worker_id): worker.sent}
 
 
 def run_robot(problem, robot: str, world: int, options: ZenohOptions, action_time: float,
-              journal: str | None = None) -> int:
+              journal: str | None, ready: Callable[[], None]) -> dict[str, int]:
+    """The simulated robot until SIGTERM; ``ready()`` once it serves; returns what it sent, by key."""
     from portal_service.transport import keys
     from robot_sim.robot import Robot
 
     bot = Robot(problem, world, robot, options, action_time, journal)
     stop = stop_on_signals()
-    bot.serve(stop, ready=lambda: announce("robot"))
-    report_sent({keys.observation_key(robot): bot.sent["observation"], keys.state_key(robot): bot.sent["state"]})
-    return 0
+    bot.serve(stop, ready=ready)
+    return {keys.observation_key(robot): bot.sent["observation"], keys.state_key(robot): bot.sent["state"]}
 
 
-def run_recorder(robot: str, options: ZenohOptions, out_dir: str, path: str | None = None) -> int:
-    from portal_service.transport.recorder import Recorder
+@dataclass(frozen=True)
+class Recorded:
+    """What a recorder part wrote: its file, its messages by key, and the CPU seconds it used."""
+
+    path: Path
+    counts: dict[str, int]
+    cpu_seconds: float
+
+
+def run_recorder(robot: str, options: ZenohOptions, out_dir: str, path: str | None,
+                 started: Callable[[Path], None], control: Iterable[str] | None = None) -> Recorded:
+    """The recorder until SIGTERM or, with ``control`` (lines, e.g. its stdin), until it has
+    written what an ``EXPECT`` line there says was sent. ``started(path)`` once it records."""
     from portal_service.transport.session import close_session, open_session
 
     stop = stop_on_signals()
     session = open_session(options)
     try:
         recorder = Recorder(robot, session, out_dir=out_dir, path=path).start()
-        print(f"RECORDING {recorder.path}", flush=True)
-        announce("recorder")
+        started(recorder.path)
+        if control is not None:
+            threading.Thread(target=stop_once_recorded, args=(control, recorder, stop), name="recorder-control",
+                             daemon=True).start()
         stop.wait()
         recorder.stop()
-        print("RECORDED " + json.dumps(recorder.counts(), sort_keys=True), flush=True)
         usage = resource.getrusage(resource.RUSAGE_SELF)
-        print(f"RECORDER_CPU {usage.ru_utime + usage.ru_stime:.3f}", flush=True)
+        return Recorded(recorder.path, recorder.counts(), usage.ru_utime + usage.ru_stime)
     finally:
         close_session(session)
-    return 0
+
+
+def stop_once_recorded(lines: Iterable[str], recorder: Recorder, stop: threading.Event,
+                       timeout: float = RECORDED_WAIT) -> None:
+    """Set ``stop`` once ``recorder`` has written at least the counts of the first ``EXPECT
+    <json>`` line of ``lines``, or ``timeout`` seconds after it came (saying what is missing)."""
+    for line in lines:
+        if not line.startswith(EXPECT + " "):
+            continue
+        try:
+            expected = {str(k): int(n) for k, n in json.loads(line[len(EXPECT) + 1:]).items()}
+        except (ValueError, AttributeError, TypeError) as exc:
+            log.warning("recorder: ignoring a malformed %s line (%s)", EXPECT, exc)
+            continue
+        missing = await_recorded(recorder, expected, timeout, stop)
+        if missing:
+            log.warning("recorder: stopping %g s after it was told what was sent, still missing %s",
+                        timeout, json.dumps(missing, sort_keys=True))
+        stop.set()
+        return
+
+
+def await_recorded(recorder: Recorder, expected: Mapping[str, int], timeout: float,
+                   stop: threading.Event | None = None) -> dict[str, int]:
+    """Wait until ``recorder`` has written at least ``expected[key]`` messages of each key (or
+    ``timeout`` s pass, or ``stop`` is set); how many of each key are still missing."""
+    deadline = time.monotonic() + timeout
+    while True:
+        counts = recorder.counts()
+        missing = {k: n - counts.get(k, 0) for k, n in expected.items() if counts.get(k, 0) < n}
+        if not missing or time.monotonic() >= deadline or (stop is not None and stop.is_set()):
+            return missing
+        time.sleep(0.01)
 
 
 def free_port() -> int:
@@ -141,7 +190,8 @@ def _wait_all(procs: list[subprocess.Popen], timeout: float) -> None:
 class Part:
     """A child process of ``portal up``, with its stdout read line by line on a thread."""
 
-    def __init__(self, role: str, argv: list[str], log_dir: Path, prefix: str = ""):
+    def __init__(self, role: str, argv: list[str], log_dir: Path, prefix: str = "", stdin: bool = False):
+        """``stdin``: the part's stdin is a pipe to :meth:`tell` it lines (else it inherits ours)."""
         self.role = role
         self.lines: list[str] = []
         self.started = False
@@ -149,7 +199,8 @@ class Part:
         self.stderr_path = log_dir / f"{prefix}{role.replace(' ', '-')}.stderr.log"
         self._stderr = open(self.stderr_path, "w")
         self.proc = subprocess.Popen([sys.executable, "-m", "portal_service.cli", *argv], stdout=subprocess.PIPE,
-                                     stderr=self._stderr, text=True, bufsize=1)
+                                     stderr=self._stderr, stdin=subprocess.PIPE if stdin else None, text=True,
+                                     bufsize=1)
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
@@ -187,6 +238,22 @@ class Part:
         said = f": {last[-1].strip().removeprefix('error: ')}" if last else ""
         return f"{said} (log: {self.stderr_path})"
 
+    def tell(self, line: str) -> bool:
+        """Write one line to the part's stdin; False if it has exited (or has no stdin pipe)."""
+        if self.proc.stdin is None:
+            return False
+        try:
+            self.proc.stdin.write(line + "\n")
+            self.proc.stdin.flush()
+            return True
+        except (BrokenPipeError, ValueError):
+            return False
+
+    def sent(self) -> dict[str, int]:
+        """What the part said it sent, by key (its ``SENT`` line; empty without one)."""
+        value = self.value("SENT")
+        return json.loads(value) if value else {}
+
     def value(self, prefix: str):
         for line in self.lines:
             if line.startswith(prefix + " "):
@@ -197,8 +264,16 @@ class Part:
         stop_all([self.proc], timeout)
         code = self.proc.wait()
         self._reader.join(2.0)
-        self._stderr.close()
+        self._close_files()
         return code
+
+    def _close_files(self) -> None:
+        self._stderr.close()
+        if self.proc.stdin is not None:
+            try:
+                self.proc.stdin.close()
+            except OSError:  # a pipe whose reader is gone
+                pass
 
 
 def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list[str], action_time: float,
@@ -216,7 +291,8 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
     run = recording.name[: -len(".mcap")] + "."
     parts: list[Part] = []
     try:
-        recorder = Part("recorder", ["record", "--robot", robot, "--path", str(recording), *hub], log_dir, run)
+        recorder = Part("recorder", ["record", "--robot", robot, "--path", str(recording), "--stop-on-expect",
+                                     *hub], log_dir, run, stdin=True)
         parts.append(recorder)
         recorder.wait_ready(30)
         for i in range(workers):
@@ -239,9 +315,19 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
         parts.append(coordinator)
         code = coordinator.proc.wait()
         coordinator.stop()
-        time.sleep(0.5)  # let the last messages reach the recorder
         for part in parts[1:-1]:
             part.stop()
+        # Every part but the recorder has stopped and said what it sent; the recorder stops
+        # itself once it has written as much (what is still on its way is not cut off).
+        sent: dict[str, int] = {}
+        for part in parts[1:]:
+            for key, n in part.sent().items():
+                sent[key] = sent.get(key, 0) + n
+        if recorder.tell(f"{EXPECT} {json.dumps(sent, sort_keys=True)}"):
+            try:
+                recorder.proc.wait(RECORDED_WAIT + 5.0)
+            except subprocess.TimeoutExpired:
+                pass  # stop() below sends it SIGTERM
         recorder.stop()
         result = json.loads(summary_file.read_text()) if summary_file.exists() else {"reached_goal": False}
         if summary_file.exists():
@@ -252,12 +338,6 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
         result["recorder_cpu_seconds"] = float(cpu) if cpu else None
         recorded = recorder.value("RECORDED")
         result["recorded"] = json.loads(recorded) if recorded else {}
-        sent: dict[str, int] = {}
-        for part in parts:
-            value = part.value("SENT")
-            if value:
-                for key, n in json.loads(value).items():
-                    sent[key] = sent.get(key, 0) + n
         result["sent"] = sent
         result["logs"] = {p.role: str(p.stderr_path) for p in parts}
         _write_summary(json_path, result)
@@ -266,15 +346,16 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
         _stop_left(parts)
 
 
-def up_many(problem_argvs: list[list[str]], robots: list[str], workers: int, submits: list[dict],
-            action_time: float, out_dir: str, json_path: str | None, worker_config: str,
-            hub_port: int | None = None, action_timeout: float = 30.0) -> dict:
+def up_many(problem_argvs: list[list[str]], robots: list[str], workers: int,
+            run_tasks: Callable[[str], list[tuple[str, Any]]], action_time: float, out_dir: str,
+            json_path: str | None, worker_config: str, hub_port: int | None = None,
+            action_timeout: float = 30.0) -> dict:
     """``portal up --robots N``: one recorder per robot (the first is the hub), the workers, the
-    robots, one ``portal serve``; one task per robot submitted at once, awaited, reported.
+    robots, one ``portal serve``; then ``run_tasks(endpoint)`` submits one task per robot to that
+    serve at once and awaits them: (task id, its ``TaskResult``) per robot, in ``robots``' order.
+    Stops everything and reports.
 
     serve plans the robots' tasks at once, one thread each, over the same workers."""
-    from portal_service.client import TaskClient
-
     port = hub_port or free_port()
     member = ["--connect", f"tcp/127.0.0.1:{port}"]
     log_dir = Path(out_dir)
@@ -301,9 +382,7 @@ def up_many(problem_argvs: list[list[str]], robots: list[str], workers: int, sub
         for part in parts[len(robots):]:
             part.wait_ready(60)
         start = time.perf_counter()
-        with TaskClient(connect=f"tcp/127.0.0.1:{port}") as client:
-            handles = [client.submit(robot, **submit) for robot, submit in zip(robots, submits)]
-            results = [h.result() for h in handles]
+        tasks = run_tasks(f"tcp/127.0.0.1:{port}")
         seconds = round(time.perf_counter() - start, 3)
         serve = parts[-1]
         serve.stop()
@@ -312,10 +391,10 @@ def up_many(problem_argvs: list[list[str]], robots: list[str], workers: int, sub
         for part in parts[:len(robots)]:
             part.stop()
         served = json.loads(serve.value("SERVED") or "{}")
-        summary = {"seconds": seconds, "reached_goal": all(r.outcome == "goal" for r in results), "robots": {}}
-        for robot, handle, result, recorder in zip(robots, handles, results, parts[:len(robots)]):
-            task = served.get("tasks", {}).get(handle.task, {})
-            summary["robots"][robot] = {"task": handle.task, "outcome": result.outcome, "steps": result.steps,
+        summary = {"seconds": seconds, "reached_goal": all(r.outcome == "goal" for _, r in tasks), "robots": {}}
+        for robot, (task_id, result), recorder in zip(robots, tasks, parts[:len(robots)]):
+            task = served.get("tasks", {}).get(task_id, {})
+            summary["robots"][robot] = {"task": task_id, "outcome": result.outcome, "steps": result.steps,
                                         "cost": result.cost, "seconds": result.seconds,
                                         "jobs_per_worker": task.get("jobs_per_worker", {}),
                                         "recording": recorder.value("RECORDING")}
@@ -338,4 +417,4 @@ def _stop_left(parts, timeout: float = 5.0, grace: float = 2.0) -> None:
     running ``timeout`` s later get SIGUSR1 (their stacks into their logs), ``grace`` s, SIGKILL."""
     stop_all([part.proc for part in parts], timeout, grace)
     for part in parts:
-        part._stderr.close()
+        part._close_files()
