@@ -1,7 +1,6 @@
 """Zenoh access control (deploy/, portal_service.transport.acl) -- a real router process on 127.0.0.1.
 
-The router runs in its own process (``python -m portal_service.transport.acl
-router``), as deployed; the clients are sessions of this test process.  Each
+The router runs in its own process (``portal acl router``), as deployed; the clients are sessions of this test process.  Each
 ``zenoh.open`` has its own runtime and its own TCP link to the router, and the
 router's ACL judges each link by the user name authenticated on it, so
 clients in one process are judged exactly like clients in separate processes
@@ -82,7 +81,7 @@ class Deployment:
         self.files = acl.write_credentials(folder, [*USERS, GUEST])
         self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         user_flags = [f"--user={user}={role}" for user, role in USERS.items()]
-        self.router = Child(["-m", "portal_service.transport.acl", "router", "--robot", ROBOT,
+        self.router = Child(["-m", "portal_service.cli", "acl", "router", "--robot", ROBOT,
                              "--dictionary", str(self.files["dictionary"]),
                              "--listen", self.endpoint, *user_flags], **ACL_TRACE)
         self.router.expect("READY")
@@ -384,7 +383,7 @@ def test_an_episode_runs_through_the_access_controlled_router(tmp_path):
     users = {"coordinator": "coordinator", "robot": "robot", "worker-w2": "worker:w2", "recorder": "recorder"}
     files = acl.write_credentials(tmp_path / "creds", users)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = Child(["-m", "portal_service.transport.acl", "router", "--robot", ROBOT, "--listen", endpoint,
+    router = Child(["-m", "portal_service.cli", "acl", "router", "--robot", ROBOT, "--listen", endpoint,
                     "--dictionary", str(files["dictionary"]), *[f"--user={u}={r}" for u, r in users.items()]])
     parts: list[Child] = []
     try:
@@ -432,7 +431,7 @@ def test_a_client_submits_through_the_access_controlled_router_and_a_worker_cann
     users = {"coordinator": "coordinator", "robot": "robot", "worker": "worker", "client": "client"}
     files = acl.write_credentials(tmp_path / "creds", users)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = Child(["-m", "portal_service.transport.acl", "router", "--robot", ROBOT, "--listen", endpoint,
+    router = Child(["-m", "portal_service.cli", "acl", "router", "--robot", ROBOT, "--listen", endpoint,
                     "--dictionary", str(files["dictionary"]), *[f"--user={u}={r}" for u, r in users.items()]])
     parts: list[Child] = []
 
@@ -644,7 +643,7 @@ def test_shipped_config_is_the_generated_one():
 
 
 def test_cli_prints_config_and_refuses_bad_roles(tmp_path):
-    run = lambda *argv: subprocess.run([sys.executable, "-m", "portal_service.transport.acl", *argv],
+    run = lambda *argv: subprocess.run([sys.executable, "-m", "portal_service.cli", "acl", *argv],
                                        capture_output=True, text=True, timeout=30, cwd=REPO)
     done = run("config", "--robot", "r9", "--dictionary", "/d", "--user", "c=coordinator",
                "--listen", "tcp/127.0.0.1:7999")

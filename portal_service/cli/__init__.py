@@ -1,6 +1,6 @@
 """The ``portal`` command: its parser and ``main``. Only this package prints, and turns errors into
 exit codes; its commands are in one module per group (``problem``, ``distributed``, ``tasks``,
-``replay``, ``bench``), their shared arguments in ``arguments``.
+``replay``, ``acl``, ``bench``), their shared arguments in ``arguments``.
 
 Exit codes: 0 success; 1 the episode ended without reaching the goal; 2 bad input (a one-line
 message naming the file or value at fault, no traceback). ``replay --verify``: 0 verified, 1 the
@@ -14,7 +14,7 @@ import logging
 import os
 import sys
 
-from portal_service.cli import bench, distributed, problem, replay, tasks
+from portal_service.cli import acl, bench, distributed, problem, replay, tasks
 from portal_service.cli.arguments import EXIT_BAD_INPUT, EXIT_FAILED, Parser, UsageError
 from portal_service.errors import PartError, PlannerError, ProblemError
 from portal_service.transport.errors import TransportError
@@ -28,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     for add in (problem.add_check, problem.add_export, problem.add_run, problem.add_bounds, distributed.add_up,
                 tasks.add_serve, tasks.add_task, distributed.add_coordinator, distributed.add_worker,
                 distributed.add_robot, distributed.add_record, replay.add_replay, distributed.add_router,
-                bench.add_bench):
+                acl.add_acl, bench.add_bench):
         add(sub)
     return parser
 
