@@ -11,7 +11,10 @@ Modules:
   :mod:`.json_twins` (JSON and JSON Schema), :mod:`.receiving` (drop counts, seq tracking).
 * :mod:`.session` -- Zenoh options/config, sessions, router, liveliness roster.
 * :mod:`.pubsub` -- typed publisher/subscriber helpers.
-* :mod:`.recorder` / :mod:`.mcap_reader` -- MCAP recording and crash-safe reading.
+* :mod:`.recorder` / :mod:`.mcap_reader` -- MCAP recording and reading POrTAL's recordings back;
+  :mod:`.mcap_salvage` -- reading any MCAP file past damage (a killed writer, a bad chunk).
+* :mod:`.definition_query` -- a worker's query for the definition of a task it has not seen.
+* :mod:`.acl` -- access control of a deployment: grants, the router's config, credentials.
 """
 
 from .errors import MessageError, RecordingError, SessionError, TransportError, ZenohConfigError
