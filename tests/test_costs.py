@@ -142,7 +142,7 @@ def test_the_report_measures_cost():
     cr = report.CellResult(cell, [{"episode": 0, "steps": 10, "cost": 16, "reached_goal": True},
                                   {"episode": 1, "steps": 12, "cost": 20, "reached_goal": True}])
     assert (cr.cost.mean, cr.steps.mean) == (18.0, 11.0)
-    assert report._summary_cell(cr, 2).startswith("18.0 ± 2.0")
+    assert report.summary_cell(cr, 2).startswith("18.0 ± 2.0")
 
 
 def test_expected_cost_over_every_world_by_hand(doors):
