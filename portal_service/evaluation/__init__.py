@@ -9,7 +9,8 @@
 - :mod:`~portal_service.evaluation.cluster`: where the tasks run (local processes, or a
   dask.distributed cluster);
 - :mod:`~portal_service.evaluation.store`: the JSON-lines files;
-- :mod:`~portal_service.evaluation.report`: the figures and ``results.md``.
+- :mod:`~portal_service.evaluation.report`: the figures and ``results.md`` (:mod:`.plots` and
+  :mod:`.tables`, from the statistics of :mod:`.stats`).
 
 ``portal bench --grid paper|smoke`` is the command line over :func:`plan_run`, :func:`execute`
 and :func:`write_report`.
