@@ -8,7 +8,7 @@ from __future__ import annotations
 import itertools
 import queue
 import time
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
@@ -16,9 +16,28 @@ from portal_service.planning.fast_downward import FastDownward, PlanStatus, Sear
 from portal_service.planning.plan_cache import PlanCache
 from portal_service.service.worker_jobs import Job, TaskQueue
 from portal_service.transport import messages as m
+from portal_service.transport.liveliness import LivelinessRoster
 
-if TYPE_CHECKING:
-    from portal_service.service.worker_pool import WorkerPool
+
+class SharedPool(Protocol):
+    """What a task's planner uses of the pool that shares the workers (``worker_pool.WorkerPool``)."""
+
+    roster: LivelinessRoster
+    drops: m.DropCounter
+    max_attempts: int
+    no_worker_grace: float
+
+    def submit_job(self, job: Job) -> None: ...
+
+    def requeue(self, job: Job) -> None: ...
+
+    def withdraw(self, job: Job) -> None: ...
+
+    def release(self, planner: "TaskPlanner", jobs: list[Job]) -> None: ...
+
+    def share(self, planner: "TaskPlanner") -> int: ...
+
+    def workers_alone_for(self) -> float: ...
 
 
 class TaskPlanner:
@@ -27,7 +46,7 @@ class TaskPlanner:
     Used from one thread (the task's); the pool's scheduler hands it results and events through
     its inbox, and it checks each plan in its own simulator before it is used."""
 
-    def __init__(self, pool: "WorkerPool", task_id: str, problem: Problem, robot: str, episode: str, config: str,
+    def __init__(self, pool: SharedPool, task_id: str, problem: Problem, robot: str, episode: str, config: str,
                  time_limit: float):
         self.pool = pool
         self.task_id = task_id

@@ -6,23 +6,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from portal_service.service.task_planner import TaskPlanner
-
-
-@dataclass
-class Job:
-    """One planning job of one task: which state, on which worker since when, how often sent."""
-
-    job_id: str
-    state: int
-    planner: "TaskPlanner"
-    worker: str | None = None
-    sent_at: float = 0.0
-    attempts: int = 0
-    done: bool = False
+from typing import Protocol
 
 
 @dataclass
@@ -39,6 +23,27 @@ class TaskQueue:
             self.pending.remove(job_id)
         except ValueError:
             pass
+
+
+class QueuedTask(Protocol):
+    """What the bookkeeping needs of a job's task (a ``TaskPlanner``): its place in the queue."""
+
+    queue: TaskQueue
+
+
+@dataclass
+class Job:
+    """One planning job of one task: which state, on which worker since when, how often sent.
+    ``planner`` is its task's planner (``task_planner.TaskPlanner``), which the pool routes the
+    job's answer and events to."""
+
+    job_id: str
+    state: int
+    planner: QueuedTask
+    worker: str | None = None
+    sent_at: float = 0.0
+    attempts: int = 0
+    done: bool = False
 
 
 @dataclass
