@@ -33,6 +33,7 @@ from fast_downward.translate import axiom_rules as fd_axiom_rules
 from fast_downward.translate import instantiate as fd_instantiate
 
 from portal_service.errors import ProblemError
+from portal_service.limits import MAX_NESTING
 
 NEVER_PREDICATE = "__portal_never"
 FLUENT_ACTION_PREFIX = "__portal_fluent_"
@@ -235,13 +236,38 @@ def set_translator_options(domain_path: Path | str, problem_path: Path | str) ->
     fd_options.set_options([str(domain_path), str(problem_path), *TRANSLATOR_OPTIONS])
 
 
+def too_deep(text: str, limit: int = MAX_NESTING) -> int | None:
+    """The line where ``text``'s brackets first nest deeper than ``limit`` (None: never), counted
+    as Fast Downward's tokenizer sees them (``;`` comments to the end of a line) and without
+    recursing, so a file too deep for the parser is refused before the parser recurses."""
+    depth = 0
+    for number, line in enumerate(text.splitlines(), 1):
+        code = line.split(";", 1)[0]
+        if "(" not in code:
+            depth -= code.count(")")
+            continue
+        for ch in code:
+            if ch == "(":
+                depth += 1
+                if depth > limit:
+                    return number
+            elif ch == ")":
+                depth -= 1
+    return None
+
+
 def _parse(domain_path: Path, problem_path: Path) -> pddl.Task:
     for path in (domain_path, problem_path):
         if not path.is_file():
             raise ProblemError(path, "file not found")
     for path in (domain_path, problem_path):
-        if not path.read_text(encoding="latin-1").strip():
+        text = path.read_text(encoding="latin-1")
+        if not text.strip():
             raise ProblemError(path, "invalid PDDL: the file is empty")
+        line = too_deep(text)
+        if line is not None:
+            raise ProblemError(path, f"invalid PDDL: brackets nested deeper than the limit of {MAX_NESTING} "
+                                     f"(line {line})")
     sink = io.StringIO()
     try:
         with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
@@ -258,6 +284,8 @@ def _parse(domain_path: Path, problem_path: Path) -> pddl.Task:
         raise ProblemError(domain_path, " ".join(str(exc).split())) from None
     except (AssertionError, KeyError, ValueError, TypeError, AttributeError, IndexError, StopIteration) as exc:
         raise ProblemError(problem_path, f"invalid PDDL: {type(exc).__name__}: {exc}") from None
+    except RecursionError:  # not expected below MAX_NESTING; never a traceback if it happens
+        raise ProblemError(domain_path, "invalid PDDL: nested too deep for the parser") from None
 
 
 def _check_types(task: pddl.Task, domain_path: Path, problem_path: Path) -> None:

@@ -135,6 +135,8 @@ def parse_uncertainty(path: str | Path, text: str | None = None) -> Uncertainty:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ProblemError(path, f"invalid TOML: {exc}") from None
+    except RecursionError:  # tomllib recurses once per nested array or inline table
+        raise ProblemError(path, "invalid TOML: arrays or tables nested too deep") from None
     _check_keys(path, "top level", data, {"entity", "observe", "shaping"})
 
     entities: list[Entity] = []
