@@ -19,6 +19,21 @@ class ProblemError(PortalError):
         super().__init__(f"{self.path}: {self.message}")
 
 
+class LimitError(PortalError, ValueError):
+    """A request is over one of the declared limits (``portal_service/limits.py``).
+
+    ``limit`` names the limit (a field of ``Limits``, or a solver setting); ``path`` the file at
+    fault when there is one; ``str(err)`` is one line: ``[path: ]what is over which limit``. A
+    ValueError too, so code that refuses bad values refuses these with them.
+    """
+
+    def __init__(self, limit: str, message: str, path: str | None = None):
+        self.limit = limit
+        self.path = None if path is None else str(path)
+        self.message = " ".join(str(message).split())
+        super().__init__(f"{self.path}: {self.message}" if self.path else self.message)
+
+
 class PlannerError(PortalError):
     """Fast Downward could not be run at all (not: it found no plan, which is a result)."""
 

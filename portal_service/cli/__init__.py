@@ -3,7 +3,8 @@ exit codes; its commands are in one module per group (``problem``, ``distributed
 ``replay``, ``bench``), their shared arguments in ``arguments``.
 
 Exit codes: 0 success; 1 the episode ended without reaching the goal; 2 bad input (a one-line
-message naming the file or value at fault, no traceback). ``replay --verify``: 0 verified, 1 the
+message naming the file or value at fault, no traceback); 141 its output's reader closed the
+pipe (as a Unix tool ended by SIGPIPE, silently). ``replay --verify``: 0 verified, 1 the
 re-run diverged, 2 bad input, 3 could not verify (``service.replay.Verdict``).
 """
 
@@ -12,12 +13,40 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import select
 import sys
 
 from portal_service.cli import bench, distributed, problem, replay, tasks
 from portal_service.cli.arguments import EXIT_BAD_INPUT, EXIT_FAILED, Parser, UsageError
-from portal_service.errors import PartError, PlannerError, ProblemError
+from portal_service.errors import LimitError, PartError, PlannerError, ProblemError
 from portal_service.transport.errors import TransportError
+
+
+EXIT_BROKEN_PIPE = 128 + 13
+"""What a shell reports for a command ended by SIGPIPE: the exit of a Unix tool whose reader closed."""
+
+
+def _output_closed() -> bool:
+    """Whether the reader of stdout or stderr has closed it (a pipe's write end then polls as an error)."""
+    poller = select.poll()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            poller.register(stream.fileno(), select.POLLOUT)
+        except (OSError, ValueError):
+            return True  # already closed
+    return any(event & select.POLLERR for _fd, event in poller.poll(0))
+
+
+def _silence_output() -> None:
+    """Point stdout and stderr at /dev/null, so the interpreter's last flush of what is still
+    buffered for the closed pipe raises nothing at exit."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            os.dup2(devnull, stream.fileno())
+        except (OSError, ValueError):
+            pass
+    os.close(devnull)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,11 +70,18 @@ def main(argv: list[str] | None = None) -> int:
         level = "DEBUG" if args.verbose else os.environ.get("PORTAL_LOG_LEVEL", "WARNING").upper()
         logging.basicConfig(level=getattr(logging, level, logging.WARNING),
                             format="%(levelname)s %(name)s: %(message)s")
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return code
+    except BrokenPipeError:
+        if not _output_closed():  # another pipe than ours (a child's): not the reader's doing
+            raise
+        _silence_output()  # the reader went away (`portal check --worlds | head`): stop quietly
+        return EXIT_BROKEN_PIPE
     except UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except ProblemError as exc:
+    except (ProblemError, LimitError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except TransportError as exc:  # bad Zenoh flags, unreadable password file, bad recording

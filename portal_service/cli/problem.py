@@ -13,7 +13,12 @@ from portal_service.errors import ProblemError
 
 
 def cmd_check(args) -> int:
-    problem = load_problem(args)
+    from portal_service.admission import describe_within, load_within_limits
+
+    resolve_problem(args)
+    # The same limits as portal serve's: parsed and grounded first in a child process with a
+    # time and a memory limit, then refused if its grounded size or memory estimate is over one.
+    problem, sizes = load_within_limits(args.problem, args.locations, args.variance, args.seed)
     d = problem.describe()
     print(f"problem      {problem.files.label}")
     print(f"domain       {d['domain']}")
@@ -23,6 +28,7 @@ def cmd_check(args) -> int:
     print("uncertain entities " + ", ".join(f"{e['name']} ({e['candidates']} candidates)"
                                             for e in d["uncertain_entities"]))
     print(f"possible worlds {d['worlds']}")
+    print(f"within limits: {describe_within(sizes)} (the limits of portal serve)")
     from portal_service.planning.checks import unreachable_world, worlds_to_check
     from portal_service.planning.fast_downward import FastDownward
 
@@ -120,7 +126,8 @@ def cmd_bounds(args) -> int:
 # ---- parsers ------------------------------------------------------------------------------
 
 def add_check(sub) -> None:
-    p = sub.add_parser("check", help="validate a problem folder or built-in scenario and summarise it")
+    p = sub.add_parser("check", help="validate a problem folder or built-in scenario and summarise it (within "
+                                     "the limits portal serve applies to a task's problem)")
     add_problem_args(p, positional=True)
     p.add_argument("--worlds", action="store_true", help="list every possible world: index, probability, atoms")
     p.add_argument("--strict", action="store_true", help="exit 2 if there is any modelling warning")
