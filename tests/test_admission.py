@@ -26,61 +26,11 @@ from portal_service.model.problem import Problem, ProblemFiles, load_problem
 from portal_service.model.simulator import Simulator
 from portal_service.solvers.base import Budget
 from portal_service.solvers.registry import SOLVERS, settings_from_json, settings_record, solver_classes
+from portal_service.testing.large_problems import hop_problem, items_problem
 
 from conftest import write_problem
 
 TEASER = Path(scenarios.__file__).parent / "teaser"
-
-
-def hop_problem(folder: Path, cells: int) -> Path:
-    """A robot that hops with a 4-parameter action over ``cells`` cells: cells^4 ground actions,
-    each reachable (the issue's 955-byte problem that froze serve's request loop)."""
-    names = " ".join(f"c{i}" for i in range(cells))
-    return write_problem(folder, """(define (domain hop)
-  (:requirements :strips :typing)
-  (:types cell item)
-  (:predicates (robot-at ?c - cell) (at ?i - item ?c - cell) (holding ?i - item) (seen ?c - cell))
-  (:action hop :parameters (?a ?b ?c ?d - cell)
-    :precondition (robot-at ?a)
-    :effect (and (not (robot-at ?a)) (robot-at ?d) (seen ?b) (seen ?c)))
-  (:action grab :parameters (?i - item ?c - cell)
-    :precondition (and (robot-at ?c) (at ?i ?c))
-    :effect (and (not (at ?i ?c)) (holding ?i))))
-""", f"""(define (problem hop) (:domain hop)
-  (:objects {names} - cell cup - item)
-  (:init (robot-at c0))
-  (:goal (holding cup)))
-""", """[[entity]]
-name = "cup"
-candidates = [ { facts = ["(at cup c1)"], p = 0.5 }, { facts = ["(at cup c2)"], p = 0.5 } ]
-[[observe]]
-action = "grab"
-reveals = ["(holding ?i)"]
-""")
-
-
-def items_problem(folder: Path, items: int, cells: int) -> Path:
-    """``items`` items, each on one of ``cells`` cells: cells^items worlds, few actions."""
-    cell_names = " ".join(f"c{i}" for i in range(cells + 1))
-    links = " ".join(f"(link c{a} c{b})" for a in range(cells + 1) for b in range(cells + 1) if a != b)
-    goal = " ".join(f"(holding i{j})" for j in range(items))
-    entities = "".join(
-        f'[[entity]]\nname = "i{j}"\ncandidates = ['
-        + ", ".join(f'{{ facts = ["(at i{j} c{c})"], p = {1 / cells!r} }}' for c in range(1, cells + 1)) + "]\n"
-        for j in range(items))
-    return write_problem(folder, """(define (domain items)
-  (:requirements :strips :typing)
-  (:types cell item)
-  (:predicates (robot-at ?c - cell) (link ?a ?b - cell) (at ?i - item ?c - cell) (holding ?i - item))
-  (:action move :parameters (?a ?b - cell)
-    :precondition (and (robot-at ?a) (link ?a ?b)) :effect (and (not (robot-at ?a)) (robot-at ?b)))
-  (:action grab :parameters (?i - item ?c - cell)
-    :precondition (and (robot-at ?c) (at ?i ?c)) :effect (and (not (at ?i ?c)) (holding ?i))))
-""", f"""(define (problem items) (:domain items)
-  (:objects {cell_names} - cell {" ".join(f"i{j}" for j in range(items))} - item)
-  (:init (robot-at c0) {links})
-  (:goal (and {goal})))
-""", entities + '[[observe]]\naction = "move"\nreveals = ["(at ?x ?b)"]\n')
 
 
 def nested_teaser(folder: Path, depth: int) -> Path:
@@ -235,7 +185,7 @@ def _traced_peak(build) -> tuple[Problem, int]:
 
 @pytest.mark.parametrize("make", ["teaser", "office", "hop8", "items4x10"])
 def test_the_memory_estimate_is_above_the_traced_peak(make, tmp_path):
-    scenarios.load("teaser")  # the model's modules imported before the tracing starts
+    scenarios.load("teaser")  # the model's modules imported before the tracing starts (not what was loaded)
     if make == "hop8":
         folder = hop_problem(tmp_path / make, 8)
     elif make == "items4x10":

@@ -19,7 +19,9 @@ from portal_service.limits import DEFAULT_LIMITS, Limits
 from portal_service.model.belief import EXACT_WORLD_LIMIT
 from portal_service.model.problem import REACHABILITY_CHECK_MAX_WORLDS, Problem
 
-ACTION_BYTES = 3 * 1024
+PROBLEM_BYTES = 2 * 1024 * 1024
+"""Per problem, whatever its size: the parsed task, its object and type tables, the layout."""
+ACTION_BYTES = 4 * 1024
 """Per ground action, apart from its masks: the translator's operator while grounding, the
 action's record, its name and the simulator's per-action tables."""
 ACTION_MASKS = 12
@@ -66,7 +68,7 @@ def memory_estimate(sizes: ProblemSizes, particles: int = 0) -> int:
     ``particles`` at the root (see the module docstring)."""
     state = state_bytes(sizes.fluent_atoms)
     checked = min(sizes.worlds, REACHABILITY_CHECK_MAX_WORLDS)
-    total = sizes.ground_actions * (ACTION_BYTES + ACTION_MASKS * state)
+    total = PROBLEM_BYTES + sizes.ground_actions * (ACTION_BYTES + ACTION_MASKS * state)
     total += checked * CHECKED_WORLD_BYTES + sizes.fluent_atoms * math.ceil(checked / 8)
     if sizes.worlds > REACHABILITY_CHECK_MAX_WORLDS:
         total += sizes.worlds * SAMPLED_WORLD_BYTES
