@@ -118,8 +118,8 @@ def add_task(sub) -> None:
     t.add_argument("--variance", choices=("low", "medium", "high"))
     t.add_argument("--problem-seed", type=nonnegative_int, default=0, help="the built-in generator's seed")
     t.add_argument("--init", action="append", metavar="FACT",
-                   help='a fact overriding :init, e.g. "(robot-at kitchen)" (repeatable; replaces every '
-                        ':init fact of its predicate)')
+                   help='a fact overriding :init, e.g. "(robot-at kitchen)": it replaces the :init facts of '
+                        'its mutex groups (the robot\'s other cells); "not FACT" removes one (repeatable)')
     t.add_argument("--algo", default="portal", choices=ALGORITHMS)
     t.add_argument("--setting", action="append", metavar="NAME=VALUE")
     add_budget_args(t)

@@ -2,9 +2,14 @@
 texts as a client sent them, with literals that override ``:init`` (where the robot really is,
 what it holds). Workers and the service build the problem of a task from this.
 
-An override ``"robot-at c3"`` adds the fact to ``:init``; ``"not robot-at h0"`` removes it (it
-must be there). The result is named by the content hash of the files as given plus the
-overrides (:func:`portal_service.model.problem.content_hash`), not of the rewritten file.
+An override ``"robot-at c3"`` (or ``"(robot-at c3)"``) states a fact: it replaces every fact of
+``:init`` that shares a mutex group with it (the translator's, ``model/mutex_groups.py``: the
+robot's other cell, ``hand-empty`` for ``holding``, an item's cell for its ``holding``) and is
+added; ``"not robot-at h0"`` removes a fact that ``:init`` has. An override is refused that
+would leave a mutex group with two true facts (two cells for the robot), or that touches what
+the uncertainty file leaves open. A fact in no mutex group (a static one) is only added. The
+result is named by the content hash of the files as given plus the overrides
+(:func:`portal_service.model.problem.content_hash`), not of the rewritten file.
 """
 
 from __future__ import annotations
@@ -15,7 +20,9 @@ from pathlib import Path
 from typing import Protocol, Sequence
 
 from portal_service.errors import ProblemError
+from portal_service.model.mutex_groups import MutexGroups, atom_words, facts_in, mutex_groups
 from portal_service.model.problem import Problem, ProblemFiles, content_hash
+from portal_service.model.uncertainty import parse_uncertainty
 
 from . import BUILTINS, builtin_files
 
@@ -50,9 +57,8 @@ def _init_span(text: str) -> tuple[int, int]:
     raise ValueError("unbalanced parentheses in :init")
 
 
-def override_init(problem_text: str, init: Sequence[str], where: str = "problem.pddl") -> str:
-    """``problem_text`` with the literals of ``init`` applied to its ``:init``."""
-    text = re.sub(r";[^\n]*", "", problem_text)
+def _init_facts(text: str, where: str) -> tuple[int, int, list[str]]:
+    """The ``:init`` span of a problem text (comments removed) and its facts, ``"p a b"`` each."""
     try:
         start, end = _init_span(text)
     except ValueError as exc:
@@ -68,16 +74,61 @@ def override_init(problem_text: str, init: Sequence[str], where: str = "problem.
             depth -= 1
             if depth == 0:
                 items.append(body[begin:i + 1])
-    facts = [" ".join(item[1:-1].lower().split()) for item in items]
+    return start, end, [" ".join(item[1:-1].lower().split()) for item in items]
+
+
+def _literal(text: str) -> tuple[bool, str]:
+    """``"robot-at c3"``, ``"(robot-at c3)"`` -> (True, "robot-at c3"); ``"not robot-at h0"``,
+    ``"(not (robot-at h0))"`` -> (False, "robot-at h0")."""
+    words = text.replace("(", " ").replace(")", " ").lower().split()
+    if words and words[0] == "not":
+        return False, " ".join(words[1:])
+    return True, " ".join(words)
+
+
+def override_init(problem_text: str, init: Sequence[str], where: str = "problem.pddl",
+                  groups: MutexGroups | None = None, uncertain: Sequence[str] = ()) -> str:
+    """``problem_text`` with the literals of ``init`` applied to its ``:init`` (see the module
+    docstring): a fact replaces the facts of its mutex groups (``groups``, the translator's)
+    and is added; ``not`` a fact removes it. ProblemError, naming ``where``, for a literal that
+    names no fact, a ``not`` whose fact is not in ``:init``, a fact and its negation, two facts
+    of one mutex group, or a fact of a group that holds a candidate fact of an uncertain entity
+    (``uncertain``, as ``"(at cup t1)"`` or ``"at cup t1"``)."""
+    text = re.sub(r";[^\n]*", "", problem_text)
+    start, end, facts = _init_facts(text, where)
+    given = set(facts)
+    candidates = list(dict.fromkeys(_literal(fact)[1] for fact in uncertain))  # in the file's order
+    positive: list[str] = []
+    negative: list[str] = []
     for literal in init:
-        words = literal.lower().split()
-        if words and words[0] == "not":
-            fact = " ".join(words[1:])
-            if fact not in facts:
-                raise ProblemError(where, f"init override {literal!r}: {fact!r} is not in :init")
-            facts = [f for f in facts if f != fact]
-        elif " ".join(words) not in facts:
-            facts.append(" ".join(words))
+        sign, fact = _literal(literal)
+        if not fact:
+            raise ProblemError(where, f"init override {literal!r}: names no fact")
+        if fact in candidates:
+            raise ProblemError(where, f"init override {literal!r}: ({fact}) is a candidate of an uncertain entity; "
+                                      "what the uncertainty file leaves open cannot be stated in :init")
+        (positive if sign else negative).append(fact)
+    for fact in sorted(set(positive) & set(negative)):
+        raise ProblemError(where, f"init overrides ({fact}) and (not ({fact})) contradict each other")
+    for fact in negative:
+        if fact not in given:
+            raise ProblemError(where, f"init override 'not {fact}': {fact!r} is not in :init")
+    owner: dict = {}  # a mutex group -> the positive fact that is now its true one
+    for fact in dict.fromkeys(positive):
+        for group in (groups.groups_of(*atom_words(fact)) if groups else ()):
+            other = owner.setdefault(group, fact)
+            if other != fact:
+                raise ProblemError(where, f"init overrides ({other}) and ({fact}) are both in the mutex group "
+                                          f"{groups.describe(group)}: at most one of its facts can be true")
+            clash = facts_in(groups, group, candidates)
+            if clash:
+                raise ProblemError(where, f"init override ({fact}) is in the mutex group {groups.describe(group)} with "
+                                          f"({clash[0]}), a candidate of an uncertain entity: a world would make two "
+                                          "of its facts true")
+            facts = [f for f in facts if f == fact or not groups.in_group(group, *atom_words(f))]
+        if fact not in facts:
+            facts.append(fact)
+    facts = [f for f in facts if f not in negative]
     lines = "\n".join(f"    ({f})" for f in facts)
     return f"{text[:start]}(:init\n{lines})\n{text[end:]}"
 
@@ -119,8 +170,11 @@ def load(source: Source) -> Problem:
             key = content_hash(Path(files.domain).read_bytes(), given, files.uncertainty_text.encode(),
                                tuple(source.init))
             derived = folder / "problem-init.pddl"
+            uncertain = [fact for entity in parse_uncertainty(files.uncertainty, files.uncertainty_text).entities
+                         for candidate in entity.candidates for fact in candidate.facts]
             derived.write_text(override_init(given.decode("utf-8", errors="replace"), source.init,
-                                             str(files.problem)), encoding="utf-8")
+                                             str(files.problem), mutex_groups(files.domain, files.problem),
+                                             uncertain), encoding="utf-8")
             files = ProblemFiles(files.domain, derived, files.uncertainty, files.uncertainty_text, files.layout,
                                  files.label, content_id=key)
         problem = Problem(files)

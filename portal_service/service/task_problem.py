@@ -3,9 +3,9 @@ settings, or the three files inline, plus literals overriding ``:init``), built 
 worker builds it (``scenarios.sources.load``), so the content hash that names the task's jobs
 is the same on both sides.
 
-An override is ``robot-at kitchen`` (the fact is added to ``:init``) or ``not robot-at start``
-(it is removed); the PDDL forms ``(robot-at kitchen)`` and ``(not (robot-at start))`` are taken
-too.
+An override is ``robot-at kitchen`` (the fact replaces the ``:init`` facts of its mutex groups and
+is added: ``scenarios/sources.override_init``) or ``not robot-at start`` (it is removed); the
+PDDL forms ``(robot-at kitchen)`` and ``(not (robot-at start))`` are taken too.
 """
 
 from __future__ import annotations

@@ -61,7 +61,7 @@ class TaskSubmit(TaskMessage):
         "domain": _text(MAX_FILE_TEXT, "inline domain.pddl text (with problem \"\")"),
         "problem_text": _text(MAX_FILE_TEXT, "inline problem.pddl text"),
         "uncertainty": _text(MAX_FILE_TEXT, "inline uncertainty.toml text"),
-        "init": _atoms(MAX_FACTS, "facts overriding :init: each replaces every :init fact of its predicate"),
+        "init": _atoms(MAX_FACTS, "facts overriding :init: each replaces the :init facts of its mutex groups; \"not FACT\" removes one (section 8)"),
         "algo": _id('solver, e.g. "portal"'),
         "settings": _text(MAX_SETTINGS_TEXT, "the solver's settings record as JSON ({} or \"\": defaults)"),
         "iterations": FieldSpec("int", minimum=0, doc="iterations per action (0: use seconds)"),
