@@ -18,9 +18,7 @@ coordinator's re-sent action is answered, not executed again, and no action is s
 
 from __future__ import annotations
 
-import json
 import logging
-import os
 import queue
 import threading
 import time
@@ -28,6 +26,7 @@ from pathlib import Path
 
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import FAILED, Simulator
+from portal_service.service import journal_lines
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport.pubsub import MessagePublisher
@@ -58,29 +57,29 @@ class Robot:
         self.replayed = self._replay_journal()
 
     def _replay_journal(self) -> int:
-        if self.journal is None or not self.journal.exists():
+        """Execute again, in the simulator only, every action the journal says was executed; a
+        torn or damaged line is skipped (and counted in the log) and the lines after it are read."""
+        if self.journal is None:
             return 0
-        count = 0
-        for line in self.journal.read_text().splitlines():
+        lines = journal_lines.read_lines(self.journal)
+        count, skipped = 0, lines.skipped + int(lines.torn)
+        for entry in lines.entries:
             try:
-                entry = json.loads(line)
                 action = m.Action(seq=int(entry["seq"]), episode=str(entry["episode"]), action=str(entry["action"]),
                                   stamp=float(entry["stamp"]))
             except (ValueError, KeyError, TypeError, m.MessageError):
-                break  # a torn last line: everything before it was executed
+                skipped += 1
+                continue
             self._execute(action, sleep=False)
             count += 1
-        log.info("replayed %d executed actions from %s", count, self.journal)
+        log.info("replayed %d executed actions from %s (%d lines skipped)", count, self.journal, skipped)
         return count
 
     def _log_executed(self, action: m.Action) -> None:
         if self.journal is None:
             return
-        with open(self.journal, "a") as f:
-            f.write(json.dumps({"episode": action.episode, "seq": action.seq, "action": action.action,
-                                "stamp": action.stamp}) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
+        journal_lines.append(self.journal, {"episode": action.episode, "seq": action.seq, "action": action.action,
+                                            "stamp": action.stamp})
 
     def _robot_state(self, episode: str) -> m.RobotState:
         atoms = self.problem.task.atoms_of(self.state)

@@ -6,18 +6,18 @@ Entries: ``{"kind": "task", "task", "submit"}`` (the TaskSubmit's fields),
 ``{"kind": "action", "task", "seq", "action"}`` (written before the action is published),
 ``{"kind": "observation", "task", "seq", "failed", "facts"}``, ``{"kind": "cancel", "task"}``
 (written before serve answers that it cancelled the task) and ``{"kind": "end", "task",
-"outcome"}``. A torn last line (the process died while writing it) is ignored: everything
-before it is complete.
+"outcome"}``. The lines are read and written by :mod:`portal_service.service.journal_lines`: a
+torn or damaged line is skipped and counted and the lines after it are read, and nothing is
+appended after a torn line. An entry of a task whose own entry was lost is skipped the same way.
 """
 
 from __future__ import annotations
 
-import json
 import logging
-import os
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from portal_service.service.journal_lines import JournalWriter, read_lines
 
 log = logging.getLogger(__name__)
 
@@ -42,44 +42,45 @@ class TaskJournal:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._lock = threading.Lock()
-        self._file = open(self.path, "a", encoding="utf-8")
+        self._writer = JournalWriter(self.path)
 
     def write(self, entry: dict) -> None:
-        line = json.dumps(entry, sort_keys=True) + "\n"
-        with self._lock:
-            self._file.write(line)
-            self._file.flush()
-            os.fsync(self._file.fileno())
+        self._writer.write(entry)
 
     def close(self) -> None:
-        with self._lock:
-            self._file.close()
+        self._writer.close()
 
     @staticmethod
     def read(path: str | Path) -> dict[str, JournaledTask]:
         """Every task of a journal, in the order accepted (empty if there is no file)."""
-        path = Path(path)
-        tasks: dict[str, JournaledTask] = {}
-        if not path.exists():
-            return tasks
-        for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
-            try:
-                entry = json.loads(line)
-                kind, task = entry["kind"], entry["task"]
-                if kind == "task":
-                    tasks[task] = JournaledTask(task, dict(entry["submit"]))
-                elif kind == "action":
-                    tasks[task].actions.append((int(entry["seq"]), str(entry["action"])))
-                elif kind == "observation":
-                    tasks[task].observations[int(entry["seq"])] = entry
-                elif kind == "cancel":
-                    tasks[task].cancelled = True
-                elif kind == "end":
-                    tasks[task].ended = True
-                    tasks[task].outcome = str(entry.get("outcome", ""))
-            except (ValueError, KeyError, TypeError):
-                log.warning("%s: line %d is torn or unknown; ignoring it and what follows", path, number)
-                break
-        return tasks
+        return read_tasks(path)[0]
+
+
+def read_tasks(path: str | Path) -> tuple[dict[str, JournaledTask], int]:
+    """Every task of a journal in the order accepted, and how many lines were skipped: damaged
+    or torn ones, and entries that are not one of the kinds above or whose task was lost."""
+    lines = read_lines(path)
+    skipped = lines.skipped + int(lines.torn)
+    tasks: dict[str, JournaledTask] = {}
+    for entry in lines.entries:
+        try:
+            kind, task = entry["kind"], entry["task"]
+            if kind == "task":
+                tasks[task] = JournaledTask(task, dict(entry["submit"]))
+            elif kind == "action":
+                tasks[task].actions.append((int(entry["seq"]), str(entry["action"])))
+            elif kind == "observation":
+                tasks[task].observations[int(entry["seq"])] = entry
+            elif kind == "cancel":
+                tasks[task].cancelled = True
+            elif kind == "end":
+                tasks[task].ended = True
+                tasks[task].outcome = str(entry.get("outcome", ""))
+            else:
+                raise KeyError(kind)
+        except (ValueError, KeyError, TypeError):
+            skipped += 1
+            log.warning("%s: an entry of an unknown kind or task is skipped: %.200s", path, entry)
+    if skipped:
+        log.warning("%s: %d lines skipped; %d tasks read", path, skipped, len(tasks))
+    return tasks, skipped
