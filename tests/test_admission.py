@@ -5,7 +5,6 @@ size or memory estimate; ``portal check`` applying the same, and never a traceba
 from __future__ import annotations
 
 import dataclasses
-import json
 import subprocess
 import sys
 import threading
@@ -22,7 +21,7 @@ from portal_service.errors import LimitError, ProblemError
 from portal_service.evaluation.grid import GRID_NAMES, make_grid
 from portal_service.limits import DEFAULT_LIMITS, MAX_NESTING, SETTING_LIMITS, Limits
 from portal_service.model.belief import WorldFilter
-from portal_service.model.problem import Problem, ProblemFiles, load_problem
+from portal_service.model.problem import Problem, load_problem
 from portal_service.model.simulator import Simulator
 from portal_service.solvers.base import Budget
 from portal_service.solvers.registry import SOLVERS, settings_from_json, settings_record, solver_classes

@@ -150,6 +150,8 @@ class ProblemLoader:
             if cancel is not None and cancel.is_set():
                 raise LoadCancelled(f"{where}: cancelled while waiting to be loaded")
         try:
+            if cancel is not None and cancel.is_set():
+                raise LoadCancelled(f"{where}: cancelled while waiting to be loaded")
             return self._run_child(fields, where, cancel)
         finally:
             self._slots.release()
