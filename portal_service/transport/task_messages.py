@@ -58,7 +58,8 @@ class TaskSubmit(TaskMessage):
     domain: str = text(MAX_FILE_TEXT, 'inline domain.pddl text (with problem "")')
     problem_text: str = text(MAX_FILE_TEXT, "inline problem.pddl text")
     uncertainty: str = text(MAX_FILE_TEXT, "inline uncertainty.toml text")
-    init: tuple[str, ...] = atoms(MAX_FACTS, "facts overriding :init: each replaces every :init fact of its predicate")
+    init: tuple[str, ...] = atoms(MAX_FACTS, "facts overriding :init: each replaces the :init facts of its mutex "
+                                             'groups; "not FACT" removes one (section 8)')
     algo: str = ident('solver, e.g. "portal"')
     settings: str = text(MAX_SETTINGS_TEXT, 'the solver\'s settings record as JSON ({} or "": defaults)')
     iterations: int = integer("iterations per action (0: use seconds)", minimum=0)
