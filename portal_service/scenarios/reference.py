@@ -20,7 +20,9 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from portal_service.errors import ProblemError
+from portal_service.model.mutex_groups import mutex_groups
 from portal_service.model.problem import Problem, ProblemFiles, content_hash
+from portal_service.model.uncertainty import parse_uncertainty
 
 from . import BUILTINS, VARIANCES, builtin_files
 from .sources import override_init
@@ -80,6 +82,18 @@ class ProblemRef:
             return cls.builtin(spec, locations, variance, seed, init)
         return cls.folder(spec, init)
 
+    def fields(self) -> dict[str, Any]:
+        """Its fields as JSON holds them (what a child process is sent)."""
+        return {"kind": self.kind, "name": self.name, "locations": self.locations, "variance": self.variance,
+                "seed": self.seed, "texts": list(self.texts), "init": list(self.init)}
+
+    @classmethod
+    def from_fields(cls, fields: Mapping[str, Any]) -> "ProblemRef":
+        texts = tuple(fields.get("texts", ("", "", "")))
+        return cls(str(fields["kind"]), str(fields["name"]), int(fields.get("locations", 4)),
+                   str(fields.get("variance", "low")), int(fields.get("seed", 0)),
+                   (texts[0], texts[1], texts[2]), tuple(fields.get("init", ())))
+
     def with_init(self, init: tuple[str, ...]) -> "ProblemRef":
         return replace(self, init=tuple(init))
 
@@ -124,8 +138,11 @@ class ProblemRef:
                 key = content_hash(Path(files.domain).read_bytes(), given, files.uncertainty_text.encode(),
                                    self.init)
                 derived = folder / "problem-init.pddl"
+                uncertain = [fact for entity in parse_uncertainty(files.uncertainty, files.uncertainty_text).entities
+                             for candidate in entity.candidates for fact in candidate.facts]
                 derived.write_text(override_init(given.decode("utf-8", errors="replace"), self.init,
-                                                 str(files.problem)), encoding="utf-8")
+                                                 str(files.problem), mutex_groups(files.domain, files.problem),
+                                                 uncertain), encoding="utf-8")
                 files = replace(files, problem=derived, content_id=key)
             problem = Problem(files)
         except BaseException:

@@ -230,8 +230,9 @@ class ProblemSource(Message):
     domain: str = text(MAX_SOURCE_TEXT, "domain.pddl text; empty for a built-in")
     problem: str = text(MAX_SOURCE_TEXT, "problem.pddl text; empty for a built-in")
     uncertainty: str = text(MAX_SOURCE_TEXT, "uncertainty.toml text; empty for a built-in")
-    init: tuple[str, ...] = atoms(MAX_INIT_LITERALS, '"robot-at c3" adds the fact to :init; "not robot-at h0" '
-                                                     'removes it (it must be there)')
+    init: tuple[str, ...] = atoms(MAX_INIT_LITERALS, '"robot-at c3" replaces the :init facts of its mutex groups '
+                                                     '(the robot\'s other cells) and is added; "not robot-at h0" '
+                                                     'removes a fact :init has (section 8)')
 
     def _check_consistency(self) -> None:
         texts = (self.domain, self.problem, self.uncertainty)
