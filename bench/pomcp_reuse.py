@@ -57,7 +57,7 @@ def play(problem, iterations: int, steps: int, every_step: bool) -> dict:
     n = max(1, len(actions))
     return {"compaction": "every step" if every_step else "now and then", "steps": len(actions),
             "compactions": compactions, "act_cpu_s_per_step": round(act_s / n, 4),
-            "update_cpu_s_per_step": round(update_s / n, 4), "nodes_held_at_end": len(solver._h_n),
+            "update_cpu_s_per_step": round(update_s / n, 4), "nodes_held_at_end": len(solver.tree.h_n),
             "actions": actions}
 
 

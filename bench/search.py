@@ -59,9 +59,10 @@ def portal_tree(solver: Portal) -> tuple[int, int]:
 
 
 def pomcp_tree(solver: POMCP) -> tuple[int, int]:
-    lists = [solver._h_n, solver._h_belief, solver._h_found, solver._h_sensed, solver._h_children,
-             solver._h_actions, solver._a_n, solver._a_q, solver._a_action, solver._a_children]
-    return deep_size(lists), len(solver._h_n) + len(solver._a_n)
+    tree = solver.tree
+    lists = [tree.h_n, tree.h_belief, tree.h_found, tree.h_sensed, tree.h_children,
+             tree.h_actions, tree.a_n, tree.a_q, tree.a_action, tree.a_children]
+    return deep_size(lists), len(tree.h_n) + len(tree.a_n)
 
 
 def play(algo: str, problem, seconds: float, actions: int, seed: int) -> dict:

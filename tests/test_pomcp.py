@@ -251,7 +251,7 @@ def test_compaction_changes_no_decision(when, monkeypatch):
                 solver._root = compact(solver._root)
             state = step.state
             steps.append((action, info["q"], info["visits"], info["root_visits"], info["root_particles"]))
-        return steps, len(solver._h_n)
+        return steps, len(solver.tree.h_n)
 
     reference, _ = trace(every_step=True)
     compactions.clear()

@@ -33,19 +33,19 @@ fresh with the new c, kept for the rest of the episode. A budget smaller than ``
 the sample runs early (c from those it allowed); returns without range keep the fixed c.
 
 **Reward shaping** (the paper's Section IV, from the scenario's ``[shaping]`` data, never per
-domain in code): for a step s -a-> s' with observation o,
+domain in code: :mod:`.shaping`). "First" (an entity found first, a sense done first) refers to
+the simulated history: each observation node keeps the set of entities found and of ground
+sense actions done on its history (the root's come from the real history), and rollouts carry
+them along. With ``sense_reward_repeats = true`` in ``[shaping]`` every sense earns the bonus
+(the paper's literal words; in domains where a cell can be sensed again after any move it turns
+sense-move loops into the best return rollouts see: README, "POMCP as run here"). With
+``shaping=False`` (or no ``[shaping]`` table) r = -cost(a).
 
-    r = -cost(a) + subgoal_reward * |subgoal atoms true in s' but not in s|
-           + found_reward   * |uncertain entities whose candidate fact o reveals first|
-           + sense_reward   * [a is a sense action done for the first time].
-
-"First" refers to the simulated history: each observation node keeps the set of entities found
-and of ground sense actions done on its history (the root's come from the real history), and
-rollouts carry them along. An uncertain entity is one with two or more candidates. With
-``sense_reward_repeats = true`` in ``[shaping]`` every sense earns the bonus (the paper's literal
-words; in domains where a cell can be sensed again after any move it turns sense-move loops into
-the best return rollouts see: README, "POMCP as run here"). With ``shaping=False`` (or no
-``[shaping]`` table) r = -1.
+**Under a noisy sensor or slipping actions** (:mod:`portal_service.model.observation`) POMCP is
+what it always was, a simulator of the model: each simulated step draws its outcome (a slip, a
+missed or false detection) with the solver's RNG, the found bonus counts what the noisy
+observation reports, and the particles of a node are those whose simulated observation it was,
+so the real step's child holds particles drawn from the posterior.
 
 **Plan rollouts** (``rollout="plan"``, not the paper's baseline, off by default). A new node is
 valued by Fast Downward's plan for its particle instead: the plan is walked on the particle with
@@ -66,8 +66,8 @@ the same actions.
 seconds; the first action gets the startup factor, 5x). Same seed and iteration budget, same
 actions.
 
-**Cost.** The tree is parallel lists indexed by node id (observation nodes ``_h_*``, action
-nodes ``_a_*``), with per-action-node dicts from observation to child. Each state's transitions
+**Cost.** The tree is parallel lists indexed by node id (:mod:`.pomcp_tree`), with
+per-action-node dicts from observation to child. Each state's transitions
 (successor, observation, shaped reward without the found part, entities revealed, goal) are
 computed once and cached, and uniform draws come from the RNG in blocks. With c = 0.1 the tree
 is nearly greedy and grows into a deep chain (to the horizon within a few thousand iterations),
@@ -85,11 +85,15 @@ from portal_service.model.belief import ParticleBelief
 from portal_service.model.simulator import FAILED
 from portal_service.planning.result import PlanStatus
 from portal_service.solvers.base import Budget, Context, argmax_random
+from portal_service.solvers.pomcp_tree import POMCPTree
+from portal_service.solvers.shaping import RewardShaping
 
 # Uniform draws are taken from the solver's RNG in blocks (same sequence, far fewer calls).
 _UNIFORM_BLOCK = 4096
 # States whose transitions the rollouts keep cached (cleared when full).
 _TRANSITION_CACHE_SIZE = 200_000
+# Sample runs whose returns are this close (relative to their size) have no range to set c from.
+_CALIBRATION_TOLERANCE = 1e-9
 ROLLOUTS = ("random", "plan")
 EXPLORATIONS = ("fixed", "auto")
 
@@ -143,6 +147,18 @@ class POMCPSettings:
         return math.ceil(math.log(self.epsilon) / math.log(self.gamma))
 
 
+class _Uniforms:
+    """The solver's block of uniform draws, as the observation model draws its noise from it."""
+
+    __slots__ = ("solver",)
+
+    def __init__(self, solver):
+        self.solver = solver
+
+    def random(self) -> float:
+        return self.solver._uniform()
+
+
 class POMCP:
     """The planner: owns its RNG (the context's) and its tree; reads the episode's belief."""
 
@@ -165,117 +181,38 @@ class POMCP:
         self.budget = budget
         self.problem = ctx.problem
         self.sim = ctx.simulator
+        self.model = ctx.model
         self.rng = ctx.rng
         self.belief = ctx.belief  # the episode's; the loop updates it
         self.horizon = settings.horizon
         # The UCB1 constant in use: "auto" sets it after the sample runs of the first action.
         self._c = settings.c
         self._calibrated = settings.exploration == "fixed"
+        self._c_fallback = False
         self._first = True
         self._uniforms: list[float] = []
         self._next_uniform = 0
-        self._transition_cache: dict[int, tuple[tuple[int, int, float, int, bool], ...]] = {}
-
-        problem = self.problem
-        self._rewards = tuple(-float(c) for c in self.sim.costs)
-        shaping = problem.uncertainty.shaping if settings.shaping else None
-        self._shaped = shaping is not None
-        self._subgoal_mask = problem.subgoal_mask if shaping else 0
-        self._sense_mask = problem.sense_action_mask if shaping else 0
-        self._subgoal_reward = shaping.subgoal_reward if shaping else 0.0
-        self._found_reward = shaping.found_reward if shaping else 0.0
-        self._sense_reward = shaping.sense_reward if shaping else 0.0
-        self._sense_repeats = shaping.sense_reward_repeats if shaping else False
-        # (entity bit, observation mask of its candidate facts) for the uncertain entities.
-        self._entities: list[tuple[int, int]] = []
-        for i, masks in enumerate(problem.candidate_masks):
-            if len(masks) >= 2:
-                union = 0
-                for m in masks:
-                    union |= m
-                self._entities.append((1 << i, union << 1))  # observations hold atoms << 1
+        self._draws = _Uniforms(self)
+        self._noisy = not self.model.deterministic
+        self._transition_cache: dict[int, tuple[tuple[int, int, float, int, bool, int], ...]] = {}
+        self.shaping = RewardShaping(self.problem, self.sim, settings.shaping)
         self._found = 0  # entities found on the real history
         self._sensed = 0  # ground sense actions done on the real history (bit = action index)
 
         self._rollout = self._plan_rollout if settings.rollout == "plan" else self._random_rollout
-        self._reset_tree()
-        self._root = self._new_hnode(self.belief.sample(settings.particles, self.rng), self._found, self._sensed)
+        self.tree = POMCPTree()
+        self._root = self.tree.new_hnode(self.belief.sample(settings.particles, self.rng), self._found, self._sensed)
 
     # ---- the tree ---------------------------------------------------------------------------
 
-    def _reset_tree(self) -> None:
-        self._h_n: list[int] = []
-        self._h_belief: list[ParticleBelief] = []
-        self._h_found: list[int] = []
-        self._h_sensed: list[int] = []
-        self._h_children: list[tuple[int, ...] | None] = []  # action node ids, None until expanded
-        self._h_actions: list[tuple[int, ...] | None] = []  # their actions
-        self._a_n: list[int] = []
-        self._a_q: list[float] = []
-        self._a_action: list[int] = []
-        self._a_children: list[dict[int, int] | None] = []  # observation -> observation node
-        self._compacted = 0  # observation nodes the last compaction kept
-
-    def _new_hnode(self, belief: ParticleBelief, found: int, sensed: int) -> int:
-        h = len(self._h_n)
-        self._h_n.append(0)
-        self._h_belief.append(belief)
-        self._h_found.append(found)
-        self._h_sensed.append(sensed)
-        self._h_children.append(None)
-        self._h_actions.append(None)
-        return h
-
     def _expand(self, h: int, state: int) -> tuple[int, ...]:
         """Create the action nodes of h, one per action applicable to ``state``."""
-        ids = []
-        actions = self.sim.applicable_actions(state)
-        for action in actions:
-            ids.append(len(self._a_n))
-            self._a_n.append(0)
-            self._a_q.append(0.0)
-            self._a_action.append(action)
-            self._a_children.append(None)
-        children = tuple(ids)
-        self._h_children[h] = children
-        self._h_actions[h] = actions
-        return children
+        return self.tree.expand(h, self.sim.applicable_actions(state))
 
     def _compact(self, root: int) -> int:
         """Keep only the subtree under ``root``; returns its new id (0)."""
-        old = (self._h_n, self._h_belief, self._h_found, self._h_sensed, self._h_children, self._h_actions,
-               self._a_n, self._a_q, self._a_action, self._a_children)
-        h_n, h_belief, h_found, h_sensed, h_children, h_actions, a_n, a_q, a_action, a_children = old
-        self._reset_tree()
-        mapping = {root: self._new_hnode(h_belief[root], h_found[root], h_sensed[root])}
-        queue = [root]
-        while queue:
-            h = queue.pop()
-            new_h = mapping[h]
-            self._h_n[new_h] = h_n[h]
-            if h_children[h] is None:
-                continue
-            ids = []
-            for an in h_children[h]:
-                new_an = len(self._a_n)
-                ids.append(new_an)
-                self._a_n.append(a_n[an])
-                self._a_q.append(a_q[an])
-                self._a_action.append(a_action[an])
-                kids = a_children[an]
-                if kids is None:
-                    self._a_children.append(None)
-                    continue
-                new_kids = {}
-                for obs, child in kids.items():
-                    new_kids[obs] = mapping[child] = self._new_hnode(h_belief[child], h_found[child],
-                                                                     h_sensed[child])
-                    queue.append(child)
-                self._a_children.append(new_kids)
-            self._h_children[new_h] = tuple(ids)
-            self._h_actions[new_h] = h_actions[h]
-        self._compacted = len(self._h_n)
-        return mapping[root]
+        self.tree, root = self.tree.compact(root)
+        return root
 
     # ---- random numbers ---------------------------------------------------------------------
 
@@ -291,61 +228,36 @@ class POMCP:
 
     def reward(self, state: int, action: int, nxt: int, observation: int, found: int,
                sensed: int) -> tuple[float, int, int]:
-        """Shaped reward of one step and the found-entity and sensed sets after it (module doc)."""
-        r, revealed, sense_bit = self._step_reward(state, action, nxt, observation)
-        if revealed & ~found:
-            r += self._found_reward * (revealed & ~found).bit_count()
-            found |= revealed
-        if sense_bit & ~sensed:
-            r += self._sense_reward
-            sensed |= sense_bit
-        return r, found, sensed
-
-    def _step_reward(self, state: int, action: int, nxt: int, observation: int) -> tuple[float, int, int]:
-        """The part of a step's shaped reward that does not depend on the history, with what
-        the history-dependent part needs: (reward, entities revealed, sense bit). The sense bit
-        is nonzero if the action earns the sense bonus when it is the first on its history;
-        with ``sense_reward_repeats`` the bonus is in the reward and the bit is 0."""
-        r = self._rewards[action]  # minus the action's cost
-        if not self._shaped:
-            return r, 0, 0
-        sense_bit = self._sense_bit(action)
-        if self._sense_repeats and sense_bit:
-            r += self._sense_reward
-            sense_bit = 0
-        gained = nxt & ~state & self._subgoal_mask
-        if gained:
-            r += self._subgoal_reward * gained.bit_count()
-        return r, self._revealed(observation), sense_bit
-
-    def _sense_bit(self, action: int) -> int:
-        """The bit of ``action`` in a sensed set if it is a sense action, else 0."""
-        return 1 << action if self._sense_mask >> action & 1 else 0
-
-    def _revealed(self, observation: int) -> int:
-        """Bits of the uncertain entities whose candidate facts an observation reveals."""
-        bits = 0
-        if observation > FAILED:
-            for bit, mask in self._entities:
-                if observation & mask:
-                    bits |= bit
-        return bits
+        """Shaped reward of one step and the found-entity and sensed sets after it (:mod:`.shaping`)."""
+        return self.shaping.reward(state, action, nxt, observation, found, sensed)
 
     def _transitions(self, state: int) -> tuple[tuple[int, int, float, int, bool, int], ...]:
         """Per applicable action, in order: (next state, observation, reward without the
         history-dependent parts, entities revealed, next state is a goal, sense bit: nonzero if
-        the action earns the sense bonus the first time on a history). Cached per state: the
-        search revisits the same states constantly."""
+        the action earns the sense bonus the first time on a history), all without noise.
+        Cached per state: the search revisits the same states constantly."""
         out = []
+        step_reward = self.shaping.step_reward
         for action in self.sim.applicable_actions(state):
             nxt, observation, _r = self.sim.step(state, action)
-            r, revealed, sense_bit = self._step_reward(state, action, nxt, observation)
+            r, revealed, sense_bit = step_reward(state, action, nxt, observation)
             out.append((nxt, observation, r, revealed, self.sim.is_goal(nxt), sense_bit))
         entry = tuple(out)
         if len(self._transition_cache) >= _TRANSITION_CACHE_SIZE:
             self._transition_cache.clear()
         self._transition_cache[state] = entry
         return entry
+
+    def _with_noise(self, state: int, action: int, exact: tuple) -> tuple[int, int, float, int, bool, int]:
+        """A noise-free transition of the cache with its outcome drawn from the model: a slip
+        (no effect, observed failed, no sense bonus) or the sensor's misses and false alarms."""
+        nxt, observation, r, revealed, goal, sense_bit = exact
+        step = self.model.step(state, action, self._draws)
+        if step.observation == observation:
+            return exact
+        if step.observation == FAILED:
+            return state, FAILED, self.shaping.rewards[action], 0, self.sim.is_goal(state), 0
+        return nxt, step.observation, r, self.shaping.revealed(step.observation), goal, sense_bit
 
     def _dead_end(self, depth: int) -> float:
         k = self.horizon - depth
@@ -377,10 +289,10 @@ class POMCP:
         if self.sim.is_goal(state):
             return 0.0
         gamma = self.settings.gamma
-        found_reward = self._found_reward
-        sense_reward = self._sense_reward
+        add_bonus = self.shaping.add_bonus
         cache = self._transition_cache
         horizon = self.horizon
+        noisy = self._noisy
         uniforms, k = self._uniforms, self._next_uniform
         total, discount = 0.0, 1.0
         while depth < horizon:
@@ -392,14 +304,17 @@ class POMCP:
                 break
             if k >= len(uniforms):
                 uniforms, k = self.rng.random(_UNIFORM_BLOCK).tolist(), 0
-            state, _observation, r, revealed, goal, sense_bit = entry[int(uniforms[k] * len(entry))]
+            j = int(uniforms[k] * len(entry))
             k += 1
-            if revealed & ~found:
-                r += found_reward * (revealed & ~found).bit_count()
-                found |= revealed
-            if sense_bit & ~sensed:
-                r += sense_reward
-                sensed |= sense_bit
+            if noisy:  # the model's draws come from the same block
+                self._uniforms, self._next_uniform = uniforms, k
+                step = self._with_noise(state, self.sim.applicable_actions(state)[j], entry[j])
+                uniforms, k = self._uniforms, self._next_uniform
+            else:
+                step = entry[j]
+            state, _observation, r, revealed, goal, sense_bit = step
+            if revealed & ~found or sense_bit & ~sensed:
+                r, found, sensed = add_bonus(r, revealed, sense_bit, found, sensed)
             total += discount * r
             if goal:
                 break
@@ -413,8 +328,8 @@ class POMCP:
 
         (The same rule as :func:`argmax_random`, inlined: this is the innermost loop.)
         """
-        a_n, a_q = self._a_n, self._a_q
-        n_h = self._h_n[h]
+        a_n, a_q = self.tree.a_n, self.tree.a_q
+        n_h = self.tree.h_n[h]
         scale = self._c * math.sqrt(math.log(n_h)) if n_h > 1 else 0.0
         best = -math.inf
         ties: list[int] = []
@@ -434,16 +349,17 @@ class POMCP:
         """One iteration from the root with particle ``state``; returns the tree depth reached
         and the discounted return of the simulation from the root."""
         sim = self.sim
+        tree = self.tree
         gamma = self.settings.gamma
         horizon = self.horizon
-        found_reward = self._found_reward
-        sense_reward = self._sense_reward
+        add_bonus = self.shaping.add_bonus
+        noisy = self._noisy
         cache = self._transition_cache
-        h_children, h_actions, h_belief = self._h_children, self._h_actions, self._h_belief
-        a_children = self._a_children
+        h_children, h_actions, h_belief = tree.h_children, tree.h_actions, tree.h_belief
+        a_children = tree.a_children
         h = self._root
-        found = self._h_found[h]
-        sensed = self._h_sensed[h]
+        found = tree.h_found[h]
+        sensed = tree.h_sensed[h]
         depth = 0
         path: list[tuple[int, int, float]] = []  # (observation node, action node, reward)
         tail = 0.0
@@ -461,16 +377,13 @@ class POMCP:
             if entry is None:
                 entry = self._transitions(state)
             if len(entry) == len(children) and sim.applicable_actions(state) == h_actions[h]:
-                nxt, observation, r, revealed, goal, sense_bit = entry[j]
-                if revealed & ~found:
-                    r += found_reward * (revealed & ~found).bit_count()
-                    found |= revealed
-                if sense_bit & ~sensed:
-                    r += sense_reward
-                    sensed |= sense_bit
+                step = self._with_noise(state, h_actions[h][j], entry[j]) if noisy else entry[j]
+                nxt, observation, r, revealed, goal, sense_bit = step
+                if revealed & ~found or sense_bit & ~sensed:
+                    r, found, sensed = add_bonus(r, revealed, sense_bit, found, sensed)
             else:  # this particle disagrees with the node's actions (a domain breaking the rule)
-                action = self._a_action[an]
-                nxt, observation, _r = sim.step(state, action)
+                action = tree.a_action[an]
+                nxt, observation, _r = self.model.step(state, action, self._draws) if noisy else sim.step(state, action)
                 r, found, sensed = self.reward(state, action, nxt, observation, found, sensed)
                 goal = sim.is_goal(nxt)
             path.append((h, an, r))
@@ -482,13 +395,13 @@ class POMCP:
             if child is None:
                 belief = ParticleBelief()
                 belief.add(nxt)
-                kids[observation] = self._new_hnode(belief, found, sensed)
+                kids[observation] = tree.new_hnode(belief, found, sensed)
                 tail = 0.0 if goal else self._rollout(nxt, found, sensed, depth)
                 break
             h_belief[child].add(nxt)
             h, state = child, nxt
         value = tail
-        h_n, a_n, a_q = self._h_n, self._a_n, self._a_q
+        h_n, a_n, a_q = tree.h_n, tree.a_n, tree.a_q
         for h, an, r in reversed(path):
             value = r + gamma * value
             h_n[h] += 1
@@ -506,14 +419,16 @@ class POMCP:
         hold: the tree, and until the next compaction what earlier roots left; see Tree reuse),
         root_visits, root_particles, max_depth (deepest tree level reached), q and visits (Q and
         N of the tried root actions), exploration_c (the UCB1 constant searched with),
-        calibration (sample runs this action, for ``exploration="auto"``), seconds.
+        calibration (sample runs this action, for ``exploration="auto"``), exploration_fallback
+        (the sample runs' returns had no range, so the configured c is used), seconds.
         """
         started = time.perf_counter()
         clock = self.budget.start(first=self._first)
         self._first = False
         root = self._root
-        belief = self._h_belief[root]
-        if self._h_children[root] is None:
+        tree = self.tree
+        belief = tree.h_belief[root]
+        if tree.h_children[root] is None:
             self._expand(root, next(iter(belief.counts)))
         iterations = 0
         max_depth = 0
@@ -530,56 +445,57 @@ class POMCP:
                 clock.tick()
             iterations = calibration
             # A budget smaller than the sample runs ends them early: c comes from those it allowed.
-            self._c = hi - lo if hi > lo else self.settings.c
+            # Returns that differ only by rounding have no range: c falls back to the configured.
+            spread = hi - lo if calibration else 0.0
+            self._c_fallback = not spread > _CALIBRATION_TOLERANCE * max(1.0, abs(lo), abs(hi))
+            self._c = self.settings.c if self._c_fallback else spread
             self._calibrated = True
             if clock.more():  # a fresh tree for the real search, from the same particles
-                found, sensed = self._h_found[root], self._h_sensed[root]
-                self._reset_tree()
-                root = self._root = self._new_hnode(belief, found, sensed)
+                found, sensed = tree.h_found[root], tree.h_sensed[root]
+                self.tree = tree = POMCPTree()
+                root = self._root = tree.new_hnode(belief, found, sensed)
                 self._expand(root, next(iter(belief.counts)))
         while clock.more():
             depth, _value = self._simulate(belief.sample(self.rng))
             max_depth = max(max_depth, depth)
             iterations += 1
             clock.tick()
-        children = self._h_children[root]
-        tried = [an for an in children if self._a_n[an] > 0]
+        tree = self.tree
+        children = tree.h_children[root]
+        tried = [an for an in children if tree.a_n[an] > 0]
         if tried:
-            best = tried[argmax_random([self._a_q[an] for an in tried], self.rng)]
+            best = tried[argmax_random([tree.a_q[an] for an in tried], self.rng)]
         else:
             best = children[int(self.rng.integers(len(children)))]
         info = {
             "iterations": iterations,
-            "tree_nodes": len(self._h_n),
-            "action_nodes": len(self._a_n),
-            "root_visits": self._h_n[root],
+            "tree_nodes": len(tree.h_n),
+            "action_nodes": len(tree.a_n),
+            "root_visits": tree.h_n[root],
             "root_particles": len(belief),
             "max_depth": max_depth,
-            "q": {self._a_action[an]: self._a_q[an] for an in tried},
-            "visits": {self._a_action[an]: self._a_n[an] for an in tried},
+            "q": {tree.a_action[an]: tree.a_q[an] for an in tried},
+            "visits": {tree.a_action[an]: tree.a_n[an] for an in tried},
             "exploration_c": self._c,
+            "exploration_fallback": self._c_fallback,
             "calibration": calibration,
             "seconds": time.perf_counter() - started,
         }
-        return self._a_action[best], info
+        return tree.a_action[best], info
 
     def update(self, action: int, observation: int) -> None:
         """Advance the real history: reuse the subtree under (action, observation), or refill."""
-        self._found |= self._revealed(observation)
-        if self._shaped:
-            self._sensed |= self._sense_bit(action)
-        child = None
-        for an in self._h_children[self._root] or ():
-            if self._a_action[an] == action:
-                kids = self._a_children[an]
-                child = kids.get(observation) if kids else None
-                break
-        if child is not None and len(self._h_belief[child]) >= self.settings.min_particles:
-            if len(self._h_n) > max(2 * self._compacted, self.COMPACT_MIN_NODES):
+        self._found |= self.shaping.revealed(observation)
+        if self.shaping.shaped:
+            self._sensed |= self.shaping.sense_bit(action)
+        tree = self.tree
+        child = tree.child(self._root, action, observation) if tree.h_children[self._root] else None
+        if child is not None and len(tree.h_belief[child]) >= self.settings.min_particles:
+            if len(tree.h_n) > max(2 * tree.compacted, self.COMPACT_MIN_NODES):
                 self._root = self._compact(child)
             else:
                 self._root = child
             return
-        self._reset_tree()
-        self._root = self._new_hnode(self.belief.sample(self.settings.particles, self.rng), self._found,
-                                     self._sensed)
+        self.tree = POMCPTree()
+        self._root = self.tree.new_hnode(self.belief.sample(self.settings.particles, self.rng), self._found,
+                                         self._sensed)
