@@ -26,7 +26,7 @@ from pathlib import Path
 
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import FAILED, Simulator
-from portal_service.service import journal_lines
+from portal_service import journal_lines
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport.pubsub import MessagePublisher

@@ -7,4 +7,4 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh
 .venv/bin/portal check office --locations 4 --variance low --seed 1
 .venv/bin/portal up --scenario office --locations 4 --variance low --seed 1 --algo portal --workers 2 \
-  --time-per-action 1 --json logs/main-episode.json
+  --time-per-action 1 --setting pipeline=true --setting ponder=true --json logs/main-episode.json

@@ -4,6 +4,7 @@ paired worlds, and the grid definitions and statistics by hand."""
 from __future__ import annotations
 
 import json
+import dataclasses
 import math
 import os
 import shutil
@@ -229,14 +230,18 @@ def test_grid_without_the_optional_solvers_says_what_it_skipped():
     assert all(c.budget_iterations is not None for c in smoke.cells if c.algo != "ffreplan")
 
 
-def test_available_algorithms_reports_an_unimportable_module(monkeypatch):
+def test_the_grids_run_every_online_solver_of_the_registry(monkeypatch):
+    """A solver added to the registry is in the grids under its display name; the optimal policy
+    (the limit's) is not an online planner of the grid."""
     from portal_service.solvers import registry
 
-    monkeypatch.setitem(registry.SOLVERS, "hindsight",
-                        registry.SolverSpec("hindsight", "portal_service.no_such_module", "X", "XSettings"))
     algorithms, skipped = grids.available_algorithms()
-    assert "hindsight" not in algorithms and "ModuleNotFoundError" in skipped["hindsight"]
-    assert algorithms[:1] == ("portal",) and "ffreplan" in algorithms
+    assert algorithms == ("portal", "pomcp", "ffreplan", "hindsight") and skipped == {}
+    new = dataclasses.replace(registry.SOLVERS["ffreplan"], name="newcomer", display="Newcomer")
+    monkeypatch.setitem(registry.SOLVERS, "newcomer", new)
+    assert "newcomer" in grids.available_algorithms()[0]
+    assert {c.algo for c in grids.smoke_grid().cells} >= {"newcomer"}
+    assert grids.ALGORITHM_NAMES["ffreplan"] == "FF-Replan"
 
 
 def test_standard_error_by_hand():

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from portal_service.model.simulator import Simulator
-from portal_service.service import journal_lines
+from portal_service import journal_lines
 from portal_service.service.journal import TaskJournal, read_tasks
 from portal_service.transport import messages as m
 from portal_service.transport.session import ZenohOptions

@@ -117,17 +117,17 @@ def test_approx_plan_values_the_leaf_where_the_plan_failed_by_a_plan_from_it(tin
 
 
 def test_approx_plan_with_a_pool_revalues_the_leaf_when_its_plan_returns(tiny):
-    """Pipelined (a pool, a time budget): the leaf holds the siblings' mean until its plan is
+    """Pipelined (a pool, ``pipeline`` on): the leaf holds the siblings' mean until its plan is
     back, then gets the same value the synchronous search gives it at once."""
     queue = JobQueue(tiny)
     ctx = Context(tiny, Simulator(tiny), queue, np.random.default_rng(0))
-    portal = Portal(PortalSettings(), ctx, Budget(seconds=1.0))
+    portal = Portal(PortalSettings(pipeline=True), ctx, Budget(seconds=1.0))
     assert portal._pipelined()
     s1, root = _two_worlds_root(portal, tiny)
     portal.traverse(s1, root)
     assert queue.pending == [s1] and not root.children  # the root's plan is out
 
-    portal._collect(queue.collect())  # the plan is rolled out; the failed-sense leaf's job goes out
+    portal.pipeline.collect(queue.collect())  # the plan is rolled out; the failed-sense leaf's job goes out
     ha0 = root.children[tiny.task.action_index["(move s t1)"]]
     ha1 = ha0.children[0].children[tiny.task.action_index["(sense t1)"]]
     empty = ha1.children[0]
@@ -136,7 +136,7 @@ def test_approx_plan_with_a_pool_revalues_the_leaf_when_its_plan_returns(tiny):
     assert empty.value == pytest.approx(-1.0) and ha1.value == pytest.approx(-2.0)
     assert root.value == pytest.approx(-3.0) and portal.stats["approx_plans"] == 0
 
-    portal._collect(queue.collect())  # the leaf's plan: 4 steps from t1 to the cup at t2
+    portal.pipeline.collect(queue.collect())  # the leaf's plan: 4 steps from t1 to the cup at t2
     assert empty.value == pytest.approx(-4.0) and not empty.valued and not empty.children
     assert ha1.value == pytest.approx(-3.5)
     assert ha0.value == pytest.approx(-4.5) and root.value == pytest.approx(-4.5)
@@ -159,7 +159,7 @@ def _leaf_value_after_moving_to_t1(tiny, seed: int, **settings) -> float:
     """Approx's value of the leaf after the move to t1 (see _move_to_t1)."""
     portal = _portal(tiny, seed, **settings)
     root, ha, leaf = _move_to_t1(portal, tiny)
-    portal._approx_plans(root, ha, None)
+    portal.leaves.plans(root, ha, None)
     return leaf.value
 
 
@@ -194,14 +194,15 @@ def test_approx_samples_with_a_pool_value_the_leaf_once_every_plan_is_back(tiny)
     then gets their mean, as the synchronous search gives it at once."""
     queue = JobQueue(tiny)
     ctx = Context(tiny, Simulator(tiny), queue, np.random.default_rng(3))
-    portal = Portal(PortalSettings(approx_particle="sample", approx_samples=4), ctx, Budget(seconds=1.0))
+    portal = Portal(PortalSettings(approx_particle="sample", approx_samples=4, pipeline=True), ctx,
+                    Budget(seconds=1.0))
     root, ha, leaf = _move_to_t1(portal, tiny)
-    assert portal._approx_plans(root, ha, None) == set()  # nothing cached: every draw is out
+    assert portal.leaves.plans(root, ha, None) == set()  # nothing cached: every draw is out
     assert 1 <= len(queue.pending) <= 2 and leaf.value == 0.0  # distinct states, each sent once
-    waiting = [e for estimates in portal._approx_waiting.values() for e in estimates]
+    waiting = [e for estimates in portal.pipeline.leaf_waiting.values() for e in estimates]
     assert len(waiting) == 4 and {id(e) for e in waiting} == {id(waiting[0])}  # one estimate, 4 plans
-    portal._collect(queue.collect())
-    assert portal._approx_waiting == {}
+    portal.pipeline.collect(queue.collect())
+    assert portal.pipeline.leaf_waiting == {}
     assert leaf.value == pytest.approx(-3.0)  # seed 3 draws the cup at t2 twice in four: (2 + 2 + 4 + 4) / 4
     assert portal.stats["approx_plans"] == 1
     # The same draws, synchronously: the same mean.

@@ -46,9 +46,9 @@ def test_the_settings_record_travels_as_json_of_its_fields_and_comes_back_equal(
     for algo in registry.ALGORITHMS:
         record = registry.settings_record(algo)
         assert registry.settings_from_json(algo, registry.settings_json(record)) == record
-    record = registry.settings_record("portal", {"c": 5.0, "choose": "value", "pipeline": "never"})
+    record = registry.settings_record("portal", {"c": 5.0, "choose": "value", "pipeline": True})
     fields = json.loads(registry.settings_json(record))
-    assert fields["c"] == 5.0 and fields["pipeline"] == "never" and fields["particles"] == 1000
+    assert fields["c"] == 5.0 and fields["pipeline"] is True and fields["particles"] == 1000
     with pytest.raises(ValueError, match="no setting 'nope'"):
         registry.settings_from_json("portal", json.dumps({**fields, "nope": 1}))
 
@@ -78,13 +78,12 @@ def test_abilities_are_declared_protocols_and_pipelining_and_pondering_are_setti
 
     timed, counted = Budget(seconds=0.5), Budget(iterations=5)
     assert isinstance(portal(fd, timed), OnlineSolver) and isinstance(portal(fd, timed), Ponders)
-    assert portal(pool, timed)._pipelined() and not portal(pool, counted)._pipelined()
-    assert not portal(fd, timed)._pipelined()  # in-process Fast Downward takes one job at a time
-    assert not portal(pool, timed, pipeline="never")._pipelined()
-    assert portal(pool, counted, pipeline="always")._pipelined()
-    assert portal(fd, timed).ponders_while_acting() and not portal(fd, counted).ponders_while_acting()
-    assert not portal(fd, timed, ponder="never").ponders_while_acting()
-    assert portal(fd, counted, ponder="always").ponders_while_acting()
+    # A budget is only a budget: pipelining and pondering are the settings', whatever the budget.
+    for budget in (timed, counted):
+        assert not portal(pool, budget)._pipelined() and not portal(fd, budget).ponders_while_acting()
+        assert portal(pool, budget, pipeline=True)._pipelined()
+        assert portal(fd, budget, ponder=True).ponders_while_acting()
+    assert not portal(fd, timed, pipeline=True)._pipelined()  # in-process Fast Downward takes one job at a time
     assert not isinstance(registry.build_solver("pomcp", problem, None, 0, None, counted), Ponders)
 
 

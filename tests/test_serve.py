@@ -117,12 +117,12 @@ def test_two_robots_served_at_once_then_a_second_task_in_the_same_world(cluster,
 
 
 def test_a_task_with_a_time_budget_ponders_while_the_robot_acts(cluster):
-    # POrTAL ponders under a time budget by default: serve's wait for each observation plans meanwhile.
+    # POrTAL set to ponder: serve's wait for each observation plans meanwhile.
     cluster.worker("w1")
     cluster.robot("r1", "teaser", action_time=0.2)
     cluster.serve()
     with cluster.client() as client:
-        handle = client.submit("r1", "teaser", seconds=0.1, seed=1)
+        handle = client.submit("r1", "teaser", seconds=0.1, seed=1, settings={"ponder": True})
         feedback = list(handle.feedback(timeout=120))
         result = handle.result()
     assert result.outcome == "goal", result.reason

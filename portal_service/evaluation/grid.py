@@ -51,8 +51,8 @@ reproducible), 2 episodes per cell, and a short step limit; a miniature Time Com
 (POrTAL at 5, 10, 20 iterations) so every output is exercised. Its purpose is to check the
 tool, not the numbers.
 
-POMCP and hindsight optimization are included only if their modules import
-(:func:`available_algorithms`); the grid says what it skipped and why.
+The algorithms are the registry's that run in the grid (:func:`available_algorithms`): a solver
+added to :data:`portal_service.solvers.registry.SOLVERS` is in every grid, under its display name.
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from portal_service.runner import DEFAULT_MAX_STEPS
-from portal_service.solvers.registry import SOLVERS, solver_classes
+from portal_service.solvers.registry import SOLVERS
 from portal_service.solvers.base import Budget
 from portal_service.solvers.portal import PAPER_SETTINGS
 
@@ -108,23 +108,26 @@ EXACT_MAX_LOCATIONS = max(PAPER_LOCATIONS)
 PAPER_EXACT_TIME_LIMIT = 20.0
 SMOKE_EXACT_TIME_LIMIT = 10.0  # the smoke grid's N = 2 variants solve in well under a second
 
-ALGORITHM_NAMES = {"portal": "POrTAL", "pomcp": "POMCP", "ffreplan": "FF-Replan", "hindsight": "Hindsight"}
-OPTIONAL_ALGORITHMS = ("pomcp", "hindsight")
+ALGORITHM_NAMES = {name: spec.display for name, spec in SOLVERS.items()}
 
 
 def available_algorithms() -> tuple[tuple[str, ...], dict[str, str]]:
-    """(algorithms that can run, {skipped algorithm: why}); POMCP and hindsight are optional."""
-    available = ["portal", "ffreplan"]
-    skipped: dict[str, str] = {}
-    for algo in OPTIONAL_ALGORITHMS:
-        try:
-            solver_classes(algo)
-        except Exception as exc:  # a module being written may fail in any way; say how
-            skipped[algo] = f"{SOLVERS[algo].module} does not import: {type(exc).__name__}: {' '.join(str(exc).split())}"
-        else:
-            available.append(algo)
-    order = ("portal", "pomcp", "ffreplan", "hindsight")
-    return tuple(a for a in order if a in available), skipped
+    """(the algorithms of the grids, in the registry's order; {skipped algorithm: why}, empty: every
+    solver in the registry imports with it)."""
+    return tuple(name for name, spec in SOLVERS.items() if spec.in_grid), {}
+
+
+# The solvers each grid configures by hand (its budgets per solver); any other solver of the
+# registry gets the grid's standard budgets, so a new solver is in every grid.
+CONFIGURED = ("portal", "pomcp", "ffreplan", "hindsight")
+
+
+def _others(algorithms: tuple[str, ...]) -> list[str]:
+    return [a for a in algorithms if a not in CONFIGURED]
+
+
+def _takes(budget: str, algo: str) -> bool:
+    return budget in SOLVERS[algo].budgets
 
 
 def _fmt(x: float) -> str:
@@ -303,6 +306,10 @@ def paper_grid(budget_scale: float = DEFAULT_BUDGET_SCALE, algorithms: tuple[str
                                            _scaled(PAPER_HINDSIGHT_BUDGET, budget_scale),
                                            paper_seconds=PAPER_HINDSIGHT_BUDGET,
                                            speed_settings=HINDSIGHT_SPEED))
+                for algo in _others(algorithms):
+                    comparison += [Cell(domain, n, variance, algo, _scaled(paper, budget_scale), paper_seconds=paper)
+                                   if _takes("seconds", algo) else Cell(domain, n, variance, algo)
+                                   for paper in (PAPER_ALGORITHM_BUDGETS if _takes("seconds", algo) else (0,))]
     timing = [Cell(domain, n, PAPER_TIME_VARIANCE, "portal", _scaled(paper, budget_scale), paper_seconds=paper)
               for domain in PAPER_DOMAINS for n in PAPER_TIME_LOCATIONS for paper in PAPER_TIME_BUDGETS]
     return Grid("paper", tuple(comparison), tuple(timing), PAPER_EPISODES, budget_scale,
@@ -322,6 +329,9 @@ def smoke_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, str
         comparison.append(Cell(domain, n, variance, "ffreplan", max_steps=m))
         if "hindsight" in algorithms:
             comparison.append(Cell(domain, n, variance, "hindsight", budget_iterations=5, max_steps=m))
+        for algo in _others(algorithms):
+            comparison += [Cell(domain, n, variance, algo, budget_iterations=b, max_steps=m)
+                           for b in ((5, 20) if _takes("iterations", algo) else (None,))]
     timing = tuple(Cell("office", 2, "low", "portal", budget_iterations=b, max_steps=m) for b in (5, 10, 20))
     return Grid("smoke", tuple(comparison), timing, SMOKE_EPISODES, None, SMOKE_EXACT_TIME_LIMIT,
                 dict(skipped or {}))

@@ -29,20 +29,20 @@ from portal_service.errors import PlannerError
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward, PlanStatus
-from portal_service.solvers.base import PlanFn
+from portal_service.planning.planner import Planner
 
 INFINITY = math.inf
 # Parallel planner searches of the exact optimum (each is a subprocess; threads only wait).
 DEFAULT_WORKERS = max(1, min(4, os.cpu_count() or 1))
 
 
-def is_optimal(planner: PlanFn) -> bool:
+def is_optimal(planner: Planner) -> bool:
     """Whether a planner promises shortest plans: a Fast Downward configuration named
     ``optimal...`` (admissible A*), or a planner that declares no configuration."""
     return str(getattr(planner, "config", "optimal")).startswith("optimal")
 
 
-def optimal_planner(problem: Problem, planner: PlanFn | None) -> PlanFn:
+def optimal_planner(problem: Problem, planner: Planner | None) -> Planner:
     """The given planner if it is optimal, else a new ``FastDownward(problem, "optimal")``.
 
     A planner that declares a non-optimal configuration is refused: its plan lengths are not
@@ -66,10 +66,10 @@ class OptimalDistances:
     search is a subprocess, so the threads only wait).
     """
 
-    def __init__(self, problem: Problem, planner: PlanFn | None = None, simulator: Simulator | None = None,
+    def __init__(self, problem: Problem, planner: Planner | None = None, simulator: Simulator | None = None,
                  workers: int = 1):
         self.problem = problem
-        self.planners: list[PlanFn] = [optimal_planner(problem, planner)]
+        self.planners: list[Planner] = [optimal_planner(problem, planner)]
         self.workers = max(1, workers)
         self.sim = simulator if simulator is not None else Simulator(problem)
         self._d: dict[int, int | float] = {}
@@ -153,7 +153,7 @@ class OptimalDistances:
         self._d.setdefault(current, 0)
 
 
-def clairvoyant_bound(problem: Problem, planner: PlanFn | None = None) -> tuple[float, list[float]]:
+def clairvoyant_bound(problem: Problem, planner: Planner | None = None) -> tuple[float, list[float]]:
     """(sum_w P(w) d*(I_w), [d*(I_w) for each world in index order]).
 
     A lower bound on the expected number of steps of every policy: the robot is told the world.

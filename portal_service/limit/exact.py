@@ -99,7 +99,7 @@ class LimitResult:
         return len(self.policy.run(simulator, problem, world))
 
 
-class _LimitReached(Exception):
+class LimitReached(Exception):
     def __init__(self, which: str):
         super().__init__(which)
         self.which = which
@@ -109,7 +109,7 @@ def _peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-class _ExactSearch:
+class ExactSearch:
     """One run of the search: solved beliefs, lower bounds of unsolved ones, distances, limits.
 
     ``solve(b, bound)`` returns ``(J(b), True)`` when J(b) <= bound, else ``(L, False)`` with a
@@ -137,11 +137,11 @@ class _ExactSearch:
 
     def _check(self) -> None:
         if self.expansions > self.max_nodes:
-            raise _LimitReached("nodes")
+            raise LimitReached("nodes")
         if time.perf_counter() > self.deadline:
-            raise _LimitReached("time")
+            raise LimitReached("time")
         if self.expansions % 512 == 0 and _peak_mb() > self.memory_limit:
-            raise _LimitReached("memory")
+            raise LimitReached("memory")
 
     def h(self, weights, states):
         return sum(p * self.dist(s) for p, s in zip(weights, states))
@@ -350,7 +350,7 @@ def optimum(problem: Problem, max_nodes: int = 10_000_000, time_limit: float = 6
     started = time.perf_counter()
     sim = Simulator(problem) if distances is None else distances.sim
     dist = distances if distances is not None else make_distances(problem, sim, planner, max_states, max_cells)
-    search = _ExactSearch(problem, dist, max_nodes, time_limit, memory_limit)
+    search = ExactSearch(problem, dist, max_nodes, time_limit, memory_limit)
     total = sum(search.prior)
     root_states = tuple(s for _w, s in search.root)
     clairvoyant = search.h(search.prior, root_states)
@@ -358,7 +358,7 @@ def optimum(problem: Problem, max_nodes: int = 10_000_000, time_limit: float = 6
     try:
         value, solved = search.solve(search.root, INFINITY)
         assert solved
-    except _LimitReached as stop:
+    except LimitReached as stop:
         stopped_by = stop.which
     tree = complete_policy(problem, sim, dist, search.exact, search.prior, search.cost, search.scale)
     upper = tree.value / total

@@ -13,7 +13,7 @@ regrets Q(b, a_pi(b)) - J(b) summed over the beliefs it meets telescope to its e
 minus the optimum (times the total weight). :meth:`ExactValues.value` and :meth:`q_values`
 divide by W(b) (the expected cost-to-go given b); the ``weighted_*`` methods do not.
 
-J of a belief is :class:`.exact._ExactSearch`'s ``solve`` from that belief as the root of its
+J of a belief is :class:`.exact.ExactSearch`'s ``solve`` from that belief as the root of its
 own level, memoised across calls, so the beliefs of one trajectory share most of their work.
 """
 
@@ -23,7 +23,7 @@ import math
 import time
 from fractions import Fraction
 
-from portal_service.limit.exact import _ExactSearch, _LimitReached, make_distances
+from portal_service.limit.exact import ExactSearch, LimitReached, make_distances
 from portal_service.limit.policy import Belief
 from portal_service.model.problem import Problem
 
@@ -49,7 +49,7 @@ class ExactValues:
         self.problem = problem
         self.dist = distances if distances is not None else make_distances(problem)
         self.sim = self.dist.sim
-        self._search = _ExactSearch(problem, self.dist, max_nodes, time_limit, memory_limit)
+        self._search = ExactSearch(problem, self.dist, max_nodes, time_limit, memory_limit)
         self._seconds_left = time_limit
         self.scale = self._search.scale
         self.prior = self._search.prior  # integer weights, one per world
@@ -85,7 +85,7 @@ class ExactValues:
         self._search.deadline = started + self._seconds_left
         try:
             value, solved = self._search.solve(tuple(belief), INFINITY)
-        except _LimitReached as stop:
+        except LimitReached as stop:
             raise ValueLimitReached(stop.which) from None
         finally:
             self._seconds_left -= time.perf_counter() - started

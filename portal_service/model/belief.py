@@ -46,12 +46,15 @@ REJECTION_TRIES = 100_000
 
 @dataclass
 class ParticleBelief:
-    """A multiset of particles (states). Iteration order is insertion order, so it is stable."""
+    """A multiset of particles (states). Iteration order is insertion order, so it is stable.
 
-    counts: dict[int, int] = field(default_factory=dict)
-    total: int = 0
+    Counts are ints while every step is deterministic; under a noisy observation model a node's
+    particles carry weights (a count times the likelihood of the node's observation), floats."""
 
-    def add(self, state: int, n: int = 1) -> None:
+    counts: dict[int, float] = field(default_factory=dict)
+    total: float = 0
+
+    def add(self, state: int, n: float = 1) -> None:
         self.counts[state] = self.counts.get(state, 0) + n
         self.total += n
 
@@ -65,13 +68,17 @@ class ParticleBelief:
         return self.counts.items()
 
     def sample(self, rng: np.random.Generator) -> int:
-        """One particle, uniformly among the multiset's members."""
-        pick = int(rng.integers(self.total))
+        """One particle, uniformly among the multiset's members (by weight, when weighted)."""
+        total = self.total
+        pick = int(rng.integers(total)) if isinstance(total, int) else float(rng.random()) * total
+        state = None
         for state, n in self.counts.items():
             if pick < n:
                 return state
             pick -= n
-        raise AssertionError("unreachable: pick < total")
+        if state is None:
+            raise BeliefError("an empty particle belief has no particle to draw")
+        return state  # a float pick past the sum by rounding: the last
 
     def probabilities(self) -> tuple[list[int], np.ndarray]:
         states = list(self.counts)

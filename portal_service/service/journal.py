@@ -6,7 +6,7 @@ Entries: ``{"kind": "task", "task", "submit"}`` (the TaskSubmit's fields),
 ``{"kind": "action", "task", "seq", "action"}`` (written before the action is published),
 ``{"kind": "observation", "task", "seq", "failed", "facts"}``, ``{"kind": "cancel", "task"}``
 (written before serve answers that it cancelled the task) and ``{"kind": "end", "task",
-"outcome"}``. The lines are read and written by :mod:`portal_service.service.journal_lines`: a
+"outcome"}``. The lines are read and written by :mod:`portal_service.journal_lines`: a
 torn or damaged line is skipped and counted and the lines after it are read, and nothing is
 appended after a torn line. An entry of a task whose own entry was lost is skipped the same way.
 """
@@ -17,7 +17,7 @@ import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from portal_service.service.journal_lines import JournalWriter, read_lines
+from portal_service.journal_lines import JournalWriter, read_lines
 
 log = logging.getLogger(__name__)
 

@@ -27,34 +27,7 @@ from portal_service.model.belief import WorldBelief
 from portal_service.model.observation import ObservationModel
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
-from portal_service.planning.fast_downward import SearchResult
-
-
-@runtime_checkable
-class Planner(Protocol):
-    """Determinize a particle and plan for it (Fast Downward in-process, or a worker pool)."""
-
-    def plan(self, state: int) -> SearchResult: ...
-
-
-PlanFn = Planner  # the name the bounds use
-
-
-@runtime_checkable
-class PipelinedPlanner(Protocol):
-    """A planner that takes several jobs at once: ``submit`` now, ``collect`` the plans as they
-    return (a worker pool); ``cached`` answers without a job when it can. (A pool is also a
-    :class:`Planner`; a pipelined search needs only these.)"""
-
-    def cached(self, state: int) -> SearchResult | None: ...
-
-    def submit(self, state: int) -> None: ...
-
-    def collect(self, timeout: float = 0.0) -> list[tuple[int, SearchResult]]: ...
-
-    def in_flight(self) -> int: ...
-
-    def capacity(self) -> int: ...
+from portal_service.planning.planner import PipelinedPlanner, Planner  # noqa: F401 (the solvers' planner, re-exported)
 
 
 @dataclass(frozen=True)

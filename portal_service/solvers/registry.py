@@ -55,6 +55,8 @@ class SolverSpec:
     planner_config: Callable[[Any], str] | None = None
     """For a solver that needs a particular Fast Downward configuration (hindsight: shortest
     plans), the one its settings name; None: whichever the caller's (``--planner-config``)."""
+    in_grid: bool = True
+    """Whether the evaluation grids run it (the optimal policy is the limit's, not an online planner)."""
     same_decisions: frozenset[str] = frozenset()
     """Settings that change how a decision is computed, never which one (hindsight's source of
     d*, checked action by action in its tests): results that differ only in these are the same
@@ -74,7 +76,7 @@ SOLVERS: dict[str, SolverSpec] = {spec.name: spec for spec in (
     SolverSpec("hindsight", Hindsight, HindsightSettings, "Hindsight",
                budgets=frozenset(), no_budget="its work per decision is its samples (--setting samples=N, default 8)",
                planner_config=lambda settings: settings.config, same_decisions=frozenset({"distances"})),
-    SolverSpec("optimal", Optimal, OptimalSettings, "Optimal", needs=frozenset(),
+    SolverSpec("optimal", Optimal, OptimalSettings, "Optimal", needs=frozenset(), in_grid=False,
                budgets=frozenset(), no_budget="it executes the exact search's policy (--policy FILE, or computed "
                                               "when it starts within --setting time_limit=S)"),
 )}
@@ -138,15 +140,19 @@ def settings_json(settings) -> str:
     return json.dumps(settings_fields(settings), sort_keys=True)
 
 
-def settings_from_json(algo: str, text: str):
-    """The record :func:`settings_json` wrote; ValueError if it is not one of ``algo``'s."""
+def _fields_json(text: str) -> dict:
     try:
         fields = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ValueError(f"solver settings are not JSON: {exc}") from None
     if not isinstance(fields, dict):
         raise ValueError("solver settings are not a map of fields")
-    return settings_record(algo, fields)
+    return fields
+
+
+def settings_from_json(algo: str, text: str):
+    """The record :func:`settings_json` wrote; ValueError if it is not one of ``algo``'s."""
+    return settings_record(algo, _fields_json(text))
 
 
 def parse_settings(algo: str, texts: Sequence[str]) -> dict:
@@ -191,7 +197,13 @@ def settings_from_recording(algo: str, detail: Mapping[str, Any]):
     as JSON), or, in recordings made before those were recorded, its ``settings`` texts over
     today's defaults, or today's defaults. ValueError if they are not usable."""
     if "solver_settings" in detail:
-        return settings_from_json(algo, str(detail["solver_settings"]))
+        fields = _fields_json(str(detail["solver_settings"]))
+        if algo == "portal":  # recorded when pipelining and pondering followed the budget's kind
+            under_time = not detail.get("iterations")
+            for name in ("pipeline", "ponder"):
+                if fields.get(name) in ("time", "always", "never"):
+                    fields[name] = fields[name] == "always" or (fields[name] == "time" and under_time)
+        return settings_record(algo, fields)
     recorded = detail.get("settings", [])
     texts = list(recorded) if isinstance(recorded, (list, tuple)) else [str(recorded)]
     return settings_record(algo, parse_settings(algo, texts))
