@@ -13,7 +13,7 @@ from typing import Callable
 
 from portal_service.defaults import MAX_STEPS
 from portal_service.episode import GOAL, Episode, Executed, StepRecord
-from portal_service.model.observation import ObservationModel
+from portal_service.model.observation import GroundNoise, ObservationModel
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG, FastDownward
@@ -78,12 +78,16 @@ def _solver(problem: Problem, algo: str, budget: Budget, seed: int, planner_conf
 def run_episode(problem: Problem, algo: str, budget: Budget, seed: int, world: int | None = None,
                 max_steps: int = DEFAULT_MAX_STEPS, planner_config: str = DEFAULT_CONFIG,
                 settings=None, planner=None,
-                on_step: Callable[[StepRecord], None] | None = None) -> EpisodeResult:
-    """``settings``: the solver's record, or a map of fields over its defaults (None: defaults)."""
+                on_step: Callable[[StepRecord], None] | None = None,
+                world_noise: GroundNoise | None = None) -> EpisodeResult:
+    """``settings``: the solver's record, or a map of fields over its defaults (None: defaults).
+    ``world_noise``: how the simulated robot's sensor and actions fail, where not as the model
+    says (a robot noisier than its model); drawn from the seed's noise stream."""
     sim, planner, solver = _solver(problem, algo, budget, seed, planner_config, settings, planner)
     if world is None:
         world = draw_world(problem, seed)
-    truth = SimulatedWorld(problem, world, solver.ctx.model, noise_rng(seed))
+    model = solver.ctx.model if world_noise is None else ObservationModel(sim, world_noise)
+    truth = SimulatedWorld(problem, world, model, noise_rng(seed))
     episode = Episode(solver, truth, max_steps, on_step)
     end = episode.run()
     planner_stats = dict(getattr(planner, "stats", {}) or {})

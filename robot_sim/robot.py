@@ -2,7 +2,8 @@
 
 It holds the true world (the coordinator never sees it), subscribes to
 ``portal/<robot>/robot/action``, executes each action with the same generative model the
-planners use (taking ``action_time`` seconds, during which the coordinator goes on planning),
+planners use (with its own sensor's and actions' noise, drawn from a stream of its own; a
+restarted robot replays its journal through the same draws, so it comes back to the same state) (taking ``action_time`` seconds, during which the coordinator goes on planning),
 and answers with exactly one ``Observation`` carrying the action's seq, then its ``RobotState``.
 A duplicated action (same seq) is answered again from memory, never executed twice; an action
 older than the last one is dropped; whenever it has had no action for a second it repeats its
@@ -24,8 +25,10 @@ import threading
 import time
 from pathlib import Path
 
+from portal_service.model.observation import GroundNoise, ObservationModel
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import FAILED, Simulator
+from portal_service.seeding import noise_rng
 from portal_service import journal_lines
 from portal_service.transport import keys
 from portal_service.transport import messages as m
@@ -37,9 +40,14 @@ log = logging.getLogger(__name__)
 
 class Robot:
     def __init__(self, problem: Problem, world: int, robot: str, zenoh_options: ZenohOptions,
-                 action_time: float = 0.0, journal: str | Path | None = None):
+                 action_time: float = 0.0, journal: str | Path | None = None, noise: GroundNoise | None = None,
+                 seed: int = 0):
+        """``noise``: how this robot's sensor and actions fail (default: as its problem's model
+        says), drawn from the seed's noise stream, apart from the world's and any solver's."""
         self.problem = problem
         self.sim = Simulator(problem)
+        self.model = ObservationModel(self.sim, noise if noise is not None else problem.noise)
+        self.rng = noise_rng(seed)
         self.world = world
         self.state = problem.initial_state(world)
         self.robot = keys.validate_robot(robot)
@@ -142,7 +150,7 @@ class Robot:
         if index is None:
             failed, facts = True, ()
         else:
-            step = self.sim.step(self.state, index)
+            step = self.model.step(self.state, index, self.rng)
             self.state = step.state
             failed = step.observation == FAILED
             facts = tuple(self.sim.observation_facts(step.observation))

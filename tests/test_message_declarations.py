@@ -11,6 +11,7 @@ import re
 from pathlib import Path
 from typing import ClassVar
 
+import msgpack
 import pytest
 
 from portal_service.transport import fields as f
@@ -48,54 +49,57 @@ SAMPLES = [
     tm.TaskList(tasks={"t-1": ["r1", "done", "4", "goal"]}, refused={"malformed": 1}, stamp=11.0),
 ]
 
-# The bytes each sample encoded to when every field was still written twice (SPECS and the dataclass);
+# The bytes each sample encoded to when every field was still written twice (SPECS and the dataclass),
+# the robot's and workers' since at their version 3 (ProblemSource's noise);
 # the task interface's since at its version 4 (TaskSubmit.problem a ProblemSource).
 PINNED_WIRE = {
     "Action": (
-        "86a17602a474797065a6416374696f6ea373657103a7657069736f6465a465702d31a6616374696f6eaa6d6f76652063"
+        "86a17603a474797065a6416374696f6ea373657103a7657069736f6465a465702d31a6616374696f6eaa6d6f76652063"
         "31206332a57374616d70cb41d954fc40100000"
     ),
     "Observation": (
-        "89a17602a474797065ab4f62736572766174696f6ea373657103a7657069736f6465a465702d31a6616374696f6eaa6d"
+        "89a17603a474797065ab4f62736572766174696f6ea373657103a7657069736f6465a465702d31a6616374696f6eaa6d"
         "6f7665206331206332a66661696c6564c2a5666163747392a9617420637570207431a8636c656172207432ac72656163"
         "6865645f676f616cc3a57374616d70cb3ff8000000000000"
     ),
     "RobotState": (
-        "89a17602a474797065aa526f626f745374617465a373657100a7657069736f6465a465702d31a8706f736974696f6ea2"
+        "89a17603a474797065aa526f626f745374617465a373657100a7657069736f6465a465702d31a8706f736974696f6ea2"
         "6332a178cb3ff0000000000000a179cbc004000000000000a7686f6c64696e6791a3637570a57374616d70cb40000000"
         "00000000"
     ),
     "PlanJob": (
-        "8aa17602a474797065a7506c616e4a6f62a66a6f625f6964a36a2d37a7657069736f6465a465702d31a5737461746591"
+        "8aa17603a474797065a7506c616e4a6f62a66a6f625f6964a36a2d37a7657069736f6465a465702d31a5737461746591"
         "ab617420726f626f74206331a6636f6e666967a76f7074696d616caa74696d655f6c696d6974cb4004000000000000a4"
         "7461736bb030313233343536373839616263646566a5726f626f74a27231a57374616d70cb4008000000000000"
     ),
     "PlanResult": (
-        "8ca17602a474797065aa506c616e526573756c74a66a6f625f6964a36a2d37a6776f726b6572a3775f31a67374617475"
+        "8ca17603a474797065aa506c616e526573756c74a66a6f625f6964a36a2d37a6776f726b6572a3775f31a67374617475"
         "73a4706c616ea4706c616e91aa6d6f7665206331206332a4636f737402ab7365617263685f74696d65cb3f9eb851eb85"
         "1eb8a6636163686564c2a47461736bb030313233343536373839616263646566a5726f626f74a27231a57374616d70cb"
         "4010000000000000"
     ),
     "Stats": (
-        "85a17602a474797065a55374617473a373657103a7657069736f6465a465702d31a77061796c6f616484a56e6f646573"
+        "85a17603a474797065a55374617473a373657103a7657069736f6465a465702d31a77061796c6f616484a56e6f646573"
         "78a474696d65cb3fe0000000000000a6706f6c696379a3756362a6736f6c766564c3"
     ),
     "Event": (
-        "86a17602a474797065a54576656e74a7657069736f6465a465702d31a46b696e64ad776f726b65725f6a6f696e6564a6"
+        "86a17603a474797065a54576656e74a7657069736f6465a465702d31a46b696e64ad776f726b65725f6a6f696e6564a6"
         "64657461696c82a6776f726b6572a3775f31a369647392a161a162a57374616d70cb4014000000000000"
     ),
     "ProblemSource": (
-        "8ba17602a474797065ad50726f626c656d536f75726365a46b696e64a76275696c74696ea46e616d65a66f6666696365"
+        "8ea17603a474797065ad50726f626c656d536f75726365a46b696e64a76275696c74696ea46e616d65a66f6666696365"
         "a96c6f636174696f6e7304a876617269616e6365a36c6f77a47365656401a6646f6d61696ea0a770726f626c656da0ab"
-        "756e6365727461696e7479a0a4696e697492ab726f626f742d6174206831af6e6f7420726f626f742d6174206830"
+        "756e6365727461696e7479a0a4696e697492ab726f626f742d6174206831af6e6f7420726f626f742d6174206830a46d"
+        "697373cb0000000000000000ab66616c73655f616c61726dcb0000000000000000a46661696ccb0000000000000000"
     ),
     "TaskSubmit": (  # version 4: the problem is a ProblemSource's fields
-        "8da17604a474797065aa5461736b5375626d6974a5726f626f74a27231a770726f626c656d89a46b696e64a76275696c"
+        "8da17604a474797065aa5461736b5375626d6974a5726f626f74a27231a770726f626c656d8ca46b696e64a76275696c"
         "74696ea46e616d65a66f6666696365a96c6f636174696f6e7302a876617269616e6365a36c6f77a47365656407a6646f"
-        "6d61696ea0a770726f626c656da0ab756e6365727461696e7479a0a4696e697491ab726f626f742d6174206831a4616c"
-        "676fa6706f7274616ca873657474696e6773a27b7daa697465726174696f6e730aa77365636f6e6473cb000000000000"
-        "0000a47365656403a96d61785f737465707332a7707265656d7074c2a772657175657374a3712d31a57374616d70cb40"
-        "18000000000000"
+        "6d61696ea0a770726f626c656da0ab756e6365727461696e7479a0a4696e697491ab726f626f742d6174206831a46d69"
+        "7373cb0000000000000000ab66616c73655f616c61726dcb0000000000000000a46661696ccb0000000000000000a461"
+        "6c676fa6706f7274616ca873657474696e6773a27b7daa697465726174696f6e730aa77365636f6e6473cb0000000000"
+        "000000a47365656403a96d61785f737465707332a7707265656d7074c2a772657175657374a3712d31a57374616d70cb"
+        "4018000000000000"
     ),
     "TaskReply": (
         "86a17604a474797065a95461736b5265706c79a86163636570746564c3a47461736ba3742d31a6726561736f6ea0a573"
@@ -131,7 +135,7 @@ PINNED_RULES = {
     "PlanResult": "3310894c7ab8da73",
     "Stats": "5fb33f489c9acf47",
     "Event": "a3724552d9241bd6",
-    "ProblemSource": "0829e3ce519927bd",
+    "ProblemSource": "6b05ec6edfd0c782",
     "TaskSubmit": "330a56a5a4a550a9",
     "TaskReply": "6745902e1cfed490",
     "TaskFeedback": "86ac5272ee813dd6",
@@ -142,14 +146,14 @@ PINNED_RULES = {
 
 # sha256 (first 16 hex digits) of each JSON Schema without its "description"s (sorted-key JSON), likewise.
 PINNED_SCHEMA = {
-    "Action": "86841df8485013c8",
-    "Observation": "d2ffdec3343f0484",
-    "RobotState": "0ad0f4175c78e2ea",
-    "PlanJob": "bbee42eaf1ffb011",
-    "PlanResult": "956e77556217ec82",
-    "Stats": "af668749bd696d30",
-    "Event": "a45bad83f3c044b9",
-    "ProblemSource": "ccb9ee2d737a9a06",
+    "Action": "c088756bcc4f0f63",
+    "Observation": "f2ecca2366eeb116",
+    "RobotState": "c3b0640ff33c03c9",
+    "PlanJob": "6ac5b8677f4a3d4f",
+    "PlanResult": "fa71dc086ea32b83",
+    "Stats": "3c325bb093a3e588",
+    "Event": "e89ef60a2a964dd3",
+    "ProblemSource": "09baaa3561f1de15",
 }
 
 
@@ -294,3 +298,25 @@ def test_protocol_table_check_can_fail():
                    [*rows[:-1], rows[-1].replace("seconds", "minutes")]):
         changed = protocol.replace(table, "\n".join(edited))
         assert protocol_table(changed, "Action") != m.markdown_field_table(m.Action)
+
+
+# ------------------------------------------------------------ versions
+
+
+def test_a_version_2_message_is_read_with_the_fields_version_3_added_at_their_defaults():
+    """Recordings made before ProblemSource had its noise still replay: their messages say v 2."""
+    source = m.ProblemSource(kind="builtin", name="office", locations=2, variance="low", seed=1, domain="",
+                             problem="", uncertainty="", init=())
+    old = {k: v for k, v in source.wire_dict().items() if k not in ("miss", "false_alarm", "fail")}
+    assert m.decode(msgpack.packb({**old, "v": 2}), m.ProblemSource) == source
+    action = m.Action(seq=1, episode="e", action="(a)", stamp=1.0)
+    assert m.decode(msgpack.packb({**action.wire_dict(), "v": 2}), m.Action) == action
+    with pytest.raises(m.MessageError, match="missing field"):  # version 3 has them
+        m.decode(msgpack.packb({**old, "v": 3}), m.ProblemSource)
+    with pytest.raises(m.MessageError, match="unsupported schema version 1"):
+        m.decode(msgpack.packb({**action.wire_dict(), "v": 1}), m.Action)
+
+
+def test_a_field_added_by_a_later_version_must_have_a_default():
+    with pytest.raises(TypeError, match="needs a default"):
+        f.declare(f.FieldSpec("float", since=3))

@@ -113,7 +113,7 @@ def test_round_trip(cls):
     assert m.decode(payload, cls.TYPE) == msg
     assert m.decode_any(payload) == msg
     raw = msgpack.unpackb(payload, raw=False)
-    assert raw["v"] == m.SCHEMA_VERSION == 2 and raw["type"] == cls.TYPE
+    assert raw["v"] == m.SCHEMA_VERSION == 3 and raw["type"] == cls.TYPE
 
 
 def test_lists_become_tuples_and_maps_are_copied():

@@ -28,6 +28,17 @@ def positive_float(text: str) -> float:
     return value
 
 
+def probability(text: str) -> float:
+    """A noise figure: a probability in [0, 1)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"must be a probability in [0, 1), not {text!r}")
+    return value
+
+
 def nonnegative_float(text: str) -> float:
     if text.strip() in ("0", "0.0"):
         return 0.0
@@ -64,8 +75,49 @@ def add_problem_args(p: argparse.ArgumentParser, positional: bool) -> None:
     p.add_argument("--locations", type=int, choices=range(MIN_LOCATIONS, MAX_LOCATIONS + 1), metavar="N",
                    help=f"built-ins: candidate locations per entity ({MIN_LOCATIONS}-{MAX_LOCATIONS}, default 4)")
     p.add_argument("--variance", choices=VARIANCES, help="built-ins: low (default), medium or high")
+    p.add_argument("--miss", type=probability, help="built-ins: every sensor misses an atom that holds with this "
+                                                    "probability (default 0)")
+    p.add_argument("--false-alarm", type=probability, help="built-ins: every sensor reports an atom that does not "
+                                                           "hold with this probability (default 0)")
+    p.add_argument("--fail", type=probability, help="built-ins: a grasp has no effect with this probability "
+                                                    "(default 0)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="scenario variant, true world and solver RNG")
     p.set_defaults(problem_required=positional)
+
+
+def add_robot_noise_args(p: argparse.ArgumentParser) -> None:
+    """The simulated robot's own sensor and grasps, where they are not what the model says (to
+    measure a planner against a robot noisier than its model)."""
+    p.add_argument("--robot-miss", type=probability, help="the simulated robot's sensor misses with this "
+                                                          "probability (default: as the model says)")
+    p.add_argument("--robot-false-alarm", type=probability, help="its sensor's false-alarm probability "
+                                                                 "(default: as the model says)")
+    p.add_argument("--robot-fail", type=probability, help="its grasps' probability of having no effect "
+                                                          "(default: as the model says)")
+
+
+def robot_noise_argv(args) -> list[str]:
+    """The robot-noise options again, for the robot process a command starts."""
+    out = []
+    for name in ("miss", "false_alarm", "fail"):
+        value = getattr(args, f"robot_{name}", None)
+        if value is not None:
+            out += [f"--robot-{name.replace('_', '-')}", repr(value)]
+    return out
+
+
+def robot_noise(args, problem):
+    """The simulated robot's figures (a GroundNoise), or None: the model's."""
+    from portal_service.scenarios import SLIP_ACTIONS
+
+    given = {name: getattr(args, f"robot_{name}", None) for name in ("miss", "false_alarm", "fail")}
+    if all(v is None for v in given.values()):
+        return None
+    slips = SLIP_ACTIONS.get(args.problem, ())
+    if given["fail"] is not None and not slips and not problem.uncertainty.failures:
+        raise UsageError(f"portal {args.command}: --robot-fail: {args.problem}'s uncertainty.toml names no action "
+                         "that can fail ([[action]] with a fail figure)")
+    return problem.ground_noise(given["miss"], given["false_alarm"], given["fail"], slips)
 
 
 def resolve_problem(args) -> None:
@@ -84,14 +136,16 @@ def resolve_problem(args) -> None:
             raise UsageError(f"{command}: name a problem: a built-in ({', '.join(BUILTINS)}) or a folder")
         name = "office"
     if name not in BUILTINS:
-        given = [flag for flag, value in (("--locations", args.locations), ("--variance", args.variance))
-                 if value is not None]
+        given = [flag for flag, value in (("--locations", args.locations), ("--variance", args.variance),
+                                          ("--miss", args.miss), ("--false-alarm", args.false_alarm),
+                                          ("--fail", args.fail)) if value is not None]
         if given:
             raise UsageError(f"{command}: {' and '.join(given)}: generator options apply to built-in scenarios "
                              f"only; {name} is a folder, whose uncertainty.toml says what is hidden")
     args.problem = name
     args.locations = 4 if args.locations is None else args.locations
     args.variance = "low" if args.variance is None else args.variance
+    args.miss, args.false_alarm, args.fail = (0.0 if v is None else v for v in (args.miss, args.false_alarm, args.fail))
     args.problem_resolved = True
 
 
@@ -100,8 +154,11 @@ def problem_ref(args):
     a built-in with its generator options and ``--seed``, or a folder."""
     from portal_service.scenarios.reference import ProblemRef
 
+    from portal_service.scenarios import Noise
+
     resolve_problem(args)
-    return ProblemRef.named(args.problem, args.locations, args.variance, args.seed)
+    return ProblemRef.named(args.problem, args.locations, args.variance, args.seed,
+                            noise=Noise(args.miss, args.false_alarm, args.fail))
 
 
 def load_problem(args):

@@ -8,9 +8,10 @@ import sys
 from pathlib import Path
 
 from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, add_budget_args, add_problem_args,
-                                          budget_from_args, load_problem, nonnegative_float, nonnegative_int,
-                                          positive_float, positive_int, problem_argv, problem_ref, resolve_problem,
-                                          settings_from_args, zenoh_options)
+                                          add_robot_noise_args, budget_from_args, load_problem, nonnegative_float,
+                                          nonnegative_int, positive_float, positive_int, problem_argv, problem_ref,
+                                          resolve_problem, robot_noise, robot_noise_argv, settings_from_args,
+                                          zenoh_options)
 
 
 def announce(role: str) -> None:
@@ -42,7 +43,7 @@ def cmd_robot(args) -> int:
     if not 0 <= world < problem.n_worlds:
         raise UsageError(f"portal robot: --world {world} is out of range 0..{problem.n_worlds - 1}")
     sent = run_robot(problem, args.robot, world, zenoh_options(args), args.action_time, args.journal,
-                     ready=lambda: announce("robot"))
+                     ready=lambda: announce("robot"), noise=robot_noise(args, problem), seed=args.seed)
     report_sent(sent)
     return EXIT_OK
 
@@ -108,7 +109,7 @@ def cmd_up(args) -> int:
     elif budget is not None:
         coordinator_args += ["--time-per-action", str(budget.seconds)]
     result = up(problem_argv(args), args.robot, args.workers, coordinator_args, args.action_time, args.world,
-                args.out_dir, args.json, args.planner_config, args.hub_port)
+                args.out_dir, args.json, args.planner_config, args.hub_port, robot_args=robot_noise_argv(args))
     outcome = "reached the goal" if result.get("reached_goal") else "did NOT reach the goal"
     per_worker = result.get("jobs_per_worker")
     jobs = ("; jobs per worker: " + ", ".join(f"{w} {n}" for w, n in per_worker.items())) if per_worker else ""
@@ -219,6 +220,7 @@ def add_up(sub) -> None:
     p.add_argument("--out-dir", default="logs", help="where the MCAP recording goes")
     p.add_argument("--hub-port", type=positive_int, help="loopback port of the hub (default: a free one), "
                                                           "for parts started by hand to --connect to")
+    add_robot_noise_args(p)
     _robot_flag(p)
     p.set_defaults(func=cmd_up)
 
@@ -259,6 +261,7 @@ def add_robot(sub) -> None:
     p.add_argument("--world", type=nonnegative_int, help="fix the true world (else drawn from --seed)")
     p.add_argument("--action-time", type=nonnegative_float, default=0.0, help="seconds per action")
     p.add_argument("--journal", help="file of executed actions: a restarted robot resumes from it")
+    add_robot_noise_args(p)
     _robot_flag(p)
     add_argparse_flags(p)
     p.set_defaults(func=cmd_robot)

@@ -8,7 +8,8 @@ from pathlib import Path
 
 from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, UsageError, add_budget_args,
                                           add_problem_args, budget_from_args, load_problem, nonnegative_int,
-                                          positive_float, positive_int, problem_ref, resolve_problem, settings_from_args)
+                                          positive_float, positive_int, problem_ref, resolve_problem, settings_from_args,
+                                          add_robot_noise_args, robot_noise)
 from portal_service.errors import ProblemError
 
 
@@ -83,7 +84,7 @@ def cmd_run(args) -> int:
 
     result = run_episode(problem, args.algo, budget, args.seed, world=args.world, max_steps=args.max_steps,
                          planner_config=args.planner_config, on_step=None if args.quiet else show,
-                         settings=settings)
+                         settings=settings, world_noise=robot_noise(args, problem))
     outcome = "reached the goal" if result.reached_goal else "did NOT reach the goal"
     print(f"{args.algo}: {outcome} in {result.steps} steps, cost {result.cost} ({result.seconds:.1f} s); "
           f"world {result.world}: {' '.join(result.world_facts)}")
@@ -157,6 +158,7 @@ def add_run(sub) -> None:
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
     p.add_argument("--json", metavar="PATH", help="write a summary (steps, reached_goal, actions, ...)")
     p.add_argument("--quiet", action="store_true", help="print only the outcome")
+    add_robot_noise_args(p)
     p.add_argument("--no-shaping", action="store_true", help="POMCP: reward -1 per step only, no [shaping]")
     p.add_argument("--policy", metavar="FILE",
                    help="--algo optimal: execute this policy file of 'portal bounds --policy' (without it, "

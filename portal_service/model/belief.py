@@ -170,7 +170,7 @@ class WorldBelief:
             self.worlds = self.worlds[picks]
             self.states = [self.states[int(i)] for i in picks]
             self.weights = np.ones(len(picks), dtype=float)
-        if len(set(self.states)) < min(MIN_DISTINCT, self._particles):
+        if len(set(self.states)) < min(MIN_DISTINCT, self._particles, self.problem.n_worlds):
             self._reinvigorate(replace=False)
 
     def _systematic(self, weights: np.ndarray, n: int) -> np.ndarray:
@@ -196,7 +196,7 @@ class WorldBelief:
         """Add posterior draws (all the particles if ``replace``); whether any was found."""
         want = self._particles if replace else max(1, self._particles // 4)
         worlds, states = [], []
-        for _ in range(REJECTION_TRIES):
+        for _ in range(min(REJECTION_TRIES, 50 * want)):
             if len(worlds) >= want:
                 break
             world = self.problem.sample_world(self._rng)

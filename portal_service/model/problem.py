@@ -19,6 +19,7 @@ import numpy as np
 
 from portal_service.errors import ProblemError
 from portal_service.model.grounding import GroundTask, ground, parse_atom
+from portal_service.model.observation import AtomNoise, GroundNoise
 from portal_service.model.uncertainty import Uncertainty, parse_uncertainty
 
 # Beyond this many worlds the goal-reachability check runs on a seeded sample of worlds.
@@ -125,10 +126,12 @@ class Problem:
             for m in masks:
                 self.uncertain_mask |= m
 
+        self._rule_masks: list[list[tuple[int, int]]] = [[] for _ in task.actions]  # action -> (rule, its mask)
         self.observation_masks: tuple[int, ...] = self._observation_masks(unc_path)
         self.sense_action_mask, self.subgoal_mask = self._shaping_masks(unc_path)
+        self._check_failures(unc_path)
         # How sensors and actions fail (None: they do not): the observation model's figures.
-        self.noise = None
+        self.noise: GroundNoise | None = self.ground_noise() if self.uncertainty.noisy else None
         self.coords: dict[str, tuple[float, float]] = self._load_coords(files.layout)
         self._check_goal_reachable()
         self.problem_id = files.content_id or content_hash(
@@ -179,7 +182,7 @@ class Problem:
     def _observation_masks(self, path: Path) -> tuple[int, ...]:
         task = self.task
         masks = [0] * len(task.actions)
-        for rule in self.uncertainty.observe:
+        for rule_index, rule in enumerate(self.uncertainty.observe):
             schema = task.schemas.get(rule.action)
             if schema is None:
                 raise ProblemError(path, f"observe: unknown action {rule.action!r}")
@@ -200,9 +203,46 @@ class Problem:
                 if action.schema != rule.action:
                     continue
                 binding = dict(zip(params, action.args))
+                mask = 0
                 for pred, args in patterns:
-                    masks[action.index] |= reveal_mask(task, binding, pred, args)
+                    mask |= reveal_mask(task, binding, pred, args)
+                masks[action.index] |= mask
+                self._rule_masks[action.index].append((rule_index, mask))
         return tuple(masks)
+
+    def _check_failures(self, path: Path) -> None:
+        for failure in self.uncertainty.failures:
+            if failure.action not in self.task.schemas:
+                raise ProblemError(path, f"action {failure.action!r}: unknown action schema")
+
+    def ground_noise(self, miss: float | None = None, false_alarm: float | None = None, fail: float | None = None,
+                     fail_schemas: Sequence[str] = ()) -> GroundNoise:
+        """The observation model's figures per ground action: the uncertainty file's, or with
+        ``miss``, ``false_alarm`` or ``fail`` given, those figures for every rule (a robot whose
+        sensor is not the one the model says). An atom two rules of one action reveal takes the
+        first rule's figures (in the file's order). ``fail`` applies to the schemas the file
+        gives a failure figure and to ``fail_schemas``."""
+        rules = self.uncertainty.observe
+        failing = {f.action: f.fail for f in self.uncertainty.failures}
+        if fail is not None:
+            failing = {name: fail for name in (*failing, *fail_schemas)}
+        fails, atoms = [], []
+        for action in self.task.actions:
+            fails.append(float(failing.get(action.schema, 0.0)))
+            noisy, seen = [], 0
+            for rule_index, mask in self._rule_masks[action.index]:
+                rule = rules[rule_index]
+                m = rule.miss if miss is None else miss
+                f = rule.false_alarm if false_alarm is None else false_alarm
+                fresh = mask & ~seen
+                seen |= mask
+                if m or f:
+                    while fresh:
+                        low = fresh & -fresh
+                        noisy.append(AtomNoise(low.bit_length() - 1, m, f))
+                        fresh ^= low
+            atoms.append(tuple(sorted(noisy, key=lambda a: a.atom)))
+        return GroundNoise(tuple(fails), tuple(atoms))
 
     def _shaping_masks(self, path: Path) -> tuple[int, int]:
         shaping = self.uncertainty.shaping

@@ -12,6 +12,12 @@ Format (see the README for a worked example)::
     [[observe]]                      # what an action reveals
     action = "sense"                 # an action schema of the domain
     reveals = ["(at ?x ?c)"]         # ?c: the action's own parameter; ?x: any object
+    miss = 0.1                       # optional: P(an atom that holds is not reported), default 0
+    false_alarm = 0.05               # optional: P(an atom that does not hold is reported), default 0
+
+    [[action]]                       # optional: how an action schema fails
+    name = "grab"
+    fail = 0.1                       # P(no effect though applicable); the robot observes the failure
 
     [shaping]                        # optional, POMCP's reward shaping (the paper's)
     subgoals = ["(at cup kitchen)"]
@@ -56,6 +62,18 @@ class Entity:
 class ObserveRule:
     action: str
     reveals: tuple[str, ...]
+    miss: float = 0.0
+    """P(an atom the rule reveals, and that holds, is not reported)."""
+    false_alarm: float = 0.0
+    """P(an atom the rule's patterns match, and that does not hold, is reported)."""
+
+
+@dataclass(frozen=True)
+class ActionFailure:
+    """How an action schema fails: with probability ``fail`` it has no effect though applicable."""
+
+    action: str
+    fail: float
 
 
 @dataclass(frozen=True)
@@ -79,6 +97,12 @@ class Uncertainty:
     entities: tuple[Entity, ...]
     observe: tuple[ObserveRule, ...]
     shaping: Shaping | None
+    failures: tuple[ActionFailure, ...] = ()
+
+    @property
+    def noisy(self) -> bool:
+        """Whether any sensor or action fails (every figure 0: the model is deterministic)."""
+        return any(r.miss or r.false_alarm for r in self.observe) or any(f.fail for f in self.failures)
 
 
 def _atom(path: Path, where: str, text: Any) -> str:
@@ -109,6 +133,14 @@ def _number(path: Path, where: str, value: Any) -> float:
     return float(value)
 
 
+def _probability(path: Path, where: str, value: Any) -> float:
+    """A noise figure: a probability in [0, 1) (1 would be a sensor or an action that never works)."""
+    p = _number(path, where, value)
+    if not 0.0 <= p < 1.0:
+        raise ProblemError(path, f"{where}: {p} is not a probability in [0, 1)")
+    return p
+
+
 def _check_keys(path: Path, where: str, table: dict, allowed: set[str]) -> None:
     unknown = sorted(set(table) - allowed)
     if unknown:
@@ -137,7 +169,7 @@ def parse_uncertainty(path: str | Path, text: str | None = None) -> Uncertainty:
         raise ProblemError(path, f"invalid TOML: {exc}") from None
     except RecursionError:  # tomllib recurses once per nested array or inline table
         raise ProblemError(path, "invalid TOML: arrays or tables nested too deep") from None
-    _check_keys(path, "top level", data, {"entity", "observe", "shaping"})
+    _check_keys(path, "top level", data, {"entity", "observe", "action", "shaping"})
 
     entities: list[Entity] = []
     seen_names: set[str] = set()
@@ -178,7 +210,7 @@ def parse_uncertainty(path: str | Path, text: str | None = None) -> Uncertainty:
         raise ProblemError(path, "no [[entity]]: nothing is uncertain")
 
     observe: list[ObserveRule] = []
-    for where, rule in _tables(path, data, "observe", {"action", "reveals"}):
+    for where, rule in _tables(path, data, "observe", {"action", "reveals", "miss", "false_alarm"}):
         action = rule.get("action")
         if not isinstance(action, str) or not action:
             raise ProblemError(path, f"{where}: 'action' must name an action schema")
@@ -186,7 +218,23 @@ def parse_uncertainty(path: str | Path, text: str | None = None) -> Uncertainty:
                    _string_list(path, f"{where}.reveals", rule.get("reveals"))]
         if not reveals:
             raise ProblemError(path, f"{where}: 'reveals' is empty")
-        observe.append(ObserveRule(action.lower(), tuple(reveals)))
+        observe.append(ObserveRule(action.lower(), tuple(reveals),
+                                   _probability(path, f"{where} ({action}).miss", rule.get("miss", 0.0)),
+                                   _probability(path, f"{where} ({action}).false_alarm",
+                                                rule.get("false_alarm", 0.0))))
+
+    failures: list[ActionFailure] = []
+    seen_actions: set[str] = set()
+    for where, rule in _tables(path, data, "action", {"name", "fail"}):
+        name = rule.get("name")
+        if not isinstance(name, str) or not name:
+            raise ProblemError(path, f"{where}: 'name' must name an action schema")
+        if name.lower() in seen_actions:
+            raise ProblemError(path, f"{where}: action {name!r} is given twice")
+        seen_actions.add(name.lower())
+        if "fail" not in rule:
+            raise ProblemError(path, f"{where} ({name}): missing 'fail', the probability that it has no effect")
+        failures.append(ActionFailure(name.lower(), _probability(path, f"{where} ({name}).fail", rule["fail"])))
 
     shaping = None
     if "shaping" in data:
@@ -209,4 +257,4 @@ def parse_uncertainty(path: str | Path, text: str | None = None) -> Uncertainty:
             sense_reward_repeats=_flag(path, "shaping.sense_reward_repeats",
                                        raw.get("sense_reward_repeats", defaults.sense_reward_repeats)),
         )
-    return Uncertainty(str(path), tuple(entities), tuple(observe), shaping)
+    return Uncertainty(str(path), tuple(entities), tuple(observe), shaping, tuple(failures))

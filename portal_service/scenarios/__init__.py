@@ -15,6 +15,7 @@ The teaser (Figure 1) ships a fixed ``uncertainty.toml``.
 from __future__ import annotations
 
 import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -45,11 +46,54 @@ def _toml_str(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def generate_uncertainty(name: str, locations: int, variance: str, seed: int) -> str:
+@dataclass(frozen=True)
+class Noise:
+    """A built-in variant's noise: every sensor's miss and false-alarm rate, and the probability
+    that a grasp (the scenario's :data:`SLIP_ACTIONS`) has no effect. All 0: the paper's model."""
+
+    miss: float = 0.0
+    false_alarm: float = 0.0
+    fail: float = 0.0
+
+    def __post_init__(self):
+        for name in ("miss", "false_alarm", "fail"):
+            value = getattr(self, name)
+            if not 0.0 <= value < 1.0:
+                raise ValueError(f"{name.replace('_', '-')} must be a probability in [0, 1), not {value}")
+
+    def __bool__(self) -> bool:
+        return bool(self.miss or self.false_alarm or self.fail)
+
+
+# The built-ins' grasps, the actions ``Noise.fail`` makes slip.
+SLIP_ACTIONS = {"office": ("grab",), "elevator": ("grab",), "teaser": ("grab",), "ward": ("pick-up",)}
+
+
+def _with_noise(text: str, name: str, noise: Noise) -> str:
+    """An uncertainty text with ``noise`` added: figures on every [[observe]] rule, a failure
+    figure for each grasp. Without noise, the text as it was."""
+    if not noise:
+        return text
+    lines = text.rstrip("\n").split("\n")
+    out: list[str] = []
+    for line in lines:
+        out.append(line)
+        if line.startswith("reveals = ["):  # the last key of each generated [[observe]] table
+            if noise.miss:
+                out.append(f"miss = {noise.miss!r}")
+            if noise.false_alarm:
+                out.append(f"false_alarm = {noise.false_alarm!r}")
+    if noise.fail:
+        for action in SLIP_ACTIONS[name]:
+            out += ["", "[[action]]", f"name = {_toml_str(action)}", f"fail = {noise.fail!r}"]
+    return "\n".join(out) + "\n"
+
+
+def generate_uncertainty(name: str, locations: int, variance: str, seed: int, noise: Noise = Noise()) -> str:
     """The uncertainty.toml text of a variant of a built-in scenario (deterministic in its args)."""
     folder = HERE / name
     if name == "teaser":
-        return (folder / "uncertainty.toml").read_text()
+        return _with_noise((folder / "uncertainty.toml").read_text(), name, noise)
     if not MIN_LOCATIONS <= locations <= MAX_LOCATIONS:
         raise ValueError(f"locations must be between {MIN_LOCATIONS} and {MAX_LOCATIONS}, not {locations}")
     spec = tomllib.loads((folder / "scenario.toml").read_text())
@@ -74,15 +118,20 @@ def generate_uncertainty(name: str, locations: int, variance: str, seed: int) ->
         for key in ("subgoal_reward", "found_reward", "sense_reward"):
             lines.append(f"{key} = {float(sh[key])!r}")
         lines.append("sense_actions = [" + ", ".join(_toml_str(a) for a in sh["sense_actions"]) + "]")
-    return "\n".join(lines) + "\n"
+    return _with_noise("\n".join(lines) + "\n", name, noise)
 
 
-def builtin_files(name: str, locations: int = 4, variance: str = "low", seed: int = 0) -> ProblemFiles:
+def builtin_files(name: str, locations: int = 4, variance: str = "low", seed: int = 0,
+                  noise: Noise = Noise()) -> ProblemFiles:
     if name not in BUILTINS:
         raise ProblemError(name, f"unknown built-in scenario (choose from {', '.join(BUILTINS)})")
     folder = HERE / name
-    text = generate_uncertainty(name, locations, variance, seed)
+    text = generate_uncertainty(name, locations, variance, seed, noise)
     label = name if name == "teaser" else f"{name}[locations={locations},variance={variance},seed={seed}]"
+    if noise:
+        label = label.rstrip("]") + (f",miss={noise.miss:g},false_alarm={noise.false_alarm:g},fail={noise.fail:g}]"
+                                     if name != "teaser" else
+                                     f"[miss={noise.miss:g},false_alarm={noise.false_alarm:g},fail={noise.fail:g}]")
     return ProblemFiles(folder / "domain.pddl", folder / "problem.pddl",
                         Path(f"<{label}>/uncertainty.toml"), text, folder / "scenario.toml", label)
 

@@ -24,7 +24,7 @@ from portal_service.model.mutex_groups import mutex_groups
 from portal_service.model.problem import Problem, ProblemFiles, content_hash
 from portal_service.model.uncertainty import parse_uncertainty
 
-from . import BUILTINS, VARIANCES, builtin_files
+from . import BUILTINS, VARIANCES, Noise, builtin_files
 from .sources import override_init
 
 BUILTIN, FOLDER, INLINE = "builtin", "folder", "inline"
@@ -35,7 +35,8 @@ FILE_NAMES = ("domain.pddl", "problem.pddl", "uncertainty.toml")
 class ProblemRef:
     """A problem by name (see the module doc). ``name``: the built-in's name, the folder's path,
     or an inline problem's label; ``texts``: an inline problem's domain, problem and uncertainty
-    texts; ``locations``, ``variance``, ``seed``: a built-in's generator options."""
+    texts; ``locations``, ``variance``, ``seed`` and ``noise``: a built-in's generator options
+    (a folder's or an inline problem's noise is its uncertainty file's)."""
 
     kind: str
     name: str
@@ -44,6 +45,7 @@ class ProblemRef:
     seed: int = 0
     texts: tuple[str, str, str] = ("", "", "")
     init: tuple[str, ...] = ()
+    noise: Noise = Noise()
 
     def __post_init__(self):
         object.__setattr__(self, "init", tuple(literal(f) for f in self.init))
@@ -55,15 +57,18 @@ class ProblemRef:
             raise ValueError(f"variance must be one of {', '.join(VARIANCES)}, not {self.variance!r}")
         if self.kind == INLINE and not all(self.texts):
             raise ValueError("an inline problem needs its domain, problem and uncertainty texts")
+        if self.kind != BUILTIN and self.noise:
+            raise ValueError("noise options apply to built-in scenarios only; a folder's uncertainty.toml says "
+                             "how its sensors and actions fail")
 
     # ---- the three ways to name one ------------------------------------------------------------
 
     @classmethod
     def builtin(cls, name: str, locations: int = 4, variance: str = "low", seed: int = 0,
-                init: tuple[str, ...] = ()) -> "ProblemRef":
-        if name == "teaser":  # its uncertainty is fixed: the generator options do not apply
+                init: tuple[str, ...] = (), noise: Noise = Noise()) -> "ProblemRef":
+        if name == "teaser":  # its candidates are fixed: the generator's other options do not apply
             locations, variance, seed = 4, "low", 0
-        return cls(BUILTIN, name, locations, variance, seed, init=tuple(init))
+        return cls(BUILTIN, name, locations, variance, seed, init=tuple(init), noise=noise)
 
     @classmethod
     def folder(cls, path: str | Path, init: tuple[str, ...] = ()) -> "ProblemRef":
@@ -76,23 +81,28 @@ class ProblemRef:
 
     @classmethod
     def named(cls, spec: str, locations: int = 4, variance: str = "low", seed: int = 0,
-              init: tuple[str, ...] = ()) -> "ProblemRef":
+              init: tuple[str, ...] = (), noise: Noise = Noise()) -> "ProblemRef":
         """A built-in by its name, else a folder by its path (as the command line names one)."""
         if spec in BUILTINS:
-            return cls.builtin(spec, locations, variance, seed, init)
+            return cls.builtin(spec, locations, variance, seed, init, noise)
+        if noise:
+            raise ValueError(f"{spec}: noise options apply to built-in scenarios only; a folder's "
+                             "uncertainty.toml says how its sensors and actions fail")
         return cls.folder(spec, init)
 
     def fields(self) -> dict[str, Any]:
         """Its fields as JSON holds them (what a child process is sent)."""
         return {"kind": self.kind, "name": self.name, "locations": self.locations, "variance": self.variance,
-                "seed": self.seed, "texts": list(self.texts), "init": list(self.init)}
+                "seed": self.seed, "texts": list(self.texts), "init": list(self.init),
+                "noise": [self.noise.miss, self.noise.false_alarm, self.noise.fail]}
 
     @classmethod
     def from_fields(cls, fields: Mapping[str, Any]) -> "ProblemRef":
         texts = tuple(fields.get("texts", ("", "", "")))
+        noise = Noise(*map(float, fields.get("noise", (0.0, 0.0, 0.0))))
         return cls(str(fields["kind"]), str(fields["name"]), int(fields.get("locations", 4)),
                    str(fields.get("variance", "low")), int(fields.get("seed", 0)),
-                   (texts[0], texts[1], texts[2]), tuple(fields.get("init", ())))
+                   (texts[0], texts[1], texts[2]), tuple(fields.get("init", ())), noise)
 
     def with_init(self, init: tuple[str, ...]) -> "ProblemRef":
         return replace(self, init=tuple(init))
@@ -100,8 +110,7 @@ class ProblemRef:
     @property
     def label(self) -> str:
         if self.kind == BUILTIN:
-            return self.name if self.name == "teaser" else \
-                f"{self.name}[locations={self.locations},variance={self.variance},seed={self.seed}]"
+            return builtin_files(self.name, self.locations, self.variance, self.seed, self.noise).label
         return self.name or "<inline>"
 
     # ---- the files and the problem -------------------------------------------------------------
@@ -110,7 +119,7 @@ class ProblemRef:
         """The three files as given (an inline problem's written into ``scratch``), before the
         overrides. Raises ProblemError if a folder's files are missing."""
         if self.kind == BUILTIN:
-            return builtin_files(self.name, self.locations, self.variance, self.seed)
+            return builtin_files(self.name, self.locations, self.variance, self.seed, self.noise)
         if self.kind == FOLDER:
             return ProblemFiles.folder(self.name)
         for file_name, text in zip(FILE_NAMES, self.texts):
@@ -160,6 +169,8 @@ class ProblemRef:
         out: dict[str, Any] = {"kind": self.kind, "problem": self.name or "<inline>", "init": list(self.init)}
         if self.kind == BUILTIN:
             out.update(locations=self.locations, variance=self.variance, problem_seed=self.seed)
+            if self.noise:
+                out.update(miss=self.noise.miss, false_alarm=self.noise.false_alarm, fail=self.noise.fail)
         try:
             out["content_hash"] = self.content_hash()
         except (ProblemError, OSError):
@@ -180,8 +191,9 @@ class ProblemRef:
             raise ProblemError(name, "its problem was sent inline, which the recording does not hold")
         if kind == BUILTIN:
             seed = detail.get("problem_seed", detail.get("seed", 0))
+            noise = Noise(*(float(detail.get(k, 0.0)) for k in ("miss", "false_alarm", "fail")))
             ref = cls.builtin(name, int(detail.get("locations", 4)), str(detail.get("variance", "low")), int(seed),
-                              init)
+                              init, noise)
         else:
             ref = cls(FOLDER, name, init=init)
         recorded = detail.get("content_hash", detail.get("problem_id"))
@@ -196,7 +208,8 @@ class ProblemRef:
         """The fields of the ``ProblemSource`` message: a folder travels as its three texts."""
         if self.kind == BUILTIN:
             return {"kind": BUILTIN, "name": self.name, "locations": self.locations, "variance": self.variance,
-                    "seed": self.seed, "domain": "", "problem": "", "uncertainty": "", "init": self.init}
+                    "seed": self.seed, "domain": "", "problem": "", "uncertainty": "", "init": self.init,
+                    "miss": self.noise.miss, "false_alarm": self.noise.false_alarm, "fail": self.noise.fail}
         texts = self.texts if self.kind == INLINE else _read_folder(Path(self.name))
         label = Path(self.name).name if self.kind == FOLDER else self.name
         return {"kind": INLINE, "name": label, "locations": 0, "variance": "low", "seed": 0,
@@ -207,7 +220,8 @@ class ProblemRef:
         """The problem a ``ProblemSource`` message names (any object with its fields)."""
         init = tuple(source.init)
         if source.kind == BUILTIN:
-            return cls.builtin(source.name, source.locations, source.variance, source.seed, init)
+            noise = Noise(getattr(source, "miss", 0.0), getattr(source, "false_alarm", 0.0), getattr(source, "fail", 0.0))
+            return cls.builtin(source.name, source.locations, source.variance, source.seed, init, noise)
         return cls.inline(source.domain, source.problem, source.uncertainty, source.name, init)
 
     # ---- as a child process's command line names it ------------------------------------------
@@ -215,7 +229,12 @@ class ProblemRef:
     def argv(self) -> list[str]:
         """The problem options of a ``portal`` command (``--scenario`` and the generator's)."""
         if self.kind == BUILTIN:
-            return ["--scenario", self.name, "--locations", str(self.locations), "--variance", self.variance]
+            noise: list[str] = []
+            for flag, value in (("--miss", self.noise.miss), ("--false-alarm", self.noise.false_alarm),
+                                ("--fail", self.noise.fail)):
+                if value:
+                    noise += [flag, repr(value)]
+            return ["--scenario", self.name, "--locations", str(self.locations), "--variance", self.variance, *noise]
         if self.kind == FOLDER:
             return ["--scenario", self.name]
         raise ValueError("an inline problem has no command line")

@@ -68,12 +68,13 @@ def run_worker(problem, worker_id: str, options: ZenohOptions, config: str, max_
 
 
 def run_robot(problem, robot: str, world: int, options: ZenohOptions, action_time: float,
-              journal: str | None, ready: Callable[[], None]) -> dict[str, int]:
-    """The simulated robot until SIGTERM; ``ready()`` once it serves; returns what it sent, by key."""
+              journal: str | None, ready: Callable[[], None], noise=None, seed: int = 0) -> dict[str, int]:
+    """The simulated robot until SIGTERM; ``ready()`` once it serves; returns what it sent, by key.
+    ``noise``: its sensor's and actions' figures (default: its problem's); ``seed``: its noise stream's."""
     from portal_service.transport import keys
     from robot_sim.robot import Robot
 
-    bot = Robot(problem, world, robot, options, action_time, journal)
+    bot = Robot(problem, world, robot, options, action_time, journal, noise, seed)
     stop = stop_on_signals()
     bot.serve(stop, ready=ready)
     return {keys.observation_key(robot): bot.sent["observation"], keys.state_key(robot): bot.sent["state"]}
@@ -278,7 +279,7 @@ class Part:
 
 def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list[str], action_time: float,
        world: int | None, out_dir: str, json_path: str | None, worker_config: str,
-       hub_port: int | None = None) -> dict:
+       hub_port: int | None = None, robot_args: list[str] | None = None) -> dict:
     """Start every part as its own process, run one episode, stop everything, report."""
     port = hub_port or free_port()
     hub = ["--listen", f"tcp/127.0.0.1:{port}"]
@@ -301,7 +302,8 @@ def up(problem_args: list[str], robot: str, workers: int, coordinator_args: list
             parts.append(Part(f"worker w{i + 1}", ["worker", "--robot", robot, "--id", f"w{i + 1}",
                                                   "--planner-config", worker_config, *problem_args, *member],
                               log_dir, run))
-        robot_argv = ["robot", "--robot", robot, "--action-time", str(action_time), *problem_args, *member,
+        robot_argv = ["robot", "--robot", robot, "--action-time", str(action_time), *problem_args,
+                      *(robot_args or ()), *member,
                       # One journal per `up` run: only a restart within this run may replay it.
                       "--journal", str(log_dir / f"{run}robot.journal")]
         if world is not None:

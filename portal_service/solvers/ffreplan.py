@@ -1,9 +1,11 @@
 """FF-Replan (Yoon et al. 2007) for this POMDP: determinize to the most likely world and replan.
 
-The belief is the exact set of worlds consistent with the history. The solver plans (Fast
-Downward) for the current state of the most likely consistent world, executes the plan while
-each real observation matches what that world predicts, and replans from the updated belief as
-soon as one does not.
+The solver plans (Fast Downward) for the current state of the episode belief's most likely world
+and executes the plan while that world stays what the plan assumed: with every observation exact,
+while each real observation matches what the world predicts (it is then still the most likely);
+under a noisy sensor or slipping actions, while it is still the most likely world and in the state
+the plan expected (a missed detection only lowers its weight; a slip leaves it where it was). It
+replans from the updated belief as soon as it is not.
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ class FFReplan:
         self.belief = ctx.belief  # the episode's; the loop updates it
         self.plan: list[int] = []
         self.expected: list[int] = []  # the observation the assumed world predicts at each step
+        self.states: list[int] = []  # the state the assumed world is in after each step
+        self.assumed: int | None = None  # the world the plan was made for
         self.replans = 0
 
     def _replan(self) -> None:
@@ -40,11 +44,12 @@ class FFReplan:
         if result.status is not PlanStatus.PLAN or not result.plan:
             raise RuntimeError(f"FF-Replan: no plan for the most likely world {world} ({result.status.value})")
         self.replans += 1
-        self.plan, self.expected = [], []
+        self.plan, self.expected, self.states, self.assumed = [], [], [], world
         for a in result.plan:
             step = self.sim.step(state, a)
             self.plan.append(a)
             self.expected.append(step.observation)
+            self.states.append(step.state)
             state = step.state
 
     def act(self) -> tuple[int, dict]:
@@ -57,8 +62,14 @@ class FFReplan:
         return self.plan[0], info
 
     def update(self, action: int, observation: int) -> None:
-        if self.plan and self.plan[0] == action and self.expected[0] == observation:
-            self.plan.pop(0)
-            self.expected.pop(0)
+        if not self.plan or self.plan[0] != action:
+            self.plan = []
+            return
+        expected, state = self.expected.pop(0), self.states.pop(0)
+        self.plan.pop(0)
+        if self.ctx.model.deterministic:
+            keep = observation == expected
         else:
-            self.plan, self.expected = [], []
+            keep = self.belief.most_likely() == (self.assumed, state)
+        if not keep:
+            self.plan, self.expected, self.states = [], [], []

@@ -6,12 +6,15 @@ deterministic. At each decision, with b the exact posterior over worlds given th
 (the episode's :class:`WorldBelief`), and s_w world w's current state,
 
     w_1..w_K ~ b                                        (K = ``samples``, the solver's RNG)
-    Q(a) = -c(a) + (1/K) sum_k -d*(T(s_{w_k}, a))       for each applicable action a,
+    Q(a) = -c(a) + (1/K) sum_k -[(1 - f(a)) d*(T(s_{w_k}, a)) + f(a) d*(s_{w_k})]   for each applicable a,
     a* = argmax_a Q(a)                                   (ties by the RNG),
 
 where c(a) is the action's cost (1 without action costs), d*(s) the cost of a cheapest plan from
-s (Fast Downward's optimal configuration) and T(s, a) = s when a is not applicable in s (the
-action fails: state unchanged, still -c(a)). The
+s (Fast Downward's optimal configuration), T(s, a) = s when a is not applicable in s (the
+action fails: state unchanged, still -c(a)) and f(a) the probability that it slips though
+applicable (the observation model's; 0 without noise). The worlds are drawn from the episode's
+belief, which weighs them by every likelihood a noisy sensor gives; a determinization knows its
+world and senses nothing, so a sensor's noise changes only which worlds are drawn. The
 candidate actions are those applicable in the sampled states (by the knowability rule all
 samples agree; the union is taken, in index order, if they do not). Hindsight values acting as
 if the world would be revealed after the first step, so it never pays for information: on the
@@ -129,13 +132,17 @@ class Hindsight:
         def successor(s: int, a: int) -> int:
             return sim.step(s, a).state  # a failed action leaves the state unchanged
 
+        fails = self.ctx.model.noise.fail  # a slip leaves the state where it was, at the action's cost
+
         # Upper bound of Q(a) from what is known without searching: d* >= d*(s) - c(a).
         def optimistic(a: int) -> float:
             cost = sim.cost(a)
+            slip = fails[a]
             total = 0.0
             for s, d0, n in zip(states, here, weights):
                 d = known(successor(s, a))
-                total += n * (d if d is not None else max(0, d0 - cost))
+                d = d if d is not None else max(0, d0 - cost)
+                total += n * ((1.0 - slip) * d + slip * d0 if slip else d)
             return -cost - total / k
 
         order = sorted(range(len(actions)), key=lambda i: (-optimistic(actions[i]), i))

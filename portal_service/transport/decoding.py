@@ -9,7 +9,7 @@ import msgpack
 
 from .errors import MessageError
 from .fields import (describe_type, ENVELOPE, LARGE_MAX_PAYLOAD, MAX_DETAIL_LIST, MAX_MAP_ENTRIES,
-                     SCHEMA_VERSION)
+                     READABLE_VERSIONS)
 from .message_types import MESSAGE_TYPES, Message
 
 if TYPE_CHECKING:  # receiving imports the decoders; the counter is only named here
@@ -91,8 +91,9 @@ def _decode(payload: object, expected: type[Message] | None) -> Message:
     version = obj["v"]
     if isinstance(version, bool) or not isinstance(version, int):
         raise MessageError(f"schema version must be an int, got {describe_type(version)}")
-    if version != SCHEMA_VERSION:
-        raise MessageError(f"unsupported schema version {version} (this side speaks {SCHEMA_VERSION})")
+    if version not in READABLE_VERSIONS:
+        raise MessageError(f"unsupported schema version {version} (this side reads "
+                           f"{', '.join(map(str, READABLE_VERSIONS))})")
     type_name = obj.get("type")
     if not isinstance(type_name, str):
         raise MessageError(f"message type must be a str, got {describe_type(type_name)}")
@@ -109,10 +110,11 @@ def _decode(payload: object, expected: type[Message] | None) -> Message:
     unknown = set(obj) - names - set(ENVELOPE)
     if unknown:
         raise MessageError(f"{cls.TYPE}: unknown field(s) {', '.join(sorted(map(repr, unknown)))[:200]}")
-    missing = [name for name in cls.SPECS if name not in obj]
+    # A field added after the message's version is absent from it: it takes its default.
+    missing = [name for name, spec in cls.SPECS.items() if name not in obj and spec.since <= version]
     if missing:
         raise MessageError(f"{cls.TYPE}: missing field(s) {', '.join(missing)}")
-    return cls(**{name: obj[name] for name in cls.SPECS})
+    return cls(**{name: obj[name] for name in cls.SPECS if name in obj})
 
 
 def decode(payload: bytes, expected_type: type[Message] | str) -> Message:

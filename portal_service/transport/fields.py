@@ -6,14 +6,15 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, Field
+from dataclasses import MISSING, dataclass, field, Field
 from typing import Any, Mapping
 
 from .errors import MessageError
 from .keys import NAME_PATTERN, TASK_PATTERN
 
 
-SCHEMA_VERSION = 2  # 2: shared workers (task and robot on jobs and results), ProblemSource
+SCHEMA_VERSION = 3  # 2: shared workers (task and robot on jobs and results), ProblemSource; 3: its noise
+READABLE_VERSIONS = (2, 3)  # a reader takes these; a field added since gets its default
 
 DEFAULT_MAX_PAYLOAD = 64 * 1024
 LARGE_MAX_PAYLOAD = 1024 * 1024
@@ -55,6 +56,7 @@ class FieldSpec:
     name_pattern: bool = False
     doc: str = ""
     message: Any = field(default=None, repr=False)  # kind "message": the message class whose fields it holds
+    since: int = field(default=0, repr=False)  # the schema version that added it (with a default for older ones)
 
     @property
     def rule_text(self) -> str:
@@ -87,10 +89,14 @@ class FieldSpec:
 SPEC_KEY = "portal.spec"  # where a message field's FieldSpec sits in its dataclass metadata
 
 
-def declare(spec: FieldSpec) -> Any:
-    """A message field declared by its rule: a dataclass field without default carrying ``spec``
-    (the field's one declaration; ``SPECS``, the JSON Schema and the field tables come from it)."""
-    return field(metadata={SPEC_KEY: spec})
+def declare(spec: FieldSpec, default: Any = MISSING) -> Any:
+    """A message field declared by its rule: a dataclass field carrying ``spec`` (the field's one
+    declaration; ``SPECS``, the JSON Schema and the field tables come from it), without default
+    unless the field was added by a later schema version (``spec.since``): a message of an
+    earlier version, which lacks it, then reads as having ``default``."""
+    if spec.since and default is MISSING:
+        raise TypeError("a field added by a later schema version needs a default for the earlier ones")
+    return field(default=default, metadata={SPEC_KEY: spec})
 
 
 def declared_spec(f: Field) -> FieldSpec | None:
@@ -146,9 +152,11 @@ def integer(doc: str, minimum: int | None = None) -> Any:
     return declare(FieldSpec("int", minimum=minimum, doc=doc))
 
 
-def number(doc: str, minimum: float | None = None, exclusive: bool = False) -> Any:
-    """A finite float (an int is taken), at least (``exclusive``: above) ``minimum`` if given."""
-    return declare(FieldSpec("float", minimum=minimum, exclusive_minimum=exclusive, doc=doc))
+def number(doc: str, minimum: float | None = None, exclusive: bool = False, since: int = 0,
+           default: Any = MISSING) -> Any:
+    """A finite float (an int is taken), at least (``exclusive``: above) ``minimum`` if given;
+    ``since``, ``default``: see :func:`declare`."""
+    return declare(FieldSpec("float", minimum=minimum, exclusive_minimum=exclusive, doc=doc, since=since), default)
 
 
 def seq_number(doc: str) -> Any:
@@ -300,7 +308,7 @@ def check_field(where: str, spec: FieldSpec, value: object) -> Any:
         if not isinstance(value, Mapping):
             raise _fail(where, f"expected a map of {cls.TYPE} fields, got {describe_type(value)}")
         unknown = set(value) - set(cls.SPECS)
-        missing = [name for name in cls.SPECS if name not in value]
+        missing = [name for name, s in cls.SPECS.items() if name not in value and not s.since]
         if unknown or missing:
             which = sorted(map(repr, unknown)) or [repr(missing[0])]
             raise _fail(where, f"{'unknown' if unknown else 'missing'} field {', '.join(which)[:200]}")

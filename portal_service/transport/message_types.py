@@ -233,9 +233,18 @@ class ProblemSource(Message):
     init: tuple[str, ...] = atoms(MAX_INIT_LITERALS, '"robot-at c3" replaces the :init facts of its mutex groups '
                                                      '(the robot\'s other cells) and is added; "not robot-at h0" '
                                                      'removes a fact :init has (section 8)')
+    miss: float = number("generator: every sensor's probability of missing an atom that holds (inline: 0, its "
+                         "uncertainty.toml says)", minimum=0.0, since=3, default=0.0)
+    false_alarm: float = number("generator: every sensor's probability of reporting an atom that does not hold "
+                                "(inline: 0)", minimum=0.0, since=3, default=0.0)
+    fail: float = number("generator: the probability that a manipulation has no effect (inline: 0)", minimum=0.0,
+                         since=3, default=0.0)
 
     def _check_consistency(self) -> None:
         texts = (self.domain, self.problem, self.uncertainty)
+        noise = (self.miss, self.false_alarm, self.fail)
+        if any(p >= 1.0 for p in noise):
+            raise MessageError("ProblemSource: miss, false_alarm and fail must be below 1")
         if self.kind == "builtin":
             if not self.name:
                 raise MessageError("ProblemSource.name: a built-in source needs its name")
@@ -243,6 +252,8 @@ class ProblemSource(Message):
                 raise MessageError("ProblemSource: a built-in source carries no file texts")
         elif not all(texts):
             raise MessageError("ProblemSource: an inline source needs domain, problem and uncertainty texts")
+        elif any(noise):
+            raise MessageError("ProblemSource: an inline source's noise is in its uncertainty text")
         for literal in self.init:
             words = literal.split()
             if not words or (words[0] == "not" and len(words) < 2):
