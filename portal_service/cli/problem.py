@@ -29,6 +29,10 @@ def cmd_check(args) -> int:
                                             for e in d["uncertain_entities"]))
     print(f"possible worlds {d['worlds']}")
     print(f"within limits: {describe_within(sizes)} (the limits of portal serve)")
+    from portal_service.model.modelling_checks import noise_lines
+
+    for line in noise_lines(problem):
+        print(line)
     from portal_service.planning.checks import unreachable_world, worlds_to_check
     from portal_service.planning.fast_downward import FastDownward
 

@@ -16,6 +16,11 @@ Rules (``docs/MODELLING.md`` has an example of each):
   uncertain entity is: the robot learns it only by actions that fail, or never.
 - ``subgoal-already-true``: a shaping subgoal that holds initially in some world: POMCP's
   shaping pays for a subgoal when it becomes true, so in that world it is never paid.
+- ``sensor-weak``: an ``[[observe]]`` rule whose miss and false-alarm rates add up to 0.5 or more:
+  its report says less than a coin would (at 1 it says nothing at all), so a search may need
+  many looks and the expected cost grows without bound as the sum nears 1.
+- ``action-unreliable``: an action schema that fails at least half the time: every plan that
+  needs it takes twice as many tries on average (1 / (1 - fail)), without bound as fail nears 1.
 
 Which atoms can differ between worlds that the robot has not told apart by failed actions
 (:func:`world_dependent_atoms`) is an over-approximation (a fixpoint over the ground actions),
@@ -166,4 +171,35 @@ def _subgoal_rule(problem: Problem, where: str) -> list[ModellingWarning]:
 def modelling_warnings(problem: Problem) -> list[ModellingWarning]:
     """Every modelling warning of a loaded problem, in a stable order."""
     where = str(problem.files.uncertainty)
-    return _reveals_rules(problem, where) + _entity_rule(problem, where) + _subgoal_rule(problem, where)
+    return (_reveals_rules(problem, where) + _entity_rule(problem, where) + _subgoal_rule(problem, where)
+            + _noise_rules(problem, where))
+
+
+WEAK = 0.5  # a sensor's miss + false alarm, or an action's fail, at which a warning is said
+
+
+def _noise_rules(problem: Problem, where: str) -> list[ModellingWarning]:
+    out = []
+    for rule in problem.uncertainty.observe:
+        if rule.miss + rule.false_alarm >= WEAK:
+            out.append(ModellingWarning(where, "sensor-weak", f"observe {rule.action}: miss {rule.miss:g} + false "
+                                        f"alarm {rule.false_alarm:g} >= {WEAK:g}: a report tells little, so a "
+                                        "search may need many looks (at 1 a report tells nothing)"))
+    for failure in problem.uncertainty.failures:
+        if failure.fail >= WEAK:
+            out.append(ModellingWarning(where, "action-unreliable", f"action {failure.action}: fails {failure.fail:g} "
+                                        f"of the time: each use takes {1 / (1 - failure.fail):.3g} tries on average"))
+    return out
+
+
+def noise_lines(problem: Problem) -> list[str]:
+    """The sensor and action model as ``portal check`` says it: one line per rule with noise."""
+    lines = []
+    for rule in problem.uncertainty.observe:
+        lines.append(f"sensor {rule.action}: reveals {' '.join(rule.reveals)}; miss {rule.miss:g}, "
+                     f"false alarm {rule.false_alarm:g}")
+    for failure in problem.uncertainty.failures:
+        lines.append(f"action {failure.action}: fails {failure.fail:g} of the time (no effect; the robot sees it)")
+    if not problem.uncertainty.noisy:
+        lines.append("every sensor is exact and every action succeeds where it applies")
+    return lines
