@@ -1,6 +1,7 @@
 """A Python child process for tests that need a second real process (a Zenoh peer, a router, a
-recorder): its stdout lines can be awaited with a timeout; ``wait_until``, for any other
-event such a test waits for; and the processes running, read from /proc."""
+recorder): its stdout lines can be awaited with a timeout; ``wait_until`` (from
+:mod:`portal_service.testing.waits`), for any other event such a test waits for; and the
+processes running, read from /proc."""
 
 from __future__ import annotations
 
@@ -14,18 +15,12 @@ import threading
 import time
 from pathlib import Path
 
+from portal_service.testing.waits import wait_until
+
+__all__ = ["Child", "alive", "live_children", "wait_until"]
+
 REPO = Path(__file__).resolve().parents[1]
 ANSI = re.compile(r"\x1b\[[0-9;]*m")
-
-
-def wait_until(predicate, timeout: float, step: float = 0.01) -> bool:
-    """Whether ``predicate()`` came true within ``timeout`` seconds (asked every ``step``)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(step)
-    return bool(predicate())
 
 
 def alive(pid: int) -> bool:
@@ -53,14 +48,16 @@ def _stat(pid: int) -> list[str] | None:
 
 
 class Child:
-    """``python ARGV...`` in the repository; stdout lines are readable with a timeout."""
+    """``python ARGV...`` in the repository; stdout lines are readable with a timeout. Its stdin
+    is a pipe from the test, closed when the test stops it (or dies): a child that must stay up
+    until then waits on ``sys.stdin.read()``, never on the clock."""
 
     expect_timeout = 10.0  # default for expect()
 
     def __init__(self, argv: list[str], **env: str) -> None:
         env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1", **env)
         self.proc = subprocess.Popen([sys.executable, *argv], cwd=REPO, env=env, text=True,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         self.lines: queue.Queue[str] = queue.Queue()
         self.stdout: list[str] = []  # every stdout line, ANSI colours removed
         self.stderr: list[str] = []
@@ -105,6 +102,13 @@ class Child:
         if self.proc.poll() is None:
             self.proc.kill()
         self.proc.wait(timeout=10)
+        self._close_stdin()
+
+    def _close_stdin(self) -> None:
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass  # the child is gone: the pipe may be broken
 
     def stop(self) -> int:
         """SIGTERM (SIGKILL after 10 s); the exit code."""
@@ -114,4 +118,6 @@ class Child:
                 self.proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
-        return self.proc.wait(timeout=10)
+        code = self.proc.wait(timeout=10)
+        self._close_stdin()
+        return code

@@ -11,6 +11,12 @@ Every forbidden put is sent by a session that *knows* a matching subscriber
 (its publisher's matching status is true, so its client really sends the
 put) and that subscribes to nothing itself (so no local delivery can hide
 anything): the put reaches the router and is refused there.
+
+No check that something did not arrive waits a fixed time. The router logs
+each decision it makes on a message (TRACE), so a test waits for the line
+saying it refused *this* session's put or declaration: a refused message is
+dropped there and never forwarded later, so from that line on its absence is
+final. Where nothing can cross at all, the bound is said where it is used.
 """
 
 from __future__ import annotations
@@ -89,6 +95,25 @@ class Deployment:
         self._sessions: list[zenoh.Session] = []
         self._senders: dict[str, zenoh.Session] = {}
 
+    def refusals(self, session: zenoh.Session | str, message: str, key: str) -> int:
+        """How many times so far the router logged that it refused ``message`` of ``session``
+        (or of that zenoh id) on ``key``: ``message`` as zenoh names it, "Put (ingress)",
+        "Declare Subscriber (ingress)", "Liveliness Token (ingress)", ... A put is judged against
+        the permissions the router cached when the publisher declared its key ("Using cached
+        result"); the table it logs while caching says "Put (ingress)" too, so only the cached
+        line is a put's own. Declarations are judged one by one; the table says
+        "Declare/Undeclare ..." and never matches."""
+        zid = session if isinstance(session, str) else str(session.info.zid())
+        verdict = f"is unauthorized to {message} on {key}"
+        if message.startswith("Put "):
+            verdict = f"Using cached result: {zid} {verdict}"
+        return sum(1 for line in list(self.router.stdout) if zid in line and verdict in line)
+
+    def wait_refused(self, session: zenoh.Session | str, message: str, key: str, before: int = 0) -> None:
+        """Until the router has logged more than ``before`` refusals of ``message`` on ``key``."""
+        assert wait_until(lambda: self.refusals(session, message, key) > before, 15.0), \
+            f"the router logged no refusal of {message} on {key}"
+
     def password(self, user: str) -> str:
         return self.files[user].read_text().strip()
 
@@ -145,11 +170,20 @@ def publish(session: zenoh.Session, key: str, payload: bytes, *, must_match: boo
     publisher = session.declare_publisher(key)
     try:
         if must_match:
-            assert wait_until(lambda: publisher.matching_status.matching, 5.0), \
+            assert wait_until(lambda: publisher.matching_status.matching, 10.0), \
                 f"the sender never learnt of a subscriber on {key}"
         publisher.put(payload)
     finally:
         publisher.undeclare()
+
+
+def forge(deployment: "Deployment", session: zenoh.Session, key: str, payload: bytes, *,
+          must_match: bool = True) -> None:
+    """Put ``payload`` on ``key`` from a session that may not, and wait until the router has
+    logged its refusal of that put: it has dropped it, so it can never arrive anywhere."""
+    before = deployment.refusals(session, "Put (ingress)", key)
+    publish(session, key, payload, must_match=must_match)
+    deployment.wait_refused(session, "Put (ingress)", key, before)
 
 
 # ------------------------------------------------------------ allowed
@@ -175,8 +209,8 @@ ALLOWED = [
 def test_right_user_is_allowed(deployment, inboxes, sender, key, receiver):
     tag = f"allowed {sender} {key} {time.monotonic_ns()}".encode()
     publish(deployment.sender(sender), key, tag)
-    assert wait_until(lambda: inboxes.has(receiver, tag), 5.0), f"{receiver} did not receive it"
-    assert wait_until(lambda: inboxes.has("recorder", tag), 5.0), "the recorder did not receive it"
+    assert wait_until(lambda: inboxes.has(receiver, tag), 10.0), f"{receiver} did not receive it"
+    assert wait_until(lambda: inboxes.has("recorder", tag), 10.0), "the recorder did not receive it"
 
 
 # ------------------------------------------------------------ refused
@@ -210,71 +244,91 @@ def test_wrong_user_is_refused(deployment, inboxes, sender, key, receiver, owner
     stamp = time.monotonic_ns()
     forged = f"forged {sender} {key} {stamp}".encode()
     canary = f"canary {owner} {key} {stamp}".encode()
-    publish(deployment.sender(sender), key, forged)  # known subscriber: the put is really sent
-    publish(deployment.sender(owner), key, canary)   # the rightful sender, afterwards
-    assert wait_until(lambda: inboxes.has(receiver, canary) and inboxes.has("recorder", canary), 5.0)
-    time.sleep(0.1)
+    forge(deployment, deployment.sender(sender), key, forged)  # known subscriber: the put is really sent
+    # The router has judged and dropped the forged put. The rightful sender's put, afterwards,
+    # shows the path to the receivers works: had the forged one passed, it would be there.
+    publish(deployment.sender(owner), key, canary)
+    assert wait_until(lambda: inboxes.has(receiver, canary) and inboxes.has("recorder", canary), 10.0)
     assert not inboxes.has(receiver, forged)
     assert not inboxes.has("recorder", forged)
 
 
 def test_the_router_process_is_the_one_refusing(deployment, inboxes):
     forged = f"forged {time.monotonic_ns()}".encode()
-    publish(deployment.sender("recorder"), keys.action_key(ROBOT), forged)
+    forge(deployment, deployment.sender("recorder"), keys.action_key(ROBOT), forged)  # this put's own verdict
     verdict = f"is unauthorized to Put (ingress) on {keys.action_key(ROBOT)}"
-    assert wait_until(lambda: any("Username(recorder)" in line and verdict in line
-                                  for line in deployment.router.stdout), 5.0)
+    assert any("Username(recorder)" in line and verdict in line for line in deployment.router.stdout)
     assert not inboxes.has("robot", forged)
 
 
 def test_user_without_role_may_do_nothing(deployment, inboxes):
     guest = deployment.connect(GUEST)  # its password is right: it does connect...
-    assert wait_until(lambda: len(guest.info.routers_zid()) == 1, 5.0)
+    assert wait_until(lambda: len(guest.info.routers_zid()) == 1, 10.0)
     spy = Inbox(guest, keys.all_keys(ROBOT))
     forged = f"forged guest {time.monotonic_ns()}".encode()
-    publish(guest, keys.action_key(ROBOT), forged, must_match=False)  # ...but is told of no subscriber
+    key = keys.action_key(ROBOT)
+    publisher = guest.declare_publisher(key)
+    publisher.put(forged)  # ...but is told of no subscriber: its client may not even send the put
+    # A query after the put on the guest's one link: once the router has judged the query, it has
+    # judged the put (if it was sent) before it, and dropped it: the guest has no grant at all.
+    before = deployment.refusals(guest, "Query (ingress)", key)
+    guest.get(key, timeout=1.0)
+    deployment.wait_refused(guest, "Query (ingress)", key, before)
+    publisher.undeclare()
     canary = f"canary {time.monotonic_ns()}".encode()
     publish(deployment.sender("coordinator"), keys.action_key(ROBOT), canary)
-    assert wait_until(lambda: inboxes.has("robot", canary), 5.0)
-    time.sleep(0.1)
+    assert wait_until(lambda: inboxes.has("robot", canary) and inboxes.has("recorder", canary), 10.0)
     assert not inboxes.has("robot", forged) and not inboxes.has("recorder", forged)
-    assert spy.payloads() == [forged]  # only its own put, delivered locally; nothing from the router
+    # Only its own put, delivered locally. Nothing from the router: with no role, the guest's
+    # subscription never enters the router's routes (default deny, in both flows), so the canary
+    # the router has just routed to the robot and the recorder had no route to it.
+    assert spy.payloads() == [forged]
 
 
 def test_refused_subscriptions_receive_nothing(deployment, inboxes):
-    spies = {
-        "robot reads results": Inbox(deployment.connect("robot"), keys.results_pattern()),
-        "robot reads jobs": Inbox(deployment.connect("robot"), keys.job_key("w1")),
-        "w2 reads w1's jobs": Inbox(deployment.connect("worker-w2"), keys.job_key("w1")),
-        "worker reads everything": Inbox(deployment.connect("worker"), keys.all_keys(ROBOT)),
-        "coordinator reads everything": Inbox(deployment.connect("coordinator"), keys.all_keys(ROBOT)),
-        "recorder reads every robot": Inbox(deployment.connect("recorder"), "portal/**"),
+    wanted = {
+        "robot reads results": ("robot", keys.results_pattern()),
+        "robot reads jobs": ("robot", keys.job_key("w1")),
+        "w2 reads w1's jobs": ("worker-w2", keys.job_key("w1")),
+        "worker reads everything": ("worker", keys.all_keys(ROBOT)),
+        "coordinator reads everything": ("coordinator", keys.all_keys(ROBOT)),
+        "recorder reads every robot": ("recorder", "portal/**"),
     }
-    time.sleep(0.2)  # let the (refused) declarations reach the router
+    spies = {}
+    for name, (user, key_expr) in wanted.items():
+        session = deployment.connect(user)
+        spies[name] = Inbox(session, key_expr)
+        # The router refuses the declaration: it never routes anything to this subscriber.
+        deployment.wait_refused(session, "Declare Subscriber (ingress)", key_expr)
     tag = f"secret {time.monotonic_ns()}".encode()
     for sender, key, receiver in [("coordinator", keys.job_key("w1"), "worker"),
                                   ("worker", keys.result_key("w1"), "coordinator"),
                                   ("robot", keys.observation_key(ROBOT), "coordinator")]:
         publish(deployment.sender(sender), key, tag + key.encode())
-        assert wait_until(lambda: inboxes.has(receiver, tag + key.encode()), 5.0)
-    time.sleep(0.1)
+        assert wait_until(lambda: inboxes.has(receiver, tag + key.encode()), 10.0)
+    # Routed after every spy's declaration was refused: no route led to any spy.
     assert {name: spy.payloads() for name, spy in spies.items()} == {name: [] for name in spies}
 
 
 def test_only_workers_declare_worker_tokens(deployment):
     coordinator = deployment.connect("coordinator")
     roster = s.worker_roster(coordinator)
-    recorder_roster = s.worker_roster(deployment.connect("recorder"))  # may not watch tokens
+    watcher = deployment.connect("recorder")
+    recorder_roster = s.worker_roster(watcher)  # may not watch tokens
+    refused = [(deployment.connect("worker-w2"), "w3"),  # bound to w2
+               (deployment.connect("robot"), "evil"), (deployment.connect("recorder"), "spy")]
     tokens = [
         s.declare_worker_token(deployment.connect("worker"), "w1"),
         s.declare_worker_token(deployment.connect("worker-w2"), "w2"),
-        s.declare_worker_token(deployment.connect("worker-w2"), "w3"),  # bound to w2
-        s.declare_worker_token(deployment.connect("robot"), "evil"),
-        s.declare_worker_token(deployment.connect("recorder"), "spy"),
+        *(s.declare_worker_token(session, worker) for session, worker in refused),
     ]
     try:
-        assert roster.wait_for(lambda alive: alive >= {"w1", "w2"}, 5.0)
-        time.sleep(0.3)
+        assert roster.wait_for(lambda alive: alive >= {"w1", "w2"}, 10.0)
+        # Each refused token and the recorder's watch were dropped by the router, never routed:
+        # once it has logged them, neither roster can hear of them any more.
+        for session, worker in refused:
+            deployment.wait_refused(session, "Liveliness Token (ingress)", keys.alive_key(worker))
+        deployment.wait_refused(watcher, "Declare Liveliness Subscriber (ingress)", keys.alive_pattern())
         assert roster.alive() == {"w1", "w2"}
         assert recorder_roster.alive() == frozenset()
     finally:
@@ -289,9 +343,12 @@ def test_queries_are_refused(deployment):
     queryable = worker.declare_queryable(keys.job_key("w1"),
                                          lambda query: query.reply(query.key_expr, b"answer"))
     try:
-        time.sleep(0.2)
-        replies = list(deployment.connect("coordinator").get(keys.job_key("w1"), timeout=0.5))
+        deployment.wait_refused(worker, "Declare Queryable (ingress)", keys.job_key("w1"))
+        asker = deployment.connect("coordinator")
+        replies = list(asker.get(keys.job_key("w1"), timeout=0.5))
         assert [r for r in replies if r.ok is not None] == []
+        # the query itself never passed the router either: no reply could have come after the timeout
+        deployment.wait_refused(asker, "Query (ingress)", keys.job_key("w1"))
     finally:
         queryable.undeclare()
 
@@ -304,11 +361,16 @@ def test_only_workers_query_task_definitions_and_only_the_coordinator_answers(de
 
     source = source_of("office", 2, "low", 3)
     task = "0123456789abcdef"
-    owners = {user: TaskDefinitions(deployment.connect(user)) for user in ("coordinator", "robot")}
+    sessions = {user: deployment.connect(user) for user in ("coordinator", "robot")}
+    owners = {user: TaskDefinitions(session) for user, session in sessions.items()}
     owners["coordinator"].register(task, source)
     owners["robot"].register("fedcba9876543210", source)  # a robot may not answer
     try:
-        time.sleep(0.3)
+        # The router has judged both queryables (the robot's refused) before anyone asks.
+        deployment.wait_refused(sessions["robot"], "Declare Queryable (ingress)", keys.definitions_pattern())
+        assert wait_until(lambda: any(str(sessions["coordinator"].info.zid()) in line and
+                                      f"is authorized to Declare Queryable (ingress) on {keys.definitions_pattern()}"
+                                      in line for line in list(deployment.router.stdout)), 15.0)
         drops = m.DropCounter("test")
         assert fetch_definition(deployment.connect("worker"), task, drops, timeout=3.0) == source
         assert fetch_definition(deployment.connect("worker-w2"), task, drops, timeout=3.0) == source
@@ -332,35 +394,37 @@ def test_client_without_valid_credentials_cannot_connect(deployment, username, p
 
 
 def test_peer_without_credentials_gets_no_link(deployment, inboxes):
-    # A peer's zenoh.open returns even when it cannot connect (it keeps retrying).
+    # A peer's zenoh.open returns even when it cannot connect (it keeps retrying); it returns
+    # once its connect endpoint is linked or after Zenoh's scouting delay, so its first attempt
+    # has been made (and refused) by then.
     peer = s.open_session(s.ZenohOptions(connect=(deployment.endpoint,)))
     try:
         forged = f"forged anonymous {time.monotonic_ns()}".encode()
-        time.sleep(0.5)
+        assert peer.info.routers_zid() == [] and peer.info.peers_zid() == []
         peer.put(keys.action_key(ROBOT), forged)
+        # No link before the put nor after it: the put had nowhere to go, and Zenoh keeps no put
+        # for a link that opens later. The canary shows the robot's path works.
+        assert peer.info.routers_zid() == [] and peer.info.peers_zid() == []
         canary = f"canary {time.monotonic_ns()}".encode()
         publish(deployment.sender("coordinator"), keys.action_key(ROBOT), canary)
-        assert wait_until(lambda: inboxes.has("robot", canary), 5.0)
-        time.sleep(0.1)
-        assert peer.info.routers_zid() == [] and peer.info.peers_zid() == []
+        assert wait_until(lambda: inboxes.has("robot", canary), 10.0)
         assert not inboxes.has("robot", forged)
     finally:
         s.close_session(peer)
 
 
 CLIENT = """
-import sys, time
+import sys
+from portal_service.testing.waits import wait_until
 from portal_service.transport import acl, keys, session as s
 endpoint, robot, tag = sys.argv[1:4]
 for user, password in zip(sys.argv[4::2], sys.argv[5::2]):
     session = s.open_session(acl.client_options(endpoint, user, password))
     pub = session.declare_publisher(keys.action_key(robot))
-    deadline = time.monotonic() + 5
-    while not pub.matching_status.matching and time.monotonic() < deadline:
-        time.sleep(0.005)
+    wait_until(lambda: pub.matching_status.matching, 10)
     pub.put(f"{tag} {user}".encode())
-    print("SENT", user, pub.matching_status.matching, flush=True)
-time.sleep(0.2)
+    print("SENT", user, pub.matching_status.matching, session.info.zid(), flush=True)
+sys.stdin.read()  # up until the test stops it: the puts have left by then
 """
 
 
@@ -370,10 +434,11 @@ def test_clients_in_separate_processes_are_judged_alike(deployment, inboxes):
                    "recorder", deployment.password("recorder"),
                    "coordinator", deployment.password("coordinator")])
     try:
-        assert child.expect("SENT recorder") == "SENT recorder True"
-        assert child.expect("SENT coordinator") == "SENT coordinator True"
-        assert wait_until(lambda: inboxes.has("robot", f"{tag} coordinator".encode()), 5.0)
-        time.sleep(0.1)
+        recorder = child.expect("SENT recorder").split()
+        assert recorder[:3] == ["SENT", "recorder", "True"]
+        assert child.expect("SENT coordinator").split()[:3] == ["SENT", "coordinator", "True"]
+        assert wait_until(lambda: inboxes.has("robot", f"{tag} coordinator".encode()), 10.0)
+        deployment.wait_refused(recorder[3], "Put (ingress)", keys.action_key(ROBOT))  # dropped there
         assert not inboxes.has("robot", f"{tag} recorder".encode())
     finally:
         assert child.stop() in (0, -15)
@@ -495,18 +560,42 @@ def test_peer_acl_only_knows_the_peers_that_connected_to_it(tmp_path):
     """
     (tmp_path / "users").write_text("a:a-pw\nb:b-pw\n")
     outcome = {}
+    took = {}  # seconds the acceptor case needed: for its declarations to cross, for its puts to arrive
     for acl_in in ("acceptor", "opener"):
         endpoint = f"tcp/127.0.0.1:{free_port()}"
         a = _acl_peer(tmp_path, "a", [endpoint], [], "b" if acl_in == "acceptor" else None)
         b = _acl_peer(tmp_path, "b", [], [endpoint], "a" if acl_in == "opener" else None)
         try:
-            assert wait_until(lambda: len(b.info.peers_zid()) == 1, 5.0)
+            assert wait_until(lambda: len(b.info.peers_zid()) == 1, 10.0)
+            start = time.monotonic()
             at_a, at_b = Inbox(a, "t/x"), Inbox(b, "t/x")
-            time.sleep(0.3)
-            a.put("t/x", b"from a")
-            b.put("t/x", b"from b")
-            time.sleep(0.3)
+            # Publishers that count only the other side's subscribers: whether each side knows of
+            # the other's subscriber (a session's own always matches its local one).
+            to_b = a.declare_publisher("t/x", allowed_destination=zenoh.Locality.REMOTE)
+            to_a = b.declare_publisher("t/x", allowed_destination=zenoh.Locality.REMOTE)
+            known = lambda: to_b.matching_status.matching or to_a.matching_status.matching  # noqa: E731
+            crossed = lambda: len(at_a.payloads()) > 1 or len(at_b.payloads()) > 1  # noqa: E731
+            if acl_in == "acceptor":
+                assert wait_until(lambda: to_b.matching_status.matching and to_a.matching_status.matching, 10.0)
+                took["declared"] = time.monotonic() - start
+                start = time.monotonic()
+                a.put("t/x", b"from a")
+                b.put("t/x", b"from b")
+                assert wait_until(lambda: len(at_a.payloads()) == len(at_b.payloads()) == 2, 10.0)
+                took["delivered"] = time.monotonic() - start
+            else:
+                # Every message across this link is refused, declarations included, so nothing
+                # sent after the puts could cross it as a canary. The bound instead: ten times
+                # what the same declarations and puts took on the acceptor case's link just
+                # before (at least half a second), watched, so that a declaration or a put that
+                # does cross ends the wait at once.
+                wait_until(known, max(0.5, 10 * took["declared"]))
+                a.put("t/x", b"from a")
+                b.put("t/x", b"from b")
+                wait_until(crossed, max(0.5, 10 * took["delivered"]))
             outcome[acl_in] = (sorted(at_a.payloads()), sorted(at_b.payloads()))
+            to_b.undeclare()
+            to_a.undeclare()
         finally:
             s.close_session(a)
             s.close_session(b)

@@ -187,11 +187,11 @@ def test_two_processes_exchange_messages(children, sessions):
 
 
 HUB = """
-import sys, time
+import sys
 from portal_service.transport import session as s
 sess = s.open_session(s.hub_options(int(sys.argv[1])))
 print("READY", flush=True)
-time.sleep(60)
+sys.stdin.read()  # up until the test ends it
 """
 
 MEMBER_PUBLISHER = """
@@ -238,13 +238,13 @@ def test_members_mesh_through_hub_and_survive_it(children, sessions):
 
 
 WORKER = """
-import sys, time
+import sys
 from portal_service.transport import session as s
 opts = s.ZenohOptions(connect=(sys.argv[1],), lease_ms=int(sys.argv[4]))
 sess = s.open_session(opts)
 token = s.declare_worker_token(sess, sys.argv[3])  # argv[2]: a robot, which workers no longer have
 print("READY", flush=True)
-time.sleep(60)
+sys.stdin.read()  # up until the test ends it
 """
 
 
@@ -350,12 +350,17 @@ def test_usrpwd_authentication(sessions, tmp_path):
     received: list[bytes] = []
     sub = hub.declare_subscriber("portal/r1/**", lambda sample: received.append(sample.payload.to_bytes()))
     good = sessions(s.ZenohOptions(connect=(loopback(port),), username="bob", password="bpw", **common))
+    assert wait_until(lambda: len(good.info.peers_zid()) == 1, 10)
+    # A peer's open returns once its connect endpoint is linked, or after Zenoh's scouting delay
+    # if it is not: by then bad's first attempt has been made (and refused), as good's succeeded.
     bad = sessions(s.ZenohOptions(connect=(loopback(port),), username="bob", password="wrong", **common))
-    assert wait_until(lambda: len(good.info.peers_zid()) == 1, 5)
-    for session, tag in ((good, b"good"), (bad, b"bad")):
-        session.put("portal/r1/robot/state", tag)
-    assert wait_until(lambda: b"good" in received, 5)
-    time.sleep(0.3)
+    assert bad.info.peers_zid() == []
+    bad.put("portal/r1/robot/state", b"bad")
+    # No link before its put nor after it: the put had nowhere to go, and Zenoh keeps no put for a
+    # link that opens later; so it can never arrive. good's put shows the hub's subscriber hears.
+    assert bad.info.peers_zid() == []
+    good.put("portal/r1/robot/state", b"good")
+    assert wait_until(lambda: b"good" in received, 10)
     assert b"bad" not in received and bad.info.peers_zid() == []
     sub.undeclare()
 
