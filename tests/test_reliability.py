@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -25,18 +26,63 @@ from portal_service.transport import messages as m
 from portal_service.transport.mcap_reader import Recording
 
 
+# The true world of each episode. FAULT_SCENARIO's own seed draws world 6, whose episode is the
+# longest of its 8 worlds (46 steps); these tests need only a few steps after their fault, so
+# they run a shorter one (world 3, 17 steps), or a middling one (world 7, 29 steps) where a
+# worker must start and join while the episode still needs plans.
+SHORT = ("--world", "3")
+MIDDLING = ("--world", "7")
+
+
 def start_up(tmp: Path, robot: str, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(up_argv(tmp, robot, *extra), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def wait_for(pattern: str, timeout: float = 60.0) -> list[int]:
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        found = pids(pattern)
-        if found:
-            return found
-        time.sleep(0.1)
-    raise AssertionError(f"no process matches {pattern!r}")
+    """The processes matching ``pattern``, once there is one."""
+    found: list[int] = []
+
+    def appeared() -> bool:
+        found[:] = pids(pattern)
+        return bool(found)
+
+    assert wait_until(appeared, timeout, step=0.1), f"no process matches {pattern!r}"
+    return found
+
+
+@contextlib.contextmanager
+def robot_held(robot: str):
+    """The episode held still: ``robot``'s process stopped (SIGSTOP) until the block ends, so it
+    answers no action meanwhile, however slow the machine; the coordinator waits for the
+    observation and ponders, planning on the workers. What a test waits for inside the block
+    happens mid-episode, never after its end. Keep the block short: the robot's Zenoh lease
+    (10 s) runs while it is stopped."""
+    robot_pid = wait_for(f"portal_service.cli robot .*--robot {robot}")[0]
+    os.kill(robot_pid, signal.SIGSTOP)
+    try:
+        yield
+    finally:
+        os.kill(robot_pid, signal.SIGCONT)
+
+
+class Events:
+    """The coordinator's events (``portal/<robot>/coordinator/event``) as seen on up's hub."""
+
+    def __init__(self, port: int, robot: str) -> None:
+        from portal_service.testing.waits import Arrivals
+        from portal_service.transport.session import ZenohOptions, open_session
+
+        self.session = open_session(ZenohOptions(connect=(f"tcp/127.0.0.1:{port}",)))
+        self.seen: Arrivals[m.Event] = Arrivals(lambda sample: m.decode(bytes(sample.payload), m.Event))
+        self._sub = self.session.declare_subscriber(keys.event_key(robot), self.seen)
+
+    def wait_for(self, kind: str, worker: str, timeout: float) -> bool:
+        return self.seen.wait_for(lambda got: any(e.kind == kind and e.detail.get("worker") == worker
+                                                  for e in got), timeout)
+
+    def close(self) -> None:
+        self._sub.undeclare()
+        self.session.close()
 
 
 def wait_until_acting(port: int, robot: str, workers: int, timeout: float = 90.0, actions: int = 1) -> None:
@@ -149,12 +195,18 @@ time.sleep(600)  # hangs here
 
 def test_all_workers_gone_the_coordinator_plans_in_process(tmp_path):
     port = free_port()
-    proc = start_up(tmp_path, "rgone", "--workers", "2", "--time-per-action", "0.3", "--hub-port", str(port))
+    proc = start_up(tmp_path, "rgone", "--workers", "2", "--time-per-action", "0.3", "--hub-port", str(port), *SHORT)
     wait_for("portal_service.cli coordinator .*--robot rgone")
-    wait_until_acting(port, "rgone", 2)
-    for pid in pids("portal_service.cli worker .*--robot rgone"):
-        os.kill(pid, signal.SIGKILL)
-    out, err = proc.communicate(timeout=300)
+    heard = Events(port, "rgone")
+    try:
+        wait_until_acting(port, "rgone", 2)
+        with robot_held("rgone"):  # so that the episode still needs plans once both have gone
+            for pid in pids("portal_service.cli worker .*--robot rgone"):
+                os.kill(pid, signal.SIGKILL)
+            assert heard.wait_for("worker_left", "w1", 30) and heard.wait_for("worker_left", "w2", 30)
+        out, err = proc.communicate(timeout=300)
+    finally:
+        heard.close()
     assert proc.returncode == 0, out + err
     result = json.loads((tmp_path / "up.json").read_text())
     result["robot"] = "rgone"
@@ -168,18 +220,24 @@ def test_all_workers_gone_the_coordinator_plans_in_process(tmp_path):
 
 def test_a_hung_worker_is_dropped_and_its_jobs_resent(tmp_path):
     port = free_port()
-    proc = start_up(tmp_path, "rhang", "--workers", "2", "--time-per-action", "0.3", "--hub-port", str(port))
+    proc = start_up(tmp_path, "rhang", "--workers", "2", "--time-per-action", "0.3", "--hub-port", str(port), *SHORT)
     wait_for("portal_service.cli coordinator .*--robot rhang")
-    wait_until_acting(port, "rhang", 2)
-    victim = wait_for("portal_service.cli worker .*--robot rhang .*--id w1")[0]
-    os.kill(victim, signal.SIGSTOP)  # hangs: its sockets stay open, only its lease can expire
+    heard = Events(port, "rhang")
     try:
+        wait_until_acting(port, "rhang", 2)
+        victim = wait_for("portal_service.cli worker .*--robot rhang .*--id w1")[0]
+        with robot_held("rhang"):  # the lease must expire while the episode goes on
+            os.kill(victim, signal.SIGSTOP)  # hangs: its sockets stay open, only its lease can expire
+            try:
+                dropped = heard.wait_for("worker_left", "w1", 8)
+            finally:
+                # Dropped (only the lease could tell), the hung worker is killed: up would
+                # otherwise wait out its stop timeout on a process that cannot stop.
+                os.kill(victim, signal.SIGKILL)
         out, err = proc.communicate(timeout=300)
     finally:
-        try:
-            os.kill(victim, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+        heard.close()
+    assert dropped, "the coordinator did not drop the hung worker within 8 s (its lease is 1 s)"
     result = json.loads((tmp_path / "up.json").read_text())
     assert proc.returncode == 0, out + err
     assert result["reached_goal"]
@@ -190,17 +248,23 @@ def test_a_hung_worker_is_dropped_and_its_jobs_resent(tmp_path):
 
 def test_a_worker_joining_mid_episode_gets_work(tmp_path):
     port = free_port()
-    proc = start_up(tmp_path, "rjoin", "--workers", "1", "--time-per-action", "0.4", "--hub-port", str(port))
+    proc = start_up(tmp_path, "rjoin", "--workers", "1", "--time-per-action", "0.4", "--hub-port", str(port),
+                    *MIDDLING)
     wait_for("portal_service.cli coordinator .*--robot rjoin")
     wait_until_acting(port, "rjoin", 1)  # mid-episode: a fixed second could fall before the first action
-    late = subprocess.Popen([sys.executable, "-m", "portal_service.cli", "worker", *SCENARIO, "--robot", "rjoin",
-                             "--id", "late", "--connect", f"tcp/127.0.0.1:{port}"],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    heard = Events(port, "rjoin")
+    late = Child(["-m", "portal_service.cli", "worker", *SCENARIO, "--robot", "rjoin", "--id", "late",
+                  "--connect", f"tcp/127.0.0.1:{port}"])
     try:
+        late.expect("READY worker late", timeout=60)
+        # The coordinator plans only as the robot acts, so it is not held: joined, the late
+        # worker gets the next job (it has none), and 29 steps leave it many.
+        assert heard.wait_for("worker_joined", "late", 30), "the coordinator never saw the late worker"
         out, err = proc.communicate(timeout=300)
     finally:
-        late.send_signal(signal.SIGTERM)
-        late_out, _ = late.communicate(timeout=30)
+        heard.close()
+        late.stop()
+    late_out = late.expect("SENT")
     assert proc.returncode == 0, out + err
     result = json.loads((tmp_path / "up.json").read_text())
     assert result["reached_goal"]
@@ -237,7 +301,7 @@ def test_coordinator_killed_the_recording_holds_every_executed_action(tmp_path):
 def test_robot_restarted_mid_episode_resumes_without_repeating_or_skipping(tmp_path):
     port = free_port()
     proc = start_up(tmp_path, "rrest", "--workers", "1", "--time-per-action", "0.2", "--action-time", "0.2",
-                    "--hub-port", str(port), "--action-timeout", "2")
+                    "--hub-port", str(port), "--action-timeout", "2", *SHORT)
     robot_pattern = "portal_service.cli robot .*--robot rrest"
     first = wait_for(robot_pattern)[0]
     argv = Path(f"/proc/{first}/cmdline").read_text().split("\0")[:-1]
@@ -292,14 +356,24 @@ def test_a_worker_on_another_host_loses_its_link_mid_job(tmp_path):
     port = free_port()
     link_dir = tempfile.mkdtemp(prefix="portal-link-", dir="/tmp")  # Unix socket paths are short
     relay = LinkRelay(os.path.join(link_dir, "hub.sock"), port, cut_after=b"\xa7PlanJob")
-    proc = start_up(tmp_path, "rcut", "--workers", "1", "--time-per-action", "0.4", "--hub-port", str(port))
+    proc = start_up(tmp_path, "rcut", "--workers", "1", "--time-per-action", "0.4", "--hub-port", str(port), *MIDDLING)
     remote = None
+    heard = None
     try:
         wait_for("portal_service.cli coordinator .*--robot rcut")
+        heard = Events(port, "rcut")
         remote = subprocess.Popen(isolated_worker_argv(SCENARIO, "rcut", "remote", relay.path),
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert heard.wait_for("worker_joined", "remote", 60), "the remote worker never joined"
+        # Joined, it gets the next job, and the link is cut once that job is through. The robot
+        # held from then on, the episode cannot end before the lost job is re-sent.
+        with robot_held("rcut"):
+            assert relay.cut_event.wait(8), "the remote worker got no job within 8 s of joining"
+            assert heard.wait_for("job_resent", "remote", 8), "the job lost with the link was not re-sent"
         out, err = proc.communicate(timeout=300)
     finally:
+        if heard is not None:
+            heard.close()
         relay.close()
         if remote is not None:
             remote.send_signal(signal.SIGTERM)
