@@ -8,14 +8,18 @@ import os
 import signal
 import subprocess
 import sys
-import time
+import threading
 
 import pytest
 
+from portal_service.service.processes import free_port
 from portal_service.service.replay import verify
+from portal_service.testing.processes import pids
+from portal_service.testing.waits import wait_until
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport.mcap_reader import Recording
+from portal_service.transport.session import ZenohOptions, open_session
 
 SCENARIO = ["--scenario", "office", "--locations", "2", "--variance", "low", "--seed", "1"]
 
@@ -130,28 +134,31 @@ def test_pomcp_with_plan_rollouts_plans_on_the_workers_and_verifies(tmp_path):
 def test_worker_killed_mid_job_loses_no_job(tmp_path):
     """SIGKILL one worker while jobs are in flight: they are re-sent and the episode ends."""
     out = tmp_path / "kill"
+    port = free_port()
+    # World 6 of this variant (28 steps) rather than the one its seed draws (40): the kill comes
+    # with w1's first answer, so the rest of the episode only has to finish.
     proc = subprocess.Popen([sys.executable, "-m", "portal_service.cli", "up", *SCENARIO, "--algo", "portal",
-                             "--robot", "rsvckill",
+                             "--robot", "rsvckill", "--world", "6", "--hub-port", str(port),
                              "--workers", "2", "--time-per-action", "0.3", "--out-dir", str(out),
                              "--json", str(out / "up.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
+    answered = threading.Event()
+    # A peer opened before the hub listens keeps trying to connect; its subscription goes with the link.
+    session = open_session(ZenohOptions(connect=(f"tcp/127.0.0.1:{port}",)))
     victim = None
-    deadline = time.time() + 120
-    while time.time() < deadline and victim is None:
-        # Kill w1 once the recording (flushed every second) shows it has answered a job: the
-        # episode is under way and w1 is in the coordinator's roster with work.
-        recordings = list(out.glob("*.mcap")) if out.exists() else []
-        answered = recordings and any(r.topic == keys.result_key("w1")
-                                      for r in Recording(recordings[0]).messages())
-        found = subprocess.run(["pgrep", "-f", "portal_service.cli worker .*--robot rsvckill .*--id w1"],
-                               capture_output=True, text=True)
-        pids = [int(p) for p in found.stdout.split()]
-        if answered and pids:
-            victim = pids[0]
+    try:
+        sub = session.declare_subscriber(keys.result_key("w1"), lambda _sample: answered.set())
+        # Kill w1 once it has answered a job: the episode is under way and w1 is in the
+        # coordinator's roster with work.
+        wait_until(lambda: answered.is_set() or proc.poll() is not None, 120)
+        if answered.is_set():
+            victim = pids("portal_service.cli worker .*--robot rsvckill .*--id w1")[0]
             os.kill(victim, signal.SIGKILL)
-        time.sleep(0.2)
-    stdout, stderr = proc.communicate(timeout=300)
-    assert victim is not None, "worker w1 never started"
+        sub.undeclare()
+    finally:
+        session.close()
+        stdout, stderr = proc.communicate(timeout=300)
+    assert victim is not None, "worker w1 never answered a job"
     assert proc.returncode == 0, stdout + stderr
     result = json.loads((out / "up.json").read_text())
     assert result["reached_goal"]
@@ -189,8 +196,7 @@ def test_up_whose_robot_cannot_start_stops_every_part_and_closes_the_recording(t
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert "robot exited with code 2 before it was ready" in proc.stderr, proc.stderr
     assert "--world 999 is out of range" in proc.stderr, proc.stderr
-    left = subprocess.run(["pgrep", "-f", "portal_service.cli .*--robot rnoworld"], capture_output=True, text=True)
-    assert left.stdout.split() == [], "parts left running"
+    assert pids("portal_service.cli .*--robot rnoworld") == [], "parts left running"
     (recording,) = tmp_path.glob("*.mcap")
     with open(recording, "rb") as f:
         assert make_reader(f).get_summary() is not None, "the recording was not closed"
