@@ -15,7 +15,8 @@ import msgpack
 import pytest
 
 from portal_service.client import TaskClient, TaskRefused
-from portal_service.service.processes import Part, free_port
+from portal_service.service.processes import Part, free_port, stop_all
+from portal_service.testing.waits import before_canary, wait_until
 from portal_service.transport import keys, task_keys
 from portal_service.transport import messages as m
 from portal_service.transport import task_messages as tm
@@ -25,13 +26,16 @@ TEASER = Path(__file__).resolve().parents[1] / "portal_service" / "scenarios" / 
 
 
 class Cluster:
-    """A recorder as the hub, then workers, robots and serve, each its own process."""
+    """A recorder as the hub, then workers, robots and serve, each its own process. Workers and
+    robots start at once and are awaited together (their READY) when serve starts or a client
+    connects; serve is awaited when it starts, since a client may already be waiting for it."""
 
     def __init__(self, tmp: Path):
         self.tmp = tmp
         self.port = free_port()
         self.member = ["--connect", f"tcp/127.0.0.1:{self.port}"]
         self.parts: list[Part] = []
+        self._starting: list[Part] = []
         self.journal = tmp / "serve.journal"
         hub = Part("recorder", ["record", "--robot", "r1", "--path", str(tmp / "r1.mcap"),
                                 "--listen", f"tcp/127.0.0.1:{self.port}"], tmp)
@@ -41,8 +45,13 @@ class Cluster:
     def start(self, role: str, argv: list[str]) -> Part:
         part = Part(role, [*argv, *self.member], self.tmp)
         self.parts.append(part)
-        part.wait_ready(60)
+        self._starting.append(part)
         return part
+
+    def ready(self) -> None:
+        """Until every part started so far has printed READY."""
+        while self._starting:
+            self._starting.pop(0).wait_ready(60)
 
     def worker(self, wid: str) -> Part:
         """A worker shared by every robot: it fetches the definition of a task it has not seen."""
@@ -54,9 +63,12 @@ class Cluster:
                                              "--journal", str(self.tmp / f"{robot}.journal")])
 
     def serve(self) -> Part:
-        return self.start("serve", ["serve", "--journal", str(self.journal), "--action-timeout", "5"])
+        part = self.start("serve", ["serve", "--journal", str(self.journal), "--action-timeout", "5"])
+        self.ready()
+        return part
 
     def client(self) -> TaskClient:
+        self.ready()
         return TaskClient(ZenohOptions(connect=(f"tcp/127.0.0.1:{self.port}",)))
 
     def journal_of(self, robot: str) -> list[dict]:
@@ -64,6 +76,7 @@ class Cluster:
         return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
 
     def close(self) -> None:
+        stop_all([part.proc for part in self.parts[1:]], 15.0)  # all at once; the hub last
         for part in reversed(self.parts):
             part.stop()
 
@@ -117,7 +130,7 @@ def test_two_robots_served_at_once_then_a_second_task_in_the_same_world(cluster,
 def test_a_task_with_a_time_budget_ponders_while_the_robot_acts(cluster):
     # POrTAL ponders under a time budget by default: serve's wait for each observation plans meanwhile.
     cluster.worker("w1")
-    cluster.robot("r1", "teaser", action_time=0.2)
+    cluster.robot("r1", "teaser", action_time=0.1)
     cluster.serve()
     with cluster.client() as client:
         handle = client.submit("r1", "teaser", seconds=0.1, seed=1)
@@ -151,16 +164,12 @@ def test_busy_robot_refused_cancel_sends_no_further_action(cluster):
         sent_at_cancel = len([a for a in seen if a.episode == task.task])
         result = task.result(timeout=60)
         assert result.outcome == "cancelled" and result.steps < 28
-        # Wait for the robot's idle heartbeat (it comes a second after its last action).
+        # Wait for the robot's idle heartbeat (it comes a second after its last action), so the
+        # last state heard is where the cancelled task left it.
         heard = len(states)
-        deadline = time.perf_counter() + 10
-        while len(states) <= heard + 1 and time.perf_counter() < deadline:
-            time.sleep(0.05)
-        assert len(states) > heard + 1
-        assert len([a for a in seen if a.episode == task.task]) == sent_at_cancel
+        assert wait_until(lambda: len(states) > heard + 1, 10)
         executed = _actions_of(cluster.journal_of("r1"), task.task)
         assert len(executed) <= sent_at_cancel
-        sub.undeclare()
         state_sub.undeclare()
         assert client.list().tasks[task.task][3] == "cancelled"
 
@@ -169,6 +178,11 @@ def test_busy_robot_refused_cancel_sends_no_further_action(cluster):
         here = ("not robot-at start", f"robot-at {where}") if where != "start" else ()
         first = client.submit("r1", "teaser", iterations=10, seed=1, init=here)
         next(first.feedback(timeout=60))
+        # The canary of "no further action": the next task's first action, which serve sends
+        # after, on the same key from the same session, so it arrives after any late one.
+        before = before_canary(lambda: seen, lambda a: a.episode == first.task, 10)
+        assert len([a for a in before if a.episode == task.task]) == sent_at_cancel
+        sub.undeclare()
         second = client.submit("r1", "teaser", iterations=10, seed=1, init=("not robot-at start", "robot-at hall"),
                                preempt=True)
         assert first.result(timeout=60).outcome == "preempted"
@@ -272,7 +286,7 @@ def test_serve_killed_mid_task_resumes_from_its_journal(cluster):
     cluster.worker("w1")
     cluster.worker("w2")
     cluster.robot("r1", "teaser", action_time=0.1)
-    cluster.robot("r2", "office", "--locations", "2", action_time=0.5)  # 40 steps: 20 s of moves
+    cluster.robot("r2", "office", "--locations", "2", action_time=0.25)  # 40 steps: 10 s of moves
     serve = cluster.serve()
     with cluster.client() as client:
         # Both must be mid-task when serve dies, whatever the load: the short teaser task starts
