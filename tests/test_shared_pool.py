@@ -230,9 +230,7 @@ def test_the_recorder_keeps_only_its_own_robots_jobs(hub, peers, tmp_path):
             pub.put(m.PlanJob(f"j{i}", "e", ["a b"], "optimal", 1.0, task, robot, 1.0).encode())
             res.put(m.PlanResult(f"j{i}", "w1", "unsolvable", [], 0, 0.1, False, task, robot, 1.0).encode())
         pub.put(b"\x81\xa1v\x7f")  # undecodable: names no robot, recorded raw
-        deadline = time.monotonic() + 10
-        while recorder.stats().other_robots < 6 and time.monotonic() < deadline:
-            time.sleep(0.05)
+        wait_until(lambda: recorder.stats().other_robots >= 6, 10)
     finally:
         stats = recorder.stop()
     assert stats.other_robots == 6
@@ -290,10 +288,7 @@ def test_two_tasks_share_two_worker_processes_fairly(hub):
             a.submit(s)  # far more than the 4 slots
         # the pool's thread fills the 4 slots with A's jobs on its own time: let it, or those
         # first sends would count as A overtaking B's first job
-        deadline = time.monotonic() + 30
-        while len(pool.dispatched) - mark < 4 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        assert len(pool.dispatched) - mark >= 4
+        assert wait_until(lambda: len(pool.dispatched) - mark >= 4, 30)
         a_done = []
         stop = threading.Event()
 

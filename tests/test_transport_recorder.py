@@ -370,7 +370,8 @@ def test_not_an_mcap_file(tmp_path):
 
 
 PUBLISHER = """
-import sys, time
+import sys
+from portal_service.testing.waits import wait_until
 from portal_service.transport import session as s
 sys.path.insert(0, "tests")
 from test_transport_recorder import sample_traffic
@@ -380,14 +381,12 @@ traffic = sample_traffic(int(sys.argv[2])) + [("portal/r1/robot/action", b"\\x81
 for key, _ in traffic:
     if key not in pubs:
         pubs[key] = sess.declare_publisher(key, congestion_control=s.zenoh.CongestionControl.BLOCK)
-deadline = time.monotonic() + 10
-while not all(p.matching_status.matching for p in pubs.values()) and time.monotonic() < deadline:
-    time.sleep(0.01)
+wait_until(lambda: all(p.matching_status.matching for p in pubs.values()), 10)
 print("READY", flush=True)
 for key, payload in traffic:
     pubs[key].put(payload)
 print("DONE", len(traffic), flush=True)
-sys.stdin.readline()
+sys.stdin.readline()  # up until the test ends it
 s.close_session(sess)
 """
 
