@@ -28,10 +28,11 @@ from portal_service.transport.mcap_reader import Recording
 
 # The true world of each episode. FAULT_SCENARIO's own seed draws world 6, whose episode is the
 # longest of its 8 worlds (46 steps); these tests need only a few steps after their fault, so
-# they run a shorter one (world 3, 17 steps), or a middling one (world 7, 29 steps) where a
-# worker must start and join while the episode still needs plans.
+# they run a short one (world 3, 17 steps). In either, the coordinator asks for plans only up to
+# about its 8th step (then every plan it needs is known): a fault that must meet planning work
+# comes in the first steps, with the robot held (robot_held) until it has taken effect.
 SHORT = ("--world", "3")
-MIDDLING = ("--world", "7")
+HOLD = 8.0  # seconds a test may hold the robot: well within its Zenoh lease (10 s)
 
 
 def start_up(tmp: Path, robot: str, *extra: str) -> subprocess.Popen:
@@ -55,8 +56,8 @@ def robot_held(robot: str):
     """The episode held still: ``robot``'s process stopped (SIGSTOP) until the block ends, so it
     answers no action meanwhile, however slow the machine; the coordinator waits for the
     observation and ponders, planning on the workers. What a test waits for inside the block
-    happens mid-episode, never after its end. Keep the block short: the robot's Zenoh lease
-    (10 s) runs while it is stopped."""
+    happens mid-episode, never after its end. Keep the block short (HOLD): the robot's Zenoh
+    lease (10 s) runs while it is stopped."""
     robot_pid = wait_for(f"portal_service.cli robot .*--robot {robot}")[0]
     os.kill(robot_pid, signal.SIGSTOP)
     try:
@@ -203,7 +204,7 @@ def test_all_workers_gone_the_coordinator_plans_in_process(tmp_path):
         with robot_held("rgone"):  # so that the episode still needs plans once both have gone
             for pid in pids("portal_service.cli worker .*--robot rgone"):
                 os.kill(pid, signal.SIGKILL)
-            assert heard.wait_for("worker_left", "w1", 30) and heard.wait_for("worker_left", "w2", 30)
+            assert heard.wait_for("worker_left", "w1", HOLD) and heard.wait_for("worker_left", "w2", HOLD)
         out, err = proc.communicate(timeout=300)
     finally:
         heard.close()
@@ -229,7 +230,7 @@ def test_a_hung_worker_is_dropped_and_its_jobs_resent(tmp_path):
         with robot_held("rhang"):  # the lease must expire while the episode goes on
             os.kill(victim, signal.SIGSTOP)  # hangs: its sockets stay open, only its lease can expire
             try:
-                dropped = heard.wait_for("worker_left", "w1", 8)
+                dropped = heard.wait_for("worker_left", "w1", HOLD)
             finally:
                 # Dropped (only the lease could tell), the hung worker is killed: up would
                 # otherwise wait out its stop timeout on a process that cannot stop.
@@ -237,7 +238,7 @@ def test_a_hung_worker_is_dropped_and_its_jobs_resent(tmp_path):
         out, err = proc.communicate(timeout=300)
     finally:
         heard.close()
-    assert dropped, "the coordinator did not drop the hung worker within 8 s (its lease is 1 s)"
+    assert dropped, f"the coordinator did not drop the hung worker within {HOLD} s (its lease is 1 s)"
     result = json.loads((tmp_path / "up.json").read_text())
     assert proc.returncode == 0, out + err
     assert result["reached_goal"]
@@ -249,21 +250,26 @@ def test_a_hung_worker_is_dropped_and_its_jobs_resent(tmp_path):
 def test_a_worker_joining_mid_episode_gets_work(tmp_path):
     port = free_port()
     proc = start_up(tmp_path, "rjoin", "--workers", "1", "--time-per-action", "0.4", "--hub-port", str(port),
-                    *MIDDLING)
+                    *SHORT)
     wait_for("portal_service.cli coordinator .*--robot rjoin")
-    wait_until_acting(port, "rjoin", 1)  # mid-episode: a fixed second could fall before the first action
     heard = Events(port, "rjoin")
-    late = Child(["-m", "portal_service.cli", "worker", *SCENARIO, "--robot", "rjoin", "--id", "late",
-                  "--connect", f"tcp/127.0.0.1:{port}"])
+    late = None
     try:
-        late.expect("READY worker late", timeout=60)
-        # The coordinator plans only as the robot acts, so it is not held: joined, the late
-        # worker gets the next job (it has none), and 29 steps leave it many.
-        assert heard.wait_for("worker_joined", "late", 30), "the coordinator never saw the late worker"
+        wait_until_acting(port, "rjoin", 1)  # mid-episode: a fixed second could fall before the first action
+        # Held from its first action until the late worker has joined, the episode still has
+        # planning work for it: the next job goes to the worker with the fewest jobs (ties by id).
+        with robot_held("rjoin"):
+            deadline = time.monotonic() + HOLD
+            late = Child(["-m", "portal_service.cli", "worker", *SCENARIO, "--robot", "rjoin", "--id", "late",
+                          "--connect", f"tcp/127.0.0.1:{port}"])
+            late.expect("READY worker late", timeout=HOLD)
+            assert heard.wait_for("worker_joined", "late", max(0.0, deadline - time.monotonic())), \
+                f"the coordinator did not see the late worker within {HOLD} s of its start"
         out, err = proc.communicate(timeout=300)
     finally:
         heard.close()
-        late.stop()
+        if late is not None:
+            late.stop()
     late_out = late.expect("SENT")
     assert proc.returncode == 0, out + err
     result = json.loads((tmp_path / "up.json").read_text())
@@ -356,7 +362,7 @@ def test_a_worker_on_another_host_loses_its_link_mid_job(tmp_path):
     port = free_port()
     link_dir = tempfile.mkdtemp(prefix="portal-link-", dir="/tmp")  # Unix socket paths are short
     relay = LinkRelay(os.path.join(link_dir, "hub.sock"), port, cut_after=b"\xa7PlanJob")
-    proc = start_up(tmp_path, "rcut", "--workers", "1", "--time-per-action", "0.4", "--hub-port", str(port), *MIDDLING)
+    proc = start_up(tmp_path, "rcut", "--workers", "1", "--time-per-action", "0.4", "--hub-port", str(port), *SHORT)
     remote = None
     heard = None
     try:
@@ -364,12 +370,17 @@ def test_a_worker_on_another_host_loses_its_link_mid_job(tmp_path):
         heard = Events(port, "rcut")
         remote = subprocess.Popen(isolated_worker_argv(SCENARIO, "rcut", "remote", relay.path),
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        assert heard.wait_for("worker_joined", "remote", 60), "the remote worker never joined"
-        # Joined, it gets the next job, and the link is cut once that job is through. The robot
-        # held from then on, the episode cannot end before the lost job is re-sent.
+        wait_until_acting(port, "rcut", 1)
+        # Held from its first action until the remote worker has joined, the episode still has
+        # planning work for it: the next job goes to the worker with the fewest jobs (ties by id).
         with robot_held("rcut"):
-            assert relay.cut_event.wait(8), "the remote worker got no job within 8 s of joining"
-            assert heard.wait_for("job_resent", "remote", 8), "the job lost with the link was not re-sent"
+            assert heard.wait_for("worker_joined", "remote", HOLD), \
+                f"the remote worker had not joined {HOLD} s after the first action"
+        # Its first job cuts the link once through; held again, the episode cannot end before the
+        # job lost with the link is re-sent.
+        assert relay.cut_event.wait(60), "the remote worker never got a job"
+        with robot_held("rcut"):
+            assert heard.wait_for("job_resent", "remote", HOLD), "the job lost with the link was not re-sent"
         out, err = proc.communicate(timeout=300)
     finally:
         if heard is not None:
