@@ -25,6 +25,7 @@ from conftest import play
 from portal_service import scenarios
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
+from portal_service.runner import run_every_world
 from portal_service.solvers.base import Budget, Context
 from portal_service.solvers.hindsight import Hindsight, HindsightSettings
 
@@ -112,11 +113,14 @@ def test_satisficing_context_planner_is_replaced(teaser):
 
 @pytest.mark.parametrize("name", ["office", "elevator"])
 def test_reaches_the_goal_in_every_world_two_locations(name):
+    """One solver seed in every world, by the every-world runner: each world's run is the one
+    run_episode makes, the decisions shared while the worlds' histories are."""
     problem = scenarios.load(name, 2, "low", 0)
-    sim, planner = Simulator(problem), FastDownward(problem, "optimal")
-    for w in range(problem.n_worlds):
-        done, actions, _infos = run(problem, sim, planner, w, w)
-        assert done, f"world {w}: no goal in {STEP_LIMIT} steps"
+    runs = run_every_world(problem, "hindsight", Budget(iterations=1), 0, max_steps=STEP_LIMIT,
+                           settings=HindsightSettings(), planner=FastDownward(problem, "optimal"))
+    assert [r.world for r in runs] == list(range(problem.n_worlds))
+    for r in runs:
+        assert r.reached_goal, f"world {r.world}: no goal in {STEP_LIMIT} steps"
 
 
 @pytest.mark.slow

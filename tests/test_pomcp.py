@@ -31,6 +31,7 @@ from portal_service import scenarios
 from portal_service.model.problem import Problem, ProblemFiles
 from portal_service.model.simulator import FAILED, Simulator
 from portal_service.planning.fast_downward import FastDownward, planner_available
+from portal_service.runner import run_every_world
 from portal_service.solvers.base import Budget, Context
 from portal_service.solvers.pomcp import POMCP, POMCPSettings
 
@@ -374,15 +375,14 @@ def test_plan_rollout_needs_a_planner(teaser):
 def test_plan_rollout_reaches_the_goal_in_every_world_with_two_locations(scenario):
     """The issue's "POMCP reaches the goal in every 2-location world at a stated budget", met
     with rollout="plan" at PLAN_ROLLOUT_ITERATIONS per step (the paper's random rollouts do not:
-    the strict xfail above). Measured 2026-12-15: 25 to 70 steps, about 20 s per scenario."""
+    the strict xfail above). One solver seed in every world, by the every-world runner: each
+    world's run is the one run_episode makes, the decisions shared while the worlds' histories
+    are."""
     problem = scenarios.load(scenario, locations=2, variance="low", seed=0)
-    sim = Simulator(problem)
     planner = FastDownward(problem)
-    missed = []
-    for world in range(problem.n_worlds):
-        solver = make_planned(problem, sim, planner, world, PLAN_ROLLOUT_ITERATIONS)
-        done, actions, _infos = play(solver, problem, sim, world, 300)
-        if not done:
-            missed.append(world)
+    runs = run_every_world(problem, "pomcp", Budget(iterations=PLAN_ROLLOUT_ITERATIONS), 0, max_steps=300,
+                           settings=POMCPSettings(rollout="plan"), planner=planner)
     planner.close()
+    assert [r.world for r in runs] == list(range(problem.n_worlds))
+    missed = [r.world for r in runs if not r.reached_goal]
     assert not missed, f"no goal within 300 steps in worlds {missed}"
