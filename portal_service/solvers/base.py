@@ -19,7 +19,7 @@ import copy
 import sys
 import time
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -50,11 +50,12 @@ class Budget:
         if self.iterations is not None and self.iterations < 1:
             raise ValueError("iterations must be at least 1")
 
-    def start(self, first: bool) -> "BudgetClock":
+    def start(self, first: bool, stop: "Stop | None" = None) -> "BudgetClock":
+        """The clock of one decision; ``stop`` (the context's) is called at each look at it."""
         factor = self.first_action_factor if first else 1.0
         if self.seconds is not None:
-            return BudgetClock(deadline=time.perf_counter() + self.seconds * factor, iterations=None)
-        return BudgetClock(deadline=None, iterations=max(1, int(round(self.iterations * factor))))
+            return BudgetClock(deadline=time.perf_counter() + self.seconds * factor, iterations=None, stop=stop)
+        return BudgetClock(deadline=None, iterations=max(1, int(round(self.iterations * factor))), stop=stop)
 
 
 def budget_kind(budget: Budget | None) -> str:
@@ -65,13 +66,21 @@ def budget_kind(budget: Budget | None) -> str:
     return "iterations" if budget.iterations is not None else "seconds"
 
 
+Stop = Callable[[], None]
+"""Called at each look at a budget clock: returns if the search may go on, raises (the caller's
+own exception, which passes out of ``act``) if it must end now, whatever budget is left."""
+
+
 @dataclass
 class BudgetClock:
     deadline: float | None
     iterations: int | None
     done: int = 0
+    stop: Stop | None = None
 
     def more(self) -> bool:
+        if self.stop is not None:
+            self.stop()  # consumes no randomness and no budget: a run nothing stops is unchanged
         if self.iterations is not None:
             return self.done < self.iterations
         return time.perf_counter() < self.deadline
@@ -86,13 +95,16 @@ class Context:
 
     ``belief`` is the episode's one belief over worlds: the solver reads it (to draw its
     particles, its most likely world) and never updates it; the episode loop does, once per real
-    step, before it calls the solver's ``update``."""
+    step, before it calls the solver's ``update``. ``stop`` (:data:`Stop`) is what the solver's
+    budget clocks call at each look: a cancel ends a decision at once, whatever its budget
+    (``portal serve`` gives one; None: nothing stops a decision but its budget)."""
 
     problem: Problem
     simulator: Simulator
     planner: Planner | None
     rng: np.random.Generator
     belief: WorldBelief | None = None  # None: the problem's prior, under its own observation model
+    stop: Stop | None = None
 
     def __post_init__(self):
         if self.belief is None:
@@ -132,7 +144,7 @@ def fork(solver):
     the attributes the solver names in its ``FORK_SHARES`` (caches of functions of the state
     alone, such as d*) are shared, since they answer the same whichever copy asks."""
     ctx = solver.ctx
-    shared = [ctx.problem, ctx.simulator, ctx.planner, ctx.belief.model,
+    shared = [ctx.problem, ctx.simulator, ctx.planner, ctx.belief.model, ctx.stop,
               *(getattr(solver, name) for name in getattr(solver, "FORK_SHARES", ()))]
     memo = {id(obj): obj for obj in shared if obj is not None}
     limit = sys.getrecursionlimit()

@@ -423,7 +423,7 @@ class POMCP:
         (the sample runs' returns had no range, so the configured c is used), seconds.
         """
         started = time.perf_counter()
-        clock = self.budget.start(first=self._first)
+        clock = self.budget.start(first=self._first, stop=self.ctx.stop)
         self._first = False
         root = self._root
         tree = self.tree

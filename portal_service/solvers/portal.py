@@ -144,7 +144,7 @@ class Portal:
 
     def act(self) -> tuple[int, dict]:
         """Search(h) at the root: traverse while the budget lasts, then choose the action."""
-        clock = self.budget.start(first=self.steps_taken == 0)
+        clock = self.budget.start(first=self.steps_taken == 0, stop=self.ctx.stop)
         start = time.perf_counter()
         calls0 = self.stats["planner_calls"]
         planner_stats = getattr(self.ctx.planner, "stats", {})
@@ -179,7 +179,7 @@ class Portal:
 
     def ponder(self, seconds: float) -> int:
         """Go on growing the tree (e.g. while the robot executes); returns iterations done."""
-        clock = Budget(seconds=seconds, first_action_factor=1.0).start(first=False)
+        clock = Budget(seconds=seconds, first_action_factor=1.0).start(first=False, stop=self.ctx.stop)
         if not self.root.terminal:
             self._search(clock)
         return clock.done

@@ -23,7 +23,7 @@ from portal_service.model.observation import ObservationModel
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.seeding import belief_rng, solver_rng
-from portal_service.solvers.base import Budget, Context, OnlineSolver, Planner
+from portal_service.solvers.base import Budget, Context, OnlineSolver, Planner, Stop
 from portal_service.solvers.ffreplan import FFReplan, FFReplanSettings
 from portal_service.solvers.hindsight import Hindsight, HindsightSettings
 from portal_service.solvers.optimal import Optimal, OptimalSettings
@@ -240,12 +240,12 @@ def new_belief(problem: Problem, seed: int, simulator: Simulator | None = None,
 
 def build_solver(algo: str, problem: Problem, planner: Planner | None, seed: int, settings=None,
                  budget: Budget | None = None, simulator: Simulator | None = None,
-                 belief: WorldBelief | None = None) -> OnlineSolver:
+                 belief: WorldBelief | None = None, stop: Stop | None = None) -> OnlineSolver:
     """The solver ``algo`` for ``problem``, with the RNG of ``seed`` (:func:`solver_rng`), the
     ``settings`` record (default: its defaults; a map of fields is taken as overrides), the
-    ``budget`` (default: one the solver does not consult, for those that take none) and the
+    ``budget`` (default: one the solver does not consult, for those that take none), the
     episode's ``belief`` (default: a new one, :func:`new_belief`), which it reads and the episode
-    loop updates."""
+    loop updates, and the ``stop`` its budget clocks call (:class:`~.base.Context`)."""
     entry = spec(algo)
     solver_class, _settings_class = entry.classes()
     settings = as_settings(algo, settings)
@@ -258,5 +258,5 @@ def build_solver(algo: str, problem: Problem, planner: Planner | None, seed: int
     simulator = simulator or (belief.sim if belief is not None else Simulator(problem))
     if belief is None:
         belief = new_belief(problem, seed, simulator)
-    ctx = Context(problem, simulator, planner, solver_rng(seed), belief)
+    ctx = Context(problem, simulator, planner, solver_rng(seed), belief, stop)
     return solver_class(settings, ctx, budget)
