@@ -12,7 +12,10 @@ it passed, while sending it back would need the whole grounded task serialised a
 
 A :class:`ProblemLoader` runs at most ``limits.concurrent_loads`` children at once, so a flood
 of requests cannot start a flood of processes; a wait for a slot or for the child ends at once
-when the caller's ``cancel`` event is set (the child is killed).
+when the caller's ``cancel`` event is set (the child is killed). It remembers the sizes the
+children found for the last ``SIZES_REMEMBERED`` problems by their content hash (the files as
+given and the overrides, which is all a problem's grounding depends on): a problem loaded again,
+task after task, is checked against the limits and built without another child.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections import OrderedDict
 from pathlib import Path
 
 from portal_service.admission.sizes import ProblemSizes, check_sizes
@@ -43,6 +47,8 @@ AT_MEMORY_LIMIT_GRACE = 1.0
 interpreter out of memory can also spin on failing allocations instead of raising."""
 AT_LIMIT_MARGIN = 16 * 1024 * 1024
 """An address space within this of the limit counts as having reached it."""
+SIZES_REMEMBERED = 256
+"""Problems whose sizes a loader remembers (by content hash), the least recently used going first."""
 _CHILD_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
@@ -93,6 +99,8 @@ class ProblemLoader:
         self._slots = threading.BoundedSemaphore(limits.concurrent_loads)
         self._lock = threading.Lock()
         self._running: set[int] = set()
+        self._known: OrderedDict[str, ProblemSizes] = OrderedDict()  # content hash -> what its child found
+        self.children = 0  # child processes started
 
     def running(self) -> int:
         """Child processes loading now."""
@@ -120,6 +128,20 @@ class ProblemLoader:
 
     def _check(self, ref: ProblemRef, cancel: threading.Event | None) -> ProblemSizes:
         check_texts(ref, self.limits)
+        content = ref.content_hash()
+        with self._lock:
+            known = self._known.get(content)
+            if known is not None:
+                self._known.move_to_end(content)
+                return known
+        sizes = self._check_in_a_child(ref, cancel)
+        with self._lock:
+            self._known[content] = sizes
+            while len(self._known) > SIZES_REMEMBERED:
+                self._known.popitem(last=False)
+        return sizes
+
+    def _check_in_a_child(self, ref: ProblemRef, cancel: threading.Event | None) -> ProblemSizes:
         where = _where(ref)
         while not self._slots.acquire(timeout=POLL_SECONDS):
             if cancel is not None and cancel.is_set():
@@ -144,6 +166,7 @@ class ProblemLoader:
         pending: str | None = request
         with self._lock:
             self._running.add(proc.pid)
+            self.children += 1
         memory = int(limits.load_memory_mb * 1024 * 1024)
         at_limit_since: float | None = None
         try:

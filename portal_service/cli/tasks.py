@@ -11,13 +11,57 @@ from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, 
                                           positive_float, positive_int, settings_from_args, zenoh_options)
 
 
+# serve's flags for the limits a deployment may need to set: (flag, the field of Limits it sets,
+# its type, what it bounds)
+LIMIT_FLAGS = (
+    ("--max-iterations", "iterations", positive_int, "iterations per action"),
+    ("--max-seconds", "seconds", positive_float, "planning seconds per action"),
+    ("--max-task-steps", "max_steps", positive_int, "a task's max_steps"),
+    ("--max-memory-mb", "memory_mb", positive_float, "memory a task is estimated to need, MiB"),
+    ("--load-seconds", "load_seconds", positive_float, "wall seconds to parse and ground a problem"),
+    ("--load-memory-mb", "load_memory_mb", positive_float, "address space of the loading process, MiB"),
+    ("--concurrent-loads", "concurrent_loads", positive_int, "loading processes at once"),
+    ("--max-file-bytes", "file_bytes", positive_int, "bytes of each of a problem's three files"),
+)
+
+
+def serve_limits(args):
+    """The declared limits with the ones ``portal serve``'s flags set."""
+    from dataclasses import replace
+
+    from portal_service.limits import DEFAULT_LIMITS
+
+    given = {field: getattr(args, flag[2:].replace("-", "_")) for flag, field, _kind, _what in LIMIT_FLAGS}
+    return replace(DEFAULT_LIMITS, **{field: value for field, value in given.items() if value is not None})
+
+
+def _authority(text: str) -> tuple[str, frozenset[str]]:
+    """``USER=ROBOT[,ROBOT...]``: a client user and the robots it may submit for."""
+    from portal_service.transport.keys import validate_name, validate_robot
+
+    user, sep, robots = text.partition("=")
+    try:
+        if not sep or not robots:
+            raise ValueError(f"expected USER=ROBOT[,ROBOT...], got {text!r}")
+        return validate_name(user, "user name"), frozenset(validate_robot(r) for r in robots.split(","))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def cmd_serve(args) -> int:
     from portal_service.cli.distributed import announce
     from portal_service.service.processes import stop_on_signals
     from portal_service.service.serve import TaskServer, summary_json
 
+    authority = None
+    if args.authority:
+        authority = {}
+        for user, robots in args.authority:
+            authority[user] = authority.get(user, frozenset()) | robots
     server = TaskServer(zenoh_options(args), args.journal, planner_config=args.planner_config,
-                        job_timeout=args.job_timeout, action_timeout=args.action_timeout)
+                        job_timeout=args.job_timeout, action_timeout=args.action_timeout, max_tasks=args.max_tasks,
+                        limits=serve_limits(args), robot_timeout=args.robot_timeout,
+                        max_unseen=args.max_unseen_tasks, authority=authority)
     stop = stop_on_signals()
     summary = server.serve(stop, ready=lambda: announce("serve"))
     print("SERVED " + summary_json(summary), flush=True)
@@ -101,6 +145,22 @@ def add_serve(sub) -> None:
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
     p.add_argument("--job-timeout", type=positive_float, default=defaults.JOB_TIMEOUT)
     p.add_argument("--action-timeout", type=positive_float, default=defaults.ACTION_TIMEOUT)
+    from portal_service.limits import DEFAULT_LIMITS
+    from portal_service.service import serve
+
+    q = p.add_argument_group("limits", "what serve takes at once, and what one task may ask for (beyond it, a "
+                                       "submit is refused naming the limit; defaults: portal_service/limits.py)")
+    q.add_argument("--max-tasks", type=positive_int, default=serve.MAX_TASKS, help="tasks running at once")
+    q.add_argument("--max-unseen-tasks", type=positive_int, default=serve.MAX_UNSEEN,
+                   help="tasks at once for robots never heard from")
+    q.add_argument("--robot-timeout", type=positive_float, default=serve.ROBOT_TIMEOUT,
+                   help="seconds a task waits for its robot's state before it ends failed")
+    for flag, field, kind, what in LIMIT_FLAGS:
+        q.add_argument(flag, type=kind, default=None, help=f"{what} (default {getattr(DEFAULT_LIMITS, field)})")
+    p.add_argument("--authority", action="append", type=_authority, metavar="USER=ROBOT[,ROBOT...]",
+                   help="per-robot authority (with the router's access control, deploy/README.md): this client "
+                        "user may submit for and cancel the tasks of these robots only, on its own keys; "
+                        "repeatable. With none given, any client may command any robot")
     add_argparse_flags(p)
     p.set_defaults(func=cmd_serve)
 

@@ -2,7 +2,8 @@
 flushed and fsynced before the next action goes out, so a restarted serve knows exactly what
 each robot executed.
 
-Entries: ``{"kind": "task", "task", "submit"}`` (the TaskSubmit's fields),
+Entries: ``{"kind": "task", "task", "submit", "user"}`` (the TaskSubmit's fields, and the user
+whose key it came on, "" for the shared key),
 ``{"kind": "action", "task", "seq", "action"}`` (written before the action is published),
 ``{"kind": "observation", "task", "seq", "failed", "facts"}``, ``{"kind": "cancel", "task"}``
 (written before serve answers that it cancelled the task) and ``{"kind": "end", "task",
@@ -31,6 +32,7 @@ class JournaledTask:
     ended: bool = False
     outcome: str = ""
     cancelled: bool = False
+    user: str = ""
 
     def steps(self) -> list[tuple[int, str, dict | None]]:
         """(seq, action, observation or None) in order; only the last may lack its observation."""
@@ -66,7 +68,7 @@ def read_tasks(path: str | Path) -> tuple[dict[str, JournaledTask], int]:
         try:
             kind, task = entry["kind"], entry["task"]
             if kind == "task":
-                tasks[task] = JournaledTask(task, dict(entry["submit"]))
+                tasks[task] = JournaledTask(task, dict(entry["submit"]), user=str(entry.get("user", "")))
             elif kind == "action":
                 tasks[task].actions.append((int(entry["seq"]), str(entry["action"])))
             elif kind == "observation":

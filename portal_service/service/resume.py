@@ -15,7 +15,8 @@ import time
 from pathlib import Path
 from typing import Iterator
 
-from portal_service.errors import ProblemError
+from portal_service.admission import ProblemLoader
+from portal_service.errors import PortalError
 from portal_service.model.simulator import Simulator
 from portal_service.service.journal import JournaledTask, TaskJournal
 from portal_service.scenarios.reference import ProblemRef
@@ -26,8 +27,10 @@ from portal_service.transport.pubsub import MessagePublisher
 log = logging.getLogger(__name__)
 
 
-def resume_tasks(path: str | Path, journal: TaskJournal, session,
-                 finished: dict[str, tuple[str, str]]) -> Iterator[tuple[tm.TaskSubmit, JournaledTask]]:
+def resume_tasks(path: str | Path, journal: TaskJournal, session, finished: dict[str, tuple[str, str]],
+                 loader: ProblemLoader) -> Iterator[tuple[tm.TaskSubmit, JournaledTask, str]]:
+    """Each journaled task: its submit, its journal entry and the user whose key it came on.
+    ``loader`` loads the problem of a cancelled task to count its cost (within its limits)."""
     for entry in TaskJournal.read(path).values():
         wire = {k: v for k, v in entry.submit.items() if k not in ("v", "type")}
         wire.setdefault("request", "")  # journaled before submits carried one
@@ -35,16 +38,17 @@ def resume_tasks(path: str | Path, journal: TaskJournal, session,
         if entry.ended or entry.cancelled:
             finished[entry.task] = (submit.robot, entry.outcome or "cancelled")
             if not entry.ended:  # cancelled, and serve died before the task's thread ended it
-                _end_cancelled(entry, submit, journal, session)
-        yield submit, entry
+                _end_cancelled(entry, submit, journal, session, loader)
+        yield submit, entry, entry.user
 
 
-def _end_cancelled(entry: JournaledTask, submit: tm.TaskSubmit, journal: TaskJournal, session) -> None:
+def _end_cancelled(entry: JournaledTask, submit: tm.TaskSubmit, journal: TaskJournal, session,
+                   loader: ProblemLoader) -> None:
     executed = [name for _seq, name, obs in entry.steps() if obs is not None]
     try:
-        problem = ProblemRef.from_wire(submit.problem).load()
+        problem, _sizes = loader.load(ProblemRef.from_wire(submit.problem))
         cost = Simulator(problem).plan_cost([problem.task.action_index[name] for name in executed])
-    except (ProblemError, ValueError, OSError, KeyError):
+    except (PortalError, ValueError, OSError, KeyError):  # LimitError and ProblemError among them
         cost = 0.0  # the problem no longer loads: the steps are still known
     journal.write({"kind": "end", "task": entry.task, "outcome": "cancelled", "steps": len(executed)})
     result = tm.TaskResult(task=entry.task, outcome="cancelled", reason="", steps=len(executed),

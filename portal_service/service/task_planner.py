@@ -8,7 +8,7 @@ from __future__ import annotations
 import itertools
 import queue
 import time
-from typing import Protocol
+from typing import Callable, Protocol
 
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
@@ -57,6 +57,8 @@ class TaskPlanner:
         self.time_limit = time_limit
         self.sim = Simulator(problem)
         self.on_event = lambda kind, detail: None
+        # Called on every turn of a wait for a worker's answer; raises to end the wait (a cancel).
+        self.stop: Callable[[], None] | None = None
         self.drops = pool.drops
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()  # results and events from the scheduler
         self._ids = itertools.count(1)
@@ -120,13 +122,16 @@ class TaskPlanner:
         if hit is not None:
             return hit
         self.submit(state)
-        while True:
+        while True:  # each turn of collect's wait looks at the stop
             for got_state, result in self.collect(timeout=0.05):
                 if got_state == state:
                     return result
 
     def collect(self, timeout: float = 0.0) -> list[tuple[int, SearchResult]]:
-        """Results that arrived (waiting up to ``timeout`` for the first), checked."""
+        """Results that arrived (waiting up to ``timeout`` for the first), checked. A wait
+        (``timeout`` > 0) first asks the stop, so a cancel ends it within a turn."""
+        if timeout > 0 and self.stop is not None:
+            self.stop()
         out: list[tuple[int, SearchResult]] = []
         deadline = time.perf_counter() + timeout
         while True:

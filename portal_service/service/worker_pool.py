@@ -97,11 +97,11 @@ class WorkerPool:
 
     def planner_for(self, task_id: str, problem: Problem, *, robot: str, episode: str | None = None,
                     config: str | None = None, time_limit: float | None = None,
-                    on_event=None) -> TaskPlanner:
+                    on_event=None, stop=None) -> TaskPlanner:
         """The planner of one task (``task_id`` unique among the pool's open tasks; the jobs
         name the task by its content hash, ``problem.problem_id``). ``on_event(kind, detail)``
         hears of workers joining and leaving, re-sent jobs and in-process planning, on the
-        task's thread."""
+        task's thread; ``stop()``, called on every turn of a wait for a worker, raises to end it."""
         with self._lock:
             if task_id in self._planners:
                 raise ValueError(f"task {task_id!r} already has a planner in this pool")
@@ -110,6 +110,7 @@ class WorkerPool:
                                   self.time_limit if time_limit is None else time_limit)
             if on_event is not None:
                 planner.on_event = on_event
+            planner.stop = stop
             self._planners[task_id] = planner
         for worker in sorted(self.roster.alive()):
             planner.jobs_sent.setdefault(worker, 0)
