@@ -9,6 +9,9 @@
         print(task.result().outcome)
 
 :meth:`TaskClient.submit` raises :class:`TaskRefused` (with the reason) if serve refuses.
+A client that logs in with a user name submits and cancels on that user's own keys
+(``portal/tasks/submit/<user>``), which the router's access control lets only it query, so serve
+knows who asks (per-robot authority, ``transport/acl/``).
 Each submit carries a request id made once for it (a UUID), the same on every retry of its
 query, so a retry whose first reply was lost gets the same task, never a second one.
 """
@@ -113,6 +116,8 @@ class TaskClient:
     def __init__(self, options: ZenohOptions | None = None, connect: str | None = None, timeout: float = 30.0):
         self.options = options or ZenohOptions(connect=(connect,) if connect else ())
         self.timeout = timeout
+        self.submit_key = task_keys.submit_key(self.options.username)
+        self.cancel_key = task_keys.cancel_key(self.options.username)
         self.session = open_session(self.options)
 
     def __enter__(self) -> "TaskClient":
@@ -145,7 +150,7 @@ class TaskClient:
                                                 lambda s: inbox.put(("feedback", bytes(s.payload)))),
                 self.session.declare_subscriber(task_keys.result_key(msg.robot),
                                                 lambda s: inbox.put(("result", bytes(s.payload))))]
-        reply = self.query(task_keys.SUBMIT, msg.encode(), tm.TaskReply)
+        reply = self.query(self.submit_key, msg.encode(), tm.TaskReply)
         if not reply.accepted:
             for sub in subs:
                 sub.undeclare()
@@ -177,7 +182,7 @@ class TaskClient:
         return self.submit_message(msg)
 
     def cancel(self, robot: str, task: str) -> tm.TaskReply:
-        return self.query(task_keys.CANCEL, tm.TaskCancel(robot=robot, task=task, stamp=time.time()).encode(),
+        return self.query(self.cancel_key, tm.TaskCancel(robot=robot, task=task, stamp=time.time()).encode(),
                           tm.TaskReply)
 
     def list(self) -> tm.TaskList:

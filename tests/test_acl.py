@@ -536,6 +536,66 @@ def test_a_client_submits_through_the_access_controlled_router_and_a_worker_cann
         router.stop()
 
 
+def test_each_client_submits_only_for_the_robots_its_credentials_name(tmp_path):
+    """Per-robot authority: two client users through the access-controlled router, each bound to
+    its robots (``client:<robots>``), serve given the same (``--authority``): a submit or a cancel
+    for another's robot is refused and counted, and the shared submit key is closed to them."""
+    from portal_service.client import TaskClient, TaskRefused
+    from portal_service.transport import task_messages as tm
+
+    users = {"coordinator": "coordinator", "robot": "robot", "alice": f"client:{ROBOT}", "bob": "client:r2"}
+    files = acl.write_credentials(tmp_path / "creds", users)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = Child(["-m", "portal_service.cli", "acl", "router", "--robot", ROBOT, "--listen", endpoint,
+                    "--dictionary", str(files["dictionary"]), *[f"--user={u}={r}" for u, r in users.items()]])
+    parts: list[Child] = []
+
+    def login(user: str) -> list[str]:
+        return ["--mode", "client", "--connect", endpoint, "--user", user, "--password-file", str(files[user])]
+
+    def client(user: str, timeout: float = 30.0) -> TaskClient:
+        return TaskClient(acl.client_options(endpoint, user, files[user].read_text().strip()), timeout=timeout)
+
+    authority = [f"--authority={user}={','.join(sorted(robots))}" for user, robots in acl.authority(users).items()]
+    assert authority == [f"--authority=alice={ROBOT}", "--authority=bob=r2"]
+    try:
+        router.expect("READY")
+        for argv, user in [(["robot", "--scenario", "teaser", "--robot", ROBOT], "robot"),
+                           (["serve", "--journal", str(tmp_path / "serve.journal"), *authority], "coordinator")]:
+            parts.append(Child(["-m", "portal_service.cli", *argv, *login(user)]))
+            parts[-1].expect(f"READY {argv[0]}", timeout=30)
+        with client("alice") as alice, client("bob") as bob:
+            task = alice.submit(ROBOT, "teaser", algo="pomcp", iterations=20, seed=1, max_steps=3)
+            with pytest.raises(TaskRefused, match="forbidden: user alice may not submit for robot r2"):
+                alice.submit("r2", "teaser", algo="pomcp", iterations=20)
+            with pytest.raises(TaskRefused, match=f"forbidden: user bob may not submit for robot {ROBOT}"):
+                bob.submit(ROBOT, "teaser", algo="pomcp", iterations=20, preempt=True)
+            refused = bob.cancel(ROBOT, task.task)
+            assert not refused.accepted and refused.reason == f"forbidden: user bob may not cancel for robot {ROBOT}"
+            result = task.result(timeout=60)  # bob's preempt and cancel did not touch it
+            assert result.outcome in ("goal", "not_reached") and result.steps == 3
+            listing = alice.list()
+            assert listing.refused == {"forbidden": 3, "total": 3}
+            assert list(listing.tasks) == [task.task]
+        # The shared submit key is not alice's: the router drops her query there, serve never sees it.
+        with client("alice", timeout=2.0) as shared:
+            msg = tm.TaskSubmit(robot="r2", problem=_teaser_source(), algo="pomcp", settings="{}", iterations=5,
+                                seconds=0.0, seed=0, max_steps=3, preempt=False, request="", stamp=time.time())
+            with pytest.raises(TimeoutError):
+                shared.query(task_keys.SUBMIT, msg.encode(), tm.TaskReply)
+    finally:
+        for part in parts:
+            part.stop()
+        router.stop()
+
+
+def _teaser_source():
+    from portal_service.scenarios.reference import ProblemRef
+    from portal_service.transport import messages as m
+
+    return m.ProblemSource(**ProblemRef.builtin("teaser").wire())
+
+
 # ------------------------------------------------------------ why a router
 
 
@@ -657,6 +717,24 @@ def test_who_may_ask_and_answer_the_task_interface():
     assert [r for r in roles if acl.grants(ROBOT, r).subscribe_wide] == ["coordinator"]
 
 
+def test_a_bound_client_may_ask_on_its_own_keys_only_and_follow_its_own_robots():
+    bound = acl.grants(ROBOT, f"client:{ROBOT},r2", "alice")
+    assert bound.query == (task_keys.submit_key("alice"), task_keys.cancel_key("alice"), task_keys.LIST)
+    assert not _includes(bound.query, task_keys.SUBMIT) and not _includes(bound.query, task_keys.submit_key("bob"))
+    assert set(bound.subscribe) == {task_keys.feedback_key(ROBOT), task_keys.result_key(ROBOT),
+                                    task_keys.feedback_key("r2"), task_keys.result_key("r2")}
+    assert bound.publish == () and bound.answer == ()
+    assert _includes(acl.grants(ROBOT, "coordinator").answer, task_keys.submit_key("alice"))
+    # Only alice's own subject is given her keys.
+    config = acl.acl_config(ROBOT, {"alice": f"client:{ROBOT}", "bob": "client:r2", "coordinator": "coordinator"})
+    own = {p["subjects"][0]: [k for r in config["rules"] if r["id"] in p["rules"] and "query" in r["messages"]
+                               for k in r["key_exprs"]] for p in config["policies"]}
+    assert own["user alice"] == [task_keys.submit_key("alice"), task_keys.cancel_key("alice")]
+    assert own["user bob"] == [task_keys.submit_key("bob"), task_keys.cancel_key("bob")]
+    assert acl.authority({"alice": f"client:{ROBOT},r2", "c": "client", "w": "worker"}) == \
+        {"alice": frozenset({ROBOT, "r2"})}
+
+
 def test_acl_config_is_well_formed_and_accepted_by_zenoh(tmp_path):
     config = acl.acl_config(ROBOT, {**USERS, "worker-b": "worker"})
     assert config["enabled"] is True and config["default_permission"] == "deny"
@@ -683,8 +761,10 @@ def _dictionary_of(users, folder: Path) -> str:
 
 
 @pytest.mark.parametrize("users", [{}, {"a:b": "robot"}, {"": "robot"}, {"a": "admin"}, {"a": "worker:"},
-                                   {"a": "worker:x/y"}, {"a": "worker:*"}, {"a": None}],
-                         ids=["empty", "colon", "blank", "unknown role", "no id", "slash", "wildcard", "none"])
+                                   {"a": "worker:x/y"}, {"a": "worker:*"}, {"a": None}, {"a": "client:"},
+                                   {"a": "client:r1,"}, {"a": "client:r*"}],
+                         ids=["empty", "colon", "blank", "unknown role", "no id", "slash", "wildcard", "none",
+                              "client of none", "client of a blank", "client of a wildcard"])
 def test_bad_users_are_refused(users):
     with pytest.raises(ZenohConfigError):
         acl.acl_config(ROBOT, users)

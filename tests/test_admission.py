@@ -344,3 +344,22 @@ def test_run_into_a_closed_pipe_ends_quietly():
     code = proc.wait(timeout=120)
     assert "Traceback" not in stderr and stderr == "", stderr
     assert code == 141
+
+
+def test_a_problem_loaded_again_is_checked_without_another_child(tmp_path):
+    loader = ProblemLoader()
+    folder = write_problem(tmp_path / "t", (TEASER / "domain.pddl").read_text(), (TEASER / "problem.pddl").read_text(),
+                           (TEASER / "uncertainty.toml").read_text())
+    first, sizes = loader.load(inline(folder))
+    assert loader.children == 1
+    again, same = loader.load(inline(folder))
+    assert loader.children == 1 and same == sizes and again is not first
+    # Other content (an override) is another problem: its own child, and still checked against the limits.
+    loader.load(inline(folder, init=("robot-at hall",)))
+    assert loader.children == 2
+    # Sizes remembered are still checked against the limits, with the particles asked for.
+    small = ProblemLoader(Limits(memory_mb=10.0))
+    small.load(inline(folder))
+    with pytest.raises(LimitError) as caught:
+        small.load(inline(folder), particles=100_000)
+    assert caught.value.limit == "memory_mb" and small.children == 1

@@ -64,8 +64,8 @@ class Cluster:
                                              "--action-time", str(action_time),
                                              "--journal", str(self.tmp / f"{robot}.journal")])
 
-    def serve(self) -> Part:
-        part = self.start("serve", ["serve", "--journal", str(self.journal), "--action-timeout", "5"])
+    def serve(self, *flags: str) -> Part:
+        part = self.start("serve", ["serve", "--journal", str(self.journal), "--action-timeout", "5", *flags])
         self.ready()
         return part
 

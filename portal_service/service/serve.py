@@ -200,6 +200,7 @@ class TaskServer:
                 except queue.Empty:
                     continue
                 self._handle(kind, item)
+                item = None  # an ended task's runner is not kept alive by this loop until the next request
             running = self._running()
             for runner in running:
                 runner.stop("serve stopping")

@@ -259,7 +259,9 @@ class TaskRunner:
         self._finish(*result)
 
     def _load(self) -> None:
-        """The task's problem, through serve's loader (a child process with its limits first)."""
+        """The task's problem, through serve's loader (a child process with its limits first);
+        a ``task_loading`` event says it began."""
+        self.event("task_loading", {"task": self.task, "kind": self.ref.kind, "problem": self.ref.name or "<inline>"})
         try:
             self.problem, _sizes = self.server.loader.load(self.ref, particles_of(self.settings),
                                                            cancel=self.cancelled)
@@ -358,6 +360,8 @@ class TaskRunner:
         plans in-process), looking at the stop on every turn."""
         deadline = time.perf_counter() + WORKER_WAIT
         roster = self.server.pool.roster
+        if not roster.alive():
+            self.event("waiting_for_worker", {"task": self.task, "seconds": WORKER_WAIT})
         while time.perf_counter() < deadline:
             self.check_stop()
             if roster.wait_for(lambda alive: len(alive) > 0, timeout=0.05):

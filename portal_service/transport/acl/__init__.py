@@ -38,7 +38,7 @@ router (:mod:`.router`). The command line is ``portal acl config|credentials|rou
 
 from .config import acl_config, client_options, router_config, router_options
 from .credentials import dictionary_users, write_credentials
-from .grants import DEFAULT_USERS, ROLES, Grants, grants
+from .grants import DEFAULT_USERS, ROLES, Grants, authority, client_robots, grants
 from .router import run_acl_router
 
 __all__ = [
@@ -46,6 +46,8 @@ __all__ = [
     "DEFAULT_USERS",
     "Grants",
     "grants",
+    "authority",
+    "client_robots",
     "acl_config",
     "router_config",
     "router_options",

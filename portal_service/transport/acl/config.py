@@ -77,10 +77,12 @@ def acl_config(robot: str, users: Mapping[str, str] = DEFAULT_USERS) -> dict[str
     """The ``access_control`` section of the router's Zenoh config.
 
     ``users`` maps each user name (as in the router's usrpwd dictionary) to
-    its role: one of :data:`ROLES` or ``"worker:<id>"``.  Deterministic: the
-    same arguments give the same dict, roles in :data:`ROLES` order and user
-    names sorted.  Every subject names its users explicitly (a subject with no
-    user names would match *every* link).
+    its role: one of :data:`ROLES`, ``"worker:<id>"`` or ``"client:<robots>"``.
+    Deterministic: the same arguments give the same dict, roles in :data:`ROLES`
+    order and user names sorted.  Every subject names its users explicitly (a
+    subject with no user names would match *every* link).  Each client user also
+    gets a subject and a policy of its own: only it may query its own submit and
+    cancel keys (per-robot authority, :mod:`.grants`).
     """
     robot = validate_robot(robot)
     users = check_users(users)
@@ -94,6 +96,14 @@ def acl_config(robot: str, users: Mapping[str, str] = DEFAULT_USERS) -> dict[str
         subjects.append({"id": f"{role} users", "usernames": sorted(by_role[role])})
         policies.append({"id": f"{role} policy", "rules": [r["id"] for r in role_rules],
                          "subjects": [f"{role} users"]})
+    for user in sorted(u for u, role in users.items() if role == "client" or role.startswith("client:")):
+        own = [k for k in grants(robot, users[user], user).query if k not in grants(robot, users[user]).query]
+        user_rules = [_rule(f"user {user} queries", "ingress", ["query"], own),
+                      _rule(f"user {user} gets replies", "egress", ["reply"], own)]
+        rules.extend(user_rules)
+        subjects.append({"id": f"user {user}", "usernames": [user]})
+        policies.append({"id": f"user {user} policy", "rules": [r["id"] for r in user_rules],
+                         "subjects": [f"user {user}"]})
     return {"enabled": True, "default_permission": "deny", "rules": rules,
             "subjects": subjects, "policies": policies}
 

@@ -16,8 +16,19 @@ worker:<id>     ``workers/<id>/result``; token           ``workers/<id>/job``; q
                 ``workers/<id>/alive``                   ``tasks/*/definition``
 recorder        nothing                                  ``<robot>/**`` and ``workers/**``
 client          nothing; queries ``tasks/submit``,       ``task/feedback``, ``task/result``
-                ``tasks/cancel``, ``tasks/list``
+                ``tasks/cancel``, ``tasks/list``, and
+                its own ``tasks/submit/<user>`` and
+                ``tasks/cancel/<user>``
+client:<robots> nothing; queries its own                 ``task/feedback``, ``task/result`` of each
+                ``tasks/submit/<user>`` and              of ``<robots>`` (``r1`` or ``r1,r2``)
+                ``tasks/cancel/<user>``, ``tasks/list``
 =============== ======================================== ============================================
+
+**Per-robot authority.** Only user ``<user>`` may query ``tasks/submit/<user>`` and
+``tasks/cancel/<user>``, so ``portal serve`` knows who asks on them; a ``client:<robots>`` user
+has no other way to submit, and serve started with ``--authority <user>=<robots>`` (the same
+robots: :func:`authority` makes the map from the users' roles) refuses its submit or cancel for
+any other robot, and counts it (``forbidden``).
 
 ``portal serve`` logs in as the coordinator: the coordinator also publishes
 ``task/feedback`` and ``task/result``, answers queries on ``tasks/submit``,
@@ -44,11 +55,13 @@ from ..errors import ZenohConfigError
 from ..keys import (action_key, alive_key, alive_pattern, all_keys, definitions_pattern, event_key, job_key,
                     jobs_pattern, observation_key, result_key, results_pattern, state_key, stats_key,
                     validate_robot, validate_worker, workers_keys)
-from ..task_keys import ALL_ROBOT_STATES, CANCEL, LIST, SUBMIT, feedback_key
+from ..task_keys import (ALL_ROBOT_STATES, CANCEL, CANCEL_AS, LIST, SUBMIT, SUBMIT_AS, cancel_key, feedback_key,
+                         submit_key)
 from ..task_keys import result_key as task_result_key
 
 ROLES = ("coordinator", "robot", "worker", "recorder", "client")
-"""The plain roles; ``"worker:<id>"`` is a worker bound to one worker id."""
+"""The plain roles; ``"worker:<id>"`` is a worker bound to one worker id, ``"client:<robot>[,<robot>...]"``
+a client bound to the robots it may command."""
 
 DEFAULT_USERS: Mapping[str, str] = {role: role for role in ROLES}
 """User name -> role of the default deployment: one user per role, named after it."""
@@ -79,7 +92,8 @@ class Grants:
 
 
 def check_role(role: object) -> str:
-    """``role`` if it is one of :data:`ROLES` or ``worker:<worker id>``; else ZenohConfigError."""
+    """``role`` if it is one of :data:`ROLES`, ``worker:<worker id>`` or
+    ``client:<robot>[,<robot>...]``; else ZenohConfigError."""
     if role in ROLES:
         return role  # type: ignore[return-value]
     if isinstance(role, str) and role.startswith("worker:"):
@@ -89,25 +103,57 @@ def check_role(role: object) -> str:
             pass
         else:
             return role
-    raise ZenohConfigError(f"invalid role {role!r}: expected one of {', '.join(ROLES)} "
-                           "or worker:<worker id>")
+    if isinstance(role, str) and role.startswith("client:"):
+        try:
+            client_robots(role)
+        except ValueError:
+            pass
+        else:
+            return role
+    raise ZenohConfigError(f"invalid role {role!r}: expected one of {', '.join(ROLES)}, "
+                           "worker:<worker id> or client:<robot>[,<robot>...]")
 
 
-def grants(robot: str, role: str) -> Grants:
-    """The :class:`Grants` of ``role`` in ``portal/<robot>/...`` and the shared worker keys."""
+def client_robots(role: str) -> tuple[str, ...] | None:
+    """The robots a ``client:<robots>`` role may command (None for any other role); ValueError
+    for a bad robot name."""
+    if not role.startswith("client:"):
+        return None
+    return tuple(validate_robot(r) for r in role[len("client:"):].split(","))
+
+
+def authority(users: Mapping[str, str]) -> dict[str, frozenset[str]]:
+    """User -> the robots it may command, for the ``client:<robots>`` users of ``users`` (what
+    ``portal serve --authority`` is given)."""
+    out = {}
+    for user, role in users.items():
+        robots = client_robots(check_role(role))
+        if robots is not None:
+            out[user] = frozenset(robots)
+    return out
+
+
+def grants(robot: str, role: str, user: str | None = None) -> Grants:
+    """The :class:`Grants` of ``role`` in ``portal/<robot>/...`` and the shared worker keys; with
+    ``user``, a client's own submit and cancel keys too."""
     robot = validate_robot(robot)
     role = check_role(role)
+    own = (submit_key(user), cancel_key(user)) if user is not None else ()
     if role == "coordinator":  # portal coordinator, or portal serve (which answers the task queries)
         return Grants(
             publish=(action_key(robot), jobs_pattern(), stats_key(robot), event_key(robot),
                      feedback_key(robot), task_result_key(robot)),
             subscribe=(observation_key(robot), state_key(robot), results_pattern()),
             watch=(alive_pattern(),),
-            answer=(definitions_pattern(), SUBMIT, CANCEL, LIST),
+            answer=(definitions_pattern(), SUBMIT, CANCEL, LIST, SUBMIT_AS, CANCEL_AS),
             subscribe_wide=(ALL_ROBOT_STATES,),
         )
     if role == "client":  # submits, cancels and lists tasks; follows its robot's
-        return Grants(subscribe=(feedback_key(robot), task_result_key(robot)), query=(SUBMIT, CANCEL, LIST))
+        return Grants(subscribe=(feedback_key(robot), task_result_key(robot)), query=(SUBMIT, CANCEL, LIST, *own))
+    bound = client_robots(role)
+    if bound is not None:  # submits and cancels for its robots only, on its own keys; follows theirs
+        return Grants(subscribe=tuple(k for r in bound for k in (feedback_key(r), task_result_key(r))),
+                      query=(*own, LIST))
     if role == "robot":
         return Grants(publish=(observation_key(robot), state_key(robot)), subscribe=(action_key(robot),))
     if role == "worker":
