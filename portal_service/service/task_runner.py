@@ -279,6 +279,9 @@ class TaskRunner:
         self.server.journal.write({"kind": "end", "task": self.task, "outcome": outcome, "steps": self.steps})
         res = tm.TaskResult(task=self.task, outcome=outcome, reason=reason, steps=self.steps, cost=self.cost,
                             seconds=round(time.perf_counter() - self.started, 3), stamp=time.time())
+        # The robot is free before anyone hears of the result: a submit its client sends on it is
+        # taken after this, in serve's one queue.
+        self.server.done(self)
         try:
             with MessagePublisher(self.server.session, task_keys.result_key(self.robot), tm.TaskResult) as pub:
                 pub.publish(res)
@@ -286,7 +289,6 @@ class TaskRunner:
         except Exception:  # serve's session closing under it: the journal has the end
             log.warning("task %s: could not publish its result", self.task)
         self._free()
-        self.server.done(self)
 
     def _free(self) -> None:
         """Let go of what the task held (its publishers; its problem, solver and episode go with
