@@ -41,7 +41,6 @@ import signal
 import time
 import traceback
 
-from portal_service import scenarios
 from portal_service.evaluation.grid import Cell, Setting
 from portal_service.runner import run_episode
 from portal_service.seeding import draw_world
@@ -63,7 +62,7 @@ def run_cell_episode(cell: Cell, episode: int, grid: str) -> dict:
     """Run episode ``episode`` (seed = episode) of ``cell``; one JSON-ready record."""
     started = time.perf_counter()
     seed = episode
-    problem = scenarios.load(cell.domain, cell.locations, cell.variance, seed)
+    problem = cell.setting.load(seed)
     world = draw_world(problem, seed)
     result = run_episode(problem, cell.algo, cell.budget(), seed, world=world, max_steps=cell.max_steps,
                          settings=cell.solver_settings or None)
@@ -83,6 +82,7 @@ def run_cell_episode(cell: Cell, episode: int, grid: str) -> dict:
         "domain": cell.domain,
         "locations": cell.locations,
         "variance": cell.variance,
+        "noise": list(cell.noise),
         "algo": cell.algo,
         "budget_seconds": cell.budget_seconds,
         "budget_iterations": cell.budget_iterations,
@@ -124,7 +124,7 @@ def _exact_child(conn, setting: Setting, seed: int, world: int, time_limit: floa
         from portal_service.model.simulator import Simulator
         from portal_service.limit.exact import optimum
 
-        problem = scenarios.load(setting.domain, setting.locations, setting.variance, seed)
+        problem = setting.load(seed)
         result = optimum(problem, max_nodes=max_nodes, time_limit=time_limit)
         sim = Simulator(problem)
         actions = result.policy.run(sim, problem, world)
@@ -174,7 +174,7 @@ def compute_references(setting: Setting, seed: int, clairvoyant_max_worlds: int,
     from portal_service.limit.bounds import OptimalDistances, clairvoyant_bound
 
     started = time.perf_counter()
-    problem = scenarios.load(setting.domain, setting.locations, setting.variance, seed)
+    problem = setting.load(seed)
     world = draw_world(problem, seed)
     planner = FastDownward(problem, "optimal")  # shortest plans; one cache for both values
     dist = OptimalDistances(problem, planner)

@@ -136,15 +136,32 @@ def _fmt(x: float) -> str:
 
 @dataclass(frozen=True, order=True)
 class Setting:
-    """A scenario family: episode i of it is the variant with seed i."""
+    """A scenario family: episode i of it is the variant with seed i (with ``noise``, its sensor's
+    miss and false-alarm rates and its grasps' fail rate; 0: the paper's)."""
 
     domain: str
     locations: int
     variance: str
+    noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def key(self) -> str:
-        return f"{self.domain}/N{self.locations}/{self.variance}"
+        noise = "".join(f"/{name}{value:g}" for name, value in zip(("miss", "fa", "fail"), self.noise) if value)
+        return f"{self.domain}/N{self.locations}/{self.variance}{noise}"
+
+    @property
+    def noisy(self) -> bool:
+        return any(self.noise)
+
+    def ref(self, seed: int):
+        """The variant of episode ``seed`` (its generator seed)."""
+        from portal_service.scenarios import Noise
+        from portal_service.scenarios.reference import ProblemRef
+
+        return ProblemRef.builtin(self.domain, self.locations, self.variance, seed, noise=Noise(*self.noise))
+
+    def load(self, seed: int):
+        return self.ref(seed).load()
 
 
 @dataclass(frozen=True)
@@ -159,6 +176,8 @@ class Cell:
     budget_iterations: int | None = None
     paper_seconds: float | None = None
     max_steps: int = DEFAULT_MAX_STEPS
+    noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """The setting's noise (miss, false alarm, fail); see :class:`Setting`."""
     settings: tuple[tuple[str, int | float | str | bool], ...] = ()
     """Solver settings other than the defaults, as (name, value) pairs: how a cell varies the work
     of a solver that is not anytime (hindsight's ``samples``)."""
@@ -184,7 +203,7 @@ class Cell:
 
     @property
     def setting(self) -> Setting:
-        return Setting(self.domain, self.locations, self.variance)
+        return Setting(self.domain, self.locations, self.variance, self.noise)
 
     @property
     def budget_label(self) -> str:
@@ -382,7 +401,40 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
                 dict(skipped or {}))
 
 
-GRID_NAMES = ("paper", "smoke", "planners")
+GRID_NAMES = ("paper", "smoke", "planners", "noise")
+
+
+# The noise grid (issue: imperfect sensing and actions): the paper's domains at medium variance,
+# the sensor's miss rate swept, and at N = 4 a false alarm and a slipping grasp beside it.
+NOISE_DOMAINS = ("office", "elevator", "ward")
+NOISE_LOCATIONS = (2, 4, 6)
+NOISE_MISSES = (0.0, 0.1, 0.2, 0.3)
+NOISE_EXTRAS = ((0.1, 0.05, 0.0), (0.1, 0.0, 0.1), (0.1, 0.05, 0.1))  # at N = 4: (miss, false alarm, fail)
+NOISE_BUDGET = 0.25  # seconds per action
+NOISE_EPISODES = 10
+
+
+def noise_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, str] | None = None) -> Grid:
+    """POrTAL, POMCP (tuned c), FF-Replan and hindsight at 0.25 s per action under a noisy sensor."""
+    if algorithms is None:
+        algorithms, skipped = available_algorithms()
+    comparison: list[Cell] = []
+    for domain in NOISE_DOMAINS:
+        for n in NOISE_LOCATIONS:
+            noises = [(miss, 0.0, 0.0) for miss in NOISE_MISSES] + (list(NOISE_EXTRAS) if n == 4 else [])
+            for noise in noises:
+                if "portal" in algorithms:
+                    comparison.append(Cell(domain, n, "medium", "portal", NOISE_BUDGET, noise=noise))
+                if "pomcp" in algorithms:
+                    comparison.append(Cell(domain, n, "medium", "pomcp", NOISE_BUDGET, noise=noise,
+                                           settings=POMCP_TUNED))
+                comparison.append(Cell(domain, n, "medium", "ffreplan", noise=noise))
+                if "hindsight" in algorithms:
+                    comparison.append(Cell(domain, n, "medium", "hindsight", noise=noise,
+                                           speed_settings=HINDSIGHT_SPEED))
+    # No exact references: the exact search is the deterministic model's (a noisy model's limit
+    # is an interval of its own, run apart at N = 2).
+    return Grid("noise", tuple(comparison), (), NOISE_EPISODES, 1.0, 0.0, dict(skipped or {}), references=False)
 
 
 def make_grid(name: str, budget_scale: float | None = None) -> Grid:
@@ -392,4 +444,6 @@ def make_grid(name: str, budget_scale: float | None = None) -> Grid:
         return smoke_grid()
     if name == "planners":
         return planners_grid()
+    if name == "noise":
+        return noise_grid()
     raise ValueError(f"unknown grid {name!r} (choose from {', '.join(GRID_NAMES)})")

@@ -208,6 +208,8 @@ class Portal:
         if h.splits is None and (self.settings.inform == "splits"
                                  or (self.settings.inform == "root" and h is self.root)):
             self._offer_splits(h)
+        if self.settings.widen:
+            self._widen(h)
         a = self._ucb(h)
         ha = h.children[a]
         ha.n += 1
@@ -330,6 +332,37 @@ class Portal:
             added = True
         if added:
             self.stats["splits_offered"] += 1
+            h.value = best_value(h)
+
+    def _widen(self, h: ObservationNode) -> None:
+        """widen > 0: offer h its next untried actions, up to floor(widen * (N(h) - after)^alpha)
+        of them (see :class:`PortalSettings`); each child is meaningful, as no plan runs through it."""
+        settings = self.settings
+        if h.n <= settings.widen_after:
+            return
+        allowed = int(settings.widen * (h.n - settings.widen_after) ** settings.widen_alpha)
+        if h.widened >= allowed:
+            return
+        if h.untried is None:
+            informative = informative_actions(self.sim, h)
+            others = sorted(set(self.sim.applicable_actions(next(iter(h.belief.counts)))) - set(informative))
+            h.untried = [a for a in (*informative, *others)]
+        added = False
+        while h.widened < allowed and h.untried:
+            a = h.untried.pop(0)
+            if a in h.children:
+                continue
+            ha = self._insert_action_node(h, a, planned=None)
+            # Valued as "a, then as h is now": no better than h until a visit plans through it.
+            # (A plan from one particle per child would make every new action look as good as
+            # its likeliest world, and a budget spent on those looks is not spent on the plan.)
+            for child in ha.children.values():
+                if not child.valued:
+                    ha.value += self._share(h, child) * (h.value - child.value)
+                    child.value = h.value
+            h.widened += 1
+            added = True
+        if added:
             h.value = best_value(h)
 
     # ---- the real step ---------------------------------------------------------------------

@@ -57,6 +57,19 @@ class PortalSettings:
     it (docs/limit.md). "root" offers them at the root only (each node as it becomes the root),
     so the real decision can be a sense while the tree below stays Algorithm 1's."""
 
+    widen: float = 0.0
+    """Progressive widening over primitive actions (0: off, Algorithm 1). Besides the actions of
+    the plans inserted through it, a node visited N > ``widen_after`` times offers up to
+    floor(widen * (N - widen_after)^widen_alpha) more actions of its own, the informative ones
+    first (those that tell its particles apart), then the others in index order; each is valued
+    as "it, then as the node is now" until a visit plans through it. The paper's last paragraph:
+    once the plan branches are in, go on expanding the other actions, so that the tree becomes
+    the whole belief tree and the search converges to the optimum (README, "POrTAL's limit")."""
+    widen_alpha: float = 0.5
+    """The exponent of the widening: how fast, in visits, a node offers its other actions."""
+    widen_after: int = 0
+    """Visits of a node before it widens: the plans' own actions have it to themselves until then."""
+
     def __post_init__(self):
         if self.approx not in ("siblings", "plan", "zero"):
             raise ValueError("approx must be 'siblings', 'plan' or 'zero'")
@@ -76,6 +89,8 @@ class PortalSettings:
             raise ValueError("gamma must be in (0, 1]")
         if self.inform not in ("plans", "splits", "root"):
             raise ValueError("inform must be 'plans', 'splits' or 'root'")
+        if not self.widen >= 0.0 or not 0.0 < self.widen_alpha <= 1.0 or self.widen_after < 0:
+            raise ValueError("widen must be >= 0, widen_alpha in (0, 1] and widen_after >= 0")
         for name in ("pipeline", "ponder"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false")

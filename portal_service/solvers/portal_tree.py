@@ -11,7 +11,7 @@ from portal_service.model.belief import ParticleBelief
 
 class ObservationNode:
     __slots__ = ("parent", "observation", "belief", "n", "n_sim", "value", "children",
-                 "meaningful", "terminal", "valued", "depth", "splits")
+                 "meaningful", "terminal", "valued", "depth", "splits", "untried", "widened")
 
     def __init__(self, parent: "ActionNode | None", observation: int | None, depth: int, meaningful: bool):
         self.parent = parent
@@ -26,6 +26,8 @@ class ObservationNode:
         self.valued = False  # has a value of its own (children or terminal), not Approx
         self.depth = depth
         self.splits: tuple[int, ...] | None = None  # inform="splits": its informative actions, once offered
+        self.untried: list[int] | None = None  # widen: the actions not offered yet, in the order they will be
+        self.widened = 0  # widen: the actions offered so far
 
 
 class ActionNode:
