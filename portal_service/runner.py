@@ -79,15 +79,16 @@ def run_episode(problem: Problem, algo: str, budget: Budget, seed: int, world: i
                 max_steps: int = DEFAULT_MAX_STEPS, planner_config: str = DEFAULT_CONFIG,
                 settings=None, planner=None,
                 on_step: Callable[[StepRecord], None] | None = None,
-                world_noise: GroundNoise | None = None) -> EpisodeResult:
+                world_noise: GroundNoise | None = None, noise_seed: int | None = None) -> EpisodeResult:
     """``settings``: the solver's record, or a map of fields over its defaults (None: defaults).
     ``world_noise``: how the simulated robot's sensor and actions fail, where not as the model
-    says (a robot noisier than its model); drawn from the seed's noise stream."""
+    says (a robot noisier than its model); drawn from the noise stream of ``noise_seed``
+    (default: the episode's seed)."""
     sim, planner, solver = _solver(problem, algo, budget, seed, planner_config, settings, planner)
     if world is None:
         world = draw_world(problem, seed)
     model = solver.ctx.model if world_noise is None else ObservationModel(sim, world_noise)
-    truth = SimulatedWorld(problem, world, model, noise_rng(seed))
+    truth = SimulatedWorld(problem, world, model, noise_rng(seed if noise_seed is None else noise_seed))
     episode = Episode(solver, truth, max_steps, on_step)
     end = episode.run()
     planner_stats = dict(getattr(planner, "stats", {}) or {})

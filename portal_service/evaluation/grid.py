@@ -178,6 +178,9 @@ class Cell:
     max_steps: int = DEFAULT_MAX_STEPS
     noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """The setting's noise (miss, false alarm, fail); see :class:`Setting`."""
+    robot_noise: tuple[float, float, float] | None = None
+    """The simulated robot's own (miss, false alarm, fail) where it is not the model's: a robot
+    noisier than the model it is planned with."""
     settings: tuple[tuple[str, int | float | str | bool], ...] = ()
     """Solver settings other than the defaults, as (name, value) pairs: how a cell varies the work
     of a solver that is not anytime (hindsight's ``samples``)."""
@@ -214,6 +217,8 @@ class Cell:
         elif self.budget_iterations is not None:
             parts.append(f"{self.budget_iterations}it")
         parts += [f"{k}={v}" for k, v in self.settings]
+        if self.robot_noise is not None:
+            parts.append("robot=" + "/".join(f"{v:g}" for v in self.robot_noise))
         return ",".join(parts) or "-"
 
     @property
@@ -410,6 +415,7 @@ NOISE_DOMAINS = ("office", "elevator", "ward")
 NOISE_LOCATIONS = (2, 4, 6)
 NOISE_MISSES = (0.0, 0.1, 0.2, 0.3)
 NOISE_EXTRAS = ((0.1, 0.05, 0.0), (0.1, 0.0, 0.1), (0.1, 0.05, 0.1))  # at N = 4: (miss, false alarm, fail)
+NOISIER_ROBOT = ((0.1, 0.0, 0.0), (0.3, 0.0, 0.0))  # at N = 4: the model's figures, the robot's
 NOISE_BUDGET = 0.25  # seconds per action
 NOISE_EPISODES = 10
 
@@ -432,6 +438,10 @@ def noise_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, str
                 if "hindsight" in algorithms:
                     comparison.append(Cell(domain, n, "medium", "hindsight", noise=noise,
                                            speed_settings=HINDSIGHT_SPEED))
+            if n == 4:  # planned for a sensor that misses 10% of the time, on one that misses 30%
+                model, robot = NOISIER_ROBOT
+                comparison.append(Cell(domain, n, "medium", "portal", NOISE_BUDGET, noise=model, robot_noise=robot))
+                comparison.append(Cell(domain, n, "medium", "ffreplan", noise=model, robot_noise=robot))
     # No exact references: the exact search is the deterministic model's (a noisy model's limit
     # is an interval of its own, run apart at N = 2).
     return Grid("noise", tuple(comparison), (), NOISE_EPISODES, 1.0, 0.0, dict(skipped or {}), references=False)
