@@ -45,9 +45,9 @@ from portal_service.evaluation.grid import Cell, Setting
 from portal_service.runner import run_episode
 from portal_service.seeding import draw_world
 
-# The distances of every world are computed before the search first reads its clock: at N = 10
-# (1,000 worlds) in the elevator that alone took 45 s against a 20 s limit on a loaded machine,
-# so the hard kill, meant for a search that no longer answers, waits well past that.
+# The distances of every world are computed before the search first reads its clock (at N = 10,
+# 1,000 worlds, that alone can outlast the search's limit), so the hard kill, meant for a search
+# that no longer answers, waits well past it.
 EXACT_GRACE = 90.0
 # The grid stops the search by time, which is what its plan can afford; expansions are left
 # practically unbounded (a test lowers them to stop a search at a known point).

@@ -22,26 +22,21 @@ Every algorithm gets five times its budget for the first action (:class:`Budget`
 
 **Budget scale.** Budgets are the paper's seconds per action times ``budget_scale``
 (:data:`DEFAULT_BUDGET_SCALE` = 1/16: 4 s -> 0.25 s, 16 s -> 1 s, 2..32 s -> 0.125..2 s). Why
-1/16 on this 2-core machine:
+1/16 (docs/PERFORMANCE.md has the figures):
 
-- *Planner calls per action.* A planning job here takes ~0.03 s on the translate-once fast path
-  and ~0.27 s through the full ``fast-downward.py`` driver (translate + search), which is how a
-  straightforward implementation calls the planner (``python -m bench.planning_job``, office
-  and elevator, N = 4). The paper's 4 s thus allowed up to ~15 driver calls per action. At
-  0.25 s POrTAL ran 3.9 fresh Fast Downward searches per action (and ~5400 tree iterations,
-  the rest answered by the plan cache); at 0.5 s 6.0, at 0.125 s 3.4 (office, N = 4, high
-  variance, one episode each; the ``searches/action`` column of ``results.md`` reports it for
-  every cell). So the scaled grid is, if anything, stingier with planning than the paper was,
-  never more generous; ``--budget-scale 0.125`` or ``0.25`` moves closer at 2x or 4x the cost.
+- *Planner calls per action.* A planning job on the translate-once fast path is about ten times
+  cheaper than through the full ``fast-downward.py`` driver (translate + search), which is how a
+  straightforward implementation calls the planner (``python -m bench.planning_job``). The
+  paper's budgets bought driver calls; the scaled ones buy fast-path searches, and the
+  ``searches/action`` column of the results reports how many each cell made, so the scaled grid
+  can be checked to be no more generous with planning than the paper was; ``--budget-scale``
+  moves closer at a proportional cost.
 - *Fairness between algorithms.* Every algorithm gets the same scaled wall clock, so the
   comparison at equal budget and the 1:4 and 1:2:4:8:16 ratios are those of the paper; the
   scale moves only the absolute level. POMCP, pure Python simulation, is slowed by the scale
   as much as POrTAL.
-- *Run time.* An episode takes about (5 + steps) x its budget: POrTAL ~10 s at 0.25 s and ~40 s
-  at 1 s, but an episode that runs to the 300-step limit takes 305 x the budget (76 s and
-  305 s; POMCP's episodes did, at the time of writing). One episode of every cell of the paper
-  grid is then 1-2 hours on 2 cores, so 10 episodes per cell take most of a day; at the
-  paper's own budgets it would be 16 times as long.
+- *Run time.* An episode takes about (5 + steps) x its budget, and one that runs to the 300-step
+  limit 305 x the budget; at the paper's own budgets the grid would take 16 times as long.
 - *No oversubscription.* One episode is one Python process plus, in turns, one Fast Downward
   search: it uses one core. With ``--jobs`` at most the number of cores, each episode gets the
   wall clock its budget says.
@@ -101,10 +96,9 @@ LIMIT_STOP_EPISODES = 3
 CLAIRVOYANT_MAX_WORLDS = 64
 # The exact search at every N: where it cannot finish it still gives [lower, upper].
 EXACT_MAX_LOCATIONS = max(PAPER_LOCATIONS)
-# One limit for every N. N = 2 variants solve in under 5 s, so it changes nothing there; at
-# N >= 4 the search runs to its limit, where more time only narrows the interval: the grid's 450
-# references at 120 s each would be 15 h of one core (7.5 h on 2), at 20 s 2.5 h. Killed after
-# a grace period (episodes.EXACT_GRACE).
+# One limit for every N. N = 2 variants solve well within it; at N >= 4 the search runs to its
+# limit, where more time only narrows the interval, and the grid's 450 references at 120 s each
+# would be 15 h of one core, at 20 s 2.5 h. Killed after a grace period (episodes.EXACT_GRACE).
 PAPER_EXACT_TIME_LIMIT = 20.0
 SMOKE_EXACT_TIME_LIMIT = 10.0  # the smoke grid's N = 2 variants solve in well under a second
 
@@ -366,11 +360,9 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
 
     Iteration budgets in the ratio 1:4 stand for the paper's 4 s and 16 s, so the table is
     reproducible to the action on any machine and is not bent by the load of a shared machine.
-    They are chosen to be about equal time per action for POrTAL and POMCP at the large budget:
-    POrTAL 25 and 100 iterations (~0.06 and ~0.25 s per action at the 411 iterations/s that
-    ``bench/search.py`` measured on office N = 4; most of its iterations are plan-cache hits),
-    POMCP 250 and 1000 (~0.06 and ~0.25 s at its ~4,000 iterations/s): the paper's budgets at
-    about 1/64. POMCP runs with the paper's c = 0.1 and, labelled "POMCP (tuned c)", with
+    They are chosen to be about equal time per action for POrTAL and POMCP at the large budget
+    (``bench/search.py`` measures both searches' iterations per second): POrTAL 25 and 100
+    iterations, POMCP 250 and 1000. POMCP runs with the paper's c = 0.1 and, labelled "POMCP (tuned c)", with
     ``exploration=auto`` (c from the range of returns, as Silver and Veness set it), at the same
     budgets (its sample runs are part of the first action's). POMCP also runs with ``rollout=plan`` (a new node valued by its particle's plan,
     not the paper's random rollout) at POrTAL's budgets, 25 and 100, since each of its

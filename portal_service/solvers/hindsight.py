@@ -21,16 +21,12 @@ if the world would be revealed after the first step, so it never pays for inform
 teaser it heads for the likely desk first (see ``tests/test_hindsight.py``). The same blind spot
 makes it dither when the posterior is split: in the elevator with 4 uniform locations, moving up,
 moving down and sensing in the shaft can all leave the mean distance unchanged; the tie goes to
-the RNG, the samples change every step, and the robot random-walks (one world of six sampled did
-not reach the goal in 200 steps). It reached the goal in every world of office and elevator with
-2 locations.
+the RNG, the samples change every step, and the robot random-walks.
 
-**Tried and not kept: samples kept across decisions.** Keeping each sampled world while the
-real observations agree with it (topped up from the posterior), with ties broken toward a
-shortest plan of the heaviest sample, took 300 (the limit), 300 and 40 steps on office N=2 high
-(16 samples, seeds 0-2) against 57, 59 and 60 with fresh samples. With fixed samples the mean
-distance has a fixed minimum between the candidate places and the robot oscillates there for
-good; fresh samples at least random-walk out of it. Nothing else can pull it out: in every
+**Tried and not kept: samples kept across decisions** (keeping each sampled world while the real
+observations agree with it, ties broken toward a shortest plan of the heaviest sample). With
+fixed samples the mean distance has a fixed minimum between the candidate places and the robot
+oscillates there for good; fresh samples at least random-walk out of it. Nothing else can pull it out: in every
 sampled world the robot already knows where things are, so a sense is never worth its step.
 
 **Work per decision.** It is fixed: ``samples`` determinizations and at most one optimal plan per

@@ -50,9 +50,8 @@ so the real step's child holds particles drawn from the posterior.
 **Plan rollouts** (``rollout="plan"``, not the paper's baseline, off by default). A new node is
 valued by Fast Downward's plan for its particle instead: the plan is walked on the particle with
 the same shaped, discounted rewards, cut at the horizon (no plan: a dead end). The particle is a
-whole world, so this is the value were the world known, and sensing is worth only its bonus.
-With it POMCP reaches the goal in every 2-location office and elevator world at 100 iterations
-per step, where the random walk does not at 2000 (``tests/test_pomcp.py``).
+whole world, so this is the value were the world known, and sensing is worth only its bonus
+(what it changes: README, "POMCP as run here").
 
 **Tree reuse.** After the real (a, o) the node h0ao becomes the root with its subtree. If it is
 missing or holds fewer than ``min_particles`` particles, the root is refilled with ``particles``
@@ -70,9 +69,8 @@ actions.
 per-action-node dicts from observation to child. Each state's transitions
 (successor, observation, shaped reward without the found part, entities revealed, goal) are
 computed once and cached, and uniform draws come from the RNG in blocks. With c = 0.1 the tree
-is nearly greedy and grows into a deep chain (to the horizon within a few thousand iterations),
-so an iteration is mostly walking the tree (its cost: docs/PERFORMANCE.md, "Search"; its
-behaviour on the teaser: README, "POMCP as run here", and ``tests/test_pomcp.py``).
+is nearly greedy and grows into a deep chain, so an iteration is mostly walking the tree (its
+cost: docs/PERFORMANCE.md, "Search").
 """
 
 from __future__ import annotations

@@ -3,8 +3,8 @@ the transport's session parts, each a module of its own: :mod:`.zenoh_options` (
 config), :mod:`.flags` (command-line flags, password files), :mod:`.lifecycle` (opening and
 closing sessions), :mod:`.router` and :mod:`.liveliness` (tokens, roster).
 
-How processes find each other (verified with real processes, zenoh 1.10.2)
---------------------------------------------------------------------------
+How processes find each other (checked with real processes by tests/test_transport_zenoh.py)
+------------------------------------------------------------------------------------------
 Multicast scouting is off by default (``ZenohOptions.multicast_scouting``),
 so discovery is explicit and works on a machine without multicast and
 without a router:
@@ -28,16 +28,16 @@ without a router:
   does forward between the peers/clients connected to it; the pip package has
   no ``zenohd`` binary, so ``portal router`` runs one this way.
 
-Liveliness (verified): a worker's token disappears at the coordinator ~2 ms
-after the worker is SIGKILLed (the kernel closes its TCP links); a worker that
-hangs without closing its sockets (SIGSTOP, frozen host) is dropped when its
-*own* announced lease expires: ``transport/link/tx/lease`` in milliseconds
-(default 10000), which :data:`WORKER_LEASE_MS` shortens to 1000 ms (measured:
-gone after ~1.0 s instead of ~10 s).  Two sessions declaring the same token key
+Liveliness: a worker's token disappears at the coordinator as soon as the
+worker is SIGKILLed (the kernel closes its TCP links); a worker that hangs
+without closing its sockets (SIGSTOP, frozen host) is dropped when its *own*
+announced lease expires: ``transport/link/tx/lease`` in milliseconds (default
+10000), which :data:`WORKER_LEASE_MS` shortens to 1000 ms
+(tests/test_reliability.py).  Two sessions declaring the same token key
 give one PUT and one DELETE after the *last* of them goes: worker ids must be
 unique.
 
-Shutdown (verified): a subscriber with a Python callback runs it on a
+Shutdown: a subscriber with a Python callback runs it on a
 non-daemon thread that lives until its session closes, so a process that
 forgets to close such a session hangs at exit.  :func:`open_session` closes
 sessions it opened from a hook that runs before the interpreter joins threads.
