@@ -83,6 +83,18 @@ class StateSpaceDistances:
                 return self._d[state]
         return self._planner_distances()(state)
 
+    def closes(self, state: int) -> bool:
+        """Whether d*(state) comes from the state space (enumerating it now if it must), never
+        from the planner: False once a space has overflowed."""
+        if state in self._d or self.sim.is_goal(state):
+            return True
+        if self.overflowed:
+            return False
+        started = time.perf_counter()
+        closed = self._enumerate(state)
+        self.seconds += time.perf_counter() - started
+        return closed
+
     def prefetch(self, states) -> None:
         for s in states:
             self(s)

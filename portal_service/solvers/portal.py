@@ -87,6 +87,7 @@ from portal_service.solvers.portal_pipeline import PlanPipeline
 from portal_service.solvers.portal_settings import PAPER_SETTINGS, PortalSettings  # noqa: F401 (re-exported)
 from portal_service.solvers.portal_splits import informative_actions
 from portal_service.solvers.portal_tree import ActionNode, ObservationNode, best_value, share, tree_size
+from portal_service.solvers.state_space_plans import StateSpacePlans
 
 
 class Portal:
@@ -107,9 +108,11 @@ class Portal:
         self.steps_taken = 0
         self.stats = {"planner_calls": 0, "plans_inserted": 0, "dead_ends": 0, "refills": 0, "approx_plans": 0,
                       "splits_offered": 0}
-        pipelined = settings.pipeline and isinstance(ctx.planner, PipelinedPlanner)
+        self.planner = ctx.planner if settings.plans == "planner" else \
+            StateSpacePlans(ctx.problem, self.sim, ctx.planner)
+        pipelined = settings.pipeline and isinstance(self.planner, PipelinedPlanner)
         self.pipeline = PlanPipeline(self) if pipelined else None
-        self.leaves = LeafValues(settings, self.sim, ctx.planner, self.rng, self.stats, self.pipeline)
+        self.leaves = LeafValues(settings, self.sim, self.planner, self.rng, self.stats, self.pipeline)
         self.root = self._new_root()
 
     # ---- tree bookkeeping ------------------------------------------------------------------
@@ -147,7 +150,7 @@ class Portal:
         clock = self.budget.start(first=self.steps_taken == 0)
         start = time.perf_counter()
         calls0 = self.stats["planner_calls"]
-        planner_stats = getattr(self.ctx.planner, "stats", {})
+        planner_stats = getattr(self.planner, "stats", {})
         hits0 = planner_stats.get("cache_hits", 0)
         self._search(clock)
         if not self.root.children and not self.root.terminal and self.pipeline is not None:
@@ -239,7 +242,7 @@ class Portal:
 
     def plan_and_rollout(self, s: int, h: ObservationNode) -> None:
         self.stats["planner_calls"] += 1
-        planner = self.ctx.planner
+        planner = self.planner
         if self.pipeline is not None:
             result = planner.cached(s)
             if result is None:

@@ -28,7 +28,7 @@ class PlanPipeline:
 
     def __init__(self, portal):
         self.portal = portal
-        self.planner = portal.ctx.planner
+        self.planner = portal.planner
         self.waiting: dict[int, list[ObservationNode]] = {}  # state -> nodes awaiting its plan
         self.leaf_waiting: dict[int, list[LeafEstimate]] = {}  # state -> leaf values awaiting its plan's cost
 

@@ -57,6 +57,10 @@ class PortalSettings:
     it (docs/limit.md). "root" offers them at the root only (each node as it becomes the root),
     so the real decision can be a sense while the tree below stays Algorithm 1's."""
 
+    plans: str = "planner"
+    """Where a particle's plan comes from: "planner" (Fast Downward, or the worker pool) or
+    "state-space" (its world's own state space, by backward Dijkstra, where it closes; the
+    planner where it does not: :mod:`.state_space_plans`)."""
     widen: float = 0.0
     """Progressive widening over primitive actions (0: off, Algorithm 1). Besides the actions of
     the plans inserted through it, a node visited N > ``widen_after`` times offers up to
@@ -89,6 +93,8 @@ class PortalSettings:
             raise ValueError("gamma must be in (0, 1]")
         if self.inform not in ("plans", "splits", "root"):
             raise ValueError("inform must be 'plans', 'splits' or 'root'")
+        if self.plans not in ("planner", "state-space"):
+            raise ValueError("plans must be 'planner' or 'state-space'")
         if not self.widen >= 0.0 or not 0.0 < self.widen_alpha <= 1.0 or self.widen_after < 0:
             raise ValueError("widen must be >= 0, widen_alpha in (0, 1] and widen_after >= 0")
         for name in ("pipeline", "ponder"):
