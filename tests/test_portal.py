@@ -227,6 +227,59 @@ def test_choose_takes_the_best_value_or_the_most_visited_action(tiny):
         PortalSettings(choose="first")
 
 
+def test_principal_variation_follows_the_most_visited_path_from_the_chosen_action():
+    from portal_service.solvers.portal_tree import principal_variation
+
+    def node(parent, n):
+        h = ObservationNode(parent, None, 0, meaningful=True)
+        h.n = n
+        return h
+
+    def act(h, a, n):
+        ha = ActionNode(h, a)
+        ha.n = n
+        h.children[a] = ha
+        return ha
+
+    root = node(None, 20)
+    a0, a1 = act(root, 0, 12), act(root, 1, 8)
+    rare, often = node(a0, 2), node(a0, 10)  # a0's outcomes: the second is the more visited
+    a0.children = {5: rare, 6: often}
+    act(rare, 7, 2)
+    act(often, 2, 3)
+    deeper = act(often, 3, 7)
+    deeper.children = {0: node(deeper, 7)}  # a leaf: the path ends after action 3
+    b = node(a1, 8)
+    a1.children = {0: b}
+    act(b, 4, 8)
+    assert principal_variation(root) == (0, 3)
+    assert principal_variation(root, first=1) == (1, 4)  # from the action chosen
+    assert principal_variation(root, first=9) == (0, 3)  # not a child: the most visited
+    assert principal_variation(root, length=1) == (0,)
+    act(root, 8, 12)  # as visited as a0, inserted later: a0 stays first
+    assert principal_variation(root)[0] == 0
+    root.terminal = True
+    assert principal_variation(root) == ()
+
+
+def test_portal_names_its_principal_variation_without_changing_its_choice(tiny, monkeypatch):
+    import portal_service.solvers.portal as portal_module
+
+    portal = _portal(tiny, seed=1)
+    portal.budget = Budget(iterations=20)
+    action, info = portal.act()
+    branch = info["principal_variation"]
+    names = [a.name for a in tiny.task.actions]
+    assert branch[0] == names[action] and 1 < len(branch) <= 8 and set(branch) <= set(names)
+    # Without it the same action is chosen and the random stream is where it was: it draws nothing.
+    monkeypatch.setattr(portal_module, "principal_variation", lambda *args, **kwargs: ())
+    without = _portal(tiny, seed=1)
+    without.budget = Budget(iterations=20)
+    other, other_info = without.act()
+    assert other == action and other_info["principal_variation"] == ()
+    assert without.rng.bit_generator.state == portal.rng.bit_generator.state
+
+
 def test_approx_zero_leaves_new_leaves_at_zero(tiny):
     portal = _portal(tiny, approx="zero")
     s1, root = _two_worlds_root(portal, tiny)

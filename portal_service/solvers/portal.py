@@ -86,7 +86,8 @@ from portal_service.solvers.portal_leaves import LeafValues
 from portal_service.solvers.portal_pipeline import PlanPipeline
 from portal_service.solvers.portal_settings import PAPER_SETTINGS, PortalSettings  # noqa: F401 (re-exported)
 from portal_service.solvers.portal_splits import informative_actions
-from portal_service.solvers.portal_tree import ActionNode, ObservationNode, best_value, share, tree_size
+from portal_service.solvers.portal_tree import ActionNode, ObservationNode, best_value, principal_variation, share, \
+    tree_size
 
 
 class Portal:
@@ -164,6 +165,8 @@ class Portal:
             "planner_calls": self.stats["planner_calls"] - calls0,
             "cache_hits": planner_stats.get("cache_hits", 0) - hits0,
             "value": round(self.root.children[best].value, 4),
+            "principal_variation": tuple(self.ctx.problem.task.actions[a].name
+                                         for a in principal_variation(self.root, best)),
         }
         return best, info
 

@@ -79,3 +79,37 @@ def propagate(node: ObservationNode, old: float, gamma: float) -> None:
         parent.value = best_value(parent)
         parent.valued = True
         node = parent
+
+
+PRINCIPAL_VARIATION_LENGTH = 8  # actions: the branch the pictures draw, not a plan to execute
+
+
+def principal_variation(root: ObservationNode, first: int | None = None,
+                        length: int = PRINCIPAL_VARIATION_LENGTH) -> tuple[int, ...]:
+    """The most visited path from ``root``, as its actions: from each observation node its most
+    visited action child (``first`` at the root: the action chosen), from each action node its
+    most visited observation child; ties go to the child inserted first. Stops at a node without
+    children, a terminal one, or after ``length`` actions. A pure function of the tree (no RNG),
+    walking one branch, so it costs ``length`` lookups over the children met."""
+    actions: list[int] = []
+    h = root
+    while len(actions) < length and h.children and not h.terminal:
+        if first is not None and not actions and first in h.children:
+            a = first
+        else:
+            a = _most_visited(h.children)
+        actions.append(a)
+        ha = h.children[a]
+        if not ha.children:
+            break
+        h = ha.children[_most_visited(ha.children)]
+    return tuple(actions)
+
+
+def _most_visited(children: dict) -> int:
+    """The key of the child with the most visits, the first inserted among equals."""
+    best, most = None, -1
+    for key, child in children.items():
+        if child.n > most:
+            best, most = key, child.n
+    return best
