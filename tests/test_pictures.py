@@ -215,3 +215,52 @@ def test_viz_imports_neither_the_transport_nor_the_solvers():
     assert done.returncode == 0, done.stderr
     layers = json.loads(done.stdout)
     assert "transport" not in layers and "solvers" not in layers and "service" not in layers, layers
+
+
+# ---- the step loop's side: a StepRecord and the episode's belief become a StepView -------------
+
+
+def test_a_step_record_becomes_the_view_of_its_step(load_scenario):
+    from portal_service.episode import StepRecord
+    from portal_service.model.belief import WorldBelief
+    from portal_service.model.observation import ObservationModel
+    from portal_service.model.simulator import Simulator
+
+    problem = load_scenario("teaser")
+    sim = Simulator(problem)
+    belief = WorldBelief(problem, ObservationModel(sim))
+    port = free_port()
+    hub = s.open_session(s.hub_options(port))
+    try:
+        with EpisodePictures(hub, ROBOT, problem, episode="ep7") as episode:
+            world = next(w for w, _p, _s in problem.iter_worlds()
+                         if "(at cup ktable)" in problem.task.atoms_of(problem.initial_state(w)))
+            state = problem.initial_state(world)
+            for name in ("(move start hall)", "(move hall kitchen)", "(move kitchen ktable)", "(sense ktable)"):
+                step = sim.step(state, problem.task.action_index[name])
+                belief.update(problem.task.action_index[name], step.observation)
+                state = step.state
+            episode.note("episode_start", {"seed": 1})  # not a step's event
+            episode.note("job_resent", {"job_id": "ep7-3", "worker": "w2", "why": "timeout"})
+            episode.note("unexpected_observation", {"seq": 4, "unknown_atoms": ("(at cup moon)", "(x)")})
+            info = {"iterations": 12, "seconds": 0.5, "replanned": True, "replans": 2,
+                    "principal_variation": ("(sense ktable)", "(grab cup ktable)")}
+            view = episode.view_of(StepRecord(4, "(sense ktable)", "{(at cup ktable)}", info), belief, stamp=5.0)
+            assert (view.robot, view.episode, view.seq, view.stamp) == (ROBOT, "ep7", 4, 5.0)
+            assert (view.action, view.observation, view.failed) == ("(sense ktable)", "(at cup ktable)", False)
+            assert view.position == "ktable" and view.belief["cup"] == (("(at cup ktable)", 1.0), ("(at cup desk)", 0.0))
+            assert view.plan_branch == ("(sense ktable)", "(grab cup ktable)")
+            assert view.stats == {"iterations": 12, "seconds": 0.5, "replanned": True, "replans": 2}
+            assert view.events == (("job_resent", "job_id=ep7-3 worker=w2 why=timeout"),
+                                   ("unexpected_observation", "seq=4 unknown_atoms=(at cup moon),(x)"),
+                                   ("replan", "replans=2"))
+            # the events went with their step; a failed step of a solver with no branch
+            view = episode.view_of(StepRecord(5, "(grab cup desk)", "failed", {"replanned": False}), belief, stamp=6.0)
+            assert view.failed and view.observation == "" and view.events == () and view.plan_branch == ()
+            first = episode.view_of(StepRecord(1, "(move start hall)", "{}", {"replanned": True}), belief)
+            assert first.events == ()  # the first plan is no replan
+            assert episode.after_step(StepRecord(6, "(grab cup ktable)", "{}", info), belief) == 6
+            assert episode.figures()["messages"] == 6 and sum(episode.sent.values()) == 6
+            assert episode.sent[keys.viz_key(ROBOT, "scene")] == 1
+    finally:
+        s.close_session(hub)

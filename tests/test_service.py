@@ -51,6 +51,9 @@ def test_up_reaches_the_goal_and_records_every_message_sent(episode):
     counts: dict[str, int] = {}
     for rec in recording.messages():
         counts[rec.topic] = counts.get(rec.topic, 0) + 1
+    for twin in recording.json_twins():  # the pictures are JSON channels of their own
+        if keys.parse_viz_key(twin.topic) is not None:
+            counts[twin.topic] = counts.get(twin.topic, 0) + 1
     assert recording.complete
     # Every part reported what it sent; the recording holds exactly that, key by key.
     assert {k: n for k, n in result["sent"].items() if n} == counts
@@ -59,6 +62,55 @@ def test_up_reaches_the_goal_and_records_every_message_sent(episode):
     start = next(r.message for r in recording.messages() if r.topic == "portal/robot1/coordinator/event"
                  and r.message.kind == "episode_start")
     assert list(start.detail["settings"]) == ["choose=value", "approx=siblings"]
+
+
+def test_up_records_the_pictures_of_every_step(episode):
+    """scene, pose, belief and stats once per step, and the log, each valid against its published
+    schema; they say what the step did: its action, where the robot is, what it believes, the
+    plan branch the root chose (POrTAL's principal variation, from the action chosen)."""
+    from schema_check import schema_errors
+
+    from portal_service.transport.picture_channels import schema_of
+
+    result, _out = episode
+    recording = Recording(result["recording"])
+    actions = {r.message.seq: r.message for r in recording.messages() if r.topic == keys.action_key("robot1")}
+    recorded_stats = {r.message.seq: r.message.payload for r in recording.messages()
+                      if r.topic == keys.stats_key("robot1")}
+    pictures: dict[str, list] = {name: [] for name in keys.VIZ_CHANNELS}
+    for twin in recording.json_twins():
+        parsed = keys.parse_viz_key(twin.topic)
+        if parsed is not None:
+            assert twin.schema_name == keys.VIZ_CHANNELS[parsed[1]]
+            assert schema_errors(twin.value, schema_of(twin.schema_name)) == [], twin.topic
+            pictures[parsed[1]].append(twin.value)
+    steps = result["steps"]
+    assert result["pictures"]["messages"] == sum(len(v) for v in pictures.values())
+    assert [b["seq"] for b in pictures["belief"]] == [s["seq"] for s in pictures["stats"]] == list(range(1, steps + 1))
+    assert len(pictures["scene"]) == len(pictures["pose"]) == steps and len(pictures["log"]) >= steps
+    step_logs = [e["message"] for e in pictures["log"] if e["message"].startswith("step ")]
+    assert [int(text.split(":")[0].split()[1]) for text in step_logs] == list(range(1, steps + 1))
+    for seq, (scene, pose, belief, stats) in enumerate(zip(pictures["scene"], pictures["pose"], pictures["belief"],
+                                                            pictures["stats"]), start=1):
+        entities = {e["id"]: e for e in scene["entities"]}
+        assert entities["action"]["texts"][0]["text"].startswith(f"{seq}: {actions[seq].action} -> ")
+        branch = entities["plan"]["metadata"][0]["value"]
+        assert branch.startswith(actions[seq].action)  # the branch the root chose begins with its action
+        assert stats["iterations"] == recorded_stats[seq]["iterations"] and stats["episode"] == result["episode"]
+        for entity in belief["entities"]:
+            assert sum(entity["p"]) == pytest.approx(1.0)
+        assert {e["name"] for e in belief["entities"]} == {"cup", "plate", "box"}
+    # the pose is where the step's move took the robot (the belief is certain of its place)
+    (map_entity,) = [e for e in pictures["scene"][0]["entities"] if e["id"] == "map"]
+    place_xy = {text["text"]: (cube["pose"]["position"]["x"], cube["pose"]["position"]["y"])
+                for text, cube in zip(map_entity["texts"], map_entity["cubes"])}
+    moves = 0
+    for seq, pose in enumerate(pictures["pose"], start=1):
+        words = actions[seq].action.strip("()").split()
+        if words[0] == "move":
+            assert (pose["translation"]["x"], pose["translation"]["y"]) == place_xy[words[2]], actions[seq].action
+            moves += 1
+    assert moves > steps // 2
 
 
 def test_distributed_and_in_process_choose_the_same_actions(episode, tmp_path):

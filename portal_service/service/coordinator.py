@@ -24,6 +24,7 @@ from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import DEFAULT_CONFIG
 from portal_service.service.exchange import ActionExchange, RobotLink
+from portal_service.service.pictures import EpisodePictures
 from portal_service.errors import ProblemError
 from portal_service.scenarios.reference import ProblemRef
 from portal_service.service.task_definitions import TaskDefinitions
@@ -70,6 +71,7 @@ class Coordinator:
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.sent: dict[str, int] = {}
         self.trace: list[dict] = []
+        self.pictures: EpisodePictures | None = None
 
     def _put(self, pub: MessagePublisher, key: str, msg: m.Message) -> None:
         pub.publish(msg)
@@ -86,8 +88,11 @@ class Coordinator:
             stats_pub = MessagePublisher(session, skey, m.Stats, block=False)
             event_pub = MessagePublisher(session, ekey, m.Event)
 
+            self.pictures = EpisodePictures(session, self.robot, self.problem, episode=self.episode)
+
             def event(kind: str, detail: dict) -> None:
                 self._put(event_pub, ekey, m.Event(episode=self.episode, kind=kind, detail=detail, stamp=time.time()))
+                self.pictures.note(kind, detail)  # into the step's log picture
 
             definitions = TaskDefinitions(session)  # for workers that have not seen this task
             self._register(definitions)
@@ -113,6 +118,7 @@ class Coordinator:
             result = self._episode(solver, action_pub, akey, stats_pub, skey, event, stop)
             event("episode_end", {"steps": result["steps"], "cost": result["cost"], "reached_goal": result["reached_goal"]})
             result["sent"] = dict(self.sent)
+            result["pictures"] = self.pictures.figures()
             result["dropped"] = self.drops.total()
             if pool is not None:
                 result["pool"] = dict(pool.stats)
@@ -125,6 +131,8 @@ class Coordinator:
             definitions.close()
             return result
         finally:
+            if self.pictures is not None:
+                self.pictures.close()
             if pool is not None:
                 pool.close()
             if shared is not None:
@@ -162,6 +170,9 @@ class Coordinator:
                                                  "recovery": record.surprise[:m.MAX_TEXT_LEN]})
             self.trace.append({"step": record.step, "action": record.action, "observation": record.observation,
                                "info": record.info})
+            self.pictures.after_step(record, episode.belief)
+            for key, n in self.pictures.sent.items():  # the recorder is told what to expect
+                self.sent[key] = n
 
         def unknown(obs, atoms) -> None:
             event("unexpected_observation", {"seq": obs.seq, "action": obs.action,

@@ -50,12 +50,14 @@ from portal_service.transport import messages as m
 from portal_service.transport import task_keys
 from portal_service.transport import task_messages as tm
 from portal_service.transport.session import ZenohOptions, close_session, open_session
+from portal_service.transport.status_messages import JobRate, ServiceStatus, reply_status, service_status
 
 log = logging.getLogger(__name__)
 
 MAX_TASKS = 32  # tasks running at once; a submit past it is refused ("over a limit")
 MAX_REQUESTS = 4096  # submit request ids remembered, the oldest forgotten first
 ROBOT_FRESH = 3.0  # a robot heard from within this many seconds is there: its first action goes out at once
+RATE_SAMPLE = 0.5  # seconds between two counts of the jobs answered, for jobs per second
 
 
 class TaskServer:
@@ -87,6 +89,9 @@ class TaskServer:
         self.journal: TaskJournal | None = None
         self.pool: WorkerPool | None = None
         self.definitions: _Definitions | None = None
+        self._job_rate = JobRate()
+        self._rate_sampled = -1e9
+        self._jobs_per_second = 0.0
 
     # ---- called from task threads --------------------------------------------------------------
 
@@ -145,10 +150,12 @@ class TaskServer:
             for kind, key in (("submit", task_keys.SUBMIT), ("cancel", task_keys.CANCEL), ("list", task_keys.LIST)):
                 queryables.append(self.session.declare_queryable(
                     key, lambda query, kind=kind: self.requests.put((kind, query))))
+            queryables.append(self._declare_status())
             self._resume()
             if ready is not None:
                 ready()
             while not stop.is_set():
+                self._sample_jobs()
                 try:
                     kind, item = self.requests.get(timeout=0.1)
                 except queue.Empty:
@@ -179,6 +186,9 @@ class TaskServer:
                           for t, r in self.tasks.items()}}
 
     def _handle(self, kind: str, item) -> None:
+        if kind == "status":
+            self._answer_status(item)
+            return
         if kind == "done":
             if self.by_robot.get(item.robot) is item:
                 del self.by_robot[item.robot]
@@ -286,6 +296,34 @@ class TaskServer:
         refused = dict(list(sorted(self.refused.items()))[:m.MAX_MAP_ENTRIES - 1])
         refused["total"] = sum(self.refused.values())
         return tm.TaskList(tasks=tasks, refused=refused, stamp=time.time())
+
+    # ---- the status (portal status, the live view's /service/status) ----------------------------
+
+    def _declare_status(self):
+        """The status queryable: its callback only enqueues; the loop answers (:meth:`_answer_status`)."""
+        return self.session.declare_queryable(keys.STATUS_KEY, lambda query: self.requests.put(("status", query)))
+
+    def _sample_jobs(self) -> None:
+        """Count the jobs answered, every RATE_SAMPLE s at most, for jobs per second."""
+        now = time.monotonic()
+        if self.pool is not None and now - self._rate_sampled >= RATE_SAMPLE:
+            self._rate_sampled = now
+            self._jobs_per_second = self._job_rate.update(self.pool.status().answered_total, now)
+
+    def status(self) -> ServiceStatus:
+        """What serve is doing: its tasks (robot, status, steps, outcome, in the order accepted)
+        and the pool's workers, jobs and queue (:meth:`WorkerPool.status`)."""
+        pool = self.pool.status()
+        tasks = {r.task: (r.robot, r.status, r.steps, r.outcome) for r in list(self.tasks.values())}
+        return service_status(tasks=tasks, workers_alive=pool.alive, in_flight=pool.in_flight,
+                              answered=pool.answered, queued=pool.queued, jobs_per_second=self._jobs_per_second,
+                              window=self._job_rate.window, uptime=time.perf_counter() - self.started_at)
+
+    def _answer_status(self, query) -> None:
+        try:
+            reply_status(query, self.status())
+        except Exception:  # a reply to a query that timed out, a session closing: log and go on
+            log.exception("could not answer a status query")
 
     def _resume(self) -> None:
         """Every task the journal has open: its belief rebuilt, its thread started again."""

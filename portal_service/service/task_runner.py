@@ -25,6 +25,7 @@ from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.scenarios.reference import ProblemRef
 from portal_service.service.exchange import ActionExchange, RobotLink
+from portal_service.service.pictures import EpisodePictures
 from portal_service.solvers.base import Budget, budget_kind
 from portal_service.solvers.registry import build_solver, needs_planner, planner_config, settings_from_json, \
     settings_json, spec
@@ -72,6 +73,7 @@ class TaskRunner:
         self.first_action_at: float | None = None
         self.drops = m.DropCounter(f"task {task_id}")
         self.planner = None  # the task's TaskPlanner on the shared pool
+        self.pictures: EpisodePictures | None = None
         self.thread = threading.Thread(target=self._run, name=f"task-{task_id}", daemon=True)
 
     @property
@@ -120,6 +122,7 @@ class TaskRunner:
             self.stats_pub = MessagePublisher(session, keys.stats_key(self.robot), m.Stats, block=False)
             self.event_pub = MessagePublisher(session, keys.event_key(self.robot), m.Event)
             self.feedback_pub = MessagePublisher(session, task_keys.feedback_key(self.robot), tm.TaskFeedback)
+            self.pictures = EpisodePictures(session, self.robot, self.problem, episode=self.task)
             result = self._episode()
         except EpisodeStopped:
             pass
@@ -128,6 +131,8 @@ class TaskRunner:
             result = ("failed", f"{type(exc).__name__}: {exc}"[:4000])
         finally:
             self.server.release_inbox(self)
+            if self.pictures is not None:
+                self.pictures.close()
             if self.planner is not None:
                 self.planner.close()
             self.server.definitions.unregister(self.problem.problem_id, self.task)
@@ -141,6 +146,8 @@ class TaskRunner:
 
     def event(self, kind: str, detail: dict) -> None:
         self.event_pub.publish(m.Event(episode=self.task, kind=kind, detail=detail, stamp=time.time()))
+        if self.pictures is not None:
+            self.pictures.note(kind, detail)  # into the step's log picture
 
     def _finish(self, outcome: str, reason: str) -> None:
         self.status, self.outcome = "done", outcome
@@ -166,6 +173,7 @@ class TaskRunner:
         self.feedback_pub.publish(tm.TaskFeedback(
             task=self.task, seq=seq, action=record.action, failed=last.failed, facts=last.facts, stats=info,
             belief=belief_lines(self.episode.belief), stamp=time.time()))
+        self.pictures.after_step(record, self.episode.belief, seq=seq)
 
     def _unknown(self, obs: m.Observation, atoms: list[str]) -> None:
         log.warning("task %s: observation %d names atoms the task does not have: %s", self.task, obs.seq, atoms)

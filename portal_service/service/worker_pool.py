@@ -40,6 +40,7 @@ import queue
 import threading
 import time
 from collections import deque
+from dataclasses import dataclass
 
 from portal_service.defaults import JOB_TIMEOUT, PLANNER_TIME_LIMIT
 from portal_service.model.problem import Problem
@@ -51,11 +52,27 @@ from portal_service.transport import messages as m
 from portal_service.transport.pubsub import MessagePublisher
 from portal_service.transport.session import worker_roster
 
-__all__ = ["WorkerPool", "TaskPlanner", "MAX_ATTEMPTS"]
+__all__ = ["WorkerPool", "TaskPlanner", "PoolStatus", "MAX_ATTEMPTS"]
 
 log = logging.getLogger(__name__)
 
 MAX_ATTEMPTS = 3  # answers of "error" (or invalid plans) before a job is planned in-process
+
+
+@dataclass(frozen=True)
+class PoolStatus:
+    """What the pool is doing now (:meth:`WorkerPool.status`): the workers alive, the jobs each
+    worker has in flight and has answered since the pool started (a worker gone keeps its
+    count), and the jobs waiting for a free slot."""
+
+    alive: tuple[str, ...]
+    in_flight: dict[str, int]
+    answered: dict[str, int]
+    queued: int
+
+    @property
+    def answered_total(self) -> int:
+        return sum(self.answered.values())
 
 
 class WorkerPool:
@@ -158,6 +175,16 @@ class WorkerPool:
         with self._lock:
             elapsed = max(now - self._started, 1e-9)
             return {"seconds": elapsed, "workers": self._book.busy_fractions(now, elapsed), **self.stats}
+
+    def status(self) -> PoolStatus:
+        """The workers alive, jobs in flight and answered per worker, and jobs queued, read
+        under the pool's lock at one moment (``portal serve``'s status answer)."""
+        alive = tuple(sorted(self.roster.alive()))
+        with self._lock:
+            loads = self._book.loads
+            return PoolStatus(alive=alive, in_flight={w: load.jobs for w, load in sorted(loads.items()) if load.jobs},
+                              answered={w: load.answered for w, load in sorted(loads.items())},
+                              queued=sum(len(p.queue.pending) for p in self._planners.values()))
 
     # ---- the Zenoh side: only enqueue ---------------------------------------------------------
 
