@@ -1,5 +1,6 @@
 """``portal status`` and the ServiceStatus message (transport/status_messages.py): the real command
-asks a real Zenoh queryable answered with the reply function serve calls."""
+asks a real Zenoh queryable answered with the reply function serve calls, and a real ``portal
+serve`` (its pool's figures, its ``--foxglove`` live view) with a real worker and robot."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
 import msgpack
 import pytest
@@ -133,3 +135,92 @@ def test_protocol_md_status_table_is_the_generated_one():
     from portal_service.transport.message_types import markdown_field_table
 
     assert protocol_table(PROTOCOL.read_text(encoding="utf-8"), "ServiceStatus") == markdown_field_table(ServiceStatus)
+
+
+# ---- a real serve --------------------------------------------------------------------------------
+
+
+def test_portal_status_reads_a_running_serve_and_its_live_view(portal_cli, tmp_path):
+    """serve answers the status from its loop with its pool's figures; its --foxglove live view
+    shows the same on /service/status and the robot's pictures in its namespace; the hub's
+    recording holds a picture of every step of the task."""
+    import json
+    import re
+
+    from foxglove_ws import FoxgloveWsClient
+    from test_serve import Cluster
+
+    from portal_service.client import TaskClient
+    from portal_service.transport.foxglove_live import STATUS_TOPIC, live_topic
+    from portal_service.transport.mcap_reader import Recording
+    from portal_service.transport.session import ZenohOptions
+
+    cluster = Cluster(tmp_path)
+    try:
+        cluster.worker("w1")
+        cluster.robot("r1", "teaser", action_time=0.2)
+        serve = cluster.start("serve", ["serve", "--journal", str(tmp_path / "serve.journal"), "--foxglove"])
+        cluster.ready()
+        live = next(line for line in serve.lines if line.startswith("FOXGLOVE "))
+        ws_port = int(re.fullmatch(r"FOXGLOVE ws://127\.0\.0\.1:(\d+)", live).group(1))
+        endpoint = f"tcp/127.0.0.1:{cluster.port}"
+        with TaskClient(ZenohOptions(connect=(endpoint,))) as client:
+            handle = client.submit("r1", "teaser", iterations=10, seed=1)
+            feedback = handle.feedback(timeout=120)
+            next(feedback)
+            next(feedback)  # two steps done: the task is running
+            done = portal_cli("status", "--connect", endpoint, timeout=60)
+            assert done.returncode == 0, done.stderr
+            lines = done.stdout.splitlines()
+            assert re.match(r"service: up \d+ s; 1 workers alive, \d+ jobs in flight, \d+ queued, "
+                            r"\d+\.\d\d jobs/s \(last 10 s\)$", lines[0]), lines[0]
+            (robot_line,) = [line for line in lines if line.startswith("  r1  ")]
+            step = int(re.fullmatch(rf"  r1  task {handle.task}  running  step (\d+)", robot_line).group(1))
+            assert step >= 2
+            assert any(re.fullmatch(r"  w1  alive  [0-2] in flight  \d+ done", line) for line in lines), lines
+
+            # The live view: the status and the robot's scene, decoded with the advertised schemas.
+            ws = FoxgloveWsClient(ws_port)
+            try:
+                wanted, got = {STATUS_TOPIC, live_topic("r1", "scene")}, {}
+                deadline = time.monotonic() + 30
+                while time.monotonic() < deadline and set(got) != wanted:
+                    event = ws.next_event(deadline)
+                    if event[0] == "advertise":
+                        for channel in event[1]:
+                            if channel["topic"] in wanted:
+                                ws.subscribe(channel["id"])
+                    elif event[0] == "message":
+                        got[event[1]["topic"]] = json.loads(event[3])
+            finally:
+                ws.close()
+            assert set(got) == wanted
+            view = got[STATUS_TOPIC]
+            assert view["workers_alive"] == 1 and view["robots"][0]["robot"] == "r1"
+            assert view["robots"][0]["task"] == handle.task
+            robot = next(e for e in got[live_topic("r1", "scene")]["entities"] if e["id"] == "robot")
+            assert robot["frame_id"] == "r1"
+
+            result = handle.result(timeout=120)
+            assert result.outcome == "goal"
+            done = portal_cli("status", "--connect", endpoint, timeout=60)
+            assert done.returncode == 0, done.stderr
+            lines = done.stdout.splitlines()
+            assert f"  r1  task {handle.task}  done  step {result.steps}" in lines
+            (worker_line,) = [line for line in lines if line.startswith("  w1  ")]
+            answered = int(re.fullmatch(r"  w1  alive  0 in flight  (\d+) done", worker_line).group(1))
+            assert answered > 0
+    finally:
+        cluster.close()
+    recording = Recording(tmp_path / "r1.mcap")
+    results = [r for r in recording.messages() if r.topic == keys.result_key("w1")]
+    assert answered == len(results)  # every job answered once, as the pool counted them
+    pictures: dict[str, list] = {}
+    for twin in recording.json_twins():
+        parsed = keys.parse_viz_key(twin.topic)
+        if parsed is not None:
+            pictures.setdefault(parsed[1], []).append(twin.value)
+    assert set(pictures) == set(keys.VIZ_CHANNELS)
+    assert [b["seq"] for b in pictures["belief"]] == list(range(1, result.steps + 1))
+    assert {b["episode"] for b in pictures["belief"]} == {handle.task}
+    assert len(pictures["scene"]) == len(pictures["stats"]) == result.steps

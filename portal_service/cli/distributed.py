@@ -3,8 +3,10 @@ robot, record, and router."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
+import threading
 from pathlib import Path
 
 from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, add_budget_args, add_problem_args,
@@ -22,6 +24,55 @@ def announce(role: str) -> None:
 def report_sent(sent: dict) -> None:
     """A part's ``SENT <json>`` line when it stops: its messages sent, by key."""
     print("SENT " + json.dumps(sent, sort_keys=True), flush=True)
+
+
+LIVE_VIEW_WAIT = 30.0  # seconds the live view has to start listening
+
+
+@contextlib.contextmanager
+def live_view(options, port: int | None):
+    """``--foxglove [PORT]``: the live view (``transport.foxglove_live.serve_foxglove``) on a
+    thread of this process, on loopback, port ``port`` (0: a free one), printed as
+    ``FOXGLOVE ws://127.0.0.1:<port>`` once it listens; stopped when the block ends. ``port``
+    None: no live view. A port that cannot be served raises its SessionError (one line, exit 2)."""
+    if port is None:
+        yield None
+        return
+    from portal_service.transport.foxglove_live import serve_foxglove
+
+    stop, listening = threading.Event(), threading.Event()
+    state: dict = {}
+
+    def ready(bound: int) -> None:
+        state["port"] = bound
+        listening.set()
+
+    def run() -> None:
+        try:
+            state["forwarded"] = serve_foxglove(options, port, stop, ready=ready)
+        except Exception as exc:  # handed to the command's thread, which says it in one line
+            state["error"] = exc
+        finally:
+            listening.set()
+
+    thread = threading.Thread(target=run, name="foxglove-live", daemon=True)
+    thread.start()
+    try:
+        if not listening.wait(LIVE_VIEW_WAIT):
+            raise UsageError(f"--foxglove {port}: the live view did not start within {LIVE_VIEW_WAIT:g} s")
+        if "error" in state:
+            raise state["error"]
+        print(f"FOXGLOVE ws://127.0.0.1:{state['port']}", flush=True)
+        yield state["port"]
+    finally:
+        stop.set()
+        thread.join(LIVE_VIEW_WAIT)
+
+
+def add_foxglove_flag(p) -> None:
+    p.add_argument("--foxglove", type=nonnegative_int, nargs="?", const=0, default=None, metavar="PORT",
+                   help="serve every robot's pictures and the service's status live over the Foxglove WebSocket "
+                        "protocol on 127.0.0.1:PORT (no PORT: a free one; printed as FOXGLOVE ws://...)")
 
 
 def cmd_worker(args) -> int:
@@ -91,14 +142,23 @@ def cmd_coordinator(args) -> int:
 
 
 def cmd_up(args) -> int:
-    from portal_service.service.processes import up
-    from portal_service.solvers.registry import settings_json
+    from portal_service.service.processes import free_port
+    from portal_service.transport.session import ZenohOptions
 
     # Parsed and refused here, before any process starts; the coordinator gets the record.
     settings = settings_from_args(args, "up")
     budget = budget_from_args(args, "up")
-    if args.robots > 1:
-        return _up_many(args, settings, budget)
+    args.hub_port = args.hub_port or free_port()  # the live view connects to the hub before it listens
+    with live_view(ZenohOptions(connect=(f"tcp/127.0.0.1:{args.hub_port}",)), args.foxglove):
+        if args.robots > 1:
+            return _up_many(args, settings, budget)
+        return _up_one(args, settings, budget)
+
+
+def _up_one(args, settings, budget) -> int:
+    from portal_service.service.processes import up
+    from portal_service.solvers.registry import settings_json
+
     coordinator_args = ["--algo", args.algo, "--planner-config", args.planner_config,
                         "--max-steps", str(args.max_steps), "--job-timeout", str(args.job_timeout),
                         "--action-timeout", str(args.action_timeout), "--solver-settings", settings_json(settings)]
@@ -221,6 +281,7 @@ def add_up(sub) -> None:
     p.add_argument("--hub-port", type=positive_int, help="loopback port of the hub (default: a free one), "
                                                           "for parts started by hand to --connect to")
     add_robot_noise_args(p)
+    add_foxglove_flag(p)
     _robot_flag(p)
     p.set_defaults(func=cmd_up)
 

@@ -12,16 +12,27 @@ from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, 
 
 
 def cmd_serve(args) -> int:
-    from portal_service.cli.distributed import announce
+    from portal_service.cli.distributed import announce, live_view
     from portal_service.service.processes import stop_on_signals
     from portal_service.service.serve import TaskServer, summary_json
 
-    server = TaskServer(zenoh_options(args), args.journal, planner_config=args.planner_config,
+    options = zenoh_options(args)
+    server = TaskServer(options, args.journal, planner_config=args.planner_config,
                         job_timeout=args.job_timeout, action_timeout=args.action_timeout)
     stop = stop_on_signals()
-    summary = server.serve(stop, ready=lambda: announce("serve"))
+    with live_view(_live_options(options), args.foxglove):
+        summary = server.serve(stop, ready=lambda: announce("serve"))
     print("SERVED " + summary_json(summary), flush=True)
     return EXIT_OK
+
+
+def _live_options(options):
+    """The live view's own session, beside serve's: connected where serve connects, or to where
+    it listens (serve as the hub); in peer mode unless serve is a router's client."""
+    import dataclasses
+
+    mode = "client" if options.mode == "client" else "peer"
+    return dataclasses.replace(options, mode=mode, listen=(), connect=options.connect or options.listen)
 
 
 def _print_feedback(step) -> None:
@@ -92,6 +103,7 @@ def _task(args) -> int:
 
 def add_serve(sub) -> None:
     from portal_service import defaults
+    from portal_service.cli.distributed import add_foxglove_flag
     from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG
     from portal_service.transport.session import add_argparse_flags
 
@@ -101,6 +113,7 @@ def add_serve(sub) -> None:
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
     p.add_argument("--job-timeout", type=positive_float, default=defaults.JOB_TIMEOUT)
     p.add_argument("--action-timeout", type=positive_float, default=defaults.ACTION_TIMEOUT)
+    add_foxglove_flag(p)
     add_argparse_flags(p)
     p.set_defaults(func=cmd_serve)
 
