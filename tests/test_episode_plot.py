@@ -1,6 +1,6 @@
 """``portal replay FILE --plot out.png`` (service/episode_plot.py, viz/plot.py): the episode read
 back from a real recording (its steps, its belief from the picture channel, its path) and drawn;
-one made by ``portal up`` too, which records no belief."""
+one made by ``portal up`` too, and the same without its pictures, as recordings were before."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import pytest
 from portal_service.model.layout import layout_of
 from portal_service.service.episode_plot import plot_recording, read_episodes
 from portal_service.transport import keys
+from portal_service.transport.mcap_reader import Recording
 from portal_service.transport.picture_channels import encode_picture
 from portal_service.transport.recorder import Recorder
 from portal_service.viz import pictures
@@ -74,14 +75,36 @@ def test_a_file_that_is_no_recording_is_refused_in_one_line(portal_cli, tmp_path
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and str(bad) in done.stderr
 
 
-def test_a_recording_of_portal_up_is_plotted(portal_cli, tmp_path):
+def test_a_recording_of_portal_up_is_plotted_and_one_without_pictures_still_replays(portal_cli, tmp_path):
     done = portal_cli("up", "--scenario", "teaser", "--workers", "1", "--iterations", "3",
                       "--out-dir", str(tmp_path), timeout=180)
     assert done.returncode == 0, done.stderr
     (recording,) = tmp_path.glob("*.mcap")
     (episode,), _ = read_episodes(recording)
-    assert len(episode.actions) >= 10 and all(v.belief == {} for v in episode.views())  # no belief recorded yet
+    views = episode.views()
+    assert len(episode.actions) >= 10 and all(set(v.belief) == {"cup"} for v in views)  # the belief picture
+    assert all(sum(p for _f, p in v.belief["cup"]) == pytest.approx(1.0) for v in views)
     out = tmp_path / "up.png"
     done = portal_cli("replay", str(recording), "--plot", str(out))
     assert done.returncode == 0, done.stderr
     assert out.read_bytes()[:8] == PNG
+
+    # The same episode as a recording made before the pictures: its raw channels only.
+    old = tmp_path / "old" / "before-pictures.mcap"
+    old.parent.mkdir()
+    rec = Recorder("robot1", path=old).start()
+    for message in Recording(recording).messages():
+        assert keys.parse_viz_key(message.topic) is None
+        rec.record(message.topic, message.data, message.log_time)
+    rec.stop()
+    assert not [t for t in Recording(old).json_twins() if keys.parse_viz_key(t.topic)]
+    (old_episode,), _ = read_episodes(old)
+    assert [v.action for v in old_episode.views()] == [v.action for v in views]
+    assert all(v.belief == {} for v in old_episode.views())  # no belief recorded then
+    done = portal_cli("replay", str(old))
+    assert done.returncode == 0 and done.stdout.count("action #") == len(views), done.stderr
+    done = portal_cli("replay", str(old), "--verify")
+    assert done.returncode == 0 and "verified: all" in done.stdout, done.stdout + done.stderr
+    done = portal_cli("replay", str(old), "--plot", str(tmp_path / "old.png"))
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "old.png").read_bytes()[:8] == PNG
