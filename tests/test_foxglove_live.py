@@ -144,3 +144,14 @@ def test_the_server_refuses_a_port_in_use():
                 serve_foxglove(None, port, threading.Event(), session=hub)
         finally:
             s.close_session(hub)
+
+
+def test_serve_with_a_live_view_on_a_port_in_use_says_so_in_one_line(portal_cli, tmp_path):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        done = portal_cli("serve", "--journal", str(tmp_path / "serve.journal"), "--foxglove", str(port),
+                          "--connect", f"tcp/127.0.0.1:{free_port()}", timeout=60)
+    assert done.returncode == 2 and done.stdout == "", done.stdout
+    assert done.stderr.count("\n") == 1 and f"127.0.0.1:{port}" in done.stderr, done.stderr
