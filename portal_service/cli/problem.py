@@ -83,7 +83,7 @@ def cmd_run(args) -> int:
     settings = settings_from_args(args, "run", **fields)
 
     def show(rec):
-        info = " ".join(f"{k}={v}" for k, v in rec.info.items())
+        info = " ".join(f"{k}={v}" for k, v in rec.info.items() if isinstance(v, (int, float, str, bool)))
         print(f"{rec.step:3d}  {rec.action:32s} -> {rec.observation:40s} {info}", flush=True)
 
     result = run_episode(problem, args.algo, budget, args.seed, world=args.world, max_steps=args.max_steps,
