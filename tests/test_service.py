@@ -216,6 +216,9 @@ def test_worker_killed_mid_job_loses_no_job(tmp_path):
     assert result["reached_goal"]
     events = [r.message for r in Recording(result["recording"]).messages() if isinstance(r.message, m.Event)]
     assert any(e.kind == "worker_left" and e.detail.get("worker") == "w1" for e in events)
+    # The step's log picture says so too, as a warning (Foxglove's level 3).
+    logs = [t.value for t in Recording(result["recording"]).json_twins() if t.topic == keys.viz_key("rsvckill", "log")]
+    assert any(e["level"] == 3 and e["message"].startswith("worker_left: worker=w1") for e in logs), logs
     pool = result["pool"]
     # No job lost: every job got an answer (re-sent ones included), none is left unanswered.
     assert pool["results"] + pool["local_plans"] == pool["jobs"]
