@@ -26,6 +26,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 from pathlib import Path
 
@@ -104,29 +105,36 @@ def section(result: dict) -> str:
     size = w["file_bytes"]
     episode = result["episode"]
     coord = episode["pictures"]
-    rows = [[way, f"{w['messages']['raw'] + (w['messages']['pictures'] if way == with_ else 0)}",
+    rounds = len(w["write_seconds"][with_])
+    rows = [[way, str(w["messages"]["raw"] + (w["messages"]["pictures"] if way == with_ else 0)),
              f"{size[way] / 1024:.0f}", f"{med[way] * 1000:.0f}",
              ", ".join(f"{s * 1000:.0f}" for s in w["write_seconds"][way])] for way in (with_, without)]
     channels = [[name, str(c["messages"]), f"{c['bytes'] / 1024:.0f}", f"{c['bytes'] / c['messages'] / 1024:.1f}"]
                 for name, c in w["pictures_by_channel"].items()]
+    added = size[with_] - size[without]
     m = result["machine"]
     lines = [
-        f"Measured on {result['date'][:10]}, {m['nproc']} cores ({m['cpu_model']}), load average "
-        f"{m['load_average_start'][0]} at the start; the episode: {episode['steps']} steps, "
-        f"{episode['seconds']:.2f} s of episode wall time, iteration budget {result['iterations']}.", "",
-        *gd.table(["recording", "messages", "file, KiB", "write, ms (median)", f"write, ms ({len(rows[0][4].split(','))} rounds)"],
-                  rows), "",
-        f"Pictures make the file {size[with_] / size[without]:.2f}x as large "
-        f"(+{(size[with_] - size[without]) / 1024:.0f} KiB, {(size[with_] - size[without]) / episode['steps'] / 1024:.1f} "
-        f"KiB per step) and its writing {med[with_] / med[without]:.2f}x as long, on the recorder's own thread. "
-        f"Their payloads, {w['payload_bytes']['pictures'] / 1024:.0f} KiB of JSON against "
-        f"{w['payload_bytes']['raw'] / 1024:.0f} KiB for every other message, compress well (zstd chunks):", "",
+        _wrap(f"Measured on {result['date'][:10]}, {m['nproc']} cores ({m['cpu_model']}), load average "
+              f"{m['load_average_start'][0]} at the start; the episode: {episode['steps']} steps, "
+              f"{episode['seconds']:.2f} s of episode wall time, iteration budget {result['iterations']}."), "",
+        *gd.table(["recording", "messages", "file, KiB", "write, ms (median)", f"write, ms ({rounds} rounds)"], rows),
+        "",
+        _wrap(f"Pictures make the file {size[with_] / size[without]:.2f}x as large (+{added / 1024:.0f} KiB, "
+              f"{added / episode['steps'] / 1024:.1f} KiB per step) and its writing {med[with_] / med[without]:.2f}x "
+              f"as long, on the recorder's own thread. Their payloads, {w['payload_bytes']['pictures'] / 1024:.0f} "
+              f"KiB of JSON against {w['payload_bytes']['raw'] / 1024:.0f} KiB for every other message, compress "
+              f"well (zstd chunks):"), "",
         *gd.table(["picture channel", "messages", "payload, KiB", "KiB per message"], channels), "",
-        f"The coordinator spent {coord['seconds'] * 1000:.0f} ms on them in all "
-        f"({coord['seconds'] / episode['steps'] * 1000:.1f} ms per step: building the step's view, drawing, encoding "
-        f"and publishing), {coord['seconds'] / episode['seconds'] * 100:.1f} % of the episode's wall time.",
+        _wrap(f"The coordinator spent {coord['seconds'] * 1000:.0f} ms on them in all "
+              f"({coord['seconds'] / episode['steps'] * 1000:.1f} ms per step: building the step's view, drawing, "
+              f"encoding and publishing), {coord['seconds'] / episode['seconds'] * 100:.1f} % of the episode's wall "
+              f"time."),
     ]
     return "\n".join(lines) + "\n"
+
+
+def _wrap(text: str) -> str:
+    return textwrap.fill(text, width=96, break_on_hyphens=False)
 
 
 def main() -> int:

@@ -248,7 +248,8 @@ def test_a_step_record_becomes_the_view_of_its_step(load_scenario):
             view = episode.view_of(StepRecord(4, "(sense ktable)", "{(at cup ktable)}", info), belief, stamp=5.0)
             assert (view.robot, view.episode, view.seq, view.stamp) == (ROBOT, "ep7", 4, 5.0)
             assert (view.action, view.observation, view.failed) == ("(sense ktable)", "(at cup ktable)", False)
-            assert view.position == "ktable" and view.belief["cup"] == (("(at cup ktable)", 1.0), ("(at cup desk)", 0.0))
+            assert view.position == "ktable"
+            assert view.belief["cup"] == (("(at cup ktable)", 1.0), ("(at cup desk)", 0.0))
             assert view.plan_branch == ("(sense ktable)", "(grab cup ktable)")
             assert view.stats == {"iterations": 12, "seconds": 0.5, "replanned": True, "replans": 2}
             assert view.events == (("job_resent", "job_id=ep7-3 worker=w2 why=timeout"),
