@@ -219,3 +219,19 @@ def test_a_noisy_episode_repeats_to_the_action_from_its_seed():
     problem = teaser(miss=0.3, false_alarm=0.1, fail=0.2)
     runs = [run_episode(problem, "portal", Budget(iterations=10), 4, world=0).actions for _ in range(2)]
     assert runs[0] == runs[1]
+
+
+def test_a_noisy_episode_over_zenoh_replays_and_verifies(portal_cli, tmp_path):
+    """portal up with a sensor that misses and a grasp that slips, the robot noisier than the
+    model: the recording names the noisy variant, and replay --verify chooses every action again."""
+    import json
+
+    out = tmp_path / "logs"
+    up = portal_cli("up", "teaser", "--miss", "0.2", "--fail", "0.2", "--robot-miss", "0.4", "--iterations", "10",
+                    "--workers", "1", "--seed", "3", "--out-dir", str(out), "--json", str(tmp_path / "up.json"),
+                    timeout=300)
+    assert up.returncode == 0, up.stdout + up.stderr
+    result = json.loads((tmp_path / "up.json").read_text())
+    verify = portal_cli("replay", result["recording"], "--verify", timeout=300)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
+    assert "verified: all" in verify.stdout
