@@ -96,12 +96,12 @@ def generate_uncertainty(name: str, locations: int, variance: str, seed: int, no
         return _with_noise((folder / "uncertainty.toml").read_text(), name, noise)
     if not MIN_LOCATIONS <= locations <= MAX_LOCATIONS:
         raise ValueError(f"locations must be between {MIN_LOCATIONS} and {MAX_LOCATIONS}, not {locations}")
-    spec = tomllib.loads((folder / "scenario.toml").read_text())
+    layout = tomllib.loads((folder / "scenario.toml").read_text())
     rng = np.random.default_rng(seed)
     probs = location_probabilities(locations, variance)
     lines = [f"# Generated: scenario {name}, {locations} locations, {variance} variance, seed {seed}.",
              "# Candidates are listed from least to most likely."]
-    for ent in spec["entity"]:
+    for ent in layout["entity"]:
         pool = list(ent["pool"])
         picked = [pool[i] for i in rng.choice(len(pool), size=locations, replace=False)]
         lines += ["", "[[entity]]", f"name = {_toml_str(ent['name'])}", "candidates = ["]
@@ -109,11 +109,11 @@ def generate_uncertainty(name: str, locations: int, variance: str, seed: int, no
             fact = ent["template"].replace("?", cell)
             lines.append(f"  {{ facts = [{_toml_str(fact)}], p = {p!r} }},")
         lines.append("]")
-    for rule in spec.get("observe", []):
+    for rule in layout.get("observe", []):
         reveals = ", ".join(_toml_str(r) for r in rule["reveals"])
         lines += ["", "[[observe]]", f"action = {_toml_str(rule['action'])}", f"reveals = [{reveals}]"]
-    if "shaping" in spec:
-        sh = spec["shaping"]
+    if "shaping" in layout:
+        sh = layout["shaping"]
         lines += ["", "[shaping]", "subgoals = [" + ", ".join(_toml_str(g) for g in sh["subgoals"]) + "]"]
         for key in ("subgoal_reward", "found_reward", "sense_reward"):
             lines.append(f"{key} = {float(sh[key])!r}")
@@ -136,11 +136,11 @@ def builtin_files(name: str, locations: int = 4, variance: str = "low", seed: in
                         Path(f"<{label}>/uncertainty.toml"), text, folder / "scenario.toml", label)
 
 
-def load(spec: str, locations: int = 4, variance: str = "low", seed: int = 0) -> Problem:
+def load(name: str, locations: int = 4, variance: str = "low", seed: int = 0) -> Problem:
     """A built-in scenario's variant, or a folder, as a grounded problem (see :mod:`.reference`)."""
     from .reference import ProblemRef
 
-    return ProblemRef.named(spec, locations, variance, seed).load()
+    return ProblemRef.named(name, locations, variance, seed).load()
 
 
 def write_folder(files: ProblemFiles, out: Path) -> Path:

@@ -80,15 +80,15 @@ class ProblemRef:
         return cls(INLINE, label, texts=(domain, problem, uncertainty), init=tuple(init))
 
     @classmethod
-    def named(cls, spec: str, locations: int = 4, variance: str = "low", seed: int = 0,
+    def named(cls, name: str, locations: int = 4, variance: str = "low", seed: int = 0,
               init: tuple[str, ...] = (), noise: Noise = Noise()) -> "ProblemRef":
         """A built-in by its name, else a folder by its path (as the command line names one)."""
-        if spec in BUILTINS:
-            return cls.builtin(spec, locations, variance, seed, init, noise)
+        if name in BUILTINS:
+            return cls.builtin(name, locations, variance, seed, init, noise)
         if noise:
-            raise ValueError(f"{spec}: noise options apply to built-in scenarios only; a folder's "
+            raise ValueError(f"{name}: noise options apply to built-in scenarios only; a folder's "
                              "uncertainty.toml says how its sensors and actions fail")
-        return cls.folder(spec, init)
+        return cls.folder(name, init)
 
     def fields(self) -> dict[str, Any]:
         """Its fields as JSON holds them (what a child process is sent)."""
