@@ -95,6 +95,7 @@ class Portal:
     """The POrTAL planner: owns its tree and its RNG (from the context); reads the episode's belief."""
 
     name = "portal"
+    FORK_SHARES = ("planner",)  # plans depend on the state alone (see base.fork)
 
     def __init__(self, settings: PortalSettings, ctx: Context, budget: Budget):
         if ctx.planner is None:
