@@ -67,10 +67,10 @@ def test_up_reports_each_workers_job_count(episode):
     line = next(line for line in stdout.splitlines() if "jobs per worker:" in line)
     printed = dict((w, int(n)) for w, n in re.findall(r"(w\d+) (\d+)", line.split("jobs per worker:")[1]))
     assert printed == per_worker
-    # Under an iteration budget the coordinator awaits each job, so the first worker takes all
+    # Without pipelining the coordinator awaits each job, so the first worker takes all
     # of them (README, The distributed service), and the output says why the other is idle.
     assert per_worker["w2"] == 0
-    assert "iteration budget awaits each job" in stdout
+    assert "each job is awaited" in stdout
 
 
 # ------------------------------------------------------------ replay --verify

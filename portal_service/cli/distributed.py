@@ -175,8 +175,9 @@ def _up_one(args, settings, budget) -> int:
     jobs = ("; jobs per worker: " + ", ".join(f"{w} {n}" for w, n in per_worker.items())) if per_worker else ""
     print(f"{args.algo}: {outcome} in {result.get('steps', 0)} steps, cost {result.get('cost', 0)} "
           f"({result.get('seconds', 0.0):.1f} s, {args.workers} workers{jobs})")
-    if per_worker and args.iterations is not None and 0 in per_worker.values():
-        print("(an iteration budget awaits each job, for reproducible runs, so one worker can take them all)")
+    if per_worker and not getattr(settings, "pipeline", False) and 0 in per_worker.values():
+        print("(without --setting pipeline=true each job is awaited, for reproducible runs, so one worker can "
+              "take them all)")
     if result.get("actions"):
         print("actions: " + " ".join(result["actions"]))
     print(f"recording: {result.get('recording')}")
