@@ -38,6 +38,11 @@ SETTING_LIMITS: Mapping[str, Mapping[str, float]] = MappingProxyType({
         "min_particles": 100_000,
         "approx_samples": 100,  # one plan each per new leaf
         "dead_end_value": 1e9,
+        # A node offers at most its own untried actions whatever widen says; widen_alpha <= 1
+        # keeps widen * N^widen_alpha a finite float for any visit count.
+        "widen": 1e6,
+        "widen_alpha": 1.0,
+        "widen_after": 1e9,
     }),
     "pomcp": MappingProxyType({
         "c": 1e6,

@@ -49,7 +49,7 @@ def _authority(text: str) -> tuple[str, frozenset[str]]:
 
 
 def cmd_serve(args) -> int:
-    from portal_service.cli.distributed import announce
+    from portal_service.cli.distributed import announce, live_view
     from portal_service.service.processes import stop_on_signals
     from portal_service.service.serve import TaskServer, summary_json
 
@@ -58,14 +58,25 @@ def cmd_serve(args) -> int:
         authority = {}
         for user, robots in args.authority:
             authority[user] = authority.get(user, frozenset()) | robots
-    server = TaskServer(zenoh_options(args), args.journal, planner_config=args.planner_config,
+    options = zenoh_options(args)
+    server = TaskServer(options, args.journal, planner_config=args.planner_config,
                         job_timeout=args.job_timeout, action_timeout=args.action_timeout, max_tasks=args.max_tasks,
                         limits=serve_limits(args), robot_timeout=args.robot_timeout,
                         max_unseen=args.max_unseen_tasks, authority=authority)
     stop = stop_on_signals()
-    summary = server.serve(stop, ready=lambda: announce("serve"))
+    with live_view(_live_options(options), args.foxglove):
+        summary = server.serve(stop, ready=lambda: announce("serve"))
     print("SERVED " + summary_json(summary), flush=True)
     return EXIT_OK
+
+
+def _live_options(options):
+    """The live view's own session, beside serve's: connected where serve connects, or to where
+    it listens (serve as the hub); in peer mode unless serve is a router's client."""
+    import dataclasses
+
+    mode = "client" if options.mode == "client" else "peer"
+    return dataclasses.replace(options, mode=mode, listen=(), connect=options.connect or options.listen)
 
 
 def _print_feedback(step) -> None:
@@ -136,6 +147,7 @@ def _task(args) -> int:
 
 def add_serve(sub) -> None:
     from portal_service import defaults
+    from portal_service.cli.distributed import add_foxglove_flag
     from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG
     from portal_service.transport.session import add_argparse_flags
 
@@ -161,6 +173,7 @@ def add_serve(sub) -> None:
                    help="per-robot authority (with the router's access control, deploy/README.md): this client "
                         "user may submit for and cancel the tasks of these robots only, on its own keys; "
                         "repeatable. With none given, any client may command any robot")
+    add_foxglove_flag(p)
     add_argparse_flags(p)
     p.set_defaults(func=cmd_serve)
 

@@ -22,26 +22,21 @@ Every algorithm gets five times its budget for the first action (:class:`Budget`
 
 **Budget scale.** Budgets are the paper's seconds per action times ``budget_scale``
 (:data:`DEFAULT_BUDGET_SCALE` = 1/16: 4 s -> 0.25 s, 16 s -> 1 s, 2..32 s -> 0.125..2 s). Why
-1/16 on this 2-core machine:
+1/16 (docs/PERFORMANCE.md has the figures):
 
-- *Planner calls per action.* A planning job here takes ~0.03 s on the translate-once fast path
-  and ~0.27 s through the full ``fast-downward.py`` driver (translate + search), which is how a
-  straightforward implementation calls the planner (``python -m bench.planning_job``, office
-  and elevator, N = 4). The paper's 4 s thus allowed up to ~15 driver calls per action. At
-  0.25 s POrTAL ran 3.9 fresh Fast Downward searches per action (and ~5400 tree iterations,
-  the rest answered by the plan cache); at 0.5 s 6.0, at 0.125 s 3.4 (office, N = 4, high
-  variance, one episode each; the ``searches/action`` column of ``results.md`` reports it for
-  every cell). So the scaled grid is, if anything, stingier with planning than the paper was,
-  never more generous; ``--budget-scale 0.125`` or ``0.25`` moves closer at 2x or 4x the cost.
+- *Planner calls per action.* A planning job on the translate-once fast path is about ten times
+  cheaper than through the full ``fast-downward.py`` driver (translate + search), which is how a
+  straightforward implementation calls the planner (``python -m bench.planning_job``). The
+  paper's budgets bought driver calls; the scaled ones buy fast-path searches, and the
+  ``searches/action`` column of the results reports how many each cell made, so the scaled grid
+  can be checked to be no more generous with planning than the paper was; ``--budget-scale``
+  moves closer at a proportional cost.
 - *Fairness between algorithms.* Every algorithm gets the same scaled wall clock, so the
   comparison at equal budget and the 1:4 and 1:2:4:8:16 ratios are those of the paper; the
   scale moves only the absolute level. POMCP, pure Python simulation, is slowed by the scale
   as much as POrTAL.
-- *Run time.* An episode takes about (5 + steps) x its budget: POrTAL ~10 s at 0.25 s and ~40 s
-  at 1 s, but an episode that runs to the 300-step limit takes 305 x the budget (76 s and
-  305 s; POMCP's episodes did, at the time of writing). One episode of every cell of the paper
-  grid is then 1-2 hours on 2 cores, so 10 episodes per cell take most of a day; at the
-  paper's own budgets it would be 16 times as long.
+- *Run time.* An episode takes about (5 + steps) x its budget, and one that runs to the 300-step
+  limit 305 x the budget; at the paper's own budgets the grid would take 16 times as long.
 - *No oversubscription.* One episode is one Python process plus, in turns, one Fast Downward
   search: it uses one core. With ``--jobs`` at most the number of cores, each episode gets the
   wall clock its budget says.
@@ -101,10 +96,9 @@ LIMIT_STOP_EPISODES = 3
 CLAIRVOYANT_MAX_WORLDS = 64
 # The exact search at every N: where it cannot finish it still gives [lower, upper].
 EXACT_MAX_LOCATIONS = max(PAPER_LOCATIONS)
-# One limit for every N. N = 2 variants solve in under 5 s, so it changes nothing there; at
-# N >= 4 the search runs to its limit, where more time only narrows the interval: the grid's 450
-# references at 120 s each would be 15 h of one core (7.5 h on 2), at 20 s 2.5 h. Killed after
-# a grace period (episodes.EXACT_GRACE).
+# One limit for every N. N = 2 variants solve well within it; at N >= 4 the search runs to its
+# limit, where more time only narrows the interval, and the grid's 450 references at 120 s each
+# would be 15 h of one core, at 20 s 2.5 h. Killed after a grace period (episodes.EXACT_GRACE).
 PAPER_EXACT_TIME_LIMIT = 20.0
 SMOKE_EXACT_TIME_LIMIT = 10.0  # the smoke grid's N = 2 variants solve in well under a second
 
@@ -136,15 +130,32 @@ def _fmt(x: float) -> str:
 
 @dataclass(frozen=True, order=True)
 class Setting:
-    """A scenario family: episode i of it is the variant with seed i."""
+    """A scenario family: episode i of it is the variant with seed i (with ``noise``, its sensor's
+    miss and false-alarm rates and its grasps' fail rate; 0: the paper's)."""
 
     domain: str
     locations: int
     variance: str
+    noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def key(self) -> str:
-        return f"{self.domain}/N{self.locations}/{self.variance}"
+        noise = "".join(f"/{name}{value:g}" for name, value in zip(("miss", "fa", "fail"), self.noise) if value)
+        return f"{self.domain}/N{self.locations}/{self.variance}{noise}"
+
+    @property
+    def noisy(self) -> bool:
+        return any(self.noise)
+
+    def ref(self, seed: int):
+        """The variant of episode ``seed`` (its generator seed)."""
+        from portal_service.scenarios import Noise
+        from portal_service.scenarios.reference import ProblemRef
+
+        return ProblemRef.builtin(self.domain, self.locations, self.variance, seed, noise=Noise(*self.noise))
+
+    def load(self, seed: int):
+        return self.ref(seed).load()
 
 
 @dataclass(frozen=True)
@@ -159,6 +170,11 @@ class Cell:
     budget_iterations: int | None = None
     paper_seconds: float | None = None
     max_steps: int = DEFAULT_MAX_STEPS
+    noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """The setting's noise (miss, false alarm, fail); see :class:`Setting`."""
+    robot_noise: tuple[float, float, float] | None = None
+    """The simulated robot's own (miss, false alarm, fail) where it is not the model's: a robot
+    noisier than the model it is planned with."""
     settings: tuple[tuple[str, int | float | str | bool], ...] = ()
     """Solver settings other than the defaults, as (name, value) pairs: how a cell varies the work
     of a solver that is not anytime (hindsight's ``samples``)."""
@@ -184,7 +200,7 @@ class Cell:
 
     @property
     def setting(self) -> Setting:
-        return Setting(self.domain, self.locations, self.variance)
+        return Setting(self.domain, self.locations, self.variance, self.noise)
 
     @property
     def budget_label(self) -> str:
@@ -195,6 +211,8 @@ class Cell:
         elif self.budget_iterations is not None:
             parts.append(f"{self.budget_iterations}it")
         parts += [f"{k}={v}" for k, v in self.settings]
+        if self.robot_noise is not None:
+            parts.append("robot=" + "/".join(f"{v:g}" for v in self.robot_noise))
         return ",".join(parts) or "-"
 
     @property
@@ -342,11 +360,9 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
 
     Iteration budgets in the ratio 1:4 stand for the paper's 4 s and 16 s, so the table is
     reproducible to the action on any machine and is not bent by the load of a shared machine.
-    They are chosen to be about equal time per action for POrTAL and POMCP at the large budget:
-    POrTAL 25 and 100 iterations (~0.06 and ~0.25 s per action at the 411 iterations/s that
-    ``bench/search.py`` measured on office N = 4; most of its iterations are plan-cache hits),
-    POMCP 250 and 1000 (~0.06 and ~0.25 s at its ~4,000 iterations/s): the paper's budgets at
-    about 1/64. POMCP runs with the paper's c = 0.1 and, labelled "POMCP (tuned c)", with
+    They are chosen to be about equal time per action for POrTAL and POMCP at the large budget
+    (``bench/search.py`` measures both searches' iterations per second): POrTAL 25 and 100
+    iterations, POMCP 250 and 1000. POMCP runs with the paper's c = 0.1 and, labelled "POMCP (tuned c)", with
     ``exploration=auto`` (c from the range of returns, as Silver and Veness set it), at the same
     budgets (its sample runs are part of the first action's). POMCP also runs with ``rollout=plan`` (a new node valued by its particle's plan,
     not the paper's random rollout) at POrTAL's budgets, 25 and 100, since each of its
@@ -382,7 +398,45 @@ def planners_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, 
                 dict(skipped or {}))
 
 
-GRID_NAMES = ("paper", "smoke", "planners")
+GRID_NAMES = ("paper", "smoke", "planners", "noise")
+
+
+# The noise grid (issue: imperfect sensing and actions): the paper's domains at medium variance,
+# the sensor's miss rate swept, and at N = 4 a false alarm and a slipping grasp beside it.
+NOISE_DOMAINS = ("office", "elevator", "ward")
+NOISE_LOCATIONS = (2, 4, 6)
+NOISE_MISSES = (0.0, 0.1, 0.2, 0.3)
+NOISE_EXTRAS = ((0.1, 0.05, 0.0), (0.1, 0.0, 0.1), (0.1, 0.05, 0.1))  # at N = 4: (miss, false alarm, fail)
+NOISIER_ROBOT = ((0.1, 0.0, 0.0), (0.3, 0.0, 0.0))  # at N = 4: the model's figures, the robot's
+NOISE_BUDGET = 0.25  # seconds per action
+NOISE_EPISODES = 10
+
+
+def noise_grid(algorithms: tuple[str, ...] | None = None, skipped: dict[str, str] | None = None) -> Grid:
+    """POrTAL, POMCP (tuned c), FF-Replan and hindsight at 0.25 s per action under a noisy sensor."""
+    if algorithms is None:
+        algorithms, skipped = available_algorithms()
+    comparison: list[Cell] = []
+    for domain in NOISE_DOMAINS:
+        for n in NOISE_LOCATIONS:
+            noises = [(miss, 0.0, 0.0) for miss in NOISE_MISSES] + (list(NOISE_EXTRAS) if n == 4 else [])
+            for noise in noises:
+                if "portal" in algorithms:
+                    comparison.append(Cell(domain, n, "medium", "portal", NOISE_BUDGET, noise=noise))
+                if "pomcp" in algorithms:
+                    comparison.append(Cell(domain, n, "medium", "pomcp", NOISE_BUDGET, noise=noise,
+                                           settings=POMCP_TUNED))
+                comparison.append(Cell(domain, n, "medium", "ffreplan", noise=noise))
+                if "hindsight" in algorithms:
+                    comparison.append(Cell(domain, n, "medium", "hindsight", noise=noise,
+                                           speed_settings=HINDSIGHT_SPEED))
+            if n == 4:  # planned for a sensor that misses 10% of the time, on one that misses 30%
+                model, robot = NOISIER_ROBOT
+                comparison.append(Cell(domain, n, "medium", "portal", NOISE_BUDGET, noise=model, robot_noise=robot))
+                comparison.append(Cell(domain, n, "medium", "ffreplan", noise=model, robot_noise=robot))
+    # No exact references: the exact search is the deterministic model's (a noisy model's limit
+    # is an interval of its own, run apart at N = 2).
+    return Grid("noise", tuple(comparison), (), NOISE_EPISODES, 1.0, 0.0, dict(skipped or {}), references=False)
 
 
 def make_grid(name: str, budget_scale: float | None = None) -> Grid:
@@ -392,4 +446,6 @@ def make_grid(name: str, budget_scale: float | None = None) -> Grid:
         return smoke_grid()
     if name == "planners":
         return planners_grid()
+    if name == "noise":
+        return noise_grid()
     raise ValueError(f"unknown grid {name!r} (choose from {', '.join(GRID_NAMES)})")

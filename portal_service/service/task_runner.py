@@ -42,6 +42,7 @@ from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.scenarios.reference import ProblemRef
 from portal_service.service.exchange import ActionExchange, RobotLink
+from portal_service.service.pictures import EpisodePictures
 from portal_service.solvers.base import Budget, budget_kind
 from portal_service.solvers.registry import build_solver, needs_planner, planner_config, settings_from_json, \
     settings_json, spec
@@ -139,6 +140,7 @@ class TaskRunner:
         self._in_flight: tuple[m.Action, float] | None = None  # the action awaiting its answer, sent when
         self._resends = 0  # of the action in flight
         self._state_resend_at = 0.0  # when a robot state last had it sent again
+        self.pictures: EpisodePictures | None = None
         self.thread = threading.Thread(target=self._run, name=f"task-{task_id}", daemon=True)
 
     @property
@@ -231,6 +233,7 @@ class TaskRunner:
             self.event_pub = self._publisher(keys.event_key(self.robot), m.Event)
             self.feedback_pub = self._publisher(task_keys.feedback_key(self.robot), tm.TaskFeedback)
             self._load()
+            self.pictures = EpisodePictures(self.server.session, self.robot, self.problem, episode=self.task)
             result = self._episode()
         except (EpisodeStopped, LoadCancelled):
             pass
@@ -245,6 +248,8 @@ class TaskRunner:
             result = ("failed", f"{type(exc).__name__}: {exc}"[:4000])
         finally:
             self.server.release_inbox(self)
+            if self.pictures is not None:
+                self.pictures.close()
             if self.planner is not None:
                 self.planner.close()
             if self.problem is not None:
@@ -273,6 +278,8 @@ class TaskRunner:
 
     def event(self, kind: str, detail: dict) -> None:
         self.event_pub.publish(m.Event(episode=self.task, kind=kind, detail=detail, stamp=time.time()))
+        if self.pictures is not None:
+            self.pictures.note(kind, detail)  # into the step's log picture
 
     def _finish(self, outcome: str, reason: str) -> None:
         self.status, self.outcome = "done", outcome
@@ -309,6 +316,7 @@ class TaskRunner:
         self.feedback_pub.publish(tm.TaskFeedback(
             task=self.task, seq=seq, action=record.action, failed=last.failed, facts=last.facts, stats=info,
             belief=belief_lines(self.episode.belief), stamp=time.time()))
+        self.pictures.after_step(record, self.episode.belief, seq=seq)
 
     def _unknown(self, obs: m.Observation, atoms: list[str]) -> None:
         log.warning("task %s: observation %d names atoms the task does not have: %s", self.task, obs.seq, atoms)

@@ -11,7 +11,7 @@ from portal_service.model.belief import ParticleBelief
 
 class ObservationNode:
     __slots__ = ("parent", "observation", "belief", "n", "n_sim", "value", "children",
-                 "meaningful", "terminal", "valued", "depth", "splits")
+                 "meaningful", "terminal", "valued", "depth", "splits", "untried", "widened")
 
     def __init__(self, parent: "ActionNode | None", observation: int | None, depth: int, meaningful: bool):
         self.parent = parent
@@ -26,6 +26,8 @@ class ObservationNode:
         self.valued = False  # has a value of its own (children or terminal), not Approx
         self.depth = depth
         self.splits: tuple[int, ...] | None = None  # inform="splits": its informative actions, once offered
+        self.untried: list[int] | None = None  # widen: the actions not offered yet, in the order they will be
+        self.widened = 0  # widen: the actions offered so far
 
 
 class ActionNode:
@@ -79,3 +81,37 @@ def propagate(node: ObservationNode, old: float, gamma: float) -> None:
         parent.value = best_value(parent)
         parent.valued = True
         node = parent
+
+
+PRINCIPAL_VARIATION_LENGTH = 8  # actions: the branch the pictures draw, not a plan to execute
+
+
+def principal_variation(root: ObservationNode, first: int | None = None,
+                        length: int = PRINCIPAL_VARIATION_LENGTH) -> tuple[int, ...]:
+    """The most visited path from ``root``, as its actions: from each observation node its most
+    visited action child (``first`` at the root: the action chosen), from each action node its
+    most visited observation child; ties go to the child inserted first. Stops at a node without
+    children, a terminal one, or after ``length`` actions. A pure function of the tree (no RNG),
+    walking one branch, so it costs ``length`` lookups over the children met."""
+    actions: list[int] = []
+    h = root
+    while len(actions) < length and h.children and not h.terminal:
+        if first is not None and not actions and first in h.children:
+            a = first
+        else:
+            a = _most_visited(h.children)
+        actions.append(a)
+        ha = h.children[a]
+        if not ha.children:
+            break
+        h = ha.children[_most_visited(ha.children)]
+    return tuple(actions)
+
+
+def _most_visited(children: dict) -> int:
+    """The key of the child with the most visits, the first inserted among equals."""
+    best, most = None, -1
+    for key, child in children.items():
+        if child.n > most:
+            best, most = key, child.n
+    return best
