@@ -271,8 +271,12 @@ def test_malformed_oversized_and_wrong_version_requests_are_refused_and_counted(
         nowhere = {**good.wire_dict(), "problem": {**good.wire_dict()["problem"], "name": "nowhere"}}
         reply = client.query(task_keys.SUBMIT, msgpack.packb(nowhere), tm.TaskReply)
         assert not reply.accepted and reply.reason.startswith("bad problem")
+        # Every refusal's reason starts with its kind's words, the ones PROTOCOL.md's table gives.
+        reply = client.query(task_keys.SUBMIT, msgpack.packb({**good.wire_dict(), "algo": "nosuch"}), tm.TaskReply)
+        assert not reply.accepted and reply.reason.startswith("bad request: unknown algorithm"), reply.reason
         listing = client.list()
-        assert listing.refused == {"malformed": 2, "version": 1, "oversized": 1, "bad_problem": 1, "total": 5}
+        assert listing.refused == {"malformed": 2, "version": 1, "oversized": 1, "bad_problem": 1, "bad_request": 1,
+                                   "total": 6}
         assert listing.tasks == {}
     refused = subprocess.run([sys.executable, "-m", "portal_service.cli", "task", "submit", "--robot", "r9",
                               "nowhere", "--iterations", "5", *cluster.member],
@@ -280,7 +284,7 @@ def test_malformed_oversized_and_wrong_version_requests_are_refused_and_counted(
     assert refused.returncode == 2 and "refused: bad problem" in refused.stdout, refused.stdout + refused.stderr
     listed = subprocess.run([sys.executable, "-m", "portal_service.cli", "task", "list", *cluster.member],
                             capture_output=True, text=True, timeout=60)
-    assert listed.returncode == 0 and "bad_problem 2" in listed.stdout and "total 6" in listed.stdout
+    assert listed.returncode == 0 and "bad_problem 2" in listed.stdout and "total 7" in listed.stdout
 
 
 def test_serve_killed_mid_task_resumes_from_its_journal(cluster):

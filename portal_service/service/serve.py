@@ -322,7 +322,7 @@ class TaskServer:
         if forbidden:
             return self._refuse("forbidden", forbidden)
         if submit.algo not in SOLVERS:
-            return self._refuse("bad_request", f"unknown algorithm {submit.algo!r} (choose from {', '.join(SOLVERS)})")
+            return self._refuse("bad_request", f"bad request: unknown algorithm {submit.algo!r} (choose from {', '.join(SOLVERS)})")
         try:
             settings = settings_from_json(submit.algo, submit.settings or "{}")
             if registry.spec(submit.algo).budgets and not submit.iterations and not submit.seconds:
@@ -331,7 +331,7 @@ class TaskServer:
         except LimitError as exc:
             return self._refuse("limit", f"over a limit ({exc.limit}): {exc}")
         except ValueError as exc:
-            return self._refuse("bad_request", f"bad settings or budget: {exc}")
+            return self._refuse("bad_request", f"bad request: settings or budget: {exc}")
         try:
             check_request(submit.algo, settings, budget, submit.max_steps, self.limits)
         except LimitError as exc:
