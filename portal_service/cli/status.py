@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import time
 
 from portal_service.cli.arguments import EXIT_OK, positive_float
@@ -31,9 +33,15 @@ def cmd_status(args) -> int:
     from portal_service.transport.status_messages import query_status
 
     session = open_session(options_from_args(args))
+    # Ctrl-C sets a flag the loop reads, so the interrupt never lands inside a Zenoh query or
+    # the session's close (native code the watch spends most of its time in).
+    interrupted = threading.Event()
+    previous = signal.signal(signal.SIGINT, lambda *_: interrupted.set()) if args.watch is not None else None
     try:
-        while True:
+        while not interrupted.is_set():
             status = query_status(session, timeout=args.timeout)  # StatusUnavailable: one line, exit 2
+            if interrupted.is_set():
+                break
             if args.watch is not None and sys.stdout.isatty():
                 print("\x1b[H\x1b[2J", end="")  # a terminal shows the latest only
             elif args.watch is not None:
@@ -41,10 +49,13 @@ def cmd_status(args) -> int:
             print("\n".join(status_lines(status)), flush=True)
             if args.watch is None:
                 return EXIT_OK
-            time.sleep(args.watch)
+            interrupted.wait(args.watch)
+        return EXIT_OK
     except KeyboardInterrupt:
         return EXIT_OK
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
         close_session(session)
 
 
