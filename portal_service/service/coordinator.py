@@ -115,7 +115,7 @@ class Coordinator:
                                     "planner_config": self.planner_config, "problem_id": self.problem.problem_id,
                                     "settings": self.setting_texts, "solver_settings": settings_json(self.settings),
                                     "workers": sorted(pool.roster.alive()) if pool else []})
-            result = self._episode(solver, action_pub, akey, stats_pub, skey, event, stop)
+            result = self._episode(solver, action_pub, akey, stats_pub, skey, event, stop, pool)
             event("episode_end", {"steps": result["steps"], "cost": result["cost"], "reached_goal": result["reached_goal"]})
             result["sent"] = dict(self.sent)
             result["pictures"] = self.pictures.figures()
@@ -157,7 +157,7 @@ class Coordinator:
                 return
         raise EpisodeAborted(f"no robot answered on {keys.state_key(self.robot)} within {self.robot_wait:g} s")
 
-    def _episode(self, solver, action_pub, akey, stats_pub, skey, event, stop) -> dict:
+    def _episode(self, solver, action_pub, akey, stats_pub, skey, event, stop, pool) -> dict:
         def check_stop() -> None:
             if stop.is_set():
                 raise EpisodeStopped("stopped")
@@ -180,7 +180,7 @@ class Coordinator:
 
         exchange = ActionExchange(self.inbox, self.robot, self.episode, self.problem.task.atom_index, self.drops,
                                   self.action_timeout, resend=lambda action: self._put(action_pub, akey, action),
-                                  check_stop=check_stop, log=log)
+                                  check_stop=check_stop, log=log, idle=pool.hear_events if pool else None)
         link = RobotLink(exchange, self.sim, self.episode, lambda msg, _new: self._put(action_pub, akey, msg),
                          unknown=unknown)
         episode = Episode(solver, link, self.max_steps, on_step, stop=lambda: "stopped" if stop.is_set() else None)

@@ -32,14 +32,16 @@ PONDER_SLICE = 0.02  # seconds of pondering, or of blocking on the inbox, betwee
 class ActionExchange:
     def __init__(self, inbox: queue.SimpleQueue, robot: str, episode: str, atom_index, drops: m.DropCounter,
                  action_timeout: float, resend: Callable[[m.Action], None], check_stop: Callable[[], None],
-                 log: logging.Logger, label: str = "", count_other_episodes: bool = True):
+                 log: logging.Logger, label: str = "", count_other_episodes: bool = True,
+                 idle: Callable[[], None] | None = None):
         """``inbox``: ``(key, payload)`` pairs of the robot's messages; those on keys other than
         its observation key are skipped. ``episode``: the id the observations must carry.
         ``resend``: publishes the action again. ``check_stop``: raises if the wait must end.
         ``log`` and ``label`` (a prefix): where a re-send is logged and how. With
         ``count_other_episodes`` false, an observation of another episode is dropped without
         being counted (serve: a robot's tasks share its observation key, and a late answer to
-        the task this one preempted is no fault of this one's)."""
+        the task this one preempted is no fault of this one's). ``idle``: called on each turn of
+        a wait that does not ponder (the worker pool's news is heard while the robot acts)."""
         self.inbox = inbox
         self.observation_key = keys.observation_key(robot)
         self.episode = episode
@@ -48,6 +50,7 @@ class ActionExchange:
         self.action_timeout = action_timeout
         self.resend = resend
         self.check_stop = check_stop
+        self.idle = idle
         self.log = log
         self.label = label
         self.count_other_episodes = count_other_episodes
@@ -66,6 +69,8 @@ class ActionExchange:
                 if ponders:
                     pondered += solver.ponder(PONDER_SLICE)
                 else:
+                    if self.idle is not None:
+                        self.idle()
                     try:
                         key, payload = self.inbox.get(timeout=PONDER_SLICE)
                     except queue.Empty:

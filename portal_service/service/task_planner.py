@@ -61,6 +61,7 @@ class TaskPlanner:
         self.stop: Callable[[], None] | None = None
         self.drops = pool.drops
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()  # results and events from the scheduler
+        self._held: list[tuple] = []  # results hear_events took off the inbox, for the next collect
         self._ids = itertools.count(1)
         self._outstanding: dict[str, Job] = {}
         self._by_state: dict[int, str] = {}
@@ -133,6 +134,11 @@ class TaskPlanner:
         if timeout > 0 and self.stop is not None:
             self.stop()
         out: list[tuple[int, SearchResult]] = []
+        held, self._held = self._held, []
+        for item in held:
+            got = self._take(item[1], item[2])
+            if got is not None:
+                out.append(got)
         deadline = time.perf_counter() + timeout
         while True:
             remaining = deadline - time.perf_counter()
@@ -141,15 +147,32 @@ class TaskPlanner:
             except queue.Empty:
                 break
             if item[0] == "event":
-                if item[1] == "job_resent":
-                    self.stats["resent"] += 1
-                self.on_event(item[1], item[2])
+                self._event(item[1], item[2])
                 continue
             got = self._take(item[1], item[2])
             if got is not None:
                 out.append(got)
         out.extend(self._plan_locally_if_alone())
         return out
+
+    def hear_events(self) -> None:
+        """The scheduler's news (a worker joined or left, a job re-sent) told now, between
+        decisions: a solver that does not ponder collects nothing while the robot acts, which
+        may take minutes. Results that came with it wait for the next :meth:`collect`."""
+        while True:
+            try:
+                item = self._inbox.get_nowait()
+            except queue.Empty:
+                return
+            if item[0] == "event":
+                self._event(item[1], item[2])
+            else:
+                self._held.append(item)
+
+    def _event(self, kind: str, detail: dict) -> None:
+        if kind == "job_resent":
+            self.stats["resent"] += 1
+        self.on_event(kind, detail)
 
     # ---- bookkeeping --------------------------------------------------------------------------
 

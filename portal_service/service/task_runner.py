@@ -338,7 +338,7 @@ class TaskRunner:
         exchange = ActionExchange(self.inbox, self.robot, self.task, self.problem.task.atom_index, self.drops,
                                   self.server.action_timeout, resend=lambda msg: self._publish(msg, False),
                                   check_stop=self._wait_turn, log=log, label=f"task {self.task}: ",
-                                  count_other_episodes=False)
+                                  count_other_episodes=False, idle=planner.hear_events if planner else None)
         pending = next(((seq, name) for seq, name, obs in self.resumed if obs is None), None)
         self.link = RobotLink(exchange, self.sim, self.task, self._publish, self._observed, self._unknown,
                               resent=pending[0] if pending else 0)
