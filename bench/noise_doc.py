@@ -1,12 +1,20 @@
 """docs/NOISE.md from the noise grid's records: what a sensor that misses costs each planner.
 
-    python -m bench.noise_doc [--results docs/results/noise] [--check]
+    python -m bench.noise_doc [--results docs/results/noise] [--expected docs/results] [--check]
 
-The records are `portal bench --grid noise`'s (``results.jsonl`` in the results folder). Episode i
-of every cell of a setting is the same variant, the same true world and the same robot noise
-stream (seed i), so the planners' costs are compared pair by pair. The document, its verdicts and
-its plots (``docs/figures/noise-*.png``) are made from those records alone; ``--check`` fails
-when the committed document is not what the committed records give.
+Two sources, each optional, and the page says which verdict rests on which:
+
+- the expected cost over every world and several draws of the robot's noise
+  (``bench.noise_expected``'s rows, every ``noise-expected-*.jsonl`` in ``--expected``): variant i
+  is scored by E_i = sum_w P(w) mean_k cost_i(w, k), and planners are compared by the paired
+  difference of E_i over the variants;
+- the noise grid's sampled episodes (`portal bench --grid noise`, ``results.jsonl`` in
+  ``--results``): episode i of every cell of a setting is the same variant, the same true world
+  and the same robot noise stream (seed i), so costs are compared pair by pair.
+
+The document, its verdicts and its plots (``docs/figures/noise-*.png``) are made from those
+records alone; ``--check`` fails when the committed document is not what the committed records
+give.
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ from bench.generated_doc import REPO, DocError, fmt, run, table, write_or_check
 
 DOC = REPO / "docs" / "NOISE.md"
 RESULTS = REPO / "docs" / "results" / "noise"
+EXPECTED = REPO / "docs" / "results"
 FIGURES = REPO / "docs" / "figures"
 ALGOS = (("portal", "POrTAL"), ("pomcp", "POMCP (tuned c)"), ("ffreplan", "FF-Replan"), ("hindsight", "Hindsight"))
 # A cliff: one 0.1 step of the miss rate raising POrTAL's mean cost by more than this share of
@@ -32,7 +41,7 @@ CLIFF = 0.30
 def load(folder: Path) -> list[dict]:
     path = folder / "results.jsonl"
     if not path.exists():
-        raise DocError(f"{path}: no records (run: portal bench --grid noise --out {folder})")
+        return []
     out, seen = [], set()
     for line in path.read_text().splitlines():
         try:
@@ -127,8 +136,8 @@ def verdicts(groups) -> list[str]:
                  + ("not judged (no setting has all four miss rates)" if not judged else
                     "holds" if not cliffs else "does not hold") + f" ({judged} settings judged"
                  + (f"; cliffs: {'; '.join(cliffs)}" if cliffs else "") + ").")
-    # 3. Cheaper than FF-Replan and POMCP by 2 SE in most settings.
-    for other, name in (("ffreplan", "FF-Replan"), ("pomcp", "POMCP (tuned c)")):
+    # 3 and 4. Cheaper than FF-Replan and POMCP by 2 SE in most settings.
+    for number, (other, name) in enumerate((("ffreplan", "FF-Replan"), ("pomcp", "POMCP (tuned c)")), 3):
         better = worse = within = 0
         for k, by in groups.items():
             if k[3] is not None or "portal" not in by or other not in by:
@@ -144,12 +153,12 @@ def verdicts(groups) -> list[str]:
                 within += 1
         total = better + worse + within
         word = "not judged" if not total else "holds" if better > total / 2 else "does not hold"
-        lines.append(f"3. **POrTAL is cheaper than {name} by 2 SE in most settings**: {word} (cheaper in {better}, "
+        lines.append(f"{number}. **POrTAL is cheaper than {name} by 2 SE in most settings**: {word} (cheaper in {better}, "
                      f"within 2 SE in {within}, dearer in {worse} of {total} settings).")
-    # 4. A robot noisier than its model.
+    # 5. A robot noisier than its model.
     noisier = [r for k, by in groups.items() if k[3] is not None for r in by.get("portal", {}).values()]
     reached = sum(r["reached_goal"] for r in noisier)
-    lines.append(f"4. **With the robot's sensor noisier than the model (0.3 against 0.1) POrTAL still reaches the "
+    lines.append(f"5. **With the robot's sensor noisier than the model (0.3 against 0.1) POrTAL still reaches the "
                  f"goal**: {'holds' if noisier and reached == len(noisier) else 'does not hold' if noisier else 'not judged (no episodes)'}"
                  f" ({reached} of {len(noisier)} episodes).")
     return lines
@@ -159,7 +168,7 @@ def tables(groups) -> list[str]:
     out = []
     present = [a for a in ALGOS if any(a[0] in by for by in groups.values())]
     for domain in sorted({k[0] for k in groups}):
-        out += ["", f"### {domain}", ""]
+        out += ["", f"#### {domain}", ""]
         rows = []
         for k in sorted((k for k in groups if k[0] == domain), key=lambda k: (k[1], k[3] is not None, k[2])):
             by = groups[k]
@@ -216,36 +225,138 @@ def draw(groups, folder: Path) -> Path | None:
 FIGURE = "noise-cost-and-goal.png"
 
 
-def document(records: list[dict]) -> str:
+def load_expected(folder: Path) -> list[dict]:
+    """Every row of every ``noise-expected-*.jsonl`` in ``folder``, in file and line order; a row
+    repeated (a resumed run) counts once."""
+    rows, seen = [], set()
+    for path in sorted(folder.glob("noise-expected-*.jsonl")):
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except ValueError:
+                continue  # a torn last line
+            key = (row["setting"], row["miss"], row["variant"], row["algo"], row["draws"])
+            if key not in seen:
+                seen.add(key)
+                rows.append(row)
+    return rows
+
+
+def expected_groups(rows: list[dict]):
+    """(setting, miss) -> algo label -> variant -> row."""
+    out: dict = defaultdict(lambda: defaultdict(dict))
+    for r in rows:
+        out[(r["setting"], r["miss"])][r["algo"]][r["variant"]] = r
+    return out
+
+
+def _paired_expected(a: dict, b: dict) -> tuple[float, float, int]:
+    both = sorted(set(a) & set(b))
+    m, se = mean_se([a[v]["expected"] - b[v]["expected"] for v in both])
+    return m, se, len(both)
+
+
+def expected_section(rows: list[dict]) -> list[str]:
+    if not rows:
+        return ["No expected-cost rows are committed yet (run `python -m bench.noise_expected --rows "
+                "docs/results/noise-expected-<date>.jsonl`)."]
+    groups = expected_groups(rows)
+    algos = sorted({r["algo"] for r in rows}, key=lambda a: (not a.startswith("portal"), a))
+    portal = next((a for a in algos if a.startswith("portal")), None)
+    others = [a for a in algos if a != portal]
+    draws = sorted({r["draws"] for r in rows})
+    episodes = sum(r["episodes"] for r in rows)
+    out = [f"`python -m bench.noise_expected` ({len(rows)} rows, {episodes} episodes; "
+           f"{', '.join(str(d) for d in draws)} noise draws per world): each variant i of a setting is run in "
+           "every one of its worlds w with solver seed i and the robot's noise drawn from each of the draws' "
+           "streams, and scored by its expected cost E_i = sum_w P(w) mean_k cost_i(w, k). A cell reads "
+           "`mean E over the variants ± SE (goals/episodes)`; a difference is paired by variant. "
+           "Iteration budgets make every row the same on any machine.", ""]
+    header = ["setting", "miss"] + algos + [f"{portal} - {o}" for o in others if portal]
+    body = []
+    verdict_rows = {o: [0, 0, 0] for o in others}  # cheaper, within, dearer
+    missed = []
+    for (setting, miss) in sorted(groups):
+        by = groups[(setting, miss)]
+        row = [setting, f"{miss:g}"]
+        for a in algos:
+            recs = list(by.get(a, {}).values())
+            if not recs:
+                row.append("-")
+                continue
+            m, se = mean_se([r["expected"] for r in recs])
+            goals, eps = sum(r["goals"] for r in recs), sum(r["episodes"] for r in recs)
+            row.append(f"{fmt(m, 2)} ± {fmt(se, 2)} ({goals}/{eps})")
+            if a == portal and goals < eps:
+                missed.append(f"{setting} miss {miss:g}: {eps - goals} of {eps}")
+        for o in others:
+            if not portal:
+                continue
+            m, se, count = _paired_expected(by.get(portal, {}), by.get(o, {}))
+            row.append("-" if count < 2 else f"{fmt(m, 2, True)} ± {fmt(se, 2)}")
+            if count >= 2 and not math.isnan(se):
+                verdict_rows[o][0 if m < -2 * se else 2 if m > 2 * se else 1] += 1
+        body.append(row)
+    out += table(header, body)
+    out += ["", "Verdicts from the expectation:", ""]
+    if portal:
+        eps = sum(r["episodes"] for r in rows if r["algo"] == portal)
+        out.append(f"- **{portal} reaches the goal in every world and noise draw**: "
+                   + ("holds" if not missed else "does not hold") + f" ({eps} episodes"
+                   + (f"; missed: {'; '.join(missed)}" if missed else "") + ").")
+        for o in others:
+            better, within, worse = verdict_rows[o]
+            total = better + within + worse
+            out.append(f"- **{o} is never cheaper than {portal} in expectation by 2 SE**: "
+                       + ("not judged" if not total else "holds" if not worse else "does not hold")
+                       + f" ({portal} cheaper by 2 SE in {better}, within 2 SE in {within}, dearer by 2 SE in "
+                       f"{worse} of {total} settings).")
+    return out
+
+
+def document(records: list[dict], expected: list[dict]) -> str:
     groups = group(records)
     episodes = len(records)
     lines = ["# Imperfect sensing: what a sensor that misses costs", "",
-             "<!-- generated by python -m bench.noise_doc from docs/results/noise: do not edit -->", "",
-             "The noise grid (`portal bench --grid noise --out docs/results/noise`, resumable; this page: "
-             "`python -m bench.noise_doc`): office, elevator and ward at N = 2, 4 and 6 candidate locations, "
-             "medium variance, a sensor that misses 0, 10, 20 or 30% of what it should see (at N = 4 also a 5% "
-             "false alarm, a 10% slipping grasp, and a robot whose sensor misses 30% planned as if it missed 10%), "
-             "each planner at 0.25 s per action (FF-Replan and hindsight take no budget), 300 steps at most. "
-             "Episode i of every cell is the same variant, world and robot noise stream (seed i), so differences "
-             "are paired. A cell reads `goals/episodes: mean cost ± SE`; a planner's column is empty where it "
-             "has not run yet.", "",
-             f"Records: {episodes} episodes of {len({r['cell'] for r in records})} cells.", "",
-             "## Verdicts (from the sampled episodes)", ""]
+             "<!-- generated by python -m bench.noise_doc from docs/results/noise-expected-*.jsonl and "
+             "docs/results/noise: do not edit -->", "",
+             "Two kinds of evidence, kept apart: the expected cost over every world and several draws of the "
+             "robot's noise (which decides), and the noise grid's sampled episodes (which only illustrate: a "
+             "few draws of a heavy-tailed difference decide nothing).", "",
+             "## Expected cost over every world and noise draw", ""]
+    lines += expected_section(expected)
+    lines += ["", "## Sampled episodes (the noise grid)", ""]
+    if not records:
+        lines += ["No grid records are committed (run `portal bench --grid noise --out docs/results/noise`, "
+                  "resumable: office, elevator and ward at N = 2, 4 and 6, medium variance, miss 0 to 0.3, at "
+                  "N = 4 also a 5% false alarm, a 10% slipping grasp and a robot noisier than its model)."]
+        return "\n".join(lines) + "\n"
+    lines += ["The noise grid (`portal bench --grid noise --out docs/results/noise`, resumable): office, elevator "
+              "and ward at N = 2, 4 and 6 candidate locations, "
+              "medium variance, a sensor that misses 0, 10, 20 or 30% of what it should see (at N = 4 also a 5% "
+              "false alarm, a 10% slipping grasp, and a robot whose sensor misses 30% planned as if it missed 10%), "
+              "each planner at 0.25 s per action (FF-Replan and hindsight take no budget), 300 steps at most. "
+              "Episode i of every cell is the same variant, world and robot noise stream (seed i), so differences "
+              "are paired. A cell reads `goals/episodes: mean cost ± SE`; a planner's column is empty where it "
+              "has not run yet.", "",
+              f"Records: {episodes} episodes of {len({r['cell'] for r in records})} cells.", "",
+              "### Verdicts (from the sampled episodes)", ""]
     lines += verdicts(groups)
-    lines += ["", "## Per setting"]
+    lines += ["", "### Per setting"]
     lines += tables(groups)
-    lines += ["", "## Plots", "", f"![mean cost and goal rate against the miss rate](figures/{FIGURE})"]
+    lines += ["", "### Plots", "", f"![mean cost and goal rate against the miss rate](figures/{FIGURE})"]
     return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", default=str(RESULTS))
+    parser.add_argument("--expected", default=str(EXPECTED), help="folder of noise-expected-*.jsonl rows")
     parser.add_argument("--check", action="store_true", help="compare with the committed doc instead of writing")
     args = parser.parse_args(argv)
     records = load(Path(args.results))
-    text = document(records)
-    if not args.check:
+    text = document(records, load_expected(Path(args.expected)))
+    if records and not args.check:
         draw(group(records), FIGURES)
     return write_or_check(DOC, text, args.check)
 
