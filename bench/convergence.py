@@ -32,7 +32,7 @@ WIDEN_AFTER = 1000
 
 
 def key(row: dict) -> tuple:
-    return row["setting"], row["variant"], row["widen"], row["iterations"]
+    return row["setting"], row["variant"], row["widen"], row.get("widen_after", WIDEN_AFTER), row["iterations"]
 
 
 def main(argv=None) -> int:
@@ -41,6 +41,8 @@ def main(argv=None) -> int:
     parser.add_argument("--variants", type=int, default=3)
     parser.add_argument("--budgets", type=int, nargs="+", default=[25, 100, 400, 1600])
     parser.add_argument("--widen", type=float, nargs="+", default=[0.0, 1.0])
+    parser.add_argument("--widen-after", type=int, default=WIDEN_AFTER,
+                        help="visits of a node before it widens (setting widen_after)")
     parser.add_argument("--exact-seconds", type=float, default=120.0)
     parser.add_argument("--rows", required=True, help="JSONL file the rows are appended to (and resumed from)")
     args = parser.parse_args(argv)
@@ -56,23 +58,23 @@ def main(argv=None) -> int:
             planner = FastDownward(problem)
             for budget in args.budgets:
                 for widen in args.widen:
-                    row_key = (setting, variant, widen, budget)
+                    row_key = (setting, variant, widen, args.widen_after, budget)
                     if row_key in done:
                         continue
                     if exact is None:
                         exact = optimum(problem, time_limit=args.exact_seconds)
                     started = time.perf_counter()
                     runs = run_every_world(problem, "portal", Budget(iterations=budget), variant, planner=planner,
-                                           settings={"widen": widen, "widen_after": WIDEN_AFTER})
+                                           settings={"widen": widen, "widen_after": args.widen_after})
                     expected = sum(r.probability * r.cost for r in runs)
-                    row = {"setting": setting, "variant": variant, "widen": widen, "widen_after": WIDEN_AFTER,
+                    row = {"setting": setting, "variant": variant, "widen": widen, "widen_after": args.widen_after,
                            "iterations": budget, "expected_cost": expected, "exact_lower": exact.lower,
                            "exact_upper": exact.upper, "exact_solved": exact.solved,
                            "gap": (expected - exact.upper) / exact.upper, "goal_in_every_world": all(r.reached_goal for r in runs),
                            "seconds": round(time.perf_counter() - started, 1), "machine": info}
                     with path.open("a") as f:
                         f.write(json.dumps(row) + "\n")
-                    print(f"{setting} v{variant} widen={widen:g} {budget} it: E {expected:.3f}, exact "
+                    print(f"{setting} v{variant} widen={widen:g} after {args.widen_after} {budget} it: E {expected:.3f}, exact "
                           f"{exact.upper:.3f}{'' if exact.solved else ' (upper)'}, gap {100 * row['gap']:+.2f}% "
                           f"({row['seconds']} s)", flush=True)
     return 0

@@ -16,6 +16,9 @@ Blocks, each named in its marker:
 - ``expected-cost against-defaults``: each planner run with settings (``portal:100:inform=splits``)
   against the same planner and budget with the defaults (``portal:100``), paired by the variants
   both ran: mean ± SE of the difference in expected cost, and per variant;
+- ``convergence``: from ``convergence-*.jsonl`` (``bench.convergence``), POrTAL's gap to the exact
+  optimum per setting and widening, at each iteration budget: the mean over the variants of
+  (expected cost - optimum) / optimum in percent, the largest, and how many variants are at 0;
 - ``lost-steps NAME`` (one per file ``lost-steps-NAME.jsonl``): where a planner lost its steps
   against the exact optimum, :func:`bench.lost_steps.markdown`'s tables of that file's rows.
 
@@ -280,6 +283,45 @@ def exact_solved_block(rows) -> str:
                                "time limit s", "stopped (interval, by)"], lines))
 
 
+def convergence_rows(results: Path) -> dict[tuple, dict]:
+    """(setting, variant, widening, iterations) -> the newest row of ``convergence-*.jsonl``, where
+    the widening is (widen, widen_after), and (0, 0) when off."""
+    out: dict[tuple, dict] = {}
+    for path in sorted(results.glob("convergence-*.jsonl")):
+        for row in read_rows(path):
+            widening = (row["widen"], row.get("widen_after", 0)) if row["widen"] else (0, 0)
+            out[(row["setting"], row["variant"], widening, row["iterations"])] = row
+    return out
+
+
+def widening_label(widening: tuple) -> str:
+    widen, after = widening
+    return f"widen={widen:g}, after {after} visits" if widen else "off"
+
+
+def convergence_block(rows: dict[tuple, dict]) -> str:
+    budgets = sorted({k[3] for k in rows})
+    lines = []
+    for setting, widening in sorted({(k[0], k[2]) for k in rows}, key=lambda sw: (setting_key(sw[0]), sw[1])):
+        cells = []
+        for budget in budgets:
+            mine = [r for k, r in sorted(rows.items()) if (k[0], k[2], k[3]) == (setting, widening, budget)]
+            if not mine:
+                cells.append("-")
+                continue
+            gaps = [round(100 * r["gap"], 2) + 0.0 for r in mine]  # + 0.0: no "-0.00" for a float's dust
+            at_zero = sum(abs(g) < 1e-6 for g in gaps)
+            missed = "" if all(r["goal_in_every_world"] for r in mine) else ", goal missed"
+            mean = round(statistics.fmean(gaps), 2) + 0.0
+            cells.append(f"{mean:+.2f} (max {max(gaps):+.2f}; {at_zero}/{len(gaps)} at 0{missed})")
+        unsolved = sum(not r["exact_solved"] for k, r in rows.items() if (k[0], k[2]) == (setting, widening))
+        label = setting_label(setting)
+        lines.append([label + (" (optimum not closed: gap to its upper bound)" if unsolved else ""),
+                      widening_label(widening)] + cells)
+    return "\n".join(gd.table(["setting", "widening", *(f"{b} it: gap % (max; variants at 0)" for b in budgets)],
+                               lines))
+
+
 def blocks(results: Path) -> dict[str, str]:
     out: dict[str, str] = {}
     for path in sorted(results.glob("limit-times*.jsonl")):
@@ -291,6 +333,9 @@ def blocks(results: Path) -> dict[str, str]:
         out["expected-cost against-exact"] = against_exact_block(rows)
         out["expected-cost exact-solved"] = exact_solved_block(rows)
         out["expected-cost against-defaults"] = against_defaults_block(rows)
+    convergence = convergence_rows(results)
+    if convergence:
+        out["convergence"] = convergence_block(convergence)
     return out
 
 
