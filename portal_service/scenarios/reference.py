@@ -131,8 +131,7 @@ class ProblemRef:
         """The task's name: the hash of the files as given and the overrides (no grounding)."""
         with tempfile.TemporaryDirectory(prefix="portal-problem-") as tmp:
             files = self.given_files(Path(tmp))
-            return content_hash(Path(files.domain).read_bytes(), Path(files.problem).read_bytes(),
-                                files.uncertainty_text.encode(), self.init)
+            return content_hash(_read(files.domain), _read(files.problem), files.uncertainty_text.encode(), self.init)
 
     def load(self) -> Problem:
         """The grounded problem; raises ProblemError if it is not a valid one. Inline texts and
@@ -253,3 +252,11 @@ def _read_folder(folder: Path) -> tuple[str, str, str]:
         except OSError as exc:
             raise ProblemError(folder / file_name, exc.strerror or "cannot be read") from None
     return texts[0], texts[1], texts[2]
+
+
+def _read(path: str | Path) -> bytes:
+    """A problem file's bytes; a missing one is the folder's fault, told in one line."""
+    try:
+        return Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ProblemError(path, "file not found") from None
