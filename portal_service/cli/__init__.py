@@ -14,7 +14,7 @@ import logging
 import os
 import sys
 
-from portal_service.cli import bench, distributed, problem, replay, tasks
+from portal_service.cli import bench, distributed, imports, problem, replay, tasks
 from portal_service.cli.arguments import EXIT_BAD_INPUT, EXIT_FAILED, Parser, UsageError
 from portal_service.errors import PartError, PlannerError, ProblemError
 from portal_service.transport.errors import TransportError
@@ -28,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     for add in (problem.add_check, problem.add_export, problem.add_run, problem.add_bounds, distributed.add_up,
                 tasks.add_serve, tasks.add_task, distributed.add_coordinator, distributed.add_worker,
                 distributed.add_robot, distributed.add_record, replay.add_replay, distributed.add_router,
-                bench.add_bench):
+                bench.add_bench, imports.add_import):
         add(sub)
     return parser
 
