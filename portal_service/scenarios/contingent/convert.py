@@ -16,7 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from portal_service.scenarios.contingent.dependence import analyse, effect_literals
-from portal_service.scenarios.contingent.knowledge import CANDIDATE_TYPE, Translator, atom_text, depends, given
+from portal_service.scenarios.contingent.knowledge import (CANDIDATE_OF, CANDIDATE_TYPE, ENTITY_TYPE, Translator,
+                                                            atom_text, depends, given)
 from portal_service.scenarios.contingent.sexpr import SExpr, format_sexpr
 from portal_service.scenarios.contingent.source import (Atom, ContingentDomain, ContingentProblem, ConversionRefused,
                                                          parse_domain, parse_problem)
@@ -73,18 +74,22 @@ def _all_tokens(expr: SExpr, out: set[str]) -> set[str]:
     return out
 
 
-def _fresh_variable(domain: ContingentDomain) -> str:
+def _fresh_variables(domain: ContingentDomain, *bases: str) -> list[str]:
+    """Variable names no action of ``domain`` uses, one per base name."""
     used: set[str] = set()
     for action in domain.actions:
         used |= {p for p, _t in action.parameters}
         for part in (action.precondition, action.effect, *action.observe):
             if part is not None:
                 _all_tokens(part, used)
-    name, i = "?cand", 0
-    while name in used:
-        i += 1
-        name = f"?cand{i}"
-    return name
+    out = []
+    for base in bases:
+        name, i = base, 0
+        while name in used:
+            i += 1
+            name = f"{base}{i}"
+        out.append(name)
+    return out
 
 
 def _entity_name(component_atoms: tuple[Atom, ...]) -> str:
@@ -114,8 +119,9 @@ def _check_names(domain: ContingentDomain, translator: Translator) -> None:
     clash = sorted(translator.new_predicates() & set(domain.predicates))
     if clash:
         raise ConversionRefused(domain.path, f"predicate {clash[0]} is a name the converter needs for knowledge")
-    if CANDIDATE_TYPE in domain.parents or CANDIDATE_TYPE in domain.types:
-        raise ConversionRefused(domain.path, f"type {CANDIDATE_TYPE} is a name the converter needs")
+    for typ in (CANDIDATE_TYPE, ENTITY_TYPE):
+        if typ in domain.parents or typ in domain.types:
+            raise ConversionRefused(domain.path, f"type {typ} is a name the converter needs")
 
 
 def _undeclared(domain: ContingentDomain, atoms) -> None:
@@ -149,7 +155,8 @@ def convert(domain_path: str | Path, problem_path: str | Path, max_candidates: i
     changed = {(lit[1] if lit[0] == "not" else lit)[0]
                for action in domain.actions
                for _v, _c, lit in effect_literals(domain.path, action.effect, f"action {action.name}")}
-    translator = Translator(domain, tracked, set(dependence.conditional), changed, _fresh_variable(domain))
+    translator = Translator(domain, tracked, set(dependence.conditional), changed,
+                            *_fresh_variables(domain, "?cand", "?part"))
     _check_names(domain, translator)
 
     # Entities: each the product of its components' models; candidate objects cand-E-K.
@@ -164,6 +171,7 @@ def convert(domain_path: str | Path, problem_path: str | Path, max_candidates: i
     summaries = [EntitySummary(n, s.candidates, s.merged_from, s.merged_by)
                  for n, s in zip(_unique([s.name for s in summaries]), summaries)]
     names = [[f"cand-{e + 1}-{k + 1}" for k in range(len(c))] for e, c in enumerate(entities)]
+    parts = [f"entity-{e + 1}" for e in range(len(entities))]
     in_entity: dict[Atom, int] = {}
     for e, members in enumerate(dependence.entities):
         for m in members:
@@ -179,19 +187,18 @@ def convert(domain_path: str | Path, problem_path: str | Path, max_candidates: i
     has_empty = any(not cand for cands in entities for cand in cands)
 
     # Knowledge facts of :init, the same in every world.
-    init_knowledge: list[Atom] = []
+    init_knowledge: list[Atom] = [(CANDIDATE_OF, c, parts[e]) for e, row in enumerate(names) for c in row]
     for atom, e in sorted(dependence.entity_of.items()):
+        init_knowledge.append((depends(atom[0]), parts[e], *atom[1:]))
         for k, cand in enumerate(entities[e]):
-            c = names[e][k]
-            init_knowledge.append((depends(atom[0]), c, *atom[1:]))
             holds = atom in cand if atom in in_entity else atom in belief.known
             if holds:
-                init_knowledge.append((given(atom[0]), c, *atom[1:]))
+                init_knowledge.append((given(atom[0]), names[e][k], *atom[1:]))
 
     source = [origin] if origin else _source_lines(domain_path, problem_path)
     domain_text = _domain_text(domain, translator, actions, has_empty, idle, source,
                                {t for _n, t in problem.objects})
-    problem_text = _problem_text(domain, problem, belief, names, init_knowledge, goal)
+    problem_text = _problem_text(domain, problem, belief, names, parts, init_knowledge, goal)
     uncertainty_text = _uncertainty_text(domain, problem, belief, summaries, entities, names, idle, source)
     worlds = 1
     for cands in entities:
@@ -246,7 +253,7 @@ def _domain_text(domain: ContingentDomain, translator: Translator, actions: list
     declared = set(domain.parents) | {"object"}
     used = {t for _n, t in domain.constants} | {t for params in domain.predicates.values() for _v, t in params}
     used |= {t for action in domain.actions for _p, t in action.parameters} | set(extra_types)
-    types = [*domain.types, *sorted(used - declared), CANDIDATE_TYPE]
+    types = [*domain.types, *sorted(used - declared), ENTITY_TYPE, CANDIDATE_TYPE]
     predicates = [[name, *sum(([v, "-", t] for v, t in params), [])] for name, params in domain.predicates.items()]
     predicates += translator.predicate_declarations(has_empty)
     parts: list[SExpr] = [["define", ["domain", domain.name]]]
@@ -282,8 +289,9 @@ def _wrap(words: list[str], width: int) -> list[str]:
 
 
 def _problem_text(domain: ContingentDomain, problem: ContingentProblem, belief: InitialBelief,
-                  names: list[list[str]], init_knowledge: list[Atom], goal: SExpr | None) -> str:
-    objects = list(problem.objects) + [(n, CANDIDATE_TYPE) for row in names for n in row]
+                  names: list[list[str]], parts: list[str], init_knowledge: list[Atom], goal: SExpr | None) -> str:
+    objects = list(problem.objects) + [(p, ENTITY_TYPE) for p in parts]
+    objects += [(n, CANDIDATE_TYPE) for row in names for n in row]
     init = sorted(belief.known) + init_knowledge
     lines = [f"(define (problem {problem.name})", f"  (:domain {domain.name})", "  (:objects"]
     lines += ["    " + line for line in _typed_lines(objects)]

@@ -5,10 +5,10 @@ every world the robot cannot rule out) and the goal must be known at the end. He
 state also carries what the robot knows, in facts that have the same value in every world of a
 belief (they follow from the history alone):
 
-- one ``candidate`` object per candidate of each entity, and ``(ruled-out ?c)`` once an
-  observation contradicted it;
-- for a predicate P with atoms that depend on an entity: ``(P-depends-on ?c args)`` (static: the
-  atom depends on ``?c``'s entity) and ``(P-given ?c args)``, the atom's value in the worlds of
+- one ``entity`` object per entity and one ``candidate`` object per candidate, ``(candidate-of ?c
+  ?e)``, and ``(ruled-out ?c)`` once an observation contradicted candidate ``?c``;
+- for a predicate P with atoms that depend on an entity: ``(P-depends-on ?e args)`` (static: the
+  atom depends on entity ``?e``) and ``(P-given ?c args)``, the atom's value in the worlds of
   candidate ``?c``. Where some effect sets P under a condition that can differ between worlds
   (localize's moves, medpks's staining), every effect on P is repeated on ``P-given`` for each
   candidate with its condition read in that candidate's worlds, so ``P-given`` follows each
@@ -34,6 +34,8 @@ from portal_service.scenarios.contingent.sexpr import SExpr, format_sexpr
 from portal_service.scenarios.contingent.source import Action, Atom, ContingentDomain, ConversionRefused
 
 CANDIDATE_TYPE = "candidate"
+ENTITY_TYPE = "entity"
+CANDIDATE_OF = "candidate-of"
 RULED_OUT = "ruled-out"
 CONNECTIVES = ("and", "or", "not", "imply", "forall", "exists", "when")
 
@@ -90,16 +92,17 @@ class Translator:
 
     ``tracked``: predicates with atoms that depend on an entity; ``conditional``: those of them
     that some effect sets under a condition that can differ; ``changed``: predicates any action
-    changes. ``variable`` is the candidate variable, a name no action uses.
+    changes. ``variable`` and ``part`` are the candidate and entity variables, names no action uses.
     """
 
     def __init__(self, domain: ContingentDomain, tracked: set[str], conditional: set[str], changed: set[str],
-                 variable: str):
+                 variable: str, part: str):
         self.domain = domain
         self.tracked = tracked
         self.conditional = conditional & tracked
         self.settling = (tracked - conditional) & changed  # change only unconditionally: one flag each
         self.var = variable
+        self.part = part
         self.used_possibly: set[tuple[str, bool]] = set()
 
     # ---- preconditions and goal -----------------------------------------------------------
@@ -130,7 +133,7 @@ class Translator:
     # ---- effects ------------------------------------------------------------------------------
 
     def in_candidate(self, formula: SExpr, positive: bool = True) -> SExpr:
-        """``formula`` (a condition) read in the worlds of candidate ``self.var``."""
+        """``formula`` (a condition) read in the worlds of candidate ``self.var`` of entity ``self.part``."""
         head = formula[0] if isinstance(formula, list) and formula else None
         if head == "and":
             return ["and" if positive else "or", *(self.in_candidate(f, positive) for f in formula[1:])]
@@ -146,7 +149,7 @@ class Translator:
         itself = formula if positive else ["not", formula]
         if head is None or head == "=" or head not in self.tracked:
             return itself
-        dep = [depends(head), self.var, *formula[1:]]
+        dep = [depends(head), self.part, *formula[1:]]
         val = [given(head), self.var, *formula[1:]]
         val = val if positive else ["not", val]
         if head in self.settling:
@@ -165,9 +168,9 @@ class Translator:
             for v, t in variables:
                 quantified += [v, "-", t]
             if atom[0] in self.conditional:
-                guard = ["and", [depends(atom[0]), self.var, *atom[1:]], *(self.in_candidate(c) for c in conditions)]
+                guard = ["and", *self._candidate_guard(atom), *(self.in_candidate(c) for c in conditions)]
                 value = [given(atom[0]), self.var, *atom[1:]]
-                out.append(["forall", [*quantified, self.var, "-", CANDIDATE_TYPE],
+                out.append(["forall", [*quantified, *self._bound()],
                             ["when", guard, value if positive else ["not", value]]])
             elif atom[0] in self.settling:
                 effect: SExpr = [settled(atom[0]), *atom[1:]]
@@ -188,31 +191,39 @@ class Translator:
                                               "which this translation does not express")
             if pred not in self.tracked:
                 continue
-            guard = [[depends(pred), self.var, *atom[1:]]]
+            guard = self._candidate_guard(atom)
             if pred in self.settling:
                 guard.append(["not", [settled(pred), *atom[1:]]])
             val = [given(pred), self.var, *atom[1:]]
-            out.append(["forall", [self.var, "-", CANDIDATE_TYPE], ["and",
+            out.append(["forall", self._bound(), ["and",
                         ["when", ["and", *guard, atom, ["not", val]], [RULED_OUT, self.var]],
                         ["when", ["and", *guard, ["not", atom], val], [RULED_OUT, self.var]]]])
         return out
 
+    def _bound(self) -> list[str]:
+        return [self.var, "-", CANDIDATE_TYPE, self.part, "-", ENTITY_TYPE]
+
+    def _candidate_guard(self, atom: SExpr) -> list[SExpr]:
+        """``?c`` is a candidate of ``?e``, the entity ``atom`` depends on."""
+        return [[CANDIDATE_OF, self.var, self.part], [depends(atom[0]), self.part, *atom[1:]]]
+
     # ---- declarations ---------------------------------------------------------------------
 
     def new_predicates(self) -> set[str]:
-        names = {RULED_OUT, "chosen"}
+        names = {RULED_OUT, CANDIDATE_OF, "chosen"}
         for pred in self.tracked:
             names |= {given(pred), depends(pred), settled(pred), possibly(pred, True), possibly(pred, False)}
         return names
 
     def predicate_declarations(self, with_chosen: bool) -> list[SExpr]:
-        out: list[SExpr] = [[RULED_OUT, self.var, "-", CANDIDATE_TYPE]]
+        out: list[SExpr] = [[RULED_OUT, self.var, "-", CANDIDATE_TYPE],
+                            [CANDIDATE_OF, self.var, "-", CANDIDATE_TYPE, self.part, "-", ENTITY_TYPE]]
         if with_chosen:
             out.append(["chosen", self.var, "-", CANDIDATE_TYPE])
         for pred in sorted(self.tracked):
             params = self._params(pred)
             out.append([given(pred), self.var, "-", CANDIDATE_TYPE, *params])
-            out.append([depends(pred), self.var, "-", CANDIDATE_TYPE, *params])
+            out.append([depends(pred), self.part, "-", ENTITY_TYPE, *params])
             if pred in self.settling:
                 out.append([settled(pred), *params])
         for pred, positive in sorted(self.used_possibly):
@@ -225,12 +236,12 @@ class Translator:
         for pred, positive in sorted(self.used_possibly):
             names = [f"?a{i}" for i in range(len(self.domain.predicates[pred]))]
             val = [given(pred), self.var, *names]
-            body: list[SExpr] = ["and", [depends(pred), self.var, *names], ["not", [RULED_OUT, self.var]],
+            body: list[SExpr] = ["and", *self._candidate_guard([pred, *names]), ["not", [RULED_OUT, self.var]],
                                  val if positive else ["not", val]]
             if pred in self.settling:
                 body.append(["not", [settled(pred), *names]])
             out.append(([possibly(pred, positive), *self._params(pred)],
-                        ["exists", [self.var, "-", CANDIDATE_TYPE], body]))
+                        ["exists", self._bound(), body]))
         return out
 
     def _params(self, pred: str) -> list[str]:
