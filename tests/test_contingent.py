@@ -201,7 +201,10 @@ def test_a_conditional_effect_over_two_parts_merges_them(tmp_path):
      hall_problem(), "non-deterministic"),
     ("d.pddl", HALL_DOMAIN.replace("(open ?r))\n    :effect", "(or (open ?r) (lit ?r)))\n    :effect"),
      hall_problem(), "only literals can be required to be known"),
+    ("d.pddl", HALL_DOMAIN.replace(":observe (open ?r))", ":observe (probabilistic 0.8 (open ?r)))"),
+     hall_problem(), "noisy sensing"),
     ("p.pddl", HALL_DOMAIN, hall_problem("(invariant (not (lit a)) (open a))"), r"\(invariant \.\.\.\) cannot"),
+    ("p.pddl", HALL_DOMAIN, hall_problem().replace("(oneof (open a) (open b))", "(open a)"), "nothing is uncertain"),
 ])
 def test_what_cannot_be_expressed_is_refused_naming_the_file(tmp_path, where, domain, problem, message):
     d, p = write(tmp_path, domain, problem)

@@ -99,8 +99,8 @@ def effect_literals(path: Path, effect: SExpr | None, where: str) -> list[Effect
             walk(e[2], variables + _variables(path, e[1], where), conditions)
         elif head == "when":
             walk(e[2], variables, conditions + [e[1]])
-        elif head == "oneof":
-            raise ConversionRefused(path, f"{where}: (oneof ...) in an effect is a non-deterministic action; "
+        elif head in ("oneof", "probabilistic"):
+            raise ConversionRefused(path, f"{where}: ({head} ...) in an effect is a non-deterministic action; "
                                           "this project's actions are deterministic")
         elif head in ("increase", "decrease", "assign"):
             raise ConversionRefused(path, f"{where}: numeric effect {format_sexpr(e, 0, 10**9)} is not supported")

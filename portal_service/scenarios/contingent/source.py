@@ -173,6 +173,9 @@ def _action(path: Path, body: list) -> Action:
 
     observe = []
     for item in keys.get(":observe", []):
+        if isinstance(item, list) and item and item[0] == "probabilistic":
+            raise ConversionRefused(path, f"action {name}: :observe {_text(item)} is noisy sensing; this "
+                                          "project's observations are deterministic")
         if isinstance(item, list) and item and item[0] == "and":
             observe.extend(item[1:])
         else:
