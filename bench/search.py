@@ -22,6 +22,7 @@ import time
 
 from bench import machine
 
+from portal_service.episode import Episode
 from portal_service import scenarios
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward
@@ -58,9 +59,10 @@ def portal_tree(solver: Portal) -> tuple[int, int]:
 
 
 def pomcp_tree(solver: POMCP) -> tuple[int, int]:
-    lists = [solver._h_n, solver._h_belief, solver._h_found, solver._h_sensed, solver._h_children,
-             solver._h_actions, solver._a_n, solver._a_q, solver._a_action, solver._a_children]
-    return deep_size(lists), len(solver._h_n) + len(solver._a_n)
+    tree = solver.tree
+    lists = [tree.h_n, tree.h_belief, tree.h_found, tree.h_sensed, tree.h_children,
+             tree.h_actions, tree.a_n, tree.a_q, tree.a_action, tree.a_children]
+    return deep_size(lists), len(tree.h_n) + len(tree.a_n)
 
 
 def play(algo: str, problem, seconds: float, actions: int, seed: int) -> dict:
@@ -72,6 +74,7 @@ def play(algo: str, problem, seconds: float, actions: int, seed: int) -> dict:
     solver = Portal(settings, ctx, budget) if algo == "portal" else POMCP(settings, ctx, budget)
     state = problem.initial_state(draw_world(problem, seed))
     rows = []
+    episode = Episode(solver)
     try:
         for _ in range(actions):
             waited = planner.stats["search_seconds"] if planner else 0.0
@@ -85,7 +88,7 @@ def play(algo: str, problem, seconds: float, actions: int, seed: int) -> dict:
                            planner_seconds=round(planner.stats["search_seconds"] - waited, 3))
             rows.append(row)
             step = sim.step(state, action)
-            solver.update(action, step.observation)
+            episode.advance(action, step.observation)
             state = step.state
             if sim.is_goal(state):
                 break

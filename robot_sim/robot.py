@@ -2,7 +2,8 @@
 
 It holds the true world (the coordinator never sees it), subscribes to
 ``portal/<robot>/robot/action``, executes each action with the same generative model the
-planners use (taking ``action_time`` seconds, during which the coordinator goes on planning),
+planners use (with its own sensor's and actions' noise, drawn from a stream of its own; a
+restarted robot replays its journal through the same draws, so it comes back to the same state) (taking ``action_time`` seconds, during which the coordinator goes on planning),
 and answers with exactly one ``Observation`` carrying the action's seq, then its ``RobotState``.
 A duplicated action (same seq) is answered again from memory, never executed twice; an action
 older than the last one is dropped; whenever it has had no action for a second it repeats its
@@ -18,16 +19,17 @@ coordinator's re-sent action is answered, not executed again, and no action is s
 
 from __future__ import annotations
 
-import json
 import logging
-import os
 import queue
 import threading
 import time
 from pathlib import Path
 
+from portal_service.model.observation import GroundNoise, ObservationModel
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import FAILED, Simulator
+from portal_service.seeding import noise_rng
+from portal_service import journal_lines
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport.pubsub import MessagePublisher
@@ -38,9 +40,14 @@ log = logging.getLogger(__name__)
 
 class Robot:
     def __init__(self, problem: Problem, world: int, robot: str, zenoh_options: ZenohOptions,
-                 action_time: float = 0.0, journal: str | Path | None = None):
+                 action_time: float = 0.0, journal: str | Path | None = None, noise: GroundNoise | None = None,
+                 seed: int = 0):
+        """``noise``: how this robot's sensor and actions fail (default: as its problem's model
+        says), drawn from the seed's noise stream, apart from the world's and any solver's."""
         self.problem = problem
         self.sim = Simulator(problem)
+        self.model = ObservationModel(self.sim, noise if noise is not None else problem.noise)
+        self.rng = noise_rng(seed)
         self.world = world
         self.state = problem.initial_state(world)
         self.robot = keys.validate_robot(robot)
@@ -58,29 +65,29 @@ class Robot:
         self.replayed = self._replay_journal()
 
     def _replay_journal(self) -> int:
-        if self.journal is None or not self.journal.exists():
+        """Execute again, in the simulator only, every action the journal says was executed; a
+        torn or damaged line is skipped (and counted in the log) and the lines after it are read."""
+        if self.journal is None:
             return 0
-        count = 0
-        for line in self.journal.read_text().splitlines():
+        lines = journal_lines.read_lines(self.journal)
+        count, skipped = 0, lines.skipped + int(lines.torn)
+        for entry in lines.entries:
             try:
-                entry = json.loads(line)
                 action = m.Action(seq=int(entry["seq"]), episode=str(entry["episode"]), action=str(entry["action"]),
                                   stamp=float(entry["stamp"]))
             except (ValueError, KeyError, TypeError, m.MessageError):
-                break  # a torn last line: everything before it was executed
+                skipped += 1
+                continue
             self._execute(action, sleep=False)
             count += 1
-        log.info("replayed %d executed actions from %s", count, self.journal)
+        log.info("replayed %d executed actions from %s (%d lines skipped)", count, self.journal, skipped)
         return count
 
     def _log_executed(self, action: m.Action) -> None:
         if self.journal is None:
             return
-        with open(self.journal, "a") as f:
-            f.write(json.dumps({"episode": action.episode, "seq": action.seq, "action": action.action,
-                                "stamp": action.stamp}) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
+        journal_lines.append(self.journal, {"episode": action.episode, "seq": action.seq, "action": action.action,
+                                            "stamp": action.stamp})
 
     def _robot_state(self, episode: str) -> m.RobotState:
         atoms = self.problem.task.atoms_of(self.state)
@@ -143,7 +150,7 @@ class Robot:
         if index is None:
             failed, facts = True, ()
         else:
-            step = self.sim.step(self.state, index)
+            step = self.model.step(self.state, index, self.rng)
             self.state = step.state
             failed = step.observation == FAILED
             facts = tuple(self.sim.observation_facts(step.observation))

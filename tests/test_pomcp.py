@@ -27,10 +27,12 @@ import numpy as np
 import pytest
 from conftest import play, write_problem
 
+from portal_service.episode import Episode
 from portal_service import scenarios
 from portal_service.model.problem import Problem, ProblemFiles
 from portal_service.model.simulator import FAILED, Simulator
 from portal_service.planning.fast_downward import FastDownward, planner_available
+from portal_service.runner import run_every_world
 from portal_service.solvers.base import Budget, Context
 from portal_service.solvers.pomcp import POMCP, POMCPSettings
 
@@ -218,7 +220,7 @@ def test_info_and_tree_reuse(teaser):
     assert info["iterations"] == 1500  # the first action gets 5x
     assert info["root_visits"] == 1500 and info["root_particles"] == 1000
     step = sim.step(state, a)
-    solver.update(a, step.observation)
+    Episode(solver).advance(a, step.observation)
     a, info = solver.act()
     # The child kept its subtree: its visits from the first search plus this search's 300.
     assert info["iterations"] == 300
@@ -239,17 +241,18 @@ def test_compaction_changes_no_decision(when, monkeypatch):
     def trace(every_step: bool):
         solver = make(problem, sim, 3, 300)
         state, steps = problem.initial_state(0), []
+        episode = Episode(solver)
         compact = solver._compact
         solver._compact = lambda root: compactions.append(root) or compact(root)
         while not sim.is_goal(state) and len(steps) < 25:
             action, info = solver.act()
             step = sim.step(state, action)
-            solver.update(action, step.observation)
+            episode.advance(action, step.observation)
             if every_step:
                 solver._root = compact(solver._root)
             state = step.state
             steps.append((action, info["q"], info["visits"], info["root_visits"], info["root_particles"]))
-        return steps, len(solver._h_n)
+        return steps, len(solver.tree.h_n)
 
     reference, _ = trace(every_step=True)
     compactions.clear()
@@ -266,7 +269,7 @@ def test_refill_when_the_child_has_too_few_particles(teaser):
     solver = POMCP(POMCPSettings(), Context(problem, sim, None, np.random.default_rng(0)),
                    Budget(iterations=1, first_action_factor=1.0))
     a, _info = solver.act()
-    solver.update(a, sim.step(problem.initial_state(0), a).observation)
+    Episode(solver).advance(a, sim.step(problem.initial_state(0), a).observation)
     _a, info = solver.act()
     assert info["root_particles"] == 1000  # refilled from the exact posterior
     assert info["root_visits"] == 1
@@ -374,15 +377,14 @@ def test_plan_rollout_needs_a_planner(teaser):
 def test_plan_rollout_reaches_the_goal_in_every_world_with_two_locations(scenario):
     """The issue's "POMCP reaches the goal in every 2-location world at a stated budget", met
     with rollout="plan" at PLAN_ROLLOUT_ITERATIONS per step (the paper's random rollouts do not:
-    the strict xfail above). Measured 2026-12-15: 25 to 70 steps, about 20 s per scenario."""
+    the strict xfail above). One solver seed in every world, by the every-world runner: each
+    world's run is the one run_episode makes, the decisions shared while the worlds' histories
+    are."""
     problem = scenarios.load(scenario, locations=2, variance="low", seed=0)
-    sim = Simulator(problem)
     planner = FastDownward(problem)
-    missed = []
-    for world in range(problem.n_worlds):
-        solver = make_planned(problem, sim, planner, world, PLAN_ROLLOUT_ITERATIONS)
-        done, actions, _infos = play(solver, problem, sim, world, 300)
-        if not done:
-            missed.append(world)
+    runs = run_every_world(problem, "pomcp", Budget(iterations=PLAN_ROLLOUT_ITERATIONS), 0, max_steps=300,
+                           settings=POMCPSettings(rollout="plan"), planner=planner)
     planner.close()
+    assert [r.world for r in runs] == list(range(problem.n_worlds))
+    missed = [r.world for r in runs if not r.reached_goal]
     assert not missed, f"no goal within 300 steps in worlds {missed}"

@@ -117,17 +117,17 @@ def test_approx_plan_values_the_leaf_where_the_plan_failed_by_a_plan_from_it(tin
 
 
 def test_approx_plan_with_a_pool_revalues_the_leaf_when_its_plan_returns(tiny):
-    """Pipelined (a pool, a time budget): the leaf holds the siblings' mean until its plan is
+    """Pipelined (a pool, ``pipeline`` on): the leaf holds the siblings' mean until its plan is
     back, then gets the same value the synchronous search gives it at once."""
     queue = JobQueue(tiny)
     ctx = Context(tiny, Simulator(tiny), queue, np.random.default_rng(0))
-    portal = Portal(PortalSettings(), ctx, Budget(seconds=1.0))
+    portal = Portal(PortalSettings(pipeline=True), ctx, Budget(seconds=1.0))
     assert portal._pipelined()
     s1, root = _two_worlds_root(portal, tiny)
     portal.traverse(s1, root)
     assert queue.pending == [s1] and not root.children  # the root's plan is out
 
-    portal._collect(queue.collect())  # the plan is rolled out; the failed-sense leaf's job goes out
+    portal.pipeline.collect(queue.collect())  # the plan is rolled out; the failed-sense leaf's job goes out
     ha0 = root.children[tiny.task.action_index["(move s t1)"]]
     ha1 = ha0.children[0].children[tiny.task.action_index["(sense t1)"]]
     empty = ha1.children[0]
@@ -136,7 +136,7 @@ def test_approx_plan_with_a_pool_revalues_the_leaf_when_its_plan_returns(tiny):
     assert empty.value == pytest.approx(-1.0) and ha1.value == pytest.approx(-2.0)
     assert root.value == pytest.approx(-3.0) and portal.stats["approx_plans"] == 0
 
-    portal._collect(queue.collect())  # the leaf's plan: 4 steps from t1 to the cup at t2
+    portal.pipeline.collect(queue.collect())  # the leaf's plan: 4 steps from t1 to the cup at t2
     assert empty.value == pytest.approx(-4.0) and not empty.valued and not empty.children
     assert ha1.value == pytest.approx(-3.5)
     assert ha0.value == pytest.approx(-4.5) and root.value == pytest.approx(-4.5)
@@ -159,7 +159,7 @@ def _leaf_value_after_moving_to_t1(tiny, seed: int, **settings) -> float:
     """Approx's value of the leaf after the move to t1 (see _move_to_t1)."""
     portal = _portal(tiny, seed, **settings)
     root, ha, leaf = _move_to_t1(portal, tiny)
-    portal._approx_plans(root, ha, None)
+    portal.leaves.plans(root, ha, None)
     return leaf.value
 
 
@@ -194,14 +194,15 @@ def test_approx_samples_with_a_pool_value_the_leaf_once_every_plan_is_back(tiny)
     then gets their mean, as the synchronous search gives it at once."""
     queue = JobQueue(tiny)
     ctx = Context(tiny, Simulator(tiny), queue, np.random.default_rng(3))
-    portal = Portal(PortalSettings(approx_particle="sample", approx_samples=4), ctx, Budget(seconds=1.0))
+    portal = Portal(PortalSettings(approx_particle="sample", approx_samples=4, pipeline=True), ctx,
+                    Budget(seconds=1.0))
     root, ha, leaf = _move_to_t1(portal, tiny)
-    assert portal._approx_plans(root, ha, None) == set()  # nothing cached: every draw is out
+    assert portal.leaves.plans(root, ha, None) == set()  # nothing cached: every draw is out
     assert 1 <= len(queue.pending) <= 2 and leaf.value == 0.0  # distinct states, each sent once
-    waiting = [e for estimates in portal._approx_waiting.values() for e in estimates]
+    waiting = [e for estimates in portal.pipeline.leaf_waiting.values() for e in estimates]
     assert len(waiting) == 4 and {id(e) for e in waiting} == {id(waiting[0])}  # one estimate, 4 plans
-    portal._collect(queue.collect())
-    assert portal._approx_waiting == {}
+    portal.pipeline.collect(queue.collect())
+    assert portal.pipeline.leaf_waiting == {}
     assert leaf.value == pytest.approx(-3.0)  # seed 3 draws the cup at t2 twice in four: (2 + 2 + 4 + 4) / 4
     assert portal.stats["approx_plans"] == 1
     # The same draws, synchronously: the same mean.
@@ -224,6 +225,59 @@ def test_choose_takes_the_best_value_or_the_most_visited_action(tiny):
     assert by_visits._choose() == 2  # 9 visits, and -11 beats the other 9-visit action's -12
     with pytest.raises(ValueError, match="choose"):
         PortalSettings(choose="first")
+
+
+def test_principal_variation_follows_the_most_visited_path_from_the_chosen_action():
+    from portal_service.solvers.portal_tree import principal_variation
+
+    def node(parent, n):
+        h = ObservationNode(parent, None, 0, meaningful=True)
+        h.n = n
+        return h
+
+    def act(h, a, n):
+        ha = ActionNode(h, a)
+        ha.n = n
+        h.children[a] = ha
+        return ha
+
+    root = node(None, 20)
+    a0, a1 = act(root, 0, 12), act(root, 1, 8)
+    rare, often = node(a0, 2), node(a0, 10)  # a0's outcomes: the second is the more visited
+    a0.children = {5: rare, 6: often}
+    act(rare, 7, 2)
+    act(often, 2, 3)
+    deeper = act(often, 3, 7)
+    deeper.children = {0: node(deeper, 7)}  # a leaf: the path ends after action 3
+    b = node(a1, 8)
+    a1.children = {0: b}
+    act(b, 4, 8)
+    assert principal_variation(root) == (0, 3)
+    assert principal_variation(root, first=1) == (1, 4)  # from the action chosen
+    assert principal_variation(root, first=9) == (0, 3)  # not a child: the most visited
+    assert principal_variation(root, length=1) == (0,)
+    act(root, 8, 12)  # as visited as a0, inserted later: a0 stays first
+    assert principal_variation(root)[0] == 0
+    root.terminal = True
+    assert principal_variation(root) == ()
+
+
+def test_portal_names_its_principal_variation_without_changing_its_choice(tiny, monkeypatch):
+    import portal_service.solvers.portal as portal_module
+
+    portal = _portal(tiny, seed=1)
+    portal.budget = Budget(iterations=20)
+    action, info = portal.act()
+    branch = info["principal_variation"]
+    names = [a.name for a in tiny.task.actions]
+    assert branch[0] == names[action] and 1 < len(branch) <= 8 and set(branch) <= set(names)
+    # Without it the same action is chosen and the random stream is where it was: it draws nothing.
+    monkeypatch.setattr(portal_module, "principal_variation", lambda *args, **kwargs: ())
+    without = _portal(tiny, seed=1)
+    without.budget = Budget(iterations=20)
+    other, other_info = without.act()
+    assert other == action and other_info["principal_variation"] == ()
+    assert without.rng.bit_generator.state == portal.rng.bit_generator.state
 
 
 def test_approx_zero_leaves_new_leaves_at_zero(tiny):

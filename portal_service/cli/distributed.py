@@ -3,22 +3,86 @@ robot, record, and router."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
+import threading
 from pathlib import Path
 
 from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, add_budget_args, add_problem_args,
-                                          budget_from_args, load_problem, nonnegative_float, nonnegative_int,
-                                          positive_float, positive_int, problem_argv, resolve_problem,
-                                          settings_from_args, zenoh_options)
+                                          add_robot_noise_args, budget_from_args, load_problem, nonnegative_float,
+                                          nonnegative_int, positive_float, positive_int, problem_argv, problem_ref,
+                                          resolve_problem, robot_noise, robot_noise_argv, settings_from_args,
+                                          zenoh_options)
+
+
+def announce(role: str) -> None:
+    """A part's ``READY <role>`` line: what ``portal up`` (and the tests) wait for."""
+    print(f"READY {role}", flush=True)
+
+
+def report_sent(sent: dict) -> None:
+    """A part's ``SENT <json>`` line when it stops: its messages sent, by key."""
+    print("SENT " + json.dumps(sent, sort_keys=True), flush=True)
+
+
+LIVE_VIEW_WAIT = 30.0  # seconds the live view has to start listening
+
+
+@contextlib.contextmanager
+def live_view(options, port: int | None):
+    """``--foxglove [PORT]``: the live view (``transport.foxglove_live.serve_foxglove``) on a
+    thread of this process, on loopback, port ``port`` (0: a free one), printed as
+    ``FOXGLOVE ws://127.0.0.1:<port>`` once it listens; stopped when the block ends. ``port``
+    None: no live view. A port that cannot be served raises its SessionError (one line, exit 2)."""
+    if port is None:
+        yield None
+        return
+    from portal_service.transport.foxglove_live import serve_foxglove
+
+    stop, listening = threading.Event(), threading.Event()
+    state: dict = {}
+
+    def ready(bound: int) -> None:
+        state["port"] = bound
+        listening.set()
+
+    def run() -> None:
+        try:
+            state["forwarded"] = serve_foxglove(options, port, stop, ready=ready)
+        except Exception as exc:  # handed to the command's thread, which says it in one line
+            state["error"] = exc
+        finally:
+            listening.set()
+
+    thread = threading.Thread(target=run, name="foxglove-live", daemon=True)
+    thread.start()
+    try:
+        if not listening.wait(LIVE_VIEW_WAIT):
+            raise UsageError(f"--foxglove {port}: the live view did not start within {LIVE_VIEW_WAIT:g} s")
+        if "error" in state:
+            raise state["error"]
+        print(f"FOXGLOVE ws://127.0.0.1:{state['port']}", flush=True)
+        yield state["port"]
+    finally:
+        stop.set()
+        thread.join(LIVE_VIEW_WAIT)
+
+
+def add_foxglove_flag(p) -> None:
+    p.add_argument("--foxglove", type=nonnegative_int, nargs="?", const=0, default=None, metavar="PORT",
+                   help="serve every robot's pictures and the service's status live over the Foxglove WebSocket "
+                        "protocol on 127.0.0.1:PORT (no PORT: a free one; printed as FOXGLOVE ws://...)")
 
 
 def cmd_worker(args) -> int:
     from portal_service.service.processes import run_worker
 
     given = args.problem is not None or args.scenario is not None
-    return run_worker(load_problem(args) if given else None, args.id, zenoh_options(args), args.planner_config,
-                      args.max_tasks)
+    sent = run_worker(load_problem(args) if given else None, args.id, zenoh_options(args), args.planner_config,
+                      args.max_tasks, ready=lambda: announce(f"worker {args.id}"))
+    report_sent(sent)
+    return EXIT_OK
 
 
 def cmd_robot(args) -> int:
@@ -29,25 +93,34 @@ def cmd_robot(args) -> int:
     world = draw_world(problem, args.seed) if args.world is None else args.world
     if not 0 <= world < problem.n_worlds:
         raise UsageError(f"portal robot: --world {world} is out of range 0..{problem.n_worlds - 1}")
-    return run_robot(problem, args.robot, world, zenoh_options(args), args.action_time, args.journal)
+    sent = run_robot(problem, args.robot, world, zenoh_options(args), args.action_time, args.journal,
+                     ready=lambda: announce("robot"), noise=robot_noise(args, problem), seed=args.seed)
+    report_sent(sent)
+    return EXIT_OK
 
 
 def cmd_record(args) -> int:
     from portal_service.service.processes import run_recorder
 
-    return run_recorder(args.robot, zenoh_options(args, role="hub"), args.out_dir, args.path)
+    def started(path) -> None:
+        print(f"RECORDING {path}", flush=True)
+        announce("recorder")
+
+    recorded = run_recorder(args.robot, zenoh_options(args, role="hub"), args.out_dir, args.path, started,
+                            control=sys.stdin if args.stop_on_expect else None)
+    print("RECORDED " + json.dumps(recorded.counts, sort_keys=True), flush=True)
+    print(f"RECORDER_CPU {recorded.cpu_seconds:.3f}", flush=True)
+    return EXIT_OK
 
 
 def cmd_coordinator(args) -> int:
     from portal_service.service.coordinator import Coordinator, EpisodeAborted
-    from portal_service.service.processes import announce, report_sent, stop_on_signals
+    from portal_service.service.processes import stop_on_signals
 
-    from portal_service import scenarios
-
-    problem = load_problem(args)
-    spec = scenarios.problem_spec(args.problem, args.locations, args.variance, problem)
+    ref = problem_ref(args)
+    problem = ref.load()
     coordinator = Coordinator(problem, args.robot, zenoh_options(args), args.algo,
-                              budget_from_args(args, "coordinator"), args.seed, spec,
+                              budget_from_args(args, "coordinator"), args.seed, ref,
                               planner_config=args.planner_config, max_steps=args.max_steps,
                               job_timeout=args.job_timeout, action_timeout=args.action_timeout,
                               settings=settings_from_args(args, "coordinator", args.solver_settings),
@@ -69,32 +142,42 @@ def cmd_coordinator(args) -> int:
 
 
 def cmd_up(args) -> int:
-    from portal_service.service.processes import up
-    from portal_service.solvers.registry import settings_json
+    from portal_service.service.processes import free_port
+    from portal_service.transport.session import ZenohOptions
 
     # Parsed and refused here, before any process starts; the coordinator gets the record.
     settings = settings_from_args(args, "up")
     budget = budget_from_args(args, "up")
-    if args.robots > 1:
-        return _up_many(args, settings, budget)
+    args.hub_port = args.hub_port or free_port()  # the live view connects to the hub before it listens
+    with live_view(ZenohOptions(connect=(f"tcp/127.0.0.1:{args.hub_port}",)), args.foxglove):
+        if args.robots > 1:
+            return _up_many(args, settings, budget)
+        return _up_one(args, settings, budget)
+
+
+def _up_one(args, settings, budget) -> int:
+    from portal_service.service.processes import up
+    from portal_service.solvers.registry import settings_json
+
     coordinator_args = ["--algo", args.algo, "--planner-config", args.planner_config,
                         "--max-steps", str(args.max_steps), "--job-timeout", str(args.job_timeout),
                         "--action-timeout", str(args.action_timeout), "--solver-settings", settings_json(settings)]
     for text in args.setting or []:
         coordinator_args += ["--setting", text]  # recorded as given, beside the record
-    if args.iterations is not None:
+    if budget is not None and budget.iterations is not None:
         coordinator_args += ["--iterations", str(budget.iterations)]
-    elif args.time_per_action is not None:
+    elif budget is not None:
         coordinator_args += ["--time-per-action", str(budget.seconds)]
     result = up(problem_argv(args), args.robot, args.workers, coordinator_args, args.action_time, args.world,
-                args.out_dir, args.json, args.planner_config, args.hub_port)
+                args.out_dir, args.json, args.planner_config, args.hub_port, robot_args=robot_noise_argv(args))
     outcome = "reached the goal" if result.get("reached_goal") else "did NOT reach the goal"
     per_worker = result.get("jobs_per_worker")
     jobs = ("; jobs per worker: " + ", ".join(f"{w} {n}" for w, n in per_worker.items())) if per_worker else ""
     print(f"{args.algo}: {outcome} in {result.get('steps', 0)} steps, cost {result.get('cost', 0)} "
           f"({result.get('seconds', 0.0):.1f} s, {args.workers} workers{jobs})")
-    if per_worker and args.iterations is not None and 0 in per_worker.values():
-        print("(an iteration budget awaits each job, for reproducible runs, so one worker can take them all)")
+    if per_worker and not getattr(settings, "pipeline", False) and 0 in per_worker.values():
+        print("(without --setting pipeline=true each job is awaited, for reproducible runs, so one worker can "
+              "take them all)")
     if result.get("actions"):
         print("actions: " + " ".join(result["actions"]))
     print(f"recording: {result.get('recording')}")
@@ -103,7 +186,8 @@ def cmd_up(args) -> int:
 
 def _up_many(args, settings, budget) -> int:
     """``portal up --robots N``: N robots, each its own variant and true world (seeds S, S+1,
-    ...), served at once by one ``portal serve``."""
+    ...), served at once by one ``portal serve``, to which a task client submits their tasks."""
+    from portal_service.client import TaskClient
     from portal_service.scenarios import BUILTINS
     from portal_service.service.processes import up_many
     from portal_service.solvers.registry import settings_json
@@ -123,9 +207,16 @@ def _up_many(args, settings, budget) -> int:
             argvs.append(["--scenario", str(Path(args.problem).resolve()), "--seed", str(seed)])
             problem = dict(problem=str(Path(args.problem).resolve()))
         submits.append({**problem, "algo": args.algo, "settings": json.loads(settings_json(settings)),
-                        "iterations": budget.iterations or 0, "seconds": float(budget.seconds or 0.0),
+                        "iterations": budget.iterations or 0 if budget else 0,
+                        "seconds": float(budget.seconds or 0.0) if budget else 0.0,
                         "seed": seed, "max_steps": args.max_steps})
-    result = up_many(argvs, robots, args.workers, submits, args.action_time, args.out_dir, args.json,
+
+    def run_tasks(endpoint: str) -> list:
+        with TaskClient(connect=endpoint) as client:
+            handles = [client.submit(robot, **submit) for robot, submit in zip(robots, submits)]
+            return [(h.task, h.result()) for h in handles]
+
+    result = up_many(argvs, robots, args.workers, run_tasks, args.action_time, args.out_dir, args.json,
                      args.planner_config, args.hub_port, args.action_timeout)
     for robot, r in result["robots"].items():
         jobs = ", ".join(f"{w} {n}" for w, n in r["jobs_per_worker"].items())
@@ -140,7 +231,7 @@ def _up_many(args, settings, budget) -> int:
 def cmd_router(args) -> int:
     import threading
 
-    from portal_service.service.processes import announce, stop_on_signals
+    from portal_service.service.processes import stop_on_signals
     from portal_service.transport.session import run_router
 
     stop = stop_on_signals()
@@ -190,6 +281,8 @@ def add_up(sub) -> None:
     p.add_argument("--out-dir", default="logs", help="where the MCAP recording goes")
     p.add_argument("--hub-port", type=positive_int, help="loopback port of the hub (default: a free one), "
                                                           "for parts started by hand to --connect to")
+    add_robot_noise_args(p)
+    add_foxglove_flag(p)
     _robot_flag(p)
     p.set_defaults(func=cmd_up)
 
@@ -230,6 +323,7 @@ def add_robot(sub) -> None:
     p.add_argument("--world", type=nonnegative_int, help="fix the true world (else drawn from --seed)")
     p.add_argument("--action-time", type=nonnegative_float, default=0.0, help="seconds per action")
     p.add_argument("--journal", help="file of executed actions: a restarted robot resumes from it")
+    add_robot_noise_args(p)
     _robot_flag(p)
     add_argparse_flags(p)
     p.set_defaults(func=cmd_robot)
@@ -241,6 +335,9 @@ def add_record(sub) -> None:
     p = sub.add_parser("record", help="record every message of a robot's namespace to MCAP")
     p.add_argument("--out-dir", default="logs")
     p.add_argument("--path", help="exact file to write (default: logs/<robot>-<UTC time>.mcap)")
+    p.add_argument("--stop-on-expect", action="store_true",
+                   help="also stop once an 'EXPECT <json counts by key>' line on stdin is recorded (portal up "
+                        "sends it when the other parts have stopped, with what they sent)")
     _robot_flag(p)
     add_argparse_flags(p)
     p.set_defaults(func=cmd_record)

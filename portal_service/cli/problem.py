@@ -8,12 +8,17 @@ from pathlib import Path
 
 from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, UsageError, add_budget_args,
                                           add_problem_args, budget_from_args, load_problem, nonnegative_int,
-                                          positive_float, positive_int, resolve_problem, settings_from_args)
+                                          positive_float, positive_int, problem_ref, resolve_problem, settings_from_args,
+                                          add_robot_noise_args, robot_noise)
 from portal_service.errors import ProblemError
 
 
 def cmd_check(args) -> int:
-    problem = load_problem(args)
+    from portal_service.admission import describe_within, load_within_limits
+
+    # The same limits as portal serve's: parsed and grounded first in a child process with a
+    # time and a memory limit, then refused if its grounded size or memory estimate is over one.
+    problem, sizes = load_within_limits(problem_ref(args))
     d = problem.describe()
     print(f"problem      {problem.files.label}")
     print(f"domain       {d['domain']}")
@@ -23,6 +28,11 @@ def cmd_check(args) -> int:
     print("uncertain entities " + ", ".join(f"{e['name']} ({e['candidates']} candidates)"
                                             for e in d["uncertain_entities"]))
     print(f"possible worlds {d['worlds']}")
+    print(f"within limits: {describe_within(sizes)} (the limits of portal serve)")
+    from portal_service.model.modelling_checks import noise_lines
+
+    for line in noise_lines(problem):
+        print(line)
     from portal_service.planning.checks import unreachable_world, worlds_to_check
     from portal_service.planning.fast_downward import FastDownward
 
@@ -48,9 +58,9 @@ def cmd_export(args) -> int:
     from portal_service import scenarios
 
     resolve_problem(args)
-    files = scenarios.problem_files(args.problem, args.locations, args.variance, args.seed)
-    scenarios.Problem(files)  # validate before writing
-    out = scenarios.write_folder(files, Path(args.out))
+    ref = problem_ref(args)
+    ref.load()  # validate before writing
+    out = scenarios.write_folder(ref.given_files(Path(args.out)), Path(args.out))
     print(f"wrote {out}/domain.pddl, problem.pddl, uncertainty.toml")
     return EXIT_OK
 
@@ -73,19 +83,20 @@ def cmd_run(args) -> int:
     settings = settings_from_args(args, "run", **fields)
 
     def show(rec):
-        info = " ".join(f"{k}={v}" for k, v in rec.info.items())
+        info = " ".join(f"{k}={v}" for k, v in rec.info.items() if isinstance(v, (int, float, str, bool)))
         print(f"{rec.step:3d}  {rec.action:32s} -> {rec.observation:40s} {info}", flush=True)
 
     result = run_episode(problem, args.algo, budget, args.seed, world=args.world, max_steps=args.max_steps,
                          planner_config=args.planner_config, on_step=None if args.quiet else show,
-                         settings=settings)
+                         settings=settings, world_noise=robot_noise(args, problem))
     outcome = "reached the goal" if result.reached_goal else "did NOT reach the goal"
     print(f"{args.algo}: {outcome} in {result.steps} steps, cost {result.cost} ({result.seconds:.1f} s); "
           f"world {result.world}: {' '.join(result.world_facts)}")
     if args.json:
         summary = result.summary()
-        summary.update({"scenario": problem.files.label, "budget": {"seconds": budget.seconds,
-                                                                   "iterations": budget.iterations},
+        summary.update({"scenario": problem.files.label,
+                        "budget": {"seconds": budget.seconds if budget else None,
+                                   "iterations": budget.iterations if budget else None},
                         "settings": settings_fields(settings)})
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(summary, indent=2))
@@ -120,7 +131,8 @@ def cmd_bounds(args) -> int:
 # ---- parsers ------------------------------------------------------------------------------
 
 def add_check(sub) -> None:
-    p = sub.add_parser("check", help="validate a problem folder or built-in scenario and summarise it")
+    p = sub.add_parser("check", help="validate a problem folder or built-in scenario and summarise it (within "
+                                     "the limits portal serve applies to a task's problem)")
     add_problem_args(p, positional=True)
     p.add_argument("--worlds", action="store_true", help="list every possible world: index, probability, atoms")
     p.add_argument("--strict", action="store_true", help="exit 2 if there is any modelling warning")
@@ -150,6 +162,7 @@ def add_run(sub) -> None:
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
     p.add_argument("--json", metavar="PATH", help="write a summary (steps, reached_goal, actions, ...)")
     p.add_argument("--quiet", action="store_true", help="print only the outcome")
+    add_robot_noise_args(p)
     p.add_argument("--no-shaping", action="store_true", help="POMCP: reward -1 per step only, no [shaping]")
     p.add_argument("--policy", metavar="FILE",
                    help="--algo optimal: execute this policy file of 'portal bounds --policy' (without it, "

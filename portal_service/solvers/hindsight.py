@@ -3,31 +3,30 @@ future from the posterior, solve each one optimally, and pick the action that is
 
 Here a determinization is a world w (the hidden entities' places); transitions are already
 deterministic. At each decision, with b the exact posterior over worlds given the real history
-(:class:`WorldFilter`), and s_w world w's current state,
+(the episode's :class:`WorldBelief`), and s_w world w's current state,
 
     w_1..w_K ~ b                                        (K = ``samples``, the solver's RNG)
-    Q(a) = -c(a) + (1/K) sum_k -d*(T(s_{w_k}, a))       for each applicable action a,
+    Q(a) = -c(a) + (1/K) sum_k -[(1 - f(a)) d*(T(s_{w_k}, a)) + f(a) d*(s_{w_k})]   for each applicable a,
     a* = argmax_a Q(a)                                   (ties by the RNG),
 
 where c(a) is the action's cost (1 without action costs), d*(s) the cost of a cheapest plan from
-s (Fast Downward's optimal configuration) and T(s, a) = s when a is not applicable in s (the
-action fails: state unchanged, still -c(a)). The
+s (Fast Downward's optimal configuration), T(s, a) = s when a is not applicable in s (the
+action fails: state unchanged, still -c(a)) and f(a) the probability that it slips though
+applicable (the observation model's; 0 without noise). The worlds are drawn from the episode's
+belief, which weighs them by every likelihood a noisy sensor gives; a determinization knows its
+world and senses nothing, so a sensor's noise changes only which worlds are drawn. The
 candidate actions are those applicable in the sampled states (by the knowability rule all
 samples agree; the union is taken, in index order, if they do not). Hindsight values acting as
 if the world would be revealed after the first step, so it never pays for information: on the
 teaser it heads for the likely desk first (see ``tests/test_hindsight.py``). The same blind spot
 makes it dither when the posterior is split: in the elevator with 4 uniform locations, moving up,
 moving down and sensing in the shaft can all leave the mean distance unchanged; the tie goes to
-the RNG, the samples change every step, and the robot random-walks (one world of six sampled did
-not reach the goal in 200 steps). It reached the goal in every world of office and elevator with
-2 locations.
+the RNG, the samples change every step, and the robot random-walks.
 
-**Tried and not kept: samples kept across decisions.** Keeping each sampled world while the
-real observations agree with it (topped up from the posterior), with ties broken toward a
-shortest plan of the heaviest sample, took 300 (the limit), 300 and 40 steps on office N=2 high
-(16 samples, seeds 0-2) against 57, 59 and 60 with fresh samples. With fixed samples the mean
-distance has a fixed minimum between the candidate places and the robot oscillates there for
-good; fresh samples at least random-walk out of it. Nothing else can pull it out: in every
+**Tried and not kept: samples kept across decisions** (keeping each sampled world while the real
+observations agree with it, ties broken toward a shortest plan of the heaviest sample). With
+fixed samples the mean distance has a fixed minimum between the candidate places and the robot
+oscillates there for good; fresh samples at least random-walk out of it. Nothing else can pull it out: in every
 sampled world the robot already knows where things are, so a sense is never worth its step.
 
 **Work per decision.** It is fixed: ``samples`` determinizations and at most one optimal plan per
@@ -88,7 +87,7 @@ class HindsightSettings:
 
 
 class Hindsight:
-    """The planner: owns the RNG (the context's), the world filter and the distance cache."""
+    """The planner: owns the RNG (the context's) and the distance cache; reads the episode's belief."""
 
     name = "hindsight"
     FORK_SHARES = ("dist",)  # d* depends on the state alone (see base.fork)
@@ -100,7 +99,7 @@ class Hindsight:
         self.problem = ctx.problem
         self.sim = ctx.simulator
         self.rng = ctx.rng
-        self.filter = ctx.world_filter()
+        self.belief = ctx.belief  # the episode's; the loop updates it
         planner = ctx.planner
         if planner is None or not is_optimal(planner):  # a satisficing planner gives no d*
             planner = FastDownward(self.problem, settings.config)
@@ -112,7 +111,7 @@ class Hindsight:
     def act(self) -> tuple[int, dict]:
         started = time.perf_counter()
         searches0, lookups0, hits0 = self.dist.planner_searches, self.dist.lookups, self.dist.hits
-        belief = self.filter.sample(self.settings.samples, self.rng)
+        belief = self.belief.sample(self.settings.samples, self.rng)
         states = list(belief.counts)  # distinct sampled states, in draw order
         weights = [belief.counts[s] for s in states]
         k = belief.total
@@ -129,13 +128,17 @@ class Hindsight:
         def successor(s: int, a: int) -> int:
             return sim.step(s, a).state  # a failed action leaves the state unchanged
 
+        fails = self.ctx.model.noise.fail  # a slip leaves the state where it was, at the action's cost
+
         # Upper bound of Q(a) from what is known without searching: d* >= d*(s) - c(a).
         def optimistic(a: int) -> float:
             cost = sim.cost(a)
+            slip = fails[a]
             total = 0.0
             for s, d0, n in zip(states, here, weights):
                 d = known(successor(s, a))
-                total += n * (d if d is not None else max(0, d0 - cost))
+                d = d if d is not None else max(0, d0 - cost)
+                total += n * ((1.0 - slip) * d + slip * d0 if slip else d)
             return -cost - total / k
 
         order = sorted(range(len(actions)), key=lambda i: (-optimistic(actions[i]), i))
@@ -168,4 +171,4 @@ class Hindsight:
         return choice, info
 
     def update(self, action: int, observation: int) -> None:
-        self.filter.update(action, observation)
+        """Nothing to carry: each decision samples afresh from the episode's belief."""

@@ -9,7 +9,7 @@ import msgpack
 
 from .errors import MessageError
 from .fields import (describe_type, ENVELOPE, LARGE_MAX_PAYLOAD, MAX_DETAIL_LIST, MAX_MAP_ENTRIES,
-                     SCHEMA_VERSION)
+                     READABLE_VERSIONS)
 from .message_types import MESSAGE_TYPES, Message
 
 if TYPE_CHECKING:  # receiving imports the decoders; the counter is only named here
@@ -32,10 +32,12 @@ def _pairs_to_dict(pairs: list[tuple[Any, Any]]) -> dict[Any, Any]:
 def _max_items(cls: type[Message] | None) -> int:
     if cls is None:
         return max(_max_items(c) for c in MESSAGE_TYPES.values())
-    return max([MAX_DETAIL_LIST] + [s.max_items for s in cls.SPECS.values()])
+    return max([MAX_DETAIL_LIST] + [_max_items(s.message) if s.kind == "message" else s.max_items
+                                    for s in cls.SPECS.values()])
 
 
-def _unpack(payload: bytes, limit: int, max_items: int) -> Any:
+def unpack_payload(payload: bytes, limit: int, max_items: int) -> Any:
+    """msgpack of an untrusted payload under the message limits; raises MessageError and nothing else."""
     try:
         return msgpack.unpackb(
             payload,
@@ -78,7 +80,7 @@ def _decode(payload: object, expected: type[Message] | None) -> Message:
         raise MessageError(f"{what} payload of {len(payload)} bytes exceeds the {limit} byte limit")
     if not payload:
         raise MessageError("empty payload")
-    obj = _unpack(payload, limit, _max_items(expected))
+    obj = unpack_payload(payload, limit, _max_items(expected))
     if not isinstance(obj, dict):
         raise MessageError(f"top level must be a map, got {describe_type(obj)}")
     for key in obj:
@@ -89,8 +91,9 @@ def _decode(payload: object, expected: type[Message] | None) -> Message:
     version = obj["v"]
     if isinstance(version, bool) or not isinstance(version, int):
         raise MessageError(f"schema version must be an int, got {describe_type(version)}")
-    if version != SCHEMA_VERSION:
-        raise MessageError(f"unsupported schema version {version} (this side speaks {SCHEMA_VERSION})")
+    if version not in READABLE_VERSIONS:
+        raise MessageError(f"unsupported schema version {version} (this side reads "
+                           f"{', '.join(map(str, READABLE_VERSIONS))})")
     type_name = obj.get("type")
     if not isinstance(type_name, str):
         raise MessageError(f"message type must be a str, got {describe_type(type_name)}")
@@ -107,10 +110,11 @@ def _decode(payload: object, expected: type[Message] | None) -> Message:
     unknown = set(obj) - names - set(ENVELOPE)
     if unknown:
         raise MessageError(f"{cls.TYPE}: unknown field(s) {', '.join(sorted(map(repr, unknown)))[:200]}")
-    missing = [name for name in cls.SPECS if name not in obj]
+    # A field added after the message's version is absent from it: it takes its default.
+    missing = [name for name, spec in cls.SPECS.items() if name not in obj and spec.since <= version]
     if missing:
         raise MessageError(f"{cls.TYPE}: missing field(s) {', '.join(missing)}")
-    return cls(**{name: obj[name] for name in cls.SPECS})
+    return cls(**{name: obj[name] for name in cls.SPECS if name in obj})
 
 
 def decode(payload: bytes, expected_type: type[Message] | str) -> Message:
