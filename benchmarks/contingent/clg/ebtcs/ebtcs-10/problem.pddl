@@ -1,0 +1,41 @@
+(define (problem btcs-10-1)
+  (:domain btcs)
+  (:objects
+    b0 - bomb
+    p0 p1 p2 p3 p4 p5 p6 p7 p8 p9 - package
+    t0 - toilet
+    entity-1 - entity
+    cand-1-1 cand-1-2 cand-1-3 cand-1-4 cand-1-5 cand-1-6 cand-1-7 cand-1-8 cand-1-9 cand-1-10 -
+    candidate)
+  (:init
+    (candidate-of cand-1-1 entity-1)
+    (candidate-of cand-1-2 entity-1)
+    (candidate-of cand-1-3 entity-1)
+    (candidate-of cand-1-4 entity-1)
+    (candidate-of cand-1-5 entity-1)
+    (candidate-of cand-1-6 entity-1)
+    (candidate-of cand-1-7 entity-1)
+    (candidate-of cand-1-8 entity-1)
+    (candidate-of cand-1-9 entity-1)
+    (candidate-of cand-1-10 entity-1)
+    (in-depends-on entity-1 p0 b0)
+    (in-given cand-1-1 p0 b0)
+    (in-depends-on entity-1 p1 b0)
+    (in-given cand-1-2 p1 b0)
+    (in-depends-on entity-1 p2 b0)
+    (in-given cand-1-3 p2 b0)
+    (in-depends-on entity-1 p3 b0)
+    (in-given cand-1-4 p3 b0)
+    (in-depends-on entity-1 p4 b0)
+    (in-given cand-1-5 p4 b0)
+    (in-depends-on entity-1 p5 b0)
+    (in-given cand-1-6 p5 b0)
+    (in-depends-on entity-1 p6 b0)
+    (in-given cand-1-7 p6 b0)
+    (in-depends-on entity-1 p7 b0)
+    (in-given cand-1-8 p7 b0)
+    (in-depends-on entity-1 p8 b0)
+    (in-given cand-1-9 p8 b0)
+    (in-depends-on entity-1 p9 b0)
+    (in-given cand-1-10 p9 b0))
+  (:goal (and (defused b0))))

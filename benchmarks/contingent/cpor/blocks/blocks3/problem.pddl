@@ -1,0 +1,27 @@
+(define (problem bw-rand-3)
+  (:domain blocksworld)
+  (:objects
+    b1 b2 b3 - block
+    entity-1 - entity
+    cand-1-1 cand-1-2 - candidate)
+  (:init
+    (clear b1)
+    (on-table b1)
+    (same b1 b1)
+    (same b2 b2)
+    (same b3 b3)
+    (candidate-of cand-1-1 entity-1)
+    (candidate-of cand-1-2 entity-1)
+    (clear-depends-on entity-1 b2)
+    (clear-given cand-1-2 b2)
+    (clear-depends-on entity-1 b3)
+    (clear-given cand-1-1 b3)
+    (on-depends-on entity-1 b2 b3)
+    (on-given cand-1-2 b2 b3)
+    (on-depends-on entity-1 b3 b2)
+    (on-given cand-1-1 b3 b2)
+    (on-table-depends-on entity-1 b2)
+    (on-table-given cand-1-1 b2)
+    (on-table-depends-on entity-1 b3)
+    (on-table-given cand-1-2 b3))
+  (:goal (and (on b2 b1) (on b3 b2) (not (possibly-not-on b2 b1)) (not (possibly-not-on b3 b2)))))
