@@ -8,6 +8,8 @@ seeding is :mod:`portal_service.seeding`'s; the solver comes from
 
 from __future__ import annotations
 
+import time
+
 from dataclasses import asdict, dataclass, field
 from typing import Callable
 
@@ -109,7 +111,8 @@ class WorldRun:
 
 
 def run_every_world(problem: Problem, algo: str, budget: Budget, seed: int, max_steps: int = DEFAULT_MAX_STEPS,
-                    planner_config: str = DEFAULT_CONFIG, settings=None, planner=None) -> list[WorldRun]:
+                    planner_config: str = DEFAULT_CONFIG, settings=None, planner=None,
+                    decision_seconds: list[float] | None = None) -> list[WorldRun]:
     """The episode of solver seed ``seed`` in each world of ``problem``, in world order: the
     same actions as :func:`run_episode` in each world, for far fewer decisions.
 
@@ -118,7 +121,8 @@ def run_every_world(problem: Problem, algo: str, budget: Budget, seed: int, max_
     worlds of a group observe differently it is forked (:meth:`Episode.fork`), one copy per
     observation. Only under an iteration budget, with a deterministic observation model, is each
     run the one :func:`run_episode` makes: under a time budget both are samples (and a noisy
-    sensor's draws would be each world's own).
+    sensor's draws would be each world's own). ``decision_seconds``, if given, gets the wall
+    seconds of each decision made (one per group and step, not per world).
     """
     sim, planner, solver = _solver(problem, algo, budget, seed, planner_config, settings, planner)
     model = solver.ctx.model
@@ -136,7 +140,10 @@ def run_every_world(problem: Problem, algo: str, budget: Budget, seed: int, max_
                 for w, p, _state in members:
                     runs[w] = WorldRun(w, p, episode.steps, end.outcome == GOAL, episode.cost, actions)
                 break
+            started = time.perf_counter()
             action, _info = episode.decide()
+            if decision_seconds is not None:
+                decision_seconds.append(time.perf_counter() - started)
             by_observation: dict[int, list] = {}
             for w, p, state in members:
                 step = model.step(state, action)
