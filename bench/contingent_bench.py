@@ -3,7 +3,7 @@ optimum's interval per instance, written as rows for docs/BENCHMARKS.md.
 
     python -m bench.contingent_bench INSTANCE... [--portal-iterations 100] [--pomcp-iterations 1000]
         [--every-world-max 30] [--sampled 10] [--bounds-seconds 30] [--seed 0] [--max-steps 300]
-        [--algos portal,ffreplan,pomcp,exact] [--rows docs/results/contingent-DATE.jsonl]
+        [--algos portal,ffreplan,pomcp,exact] [--rows docs/results/contingent-DATE.jsonl] [--gave-up SECONDS]
 
 An INSTANCE is a folder under benchmarks/contingent (``clg/doors/doors5``). An instance with at
 most ``--every-world-max`` worlds is run in every world (``runner.run_every_world``: the same
@@ -16,7 +16,9 @@ the seconds per decision (wall, on this shared machine) and the worlds run; the 
 process with ``--time-limit`` and killed ``BOUNDS_GRACE`` seconds after it (then only what it
 printed before is kept).
 
-A rerun replaces the rows of the same instance and contender and keeps the others.
+A rerun replaces the rows of the same instance and contender and keeps the others. ``--gave-up
+SECONDS`` runs nothing and records, for each of ``--algos``, that a run capped at SECONDS (by the
+driver, e.g. ``timeout``) was killed.
 """
 
 from __future__ import annotations
@@ -43,8 +45,10 @@ BOUNDS_GRACE = 30
 
 
 def contenders(portal_iterations: int, pomcp_iterations: int) -> dict[str, str]:
+    # POMCP's c is set by Silver and Veness's rule (the tuned baseline); its sample runs come out of
+    # the first action's budget, so at most a third of it goes to them.
     return {"portal": f"portal:{portal_iterations}", "ffreplan": "ffreplan",
-            "pomcp": f"pomcp:{pomcp_iterations}:exploration=auto"}
+            "pomcp": f"pomcp:{pomcp_iterations}:exploration=auto,calibration={min(200, pomcp_iterations // 3)}"}
 
 
 def _se(xs: list[float]) -> float | None:
@@ -135,6 +139,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-steps", type=int, default=300)
     p.add_argument("--algos", default="portal,ffreplan,pomcp,exact")
     p.add_argument("--rows", type=Path, default=ROWS)
+    p.add_argument("--gave-up", type=float, metavar="SECONDS",
+                   help="run nothing: record that --algos were killed after SECONDS on these instances "
+                        "(for a driver that ran each under a time cap)")
     args = p.parse_args(argv)
 
     from portal_service.errors import ProblemError
@@ -158,7 +165,9 @@ def main(argv: list[str] | None = None) -> int:
                 "seed": args.seed, "max_steps": args.max_steps, "nproc": os.cpu_count(),
                 "load_average_start": round(os.getloadavg()[0], 2)}
         for algo in args.algos.split(","):
-            if algo == "exact":
+            if args.gave_up is not None:
+                row = {**base, "algo": algo, "contender": named.get(algo, algo), "gave_up_after": args.gave_up}
+            elif algo == "exact":
                 row = {**base, **run_bounds(folder, args.bounds_seconds)}
             else:
                 row = {**base, **run_contender(problem, named[algo], args.seed, args.max_steps, worlds)}
