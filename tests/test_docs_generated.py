@@ -17,7 +17,7 @@ from bench import generated_doc, limit_doc, results_doc
 REPO = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("module", ["bench.results_doc", "bench.limit_doc"])
+@pytest.mark.parametrize("module", ["bench.results_doc", "bench.limit_doc", "bench.contingent_doc"])
 def test_committed_doc_is_what_the_committed_data_give(module):
     got = subprocess.run([sys.executable, "-m", module, "--check"], cwd=REPO, capture_output=True, text=True,
                          timeout=120)
