@@ -62,3 +62,19 @@ def test_a_fork_goes_on_alone(elevator):
     assert solver.rng is not other.solver.rng and solver.root is not other.solver.root
     assert episode.belief is not other.belief and other.belief is other.solver.ctx.belief
     assert solver.ctx.planner is other.solver.ctx.planner  # plans depend on the state alone: shared
+
+
+def test_decision_seconds_has_one_entry_per_shared_decision():
+    """Worlds that have observed the same share a decision, so there are at least as many as the
+    longest episode's steps and fewer than the steps of all worlds together."""
+    from pathlib import Path
+
+    from portal_service.model.problem import load_problem
+
+    unix1 = load_problem(Path(__file__).resolve().parents[1] / "benchmarks" / "contingent" / "clg" / "unix" / "unix1")
+    seconds: list[float] = []
+    runs = run_every_world(unix1, "ffreplan", Budget(iterations=1), 0, decision_seconds=seconds)
+    steps = [r.steps for r in runs]
+    assert len(runs) == unix1.n_worlds > 1
+    assert max(steps) <= len(seconds) < sum(steps)
+    assert all(s > 0 for s in seconds)
