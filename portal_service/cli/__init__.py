@@ -16,7 +16,7 @@ import os
 import select
 import sys
 
-from portal_service.cli import acl, bench, distributed, problem, replay, status, tasks
+from portal_service.cli import acl, bench, distributed, imports, problem, replay, status, tasks
 from portal_service.cli.arguments import EXIT_BAD_INPUT, EXIT_FAILED, Parser, UsageError
 from portal_service.errors import LimitError, PartError, PlannerError, ProblemError
 from portal_service.transport.errors import TransportError
@@ -57,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     for add in (problem.add_check, problem.add_export, problem.add_run, problem.add_bounds, distributed.add_up,
                 tasks.add_serve, tasks.add_task, status.add_status, distributed.add_coordinator,
                 distributed.add_worker, distributed.add_robot, distributed.add_record, replay.add_replay,
-                distributed.add_router, acl.add_acl, bench.add_bench):
+                distributed.add_router, acl.add_acl, bench.add_bench, imports.add_import):
         add(sub)
     return parser
 
