@@ -12,6 +12,10 @@ from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, 
                                           add_robot_noise_args, robot_noise)
 from portal_service.errors import ProblemError
 
+# Seconds past --time-limit that portal bounds gives the completion of its best policy (whose
+# value is the interval's upper end).
+COMPLETION_GRACE = 2.0
+
 
 def cmd_check(args) -> int:
     from portal_service.admission import describe_within, load_within_limits
@@ -107,9 +111,17 @@ def cmd_bounds(args) -> int:
     from portal_service.limit.exact import optimum
 
     problem = load_problem(args)
+
+    def say_clairvoyant(value: float, worlds: int) -> None:
+        if worlds == problem.n_worlds:
+            print(f"clairvoyant bound (expected optimal cost knowing the world): {value:.4f}", flush=True)
+        else:
+            print(f"clairvoyant bound: at least {value:.4f} (the distances of {worlds} of {problem.n_worlds} "
+                  f"worlds were had within the time limit)", flush=True)
+
     result = optimum(problem, max_nodes=args.max_nodes, time_limit=args.time_limit,
-                     memory_limit=args.memory_limit, max_states=args.max_states)
-    print(f"clairvoyant bound (expected optimal cost knowing the world): {result.clairvoyant:.4f}")
+                     memory_limit=args.memory_limit, max_states=args.max_states, on_clairvoyant=say_clairvoyant,
+                     completion_grace=COMPLETION_GRACE)
     how = (f"{result.seconds:.2f} s, {result.expansions} expansions, distances by "
            f"{result.distances['method']}")
     if result.solved:
@@ -117,11 +129,17 @@ def cmd_bounds(args) -> int:
     else:
         limit = {"time": f"the time limit of {args.time_limit:g} s", "nodes": f"the limit of {args.max_nodes} "
                  "expansions", "memory": f"the memory limit of {args.memory_limit:g} MB"}[result.stopped_by]
-        print(f"exact optimum: in [{result.lower:.4f}, {result.upper:.4f}] (stopped by {limit}; raise it with "
-              f"{result.flag}; {how}); the upper end is the best policy found, evaluated over every world")
+        upper = (f"{result.upper:.4f}" if result.policy is not None else "inf")
+        tail = ("the upper end is the best policy found, evaluated over every world" if result.policy is not None
+                else "no policy was completed within the time limit, so there is no upper end")
+        print(f"exact optimum: in [{result.lower:.4f}, {upper}] (stopped by {limit}; raise it with "
+              f"{result.flag}; {how}); {tail}")
     if args.policy:
         from portal_service.model.simulator import Simulator
 
+        if result.policy is None:
+            raise UsageError(f"portal bounds: no policy to write to {args.policy}: none was completed within the "
+                             f"time limit (raise --time-limit)")
         result.policy.write(args.policy, problem, Simulator(problem), lower=result.lower)
         print(f"wrote the {'optimal' if result.solved else 'best-found'} policy to {args.policy} "
               f"({len(result.policy.nodes)} nodes)")

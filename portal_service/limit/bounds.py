@@ -26,6 +26,7 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 
 from portal_service.errors import PlannerError
+from portal_service.limit.stopping import LimitReached, check_deadline, seconds_left
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 from portal_service.planning.fast_downward import FastDownward, PlanStatus
@@ -64,6 +65,10 @@ class OptimalDistances:
     :class:`PlannerError`: a distance that is not known cannot be bounded. :meth:`prefetch`
     runs the searches of a batch of states on up to ``workers`` planners at once (threads; each
     search is a subprocess, so the threads only wait).
+
+    ``deadline`` (a ``time.perf_counter`` value, or None): a search is given no more seconds
+    than are left before it, and one that the shortened limit stops, or one that would start
+    after it, raises :class:`~portal_service.limit.stopping.LimitReached`.
     """
 
     def __init__(self, problem: Problem, planner: Planner | None = None, simulator: Simulator | None = None,
@@ -74,6 +79,8 @@ class OptimalDistances:
         self.sim = simulator if simulator is not None else Simulator(problem)
         self._d: dict[int, int | float] = {}
         self._first: dict[int, int] = {}  # first action of a shortest plan
+        self.deadline: float | None = None
+        self._time_limits: dict[int, float] = {}  # each planner's own time limit, by id
         self.searches = 0  # planner calls not answered by any cache
         self.lookups = 0
         self.hits = 0  # lookups answered by this cache or the planner's
@@ -87,8 +94,24 @@ class OptimalDistances:
         if self.sim.is_goal(state):
             self._d[state] = 0
             return 0
-        self._record(state, self.planners[0].plan(state))
+        self._record(state, self._search(self.planners[0], state))
         return self._d[state]
+
+    def _search(self, planner: Planner, state: int):
+        """One planner search, within the deadline."""
+        if self.deadline is None or not hasattr(planner, "time_limit"):
+            return planner.plan(state)
+        check_deadline(self.deadline)
+        base = self._time_limits.setdefault(id(planner), planner.time_limit)
+        left = seconds_left(self.deadline)
+        planner.time_limit = max(0.05, min(base, left))
+        try:
+            result = planner.plan(state)
+        finally:
+            planner.time_limit = base
+        if result.status is PlanStatus.TIMEOUT and left < base:
+            raise LimitReached("time")
+        return result
 
     @property
     def planner_searches(self) -> int:
@@ -116,7 +139,7 @@ class OptimalDistances:
         if len(missing) < 2 or self.workers == 1:
             for s in missing:
                 if s not in self._d:  # an earlier plan's suffix may have covered it
-                    self._record(s, self.planners[0].plan(s))
+                    self._record(s, self._search(self.planners[0], s))
             return
         while len(self.planners) < min(self.workers, len(missing)):
             planner = FastDownward(self.problem, getattr(self.planners[0], "config", "optimal"))
@@ -126,7 +149,7 @@ class OptimalDistances:
             self.planners[0].template  # the caller's planner, too, translates in this thread
         lanes = [missing[i::len(self.planners)] for i in range(len(self.planners))]
         with ThreadPoolExecutor(max_workers=len(self.planners)) as pool:
-            results = list(pool.map(lambda job: [job[0].plan(s) for s in job[1]], zip(self.planners, lanes)))
+            results = list(pool.map(lambda job: [self._search(job[0], s) for s in job[1]], zip(self.planners, lanes)))
         for lane, lane_results in zip(lanes, results):
             for s, result in zip(lane, lane_results):
                 self._record(s, result)

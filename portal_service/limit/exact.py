@@ -49,22 +49,22 @@ import heapq
 import itertools
 import logging
 import math
-import resource
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 
 from portal_service.limit.policy import Belief, PolicyTree, Segment, complete_policy
 from portal_service.limit.statespace import DEFAULT_MAX_STATES, StateSpaceDistances, action_costs
+from portal_service.limit.stopping import LIMIT_FLAGS, LimitReached, peak_mb
 from portal_service.limit.tabular import DEFAULT_MAX_CELLS, TableUnavailable, TabularDistances
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 
+__all__ = ["ExactSearch", "LimitResult", "LimitReached", "LIMIT_FLAGS", "make_distances", "optimum",
+           "exact_optimum"]
+
 INFINITY = math.inf
 log = logging.getLogger(__name__)
-
-# The flag of `portal bounds` that raises each limit (a stopped search names it).
-LIMIT_FLAGS = {"time": "--time-limit", "nodes": "--max-nodes", "memory": "--memory-limit"}
 
 
 @dataclass
@@ -81,7 +81,9 @@ class LimitResult:
     beliefs_solved: int
     seconds: float
     distances: dict
-    policy: PolicyTree = field(repr=False)
+    policy: PolicyTree | None = field(repr=False)  # None: the completion did not finish in time
+    clairvoyant_worlds: int | None = None  # worlds in the clairvoyant sum (fewer: cut by the time limit)
+    method: str = "exact search"  # which search proved it
 
     @property
     def value(self) -> float | None:
@@ -97,16 +99,6 @@ class LimitResult:
     def steps_in_world(self, problem: Problem, simulator: Simulator, world: int) -> int:
         """Steps (actions) the policy takes in ``world`` until its goal."""
         return len(self.policy.run(simulator, problem, world))
-
-
-class LimitReached(Exception):
-    def __init__(self, which: str):
-        super().__init__(which)
-        self.which = which
-
-
-def _peak_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 class ExactSearch:
@@ -135,12 +127,22 @@ class ExactSearch:
         self._counter = itertools.count()
         self._expansions: dict[tuple, list] = {}
 
+    @property
+    def deadline(self) -> float:
+        return self._deadline
+
+    @deadline.setter
+    def deadline(self, value: float) -> None:
+        """The search's deadline is its distances' too (a distance computed past it stops it)."""
+        self._deadline = value
+        self.dist.deadline = value
+
     def _check(self) -> None:
         if self.expansions > self.max_nodes:
             raise LimitReached("nodes")
-        if time.perf_counter() > self.deadline:
+        if time.perf_counter() > self._deadline:
             raise LimitReached("time")
-        if self.expansions % 512 == 0 and _peak_mb() > self.memory_limit:
+        if self.expansions % 512 == 0 and peak_mb() > self.memory_limit:
             raise LimitReached("memory")
 
     def h(self, weights, states):
@@ -329,50 +331,102 @@ class ExactSearch:
 
 
 def make_distances(problem: Problem, simulator: Simulator | None = None, planner=None,
-                   max_states: int = DEFAULT_MAX_STATES, max_cells: int = DEFAULT_MAX_CELLS):
+                   max_states: int = DEFAULT_MAX_STATES, max_cells: int = DEFAULT_MAX_CELLS,
+                   deadline: float | None = None, costs=None):
     """The fastest exact d* that fits the problem: the table over the translator's variables
     (:mod:`.tabular`), else Dijkstra in each world's state space, which falls back to Fast
-    Downward where that space is too large (:mod:`.statespace`)."""
+    Downward where that space is too large (:mod:`.statespace`). ``deadline`` bounds the
+    table's sweeps and every later distance; ``costs`` replaces the actions' costs."""
     sim = simulator if simulator is not None else Simulator(problem)
     try:
-        return TabularDistances(problem, sim, max_cells)
+        return TabularDistances(problem, sim, max_cells, deadline=deadline, costs=costs)
     except TableUnavailable as why:
         log.info("distances by state space, not a table: %s", why)
-        return StateSpaceDistances(problem, sim, planner, max_states)
+    dist = StateSpaceDistances(problem, sim, planner, max_states, costs=costs)
+    dist.deadline = deadline
+    return dist
+
+
+def distance_figures(dist) -> dict:
+    """What a distance source did, for reports: its method, enumerations, states, planner calls."""
+    return {"method": dist.method, "enumerations": dist.searches, "states": dist.enumerated,
+            "planner_searches": dist.planner_searches, "lookups": dist.lookups}
+
+
+def weighted_clairvoyant(search: "ExactSearch", deadline: float | None = None) -> tuple[int | float, int]:
+    """(sum_w P(w) d*(I_w) in the search's weight units over the worlds whose d* was had before
+    ``deadline``, those worlds' count). The likeliest worlds go first, so a sum cut short by
+    the deadline is a lower bound of the clairvoyant bound that holds most of the weight."""
+    order = sorted(range(len(search.root)), key=lambda i: (-search.prior[search.root[i][0]], i))
+    total, done = 0, 0
+    saved = search.dist.deadline
+    search.dist.deadline = deadline
+    try:
+        for i in order:
+            w, s = search.root[i]
+            total += search.prior[w] * search.dist(s)
+            done += 1
+    except LimitReached:
+        pass
+    finally:
+        search.dist.deadline = saved
+    return total, done
 
 
 def optimum(problem: Problem, max_nodes: int = 10_000_000, time_limit: float = 600.0,
             memory_limit: float = 4096.0, planner=None, max_states: int = DEFAULT_MAX_STATES,
-            max_cells: int = DEFAULT_MAX_CELLS, distances=None) -> LimitResult:
+            max_cells: int = DEFAULT_MAX_CELLS, distances=None, on_clairvoyant=None,
+            completion_grace: float | None = None) -> LimitResult:
     """The exact optimum with its policy, or, when a limit stops the search, an interval around
     it with the best policy found (see the module docstring). ``planner`` (optimal) serves the
-    distances where the state space is too large for :mod:`.statespace`."""
+    distances where the state space is too large for :mod:`.statespace`.
+
+    ``time_limit`` bounds everything but the policy completion: the distances, the clairvoyant
+    bound (reported to ``on_clairvoyant(value, worlds_done)`` as soon as it is had, before the
+    search) and the search. ``completion_grace`` (seconds past the time limit, or None for no
+    bound) bounds the completion of the policy; a completion that does not finish leaves the
+    upper end infinite and no policy."""
     started = time.perf_counter()
+    deadline = started + time_limit
     sim = Simulator(problem) if distances is None else distances.sim
-    dist = distances if distances is not None else make_distances(problem, sim, planner, max_states, max_cells)
-    search = ExactSearch(problem, dist, max_nodes, time_limit, memory_limit)
-    total = sum(search.prior)
-    root_states = tuple(s for _w, s in search.root)
-    clairvoyant = search.h(search.prior, root_states)
-    stopped_by = None
+    empty = {"method": "none", "enumerations": 0, "states": 0, "planner_searches": 0, "lookups": 0}
     try:
-        value, solved = search.solve(search.root, INFINITY)
-        assert solved
-    except LimitReached as stop:
-        stopped_by = stop.which
-    tree = complete_policy(problem, sim, dist, search.exact, search.prior, search.cost, search.scale)
-    upper = tree.value / total
+        dist = distances if distances is not None else make_distances(problem, sim, planner, max_states, max_cells,
+                                                                      deadline=deadline)
+    except LimitReached:
+        if on_clairvoyant is not None:
+            on_clairvoyant(0.0, 0)
+        return LimitResult(False, 0.0, INFINITY, 0.0, "time", 0, 0, time.perf_counter() - started, empty, None,
+                           clairvoyant_worlds=0)
+    search = ExactSearch(problem, dist, max_nodes, time_limit, memory_limit)
+    search.deadline = deadline
+    total = sum(search.prior)
+    clairvoyant, worlds_done = weighted_clairvoyant(search, deadline)
+    if on_clairvoyant is not None:
+        on_clairvoyant(clairvoyant / total, worlds_done)
+    stopped_by = None if worlds_done == len(search.root) else "time"
+    value = None
+    if stopped_by is None:
+        try:
+            value, solved = search.solve(search.root, INFINITY)
+            assert solved
+        except LimitReached as stop:
+            stopped_by = stop.which
+    grace = None if completion_grace is None else max(deadline, time.perf_counter()) + completion_grace
+    dist.deadline = grace
+    try:
+        tree = complete_policy(problem, sim, dist, search.exact, search.prior, search.cost, search.scale, grace)
+        upper = tree.value / total
+    except LimitReached:
+        tree, upper = None, INFINITY
     if stopped_by is None:
         lower = upper = value / total
     else:
         lower = max(clairvoyant, search.root_lower, search.lower.get(search.root, 0)) / total
     return LimitResult(solved=stopped_by is None, lower=lower, upper=upper, clairvoyant=clairvoyant / total,
                        stopped_by=stopped_by, expansions=search.expansions, beliefs_solved=len(search.exact),
-                       seconds=time.perf_counter() - started,
-                       distances={"method": dist.method, "enumerations": dist.searches,
-                                  "states": dist.enumerated, "planner_searches": dist.planner_searches,
-                                  "lookups": dist.lookups},
-                       policy=tree)
+                       seconds=time.perf_counter() - started, distances=distance_figures(dist), policy=tree,
+                       clairvoyant_worlds=worlds_done)
 
 
 def exact_optimum(problem: Problem, planner=None, max_nodes: int = 10_000_000, time_limit: float = 600.0,

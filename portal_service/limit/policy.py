@@ -20,6 +20,7 @@ from fractions import Fraction
 from pathlib import Path
 
 from portal_service.errors import ProblemError
+from portal_service.limit.stopping import LimitReached, check_deadline
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 
@@ -184,22 +185,45 @@ RULES = {"likely": lambda p, d: p, "ratio": lambda p, d: Fraction(p, max(1, d)),
 
 
 def complete_policy(problem: Problem, sim: Simulator, dist, exact: dict[Belief, Segment], prior: list[int],
-                    cost: list[int], scale: int) -> PolicyTree:
+                    cost: list[int], scale: int, deadline: float | None = None) -> PolicyTree:
     """A policy over every world: the search's solved segments where it has them, elsewhere the
     cheapest plan of one world of the belief chosen by a rule of :data:`RULES` (lowest index on
     ties), followed until the worlds' observations part or one finishes; of the rules' trees, the
-    one of least value. Its value is exact."""
-    trees = [_complete(problem, sim, dist, exact, prior, cost, scale, rule) for rule in RULES.values()]
+    one of least value. Its value is exact.
+
+    With a ``deadline``, the rules are tried in turn until it passes; the best tree finished by
+    then is returned, and :class:`LimitReached` is raised if none was."""
+    trees = []
+    for rule in RULES.values():
+        try:
+            trees.append(_complete(problem, sim, dist, exact, prior, cost, scale, rule, deadline))
+        except LimitReached:
+            if not trees:
+                raise
+            break
     return min(trees, key=lambda t: t.value)
 
 
-def _complete(problem, sim, dist, exact, prior, cost, scale, rule) -> PolicyTree:
+def _chosen_plan(belief: Belief, prior: list[int], dist, rule) -> tuple[int, ...]:
+    """The cheapest plan of the world ``rule`` picks in ``belief`` (none if no world can reach
+    its goal). The most-likely rule needs the distances of the likeliest worlds only."""
+    if rule is RULES["likely"]:
+        for _key, w, s in sorted(((-prior[w], w, s) for w, s in belief)):
+            if dist(s) < INFINITY:
+                return dist.plan(s)
+        return ()
+    reachable = [(rule(prior[w], dist(s)), -w, s) for w, s in belief if dist(s) < INFINITY]
+    return dist.plan(max(reachable)[2]) if reachable else ()
+
+
+def _complete(problem, sim, dist, exact, prior, cost, scale, rule, deadline=None) -> PolicyTree:
     root: Belief = tuple((w, s) for w, _p, s in problem.iter_worlds())
     nodes: list[Node] = []
     value = 0
     solved = True
     todo = [(root, None, None)]  # (belief, parent node, observation)
     while todo:
+        check_deadline(deadline)
         belief, parent, obs = todo.pop()
         index = len(nodes)
         if parent is not None:
@@ -209,8 +233,7 @@ def _complete(problem, sim, dist, exact, prior, cost, scale, rule) -> PolicyTree
             actions = seg.actions
         else:
             solved = False
-            reachable = [(rule(prior[w], dist(s)), -w, s) for w, s in belief if dist(s) < INFINITY]
-            actions = dist.plan(max(reachable)[2]) if reachable else ()
+            actions = _chosen_plan(belief, prior, dist, rule)
         used, paid, children = _advance(sim, belief, actions, cost, prior)
         if not used:
             value = INFINITY

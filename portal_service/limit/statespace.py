@@ -11,6 +11,12 @@ Where the reachable set is too large (the office domain: millions of states, bec
 be put on any table), the first enumeration that overflows switches every later query to the
 planner-based :class:`~portal_service.limit.bounds.OptimalDistances` (Fast Downward, A* with
 LM-cut): an overflow says the domain is of that kind, and trying again would cost as much again.
+
+``costs`` replaces the actions' costs (e.g. slip-adjusted ones, c / (1 - fail), floats): then d*
+is the cheapest expected cost of a robot that knows its world and repeats each slipped action;
+the planner fallback knows only the domain's own costs, so such a source refuses to overflow.
+``deadline`` (a ``time.perf_counter`` value, or None) is checked as states are enumerated and
+handed to the planner fallback; past it, :class:`~portal_service.limit.stopping.LimitReached`.
 """
 
 from __future__ import annotations
@@ -20,11 +26,14 @@ import math
 import time
 
 from portal_service.errors import PlannerError
+from portal_service.limit.stopping import check_deadline
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
 
 INFINITY = math.inf
 DEFAULT_MAX_STATES = 150_000
+# States enumerated between two looks at the deadline.
+CHECK_EVERY = 2048
 
 
 def action_costs(problem: Problem) -> list[int]:
@@ -40,11 +49,13 @@ class StateSpaceDistances:
     """
 
     def __init__(self, problem: Problem, simulator: Simulator | None = None, planner=None,
-                 max_states: int = DEFAULT_MAX_STATES):
+                 max_states: int = DEFAULT_MAX_STATES, costs=None):
         self.problem = problem
         self.sim = simulator if simulator is not None else Simulator(problem)
-        self.cost = action_costs(problem)
+        self.own_costs = costs is None
+        self.cost = action_costs(problem) if costs is None else list(costs)
         self.max_states = max_states
+        self._deadline: float | None = None
         self._planner = planner
         self._fallback = None
         self._d: dict[int, int | float] = {}
@@ -59,6 +70,16 @@ class StateSpaceDistances:
     @property
     def method(self) -> str:
         return "fast-downward" if self.overflowed else "state-space"
+
+    @property
+    def deadline(self) -> float | None:
+        return self._deadline
+
+    @deadline.setter
+    def deadline(self, value: float | None) -> None:
+        self._deadline = value
+        if self._fallback is not None:
+            self._fallback.deadline = value
 
     def known(self, state: int):
         d = self._d.get(state)
@@ -76,6 +97,7 @@ class StateSpaceDistances:
             self._d[state] = 0
             return 0
         if not self.overflowed:
+            check_deadline(self._deadline)
             started = time.perf_counter()
             closed = self._enumerate(state)
             self.seconds += time.perf_counter() - started
@@ -104,9 +126,12 @@ class StateSpaceDistances:
 
     def _planner_distances(self):
         if self._fallback is None:
+            if not self.own_costs:
+                raise PlannerError(f"more than {self.max_states} states: a planner knows only the domain's costs")
             from portal_service.limit.bounds import OptimalDistances
 
             self._fallback = OptimalDistances(self.problem, self._planner, self.sim)
+            self._fallback.deadline = self._deadline
         return self._fallback
 
     @property
@@ -116,7 +141,7 @@ class StateSpaceDistances:
     def _enumerate(self, start: int) -> bool:
         """Enumerate the states reachable from ``start`` (stopping at states of known d*) and
         solve them by backward Dijkstra; False (nothing recorded) if more than ``max_states``."""
-        sim, cost, known = self.sim, self.cost, self._d
+        sim, cost, known, deadline = self.sim, self.cost, self._d, self._deadline
         preds: dict[int, list[tuple[int, int]]] = {start: []}
         order = [start]
         goals = []
@@ -124,6 +149,8 @@ class StateSpaceDistances:
         while i < len(order):
             s = order[i]
             i += 1
+            if i % CHECK_EVERY == 0:
+                check_deadline(deadline)
             if s in known:
                 continue
             if sim.is_goal(s):
@@ -146,8 +173,12 @@ class StateSpaceDistances:
         best: dict[int, tuple[int, int]] = {}  # state -> (tentative d*, first action), least first
         heap = [(0, g) for g in goals] + [(known[s], s) for s in order if s in known and known[s] < INFINITY]
         heapq.heapify(heap)
+        popped = 0
         while heap:
             d, t = heapq.heappop(heap)
+            popped += 1
+            if popped % CHECK_EVERY == 0:
+                check_deadline(deadline)
             if t in dist:
                 continue
             dist[t] = d

@@ -16,6 +16,10 @@ facts of the elevator domain are), an action writes two values of one group or d
 without a "none" value, a world's initial state is not one value per group, the table is larger
 than ``max_cells``, or the task has action costs beyond ints or conditional effects the ground
 actions do not express as masks.
+
+``costs`` replaces the actions' costs (slip-adjusted ones, floats: then the table holds floats);
+``deadline`` (a ``time.perf_counter`` value) is checked after each sweep, and past it the table
+is abandoned with :class:`~portal_service.limit.stopping.LimitReached`.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import math
 import numpy as np
 
 from portal_service.limit.statespace import action_costs
+from portal_service.limit.stopping import check_deadline
 from portal_service.model.grounding import load_fd_task, parse_atom
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
@@ -87,7 +92,8 @@ class TabularDistances:
 
     method = "table"
 
-    def __init__(self, problem: Problem, simulator: Simulator | None = None, max_cells: int = DEFAULT_MAX_CELLS):
+    def __init__(self, problem: Problem, simulator: Simulator | None = None, max_cells: int = DEFAULT_MAX_CELLS,
+                 deadline: float | None = None, costs=None):
         self.problem = problem
         self.sim = simulator if simulator is not None else Simulator(problem)
         task = problem.task
@@ -116,7 +122,8 @@ class TabularDistances:
         self._lookup = [(sum(1 << bit for bit, _v in atoms), {1 << bit: value for bit, value in atoms}, none)
                         for atoms, none, _size in groups]
         self._memo: dict[int, int | float] = {}
-        self.cost = action_costs(problem)
+        self.cost = action_costs(problem) if costs is None else list(costs)
+        self._deadline = self.deadline = deadline
         self._ops = [op for a in task.actions for op in self._slices(a)]
         for _w, _p, s in problem.iter_worlds():
             self.index(s)  # raises if a world does not fit
@@ -199,19 +206,26 @@ class TabularDistances:
 
     def _solve(self, goals) -> np.ndarray:
         # int16 halves the memory traffic while the costs leave room above UNREACHED; values only
-        # decrease, so an unchanged sum says the sweep changed nothing.
-        small = max(self.cost, default=1) < np.iinfo(np.int16).max - UNREACHED_SMALL
-        unreached = UNREACHED_SMALL if small else UNREACHED
-        table = np.full(self.shape, unreached, dtype=np.int16 if small else np.int32)
+        # decrease, so an unchanged table says the sweep changed nothing (for ints, an unchanged
+        # sum; for float costs, the table compared with the last sweep's).
+        if all(float(c).is_integer() for c in self.cost):
+            small = max(self.cost, default=1) < np.iinfo(np.int16).max - UNREACHED_SMALL
+            unreached = UNREACHED_SMALL if small else UNREACHED
+            dtype = np.int16 if small else np.int32
+        else:
+            unreached, dtype = float(UNREACHED), np.float64
+        table = np.full(self.shape, unreached, dtype=dtype)
         for g in goals:
             table[g] = 0
-        total = int(table.sum(dtype=np.int64))
+        floats = dtype is np.float64
+        total = table.copy() if floats else int(table.sum(dtype=np.int64))
         while True:
             for src, dst, cost, _a in self._ops:
                 region = table[src]
                 np.minimum(region, table[dst] + cost, out=region)
-            now = int(table.sum(dtype=np.int64))
-            if now == total:
+            check_deadline(self._deadline)
+            now = table.copy() if floats else int(table.sum(dtype=np.int64))
+            if (np.array_equal(now, total) if floats else now == total):
                 self.unreached = unreached
                 return table
             total = now
@@ -231,7 +245,7 @@ class TabularDistances:
         """d*(state): every distance is known (the search's hot path, so no counting)."""
         d = self._memo.get(state)
         if d is None:
-            d = int(self.table[self.index(state)])
+            d = self.table[self.index(state)].item()
             d = self._memo[state] = math.inf if d >= self.unreached else d
         return d
 
@@ -254,7 +268,7 @@ class TabularDistances:
         while not sim.is_goal(state):
             for a in sim.applicable_actions(state):
                 nxt = sim.step(state, a).state
-                if nxt != state and self(nxt) + self.cost[a] == d:
+                if nxt != state and math.isclose(self(nxt) + self.cost[a], d, rel_tol=1e-12, abs_tol=1e-9):
                     plan.append(a)
                     state, d = nxt, d - self.cost[a]
                     break
