@@ -15,7 +15,7 @@ DOORS_DOMAIN = """
   (:requirements :strips :typing :negative-preconditions :conditional-effects)
   (:types cell)
   (:predicates (robot-at ?c - cell) (adj ?a ?b - cell) (door ?c - cell) (open ?c - cell)
-               (known-open ?c - cell))
+               (known-open ?c - cell) (known-closed ?c - cell))
   (:action move
     :parameters (?a ?b - cell)
     :precondition (and (robot-at ?a) (adj ?a ?b) (not (door ?b)))
@@ -27,16 +27,20 @@ DOORS_DOMAIN = """
   (:action sense-door
     :parameters (?a ?b - cell)
     :precondition (and (robot-at ?a) (adj ?a ?b) (door ?b))
-    :effect (when (open ?b) (known-open ?b))))
+    :effect (and (when (open ?b) (known-open ?b)) KNOWN_CLOSED)))
 """
 
 
-def doors(rows: int, columns: int, weights: dict[int, list[float]] | None = None) -> tuple[str, str, str]:
+def doors(rows: int, columns: int, weights: dict[int, list[float]] | None = None,
+          both_flags: bool = False) -> tuple[str, str, str]:
     """A grid of ``rows`` x ``columns`` cells ``p<row>-<col>``; every even column is a wall with
     one open door, in a row unknown (uniform unless ``weights[col]`` gives the rows' weights).
     The robot starts in the middle row of column 1 and must reach the middle row of the last
     column (CLG's doors: one ``oneof`` per wall). It senses a door from a cell next to it
-    (``sense-door``, which reveals ``(open door)``) and passes only a door it sensed open."""
+    (``sense-door``, which reveals ``(open door)``) and passes only a door it sensed open.
+    ``both_flags``: sensing a closed door also sets ``(known-closed door)``, as a translation
+    that keeps both literals' knowledge (K-translation) does; nothing reads it, but it makes
+    the states of one world many more."""
     mid = (rows + 1) // 2
     cells = [f"p{r}-{c}" for r in range(1, rows + 1) for c in range(1, columns + 1)]
     walls = [c for c in range(2, columns + 1, 2) if c < columns]
@@ -61,14 +65,16 @@ def doors(rows: int, columns: int, weights: dict[int, list[float]] | None = None
         cands = ", ".join(f'{{ facts = ["(open p{r}-{c})"], p = {w[r - 1] / total!r} }}' for r in range(1, rows + 1))
         entities.append(f'[[entity]]\nname = "door{c}"\ncandidates = [{cands}]\n')
     uncertainty = "\n".join(entities) + '\n[[observe]]\naction = "sense-door"\nreveals = ["(open ?b)"]\n'
-    return DOORS_DOMAIN, problem, uncertainty
+    closed = "(when (not (open ?b)) (known-closed ?b))" if both_flags else ""
+    return DOORS_DOMAIN.replace("KNOWN_CLOSED", closed), problem, uncertainty
 
 
 UNIX_DOMAIN = """
 (define (domain unix)
   (:requirements :strips :typing :negative-preconditions :conditional-effects)
   (:types dir)
-  (:predicates (cwd ?d - dir) (child ?p ?c - dir) (file-in ?d - dir) (found ?d - dir) (root ?d - dir))
+  (:predicates (cwd ?d - dir) (child ?p ?c - dir) (file-in ?d - dir) (found ?d - dir) (root ?d - dir)
+               (known-absent ?d - dir))
   (:action cd-down
     :parameters (?p ?c - dir)
     :precondition (and (cwd ?p) (child ?p ?c))
@@ -80,7 +86,7 @@ UNIX_DOMAIN = """
   (:action ls
     :parameters (?d - dir)
     :precondition (cwd ?d)
-    :effect (when (file-in ?d) (found ?d)))
+    :effect (and (when (file-in ?d) (found ?d)) KNOWN_ABSENT))
   (:action mv-to-root
     :parameters (?d ?r - dir)
     :precondition (and (cwd ?d) (found ?d) (root ?r))
@@ -88,10 +94,12 @@ UNIX_DOMAIN = """
 """
 
 
-def unix(tree: dict[str, list[str]], leaves: dict[str, float], root: str = "root") -> tuple[str, str, str]:
+def unix(tree: dict[str, list[str]], leaves: dict[str, float], root: str = "root",
+         both_flags: bool = False) -> tuple[str, str, str]:
     """A directory tree (parent -> children); the file is in one of ``leaves`` (dir -> weight);
     ``ls`` in the current directory reveals whether the file is there; the goal is the file in
-    the root, moved by ``mv-to-root`` from the directory where ``ls`` found it."""
+    the root, moved by ``mv-to-root`` from the directory where ``ls`` found it. ``both_flags``:
+    an ``ls`` that does not find it sets ``(known-absent dir)`` (read by nothing)."""
     dirs = [root] + [c for children in tree.values() for c in children]
     init = [f"(cwd {root})", f"(root {root})"] + [f"(child {p} {c})" for p, cs in tree.items() for c in cs]
     problem = (f"(define (problem unix) (:domain unix)\n  (:objects {' '.join(dirs)} - dir)\n"
@@ -100,7 +108,20 @@ def unix(tree: dict[str, list[str]], leaves: dict[str, float], root: str = "root
     cands = ", ".join(f'{{ facts = ["(file-in {d})"], p = {w / total!r} }}' for d, w in leaves.items())
     uncertainty = (f'[[entity]]\nname = "file"\ncandidates = [{cands}]\n\n'
                    '[[observe]]\naction = "ls"\nreveals = ["(file-in ?d)"]\n')
-    return UNIX_DOMAIN, problem, uncertainty
+    absent = "(when (not (file-in ?d)) (known-absent ?d))" if both_flags else ""
+    return UNIX_DOMAIN.replace("KNOWN_ABSENT", absent), problem, uncertainty
+
+
+# CLG's unix-2 (bonetblai/cp2fsc-and-replanner, benchmarks/replanner/CLG/unix): a binary tree
+# three levels deep below the root; the file in one of the 12 directories two or three down.
+UNIX2_TREE = {"root": ["s1", "s2"], "s1": ["s11", "s12"], "s2": ["s21", "s22"], "s11": ["s111", "s112"],
+              "s12": ["s121", "s122"], "s21": ["s211", "s212"], "s22": ["s221", "s222"]}
+UNIX2_PLACES = ("s11", "s21", "s12", "s22", "s111", "s211", "s121", "s221", "s112", "s212", "s122", "s222")
+
+
+def unix2(both_flags: bool = False) -> tuple[str, str, str]:
+    """CLG's unix-2 tree, the file uniformly in one of its 12 places."""
+    return unix(UNIX2_TREE, {d: 1.0 for d in UNIX2_PLACES}, both_flags=both_flags)
 
 
 def unix_balanced(depth: int, branching: int) -> tuple[str, str, str]:

@@ -4,7 +4,8 @@ The problem cannot close within a short limit: colorballs-like, a 3 x 3 grid, tw
 colours each in an unknown cell (324 worlds), knowledge flags for what was seen and read
 (tests/limit_problems.py). With its distances by Dijkstra in the state space the exact search
 runs into the limit; with them by Fast Downward (``--max-states 1``: every distance a planner
-call) the distances alone, the clairvoyant bound's included, take longer than the limit.
+call) the distances alone, the clairvoyant bound's included, take longer than the limit. Each
+search alone (``--search exact``, ``--search beliefs``) and both at once (the default) keep it.
 """
 
 from __future__ import annotations
@@ -38,9 +39,10 @@ def _bounds(folder, *extra: str) -> tuple[float, list[str]]:
     return time.perf_counter() - started, done.stdout.splitlines()
 
 
-@pytest.mark.parametrize("distances", [(), ("--max-states", "1")], ids=["state-space", "fast-downward"])
-def test_an_open_problem_answers_within_the_limit(balls, distances):
-    seconds, lines = _bounds(balls, *distances)
+@pytest.mark.parametrize("options", [(), ("--max-states", "1"), ("--search", "beliefs"), ("--search", "exact")],
+                         ids=["both", "fast-downward", "beliefs", "exact"])
+def test_an_open_problem_answers_within_the_limit(balls, options):
+    seconds, lines = _bounds(balls, *options)
     assert seconds < LIMIT + SLACK, (seconds, lines)
     assert lines[0].startswith("clairvoyant bound"), lines
     assert "stopped by the time limit of 5 s" in lines[1], lines

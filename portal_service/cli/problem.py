@@ -108,7 +108,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_bounds(args) -> int:
-    from portal_service.limit.exact import optimum
+    from portal_service.limit.interval import METHOD_NAMES, bounds
 
     problem = load_problem(args)
 
@@ -119,21 +119,28 @@ def cmd_bounds(args) -> int:
             print(f"clairvoyant bound: at least {value:.4f} (the distances of {worlds} of {problem.n_worlds} "
                   f"worlds were had within the time limit)", flush=True)
 
-    result = optimum(problem, max_nodes=args.max_nodes, time_limit=args.time_limit,
-                     memory_limit=args.memory_limit, max_states=args.max_states, on_clairvoyant=say_clairvoyant,
-                     completion_grace=COMPLETION_GRACE)
-    how = (f"{result.seconds:.2f} s, {result.expansions} expansions, distances by "
-           f"{result.distances['method']}")
+    result = bounds(problem, args.search, time_limit=args.time_limit, max_nodes=args.max_nodes,
+                    memory_limit=args.memory_limit, max_states=args.max_states, on_clairvoyant=say_clairvoyant,
+                    completion_grace=COMPLETION_GRACE)
+    distances = f"distances by {result.distances.get('method', 'none')}"
     if result.solved:
-        print(f"exact optimum (expected cost of the best policy): {result.upper:.4f} ({how})")
+        others = [r for r in result.runs if r.method != result.method]
+        beside = "".join(f"; {r.name}, run beside it, was then at [{r.lower:.4f}, {_end(r.upper)}]" for r in others)
+        if args.search == "auto" and not others:
+            beside = "; " + " and ".join(name for m, name in METHOD_NAMES.items() if m != result.method) + \
+                     ", run beside it, was stopped then"
+        print(f"exact optimum (expected cost of the best policy): {result.upper:.4f} (closed by "
+              f"{METHOD_NAMES.get(result.method, result.method)} in {_run_of(result).seconds:.2f} s, "
+              f"{result.expansions} expansions, {distances}{beside})")
     else:
         limit = {"time": f"the time limit of {args.time_limit:g} s", "nodes": f"the limit of {args.max_nodes} "
                  "expansions", "memory": f"the memory limit of {args.memory_limit:g} MB"}[result.stopped_by]
-        upper = (f"{result.upper:.4f}" if result.policy is not None else "inf")
+        each = "; ".join(f"{r.name}: [{r.lower:.4f}, {_end(r.upper)}], {r.expansions} expansions"
+                         + (f" (failed: {r.error})" if r.error else "") for r in result.runs)
         tail = ("the upper end is the best policy found, evaluated over every world" if result.policy is not None
                 else "no policy was completed within the time limit, so there is no upper end")
-        print(f"exact optimum: in [{result.lower:.4f}, {upper}] (stopped by {limit}; raise it with "
-              f"{result.flag}; {how}); {tail}")
+        print(f"exact optimum: in [{result.lower:.4f}, {_end(result.upper)}] (stopped by {limit}; raise it with "
+              f"{result.flag}; {result.seconds:.2f} s; {each}; {distances}); {tail}")
     if args.policy:
         from portal_service.model.simulator import Simulator
 
@@ -144,6 +151,14 @@ def cmd_bounds(args) -> int:
         print(f"wrote the {'optimal' if result.solved else 'best-found'} policy to {args.policy} "
               f"({len(result.policy.nodes)} nodes)")
     return EXIT_OK
+
+
+def _end(value: float) -> str:
+    return "inf" if value == float("inf") else f"{value:.4f}"
+
+
+def _run_of(result):
+    return next((r for r in result.runs if r.method == result.method), result)
 
 
 # ---- parsers ------------------------------------------------------------------------------
@@ -202,4 +217,7 @@ def add_bounds(sub) -> None:
                    help="enumerate a known world's state space up to this many states for its distances; "
                         "beyond, Fast Downward computes them (default 150000)")
     p.add_argument("--policy", metavar="FILE", help="write the optimal (or best-found) policy tree as JSON")
+    p.add_argument("--search", choices=("auto", "exact", "beliefs"), default="auto",
+                   help="exact: the A* search per level; beliefs: value iteration over the reachable belief "
+                        "graph; auto (default): both at once, in two processes, the first to close wins")
     p.set_defaults(func=cmd_bounds)

@@ -118,6 +118,13 @@ class OptimalDistances:
         """The planner calls made (the name :class:`StateSpaceDistances` gives them too)."""
         return self.searches
 
+    def close(self) -> None:
+        """End the planners' waiting search processes (before a fork: a child must not share
+        them; the next search starts its own)."""
+        for planner in self.planners:
+            if hasattr(planner, "close"):
+                planner.close()
+
     def known(self, state: int) -> int | float | None:
         """d*(state) if already cached, without searching."""
         return self._d.get(state)

@@ -54,6 +54,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 
 from portal_service.limit.policy import Belief, PolicyTree, Segment, complete_policy
+from portal_service.limit.relevance import project, projected
 from portal_service.limit.statespace import DEFAULT_MAX_STATES, StateSpaceDistances, action_costs
 from portal_service.limit.stopping import LIMIT_FLAGS, LimitReached, peak_mb
 from portal_service.limit.tabular import DEFAULT_MAX_CELLS, TableUnavailable, TabularDistances
@@ -83,7 +84,8 @@ class LimitResult:
     distances: dict
     policy: PolicyTree | None = field(repr=False)  # None: the completion did not finish in time
     clairvoyant_worlds: int | None = None  # worlds in the clairvoyant sum (fewer: cut by the time limit)
-    method: str = "exact search"  # which search proved it
+    method: str = "exact"  # the search whose result this is (:data:`.interval.METHODS`)
+    runs: list = field(default_factory=list)  # each search's own result, where several ran (:class:`.interval.Run`)
 
     @property
     def value(self) -> float | None:
@@ -122,7 +124,7 @@ class ExactSearch:
         self.expansions = 0
         self.exact: dict[Belief, Segment] = {}
         self.lower: dict[Belief, int] = {}
-        self.root: Belief = tuple((w, s) for w, _p, s in problem.iter_worlds())
+        self.root: Belief = tuple((w, project(self.sim, s)) for w, _p, s in problem.iter_worlds())
         self.root_lower = 0
         self._counter = itertools.count()
         self._expansions: dict[tuple, list] = {}
@@ -332,16 +334,22 @@ class ExactSearch:
 
 def make_distances(problem: Problem, simulator: Simulator | None = None, planner=None,
                    max_states: int = DEFAULT_MAX_STATES, max_cells: int = DEFAULT_MAX_CELLS,
-                   deadline: float | None = None, costs=None):
+                   deadline: float | None = None, costs=None, relevant_only: bool = False):
     """The fastest exact d* that fits the problem: the table over the translator's variables
     (:mod:`.tabular`), else Dijkstra in each world's state space, which falls back to Fast
     Downward where that space is too large (:mod:`.statespace`). ``deadline`` bounds the
-    table's sweeps and every later distance; ``costs`` replaces the actions' costs."""
+    table's sweeps and every later distance; ``costs`` replaces the actions' costs.
+
+    ``relevant_only``: where there is no table, the state spaces are those of the atoms
+    something reads (:mod:`.relevance`); the source's ``sim`` is then a projection, and the
+    searches take their states from it."""
     sim = simulator if simulator is not None else Simulator(problem)
     try:
         return TabularDistances(problem, sim, max_cells, deadline=deadline, costs=costs)
     except TableUnavailable as why:
         log.info("distances by state space, not a table: %s", why)
+    if relevant_only:
+        sim = projected(sim)
     dist = StateSpaceDistances(problem, sim, planner, max_states, costs=costs)
     dist.deadline = deadline
     return dist
@@ -381,37 +389,29 @@ def optimum(problem: Problem, max_nodes: int = 10_000_000, time_limit: float = 6
     it with the best policy found (see the module docstring). ``planner`` (optimal) serves the
     distances where the state space is too large for :mod:`.statespace`.
 
-    ``time_limit`` bounds everything but the policy completion: the distances, the clairvoyant
-    bound (reported to ``on_clairvoyant(value, worlds_done)`` as soon as it is had, before the
-    search) and the search. ``completion_grace`` (seconds past the time limit, or None for no
-    bound) bounds the completion of the policy; a completion that does not finish leaves the
-    upper end infinite and no policy."""
+    ``time_limit`` bounds the search, the distances it computes included; the distances of the
+    start and the clairvoyant bound (reported to ``on_clairvoyant(value, worlds)`` before the
+    search) are had first, whatever the limit. ``completion_grace`` (seconds past the time
+    limit, or None for no bound) bounds the completion of the policy; one that does not finish
+    leaves the upper end infinite and no policy. ``portal bounds`` bounds all of it, and runs
+    the belief-space value iteration beside this search (:func:`.interval.bounds`)."""
     started = time.perf_counter()
     deadline = started + time_limit
     sim = Simulator(problem) if distances is None else distances.sim
-    empty = {"method": "none", "enumerations": 0, "states": 0, "planner_searches": 0, "lookups": 0}
-    try:
-        dist = distances if distances is not None else make_distances(problem, sim, planner, max_states, max_cells,
-                                                                      deadline=deadline)
-    except LimitReached:
-        if on_clairvoyant is not None:
-            on_clairvoyant(0.0, 0)
-        return LimitResult(False, 0.0, INFINITY, 0.0, "time", 0, 0, time.perf_counter() - started, empty, None,
-                           clairvoyant_worlds=0)
+    dist = distances if distances is not None else make_distances(problem, sim, planner, max_states, max_cells)
     search = ExactSearch(problem, dist, max_nodes, time_limit, memory_limit)
-    search.deadline = deadline
     total = sum(search.prior)
-    clairvoyant, worlds_done = weighted_clairvoyant(search, deadline)
+    search.dist.deadline = None
+    clairvoyant, worlds_done = weighted_clairvoyant(search, None)
     if on_clairvoyant is not None:
         on_clairvoyant(clairvoyant / total, worlds_done)
-    stopped_by = None if worlds_done == len(search.root) else "time"
-    value = None
-    if stopped_by is None:
-        try:
-            value, solved = search.solve(search.root, INFINITY)
-            assert solved
-        except LimitReached as stop:
-            stopped_by = stop.which
+    search.deadline = deadline
+    stopped_by, value = None, None
+    try:
+        value, solved = search.solve(search.root, INFINITY)
+        assert solved
+    except LimitReached as stop:
+        stopped_by = stop.which
     grace = None if completion_grace is None else max(deadline, time.perf_counter()) + completion_grace
     dist.deadline = grace
     try:

@@ -20,6 +20,7 @@ from fractions import Fraction
 from pathlib import Path
 
 from portal_service.errors import ProblemError
+from portal_service.limit.relevance import project
 from portal_service.limit.stopping import LimitReached, check_deadline
 from portal_service.model.problem import Problem
 from portal_service.model.simulator import Simulator
@@ -217,7 +218,7 @@ def _chosen_plan(belief: Belief, prior: list[int], dist, rule) -> tuple[int, ...
 
 
 def _complete(problem, sim, dist, exact, prior, cost, scale, rule, deadline=None) -> PolicyTree:
-    root: Belief = tuple((w, s) for w, _p, s in problem.iter_worlds())
+    root: Belief = tuple((w, project(sim, s)) for w, _p, s in problem.iter_worlds())
     nodes: list[Node] = []
     value = 0
     solved = True

@@ -138,6 +138,11 @@ class StateSpaceDistances:
     def planner_searches(self) -> int:
         return 0 if self._fallback is None else self._fallback.searches
 
+    def close(self) -> None:
+        """End the planner fallback's waiting search processes (see ``OptimalDistances.close``)."""
+        if self._fallback is not None:
+            self._fallback.close()
+
     def _enumerate(self, start: int) -> bool:
         """Enumerate the states reachable from ``start`` (stopping at states of known d*) and
         solve them by backward Dijkstra; False (nothing recorded) if more than ``max_states``."""

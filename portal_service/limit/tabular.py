@@ -256,6 +256,9 @@ class TabularDistances:
     def prefetch(self, states) -> None:
         pass
 
+    def close(self) -> None:
+        pass
+
     def plan(self, state: int) -> tuple[int, ...]:
         """A cheapest plan: from each state the first applicable action (in index order) that
         leads to a state exactly its cost closer."""
