@@ -86,13 +86,16 @@ from portal_service.solvers.portal_leaves import LeafValues
 from portal_service.solvers.portal_pipeline import PlanPipeline
 from portal_service.solvers.portal_settings import PAPER_SETTINGS, PortalSettings  # noqa: F401 (re-exported)
 from portal_service.solvers.portal_splits import informative_actions
-from portal_service.solvers.portal_tree import ActionNode, ObservationNode, best_value, share, tree_size
+from portal_service.solvers.portal_tree import ActionNode, ObservationNode, best_value, principal_variation, share, \
+    tree_size
+from portal_service.solvers.state_space_plans import StateSpacePlans
 
 
 class Portal:
     """The POrTAL planner: owns its tree and its RNG (from the context); reads the episode's belief."""
 
     name = "portal"
+    FORK_SHARES = ("planner",)  # plans depend on the state alone (see base.fork)
 
     def __init__(self, settings: PortalSettings, ctx: Context, budget: Budget):
         if ctx.planner is None:
@@ -107,9 +110,11 @@ class Portal:
         self.steps_taken = 0
         self.stats = {"planner_calls": 0, "plans_inserted": 0, "dead_ends": 0, "refills": 0, "approx_plans": 0,
                       "splits_offered": 0}
-        pipelined = settings.pipeline and isinstance(ctx.planner, PipelinedPlanner)
+        self.planner = ctx.planner if settings.plans == "planner" else \
+            StateSpacePlans(ctx.problem, self.sim, ctx.planner)
+        pipelined = settings.pipeline and isinstance(self.planner, PipelinedPlanner)
         self.pipeline = PlanPipeline(self) if pipelined else None
-        self.leaves = LeafValues(settings, self.sim, ctx.planner, self.rng, self.stats, self.pipeline)
+        self.leaves = LeafValues(settings, self.sim, self.planner, self.rng, self.stats, self.pipeline)
         self.root = self._new_root()
 
     # ---- tree bookkeeping ------------------------------------------------------------------
@@ -147,7 +152,7 @@ class Portal:
         clock = self.budget.start(first=self.steps_taken == 0)
         start = time.perf_counter()
         calls0 = self.stats["planner_calls"]
-        planner_stats = getattr(self.ctx.planner, "stats", {})
+        planner_stats = getattr(self.planner, "stats", {})
         hits0 = planner_stats.get("cache_hits", 0)
         self._search(clock)
         if not self.root.children and not self.root.terminal and self.pipeline is not None:
@@ -164,6 +169,8 @@ class Portal:
             "planner_calls": self.stats["planner_calls"] - calls0,
             "cache_hits": planner_stats.get("cache_hits", 0) - hits0,
             "value": round(self.root.children[best].value, 4),
+            "principal_variation": tuple(self.ctx.problem.task.actions[a].name
+                                         for a in principal_variation(self.root, best)),
         }
         return best, info
 
@@ -208,6 +215,8 @@ class Portal:
         if h.splits is None and (self.settings.inform == "splits"
                                  or (self.settings.inform == "root" and h is self.root)):
             self._offer_splits(h)
+        if self.settings.widen:
+            self._widen(h)
         a = self._ucb(h)
         ha = h.children[a]
         ha.n += 1
@@ -237,7 +246,7 @@ class Portal:
 
     def plan_and_rollout(self, s: int, h: ObservationNode) -> None:
         self.stats["planner_calls"] += 1
-        planner = self.ctx.planner
+        planner = self.planner
         if self.pipeline is not None:
             result = planner.cached(s)
             if result is None:
@@ -330,6 +339,37 @@ class Portal:
             added = True
         if added:
             self.stats["splits_offered"] += 1
+            h.value = best_value(h)
+
+    def _widen(self, h: ObservationNode) -> None:
+        """widen > 0: offer h its next untried actions, up to floor(widen * (N(h) - after)^alpha)
+        of them (see :class:`PortalSettings`); each child is meaningful, as no plan runs through it."""
+        settings = self.settings
+        if h.n <= settings.widen_after:
+            return
+        allowed = int(settings.widen * (h.n - settings.widen_after) ** settings.widen_alpha)
+        if h.widened >= allowed:
+            return
+        if h.untried is None:
+            informative = informative_actions(self.sim, h)
+            others = sorted(set(self.sim.applicable_actions(next(iter(h.belief.counts)))) - set(informative))
+            h.untried = [a for a in (*informative, *others)]
+        added = False
+        while h.widened < allowed and h.untried:
+            a = h.untried.pop(0)
+            if a in h.children:
+                continue
+            ha = self._insert_action_node(h, a, planned=None)
+            # Valued as "a, then as h is now": no better than h until a visit plans through it.
+            # (A plan from one particle per child would make every new action look as good as
+            # its likeliest world, and a budget spent on those looks is not spent on the plan.)
+            for child in ha.children.values():
+                if not child.valued:
+                    ha.value += self._share(h, child) * (h.value - child.value)
+                    child.value = h.value
+            h.widened += 1
+            added = True
+        if added:
             h.value = best_value(h)
 
     # ---- the real step ---------------------------------------------------------------------
