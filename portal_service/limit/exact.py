@@ -171,6 +171,11 @@ class ExactSearch:
         self.dist(states[max(missing, key=lambda i: weights[i])])
         return True
 
+    def parent_states(self, worlds, states, child) -> list[int]:
+        """The state each world of an exit's ``child`` had in the belief (``worlds``, ``states``)
+        the exit left."""
+        return [states[worlds.index(w)] for w, _s in child]
+
     def actions(self, states):
         first = self.sim.applicable_actions(states[0])
         if all(self.sim.applicable_actions(s) == first for s in states[1:]):
@@ -282,6 +287,7 @@ class ExactSearch:
                 self.lower.pop(belief, None)
                 return f, True
             if kind == 1:
+                self._check()  # an exit may be raised many times between two expansions
                 action, children, bounds = payload
                 next_f = min(open_list[0][0] if open_list else INFINITY, bound)
                 slack = next_f - g - total * cost[action]
@@ -320,7 +326,7 @@ class ExactSearch:
                     if child in self.exact:
                         bounds.append(self.exact[child].cost)
                         continue
-                    parents = [states[worlds.index(w)] for w, _s in child]
+                    parents = self.parent_states(worlds, states, child)
                     lazy = self.h_lazy([self.prior[w] for w, _s in child], tuple(s for _w, s in child), parents,
                                        cost[action])
                     bounds.append(max(lazy, self.lower.get(child, 0)))
