@@ -111,14 +111,21 @@ def cmd_bounds(args) -> int:
     from portal_service.limit.interval import METHOD_NAMES, bounds
 
     problem = load_problem(args)
+    noisy = problem.noise is not None and not problem.noise.silent
+    if noisy:
+        _refuse_under_noise(args)
 
     def say_clairvoyant(value: float, worlds: int) -> None:
         if worlds == problem.n_worlds:
-            print(f"clairvoyant bound (expected optimal cost knowing the world): {value:.4f}", flush=True)
+            slips = noisy and any(problem.noise.fail)
+            knowing = "knowing the world, a slipped action repeated" if slips else "knowing the world"
+            print(f"clairvoyant bound (expected optimal cost {knowing}): {value:.4f}", flush=True)
         else:
             print(f"clairvoyant bound: at least {value:.4f} (the distances of {worlds} of {problem.n_worlds} "
                   f"worlds were had within the time limit)", flush=True)
 
+    if noisy:
+        return _noisy_bounds(args, problem, say_clairvoyant)
     result = bounds(problem, args.search, time_limit=args.time_limit, max_nodes=args.max_nodes,
                     memory_limit=args.memory_limit, max_states=args.max_states, on_clairvoyant=say_clairvoyant,
                     completion_grace=COMPLETION_GRACE)
@@ -150,6 +157,50 @@ def cmd_bounds(args) -> int:
         result.policy.write(args.policy, problem, Simulator(problem), lower=result.lower)
         print(f"wrote the {'optimal' if result.solved else 'best-found'} policy to {args.policy} "
               f"({len(result.policy.nodes)} nodes)")
+    return EXIT_OK
+
+
+def _refuse_under_noise(args) -> None:
+    """What has no meaning under a noisy model: a search method, a policy tree file."""
+    if args.search != "auto":
+        raise UsageError(f"portal bounds: --search {args.search}: {args.problem} has a noisy model (miss, false "
+                         "alarm or fail), whose interval has one method; --search applies without noise")
+    if args.policy:
+        raise UsageError(f"portal bounds: --policy {args.policy}: {args.problem} has a noisy model (miss, false "
+                         "alarm or fail), whose best policy is not a tree that file can hold")
+
+
+def _noisy_bounds(args, problem, say_clairvoyant) -> int:
+    from portal_service.limit.noisy import noisy_bounds
+    from portal_service.limit.stopping import LIMIT_FLAGS
+
+    result = noisy_bounds(problem, time_limit=args.time_limit, max_nodes=args.max_nodes,
+                          memory_limit=args.memory_limit, max_states=args.max_states,
+                          on_clairvoyant=say_clairvoyant, completion_grace=COMPLETION_GRACE)
+    k = result.budget
+    if k > 0:
+        lower = f"lower: J_{k}, the optimum if the noise acted only on the first {k} noisy actions of each branch"
+    elif k == 0:
+        lower = "lower: J_0, the noise-free optimum"
+    else:
+        lower = "lower: the clairvoyant bound (no relaxation closed in time)"
+    upper = ("upper: the exact value, over every world and noise outcome, of the best policy found"
+             if result.upper < float("inf") else "no policy was evaluated within the time limit, so no upper end")
+    figures = f"{result.seconds:.2f} s, {result.expansions} expansions, distances by " \
+              f"{result.distances.get('method', 'none')}"
+    if result.solved:
+        print(f"optimal expected cost under the noisy model: {result.upper:.4f} (the ends met: {lower}; "
+              f"{upper}; {figures})")
+        return EXIT_OK
+    if result.stopped_by == "budget":
+        why = f"the relaxation's deepening reached its last budget, k = {k}"
+    else:
+        limit = {"time": f"the time limit of {args.time_limit:g} s", "nodes": f"the limit of {args.max_nodes} "
+                 "expansions", "memory": f"the memory limit of {args.memory_limit:g} MB"}[result.stopped_by]
+        why = f"stopped by {limit}; raise it with {LIMIT_FLAGS[result.stopped_by]}"
+    width = "inf" if result.width == float("inf") else f"{100 * result.width:.2f} %"
+    print(f"optimal expected cost under the noisy model: in [{result.lower:.4f}, {_end(result.upper)}], width "
+          f"{width} of the lower end ({lower}; {upper}; {why}; {figures})")
     return EXIT_OK
 
 
