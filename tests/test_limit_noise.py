@@ -28,7 +28,7 @@ import pytest
 
 from portal_service.limit.controller import Controller, expected_cost
 from portal_service.limit.exact import make_distances, optimum
-from portal_service.limit.noisy import RelaxedSearch, noisy_bounds, relaxed_tree
+from portal_service.limit.noisy import RelaxedSearch, noisy_bounds, relaxed_tree, replanner
 from portal_service.model.observation import ObservationModel
 from portal_service.model.problem import Problem, ProblemFiles
 from portal_service.model.simulator import Simulator
@@ -97,13 +97,14 @@ def test_without_noise_a_stopped_search_still_brackets_the_optimum():
 
 
 @pytest.mark.parametrize("noise", [dict(miss=0.3, fail=0.1), dict(miss=0.1, false_alarm=0.05, fail=0.2)])
-def test_under_noise_lower_is_at_most_upper_and_rises_with_the_budget(noise):
+def test_under_noise_lower_is_at_most_upper_and_every_relaxation_between_them(noise):
     noise_free = optimum(builtin("teaser"), time_limit=60).value
     got = noisy_bounds(builtin("teaser", **noise), time_limit=20, max_budget=4)
     assert got.clairvoyant <= noise_free <= got.lower <= got.upper < math.inf
     solved = [row["lower"] for row in got.deepening if row["lower"] is not None]
-    assert solved == sorted(solved) and len(solved) == 5  # J_0 <= J_1 <= ... <= J_4
+    assert len(solved) == 5 and got.lower == max(solved)  # J_0 ... J_4, the largest the lower end
     assert solved[0] == pytest.approx(noise_free, rel=1e-12)  # J_0 is the noise-free optimum
+    assert all(solved[0] <= j <= got.upper for j in solved)
     # Each policy's value is an upper end of its own; the interval keeps the least.
     assert got.upper == min(row["upper"] for row in got.deepening)
 
@@ -161,8 +162,9 @@ def _monte_carlo(controller: Controller, problem: Problem, episodes: int, seed: 
     return float(np.mean(costs)), float(np.std(costs, ddof=1) / math.sqrt(episodes))
 
 
-@pytest.mark.parametrize("budget", [None, 1])  # replanning alone; the tree of J_1, then replanning
-def test_the_upper_end_is_the_controllers_cost_which_monte_carlo_estimates(budget):
+# Replanning by one world's plan alone; the tree of J_1, then that; the tree of J_1, then trees of J_0.
+@pytest.mark.parametrize("budget, trees", [(None, False), (1, False), (1, True)])
+def test_the_upper_end_is_the_controllers_cost_which_monte_carlo_estimates(budget, trees):
     problem = builtin("teaser", miss=0.3, false_alarm=0.1, fail=0.2)
     sim = Simulator(problem)
     model = ObservationModel(sim, problem.noise)
@@ -172,9 +174,11 @@ def test_the_upper_end_is_the_controllers_cost_which_monte_carlo_estimates(budge
         search = RelaxedSearch(problem, dist, model, budget, 10**6, 4096.0, math.inf)
         search.solve(search.root, math.inf)
         tree = relaxed_tree(search)
-    controller = Controller(model, dist.plan, tree)
+    replan = replanner(problem, dist, model, math.inf, 10**6, 4096.0) if trees else None
+    controller = Controller(model, dist.plan, tree, replan)
     worlds = list(problem.iter_worlds())
     exact = expected_cost(controller, worlds)
+    assert not trees or controller._entries  # it did leave the tree and replan
     mean, se = _monte_carlo(controller, problem, 4000, seed=7)
     assert se > 0 and abs(mean - exact) < 4 * se, (mean, se, exact)
 
@@ -210,3 +214,28 @@ def test_portal_bounds_refuses_what_has_no_meaning_under_noise_in_one_line(capsy
     assert main(["bounds", "--scenario", "teaser", "--miss", "0.1", *flags]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and says in err[0]
+
+
+def test_the_docs_noise_table_takes_each_problem_once_the_newest_and_says_which_did_not_close(tmp_path):
+    import json
+
+    from bench import limit_doc
+
+    def row(variant, miss, lower, upper, solved, stopped_by=None, budget=3):
+        return {"variant": variant, "miss": miss, "false_alarm": 0.0, "fail": 0.0, "worlds": 8, "solved": solved,
+                "lower": lower, "upper": upper, "width": None if upper is None else (upper - lower) / lower,
+                "stopped_by": stopped_by, "budget": budget, "noise_free": 30.0, "clairvoyant": 25.0,
+                "seconds": 1.5, "time_limit": 60.0}
+
+    older = [row("office:2:low:1", 0.1, 31.0, 33.0, False, "time")]
+    newer = [row("office:2:low:1", 0.1, 32.0, 32.0, True), row("teaser", 0.3, 24.6, 24.6, True),
+             row("elevator:2:low:1", 0.3, 40.0, None, False, "time", -1)]
+    (tmp_path / "limit-noise-2026-01-01.jsonl").write_text("".join(json.dumps(r) + "\n" for r in older))
+    (tmp_path / "limit-noise-2026-01-02.jsonl").write_text("".join(json.dumps(r) + "\n" for r in newer))
+    block = limit_doc.blocks(tmp_path)["noise"]
+    lines = block.splitlines()
+    assert lines[0].startswith("2 of the 3 problems closed (lower = upper); 1 of the others with no upper end")
+    rows = [line for line in lines if line.startswith("| ") and "---" not in line][1:]
+    assert [r.split(" | ")[0] for r in rows] == ["| teaser", "| office:2:low:1", "| elevator:2:low:1"]
+    assert "| 32.0000 | 32.0000 | 0.00 % | closed at k = 3 |" in rows[1]
+    assert "| 40.0000 | inf | - | open: stopped by the time limit before J_0 was solved |" in rows[2]

@@ -5,14 +5,17 @@ posterior over worlds with each weight rounded) is a finite-state controller. Ru
 the controller's memory and that world's state form a finite Markov chain whose transitions are
 the observation model's outcomes (:meth:`ObservationModel.outcomes`: every next state,
 observation and probability) and whose costs are the actions'. Its expected cost to the goal
-solves a linear system, one unknown per reachable (memory, world); summed over the worlds with
+solves a linear system, one unknown per reachable (memory, world), solved per strongly
+connected component (sparse); summed over the worlds with
 their priors it is the policy's exact expected cost, over every world and every noise outcome,
 and so an upper bound on the optimum. No truncation: a loop (a grasp that slips and is tried
 again, a look repeated after a miss) is solved as a loop.
 
 :class:`Controller` follows a tree of the relaxed search (:mod:`.noisy`) while every observation
-is one the tree expects, and otherwise replans: the cheapest plan of the most likely world of
-its posterior, one action at a time. Its posterior is exact Bayes over the worlds, each weight
+is one the tree expects and its posterior holds the worlds the tree's belief holds, and
+otherwise replans: a new tree for the posterior where it is given a way to make one (each
+posterior replanned once), else the cheapest plan of the most likely world of its posterior,
+one action at a time. Its posterior is exact Bayes over the worlds, each weight
 divided by the largest and kept to :data:`WEIGHT_DIGITS` significant digits (and at least
 :data:`WEIGHT_FLOOR`, so no world the observations allow is ever dropped): beliefs equal up to
 that rounding are one memory state. The rounding defines the controller; its cost is exact.
@@ -47,6 +50,9 @@ class TreeNode:
     actions: tuple[int, ...]
     expected: tuple[int, ...]
     branches: dict[int, int] = field(default_factory=dict)
+    # The worlds the tree's belief holds here (empty: not said). Noise keeps worlds alive that a
+    # tree made for exact sensing has crossed off; where they differ the tree is left.
+    worlds: frozenset = frozenset()
 
 
 Posterior = tuple[tuple[int, int, float], ...]  # ((world, state, weight), ...) in world order
@@ -60,20 +66,41 @@ def rounded(entries) -> Posterior:
 
 class Controller:
     """Tree first, replanning after (see the module docstring). ``plans(state)`` gives the
-    cheapest plan of a fully known state (a distance source's ``plan``)."""
+    cheapest plan of a fully known state (a distance source's ``plan``); ``replan(posterior)``,
+    if given, a policy tree for a posterior the tree has left (its root first; empty or None
+    where it has none), followed like the first until it too is left: each posterior is
+    replanned once, so the controller stays finite."""
 
-    def __init__(self, model: ObservationModel, plans, tree: list[TreeNode] | None = None):
+    def __init__(self, model: ObservationModel, plans, tree: list[TreeNode] | None = None, replan=None):
         self.model = model
         self.sim = model.sim
         self.plans = plans
-        self.tree = tree or []
+        self.tree = list(tree or [])
+        self.replan = replan
         self._plan: dict[int, tuple[int, ...]] = {}
         self._update: dict[tuple, tuple] = {}
+        self._entries: dict[Posterior, int | None] = {}
 
     def start(self, worlds) -> tuple:
         """The memory before any action: (tree node, position) or None, and the posterior."""
         posterior = rounded([(w, s, p) for w, p, s in worlds])
-        return (0, 0, posterior) if self.tree and self.tree[0].actions else (None, 0, posterior)
+        node = 0 if self.tree and self.tree[0].actions else self._enter(posterior)
+        return (node, 0, posterior)
+
+    def _enter(self, posterior: Posterior) -> int | None:
+        """The node of ``posterior``'s replanned tree (None: replanning by one world's plan)."""
+        if self.replan is None:
+            return None
+        if posterior in self._entries:
+            return self._entries[posterior]
+        nodes = self.replan(posterior)
+        node = None
+        if nodes and nodes[0].actions:
+            node = offset = len(self.tree)
+            self.tree.extend(TreeNode(n.actions, n.expected, {o: i + offset for o, i in n.branches.items()},
+                                      n.worlds) for n in nodes)
+        self._entries[posterior] = node
+        return node
 
     def action(self, memory) -> int:
         node, position, posterior = memory
@@ -110,6 +137,11 @@ class Controller:
                 else:
                     child = tree.branches.get(observation)
                     node, position = (child, 0) if child is not None and self.tree[child].actions else (None, 0)
+                    if node is not None and self.tree[node].worlds and \
+                            self.tree[node].worlds != frozenset(w for w, _s, _weight in after):
+                        node = None
+                if node is None:
+                    node = self._enter(after)
             out = (node, position, after)
         self._update[key] = out
         return out

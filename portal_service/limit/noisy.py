@@ -3,31 +3,42 @@
 With sensors that miss or false-alarm and actions that slip (:mod:`portal_service.model.observation`),
 the belief is weighted: each world with the probability of the history in it, and the beliefs
 reachable from the start are infinitely many (each miss leaves the same worlds with new weights).
-The optimum is then bracketed:
+The optimum is then bracketed.
 
-**Lower end: the k-noise relaxation.** J_k(b) is the optimal expected cost when the noise acts
-only on the first k noisy actions of every branch (an action is noisy in a belief where some
-world has more than one outcome) and the model is exact after them:
+**Lower end: the k-noise relaxation.** J_k(b) is the optimal expected cost of a robot whose
+noise acts only on the first k noisy actions of every branch (an action is noisy in a belief
+where some world has more than one outcome) and whose sensors and actions are exact after them;
+once the world is known its slips still count:
 
-    J_k(b) = W(b) d*_f(s)                   if b holds one world (known: slips are repeated),
-    J_0(b) = the exact search's value of b   (noise-free from here, with b's weights),
+    J_k(b) = W(b) d*_f(s)                   if b holds one world and k > 0 (slips repeated),
+    J_k(b) = W(b) d*(s)                     if b holds one world and k = 0,
+    J_0(b) = the noise-free optimum of b, with b's weights (the exact search's recursion),
     J_k(b) = min_a [ W(b) c(a) + sum_o J_k'(b_ao) ],   k' = k - 1 if a is noisy in b, else k,
 
 where d*_f is the cheapest cost with each action's cost c(a) / (1 - fail(a)) (an action that
-slips with probability f is repeated until it succeeds: expected cost c / (1 - f)). Every J_k is
-at most the noisy optimum: a robot whose sensors and actions are exact can simulate the noisy
-ones (skip an action as if it slipped, garble its own observations), so from any weighted
-belief the noise-free optimum is the lower one, and the recursion only ever replaces a lower
-value by an exact one. J_k is computed by :class:`RelaxedSearch`, the A* search of :mod:`.exact`
-over *pseudo-worlds*: a world with its weight and its noise budget, so that the levels, exits and
-bounds of that search hold unchanged (a noisy action is an exit whose children have budget k - 1;
-weights are floats, a pseudo-world's key rounded to 12 significant digits, so beliefs equal up to
-that rounding merge). Deepening k = 0, 1, 2, ... raises the lower end as time allows.
+slips with probability f is repeated until it holds: expected cost c / (1 - f); where those
+distances cannot be had, d* stands in, which is lower). Why J_k is at most the noisy optimum:
+the budget is a function of the history, so J_k is the optimum of a model that is the noisy one
+on some steps and exact on the others, and on an exact step a robot can do what the noisy robot
+does at no more cost (draw a slip itself and skip the action, garble its own observation): every
+noisy policy has a counterpart of no greater expected cost there. By the same argument every J_k
+is at least J_0; the lower end is the largest J_k solved. Where the search never let the budget
+run out, J_k is the noisy optimum itself (its policy is noisy on every step it takes).
 
-**Upper end: a policy's exact value.** The relaxed search's policy tree, followed while the
-observations are the ones it expects, and replanning on the most likely world of the rounded
-posterior otherwise, is a finite-state controller; its expected cost over every world and noise
-outcome is solved exactly as a Markov chain (:mod:`.controller`).
+J_k is computed by :class:`RelaxedSearch`, the A* search of :mod:`.exact` over *pseudo-worlds*
+(a world with its weight and its noise budget), so that the levels, exits and bounds of that
+search hold unchanged: a noisy action is an exit whose children have budget k - 1 and hold
+every world once per observation it can give, with its weight times that outcome's
+probability. Weights are exact integers rounded down (see the class), which keeps J_k a lower
+bound. Deepening k = 0, 1, 2, ... raises the lower end as time allows.
+
+**Upper end: a policy's exact value.** Each solved search's policy tree, followed while the
+observations are the ones it expects and the posterior holds the worlds the tree's belief holds,
+and otherwise replaced by the noise-free optimal tree of the rounded posterior (J_0 from there;
+where that search hits its limit, the cheapest plan of the most likely world), is a
+finite-state controller; its expected cost over every world and noise
+outcome is solved exactly as a Markov chain (:mod:`.controller`), and the least of them is the
+upper end. The ends meet where the policy of some J_k is worth J_k.
 
 With every figure of the model 0 there is no noise and ``portal bounds`` runs the exact searches.
 """
@@ -57,6 +68,8 @@ MAX_BUDGET = 32
 CLOSE_TOLERANCE = 1e-9
 # (memory, world) pairs of a policy's Markov chain beyond which its evaluation gives up.
 MAX_CHAIN_STATES = 2_000_000
+# Expansions of each search that replans a posterior the policy tree has left.
+REPLAN_NODES = 200_000
 # Weights in units of 2^-WEIGHT_BITS, kept to multiples of 2^GRID_BITS units (so that beliefs
 # reached by products taken in another order still merge); a raise of a bound is at least
 # 2^-MARGIN_BITS of the root's weight.
@@ -88,7 +101,9 @@ class RelaxedSearch(ExactSearch):
     are exact, so without noise J_0 is the exact search's value to the last bit."""
 
     def __init__(self, problem: Problem, dist, model: ObservationModel, budget: int, max_nodes: int,
-                 memory_limit: float, deadline: float, slip_dist=None):
+                 memory_limit: float, deadline: float, slip_dist=None, start=None):
+        """``start``: the belief to search from, as (world, weight, state) triples (the prior's
+        worlds by default)."""
         super().__init__(problem, dist, max_nodes, 0.0, memory_limit)
         self.deadline = deadline
         self.model = model
@@ -105,7 +120,7 @@ class RelaxedSearch(ExactSearch):
         # deepening may not stop on that ground.
         self.ran_out = (budget == 0 and not model.deterministic) or (slip_dist is None and any(model.noise.fail))
         root = []
-        for w, p, s in problem.iter_worlds():
+        for w, p, s in (start if start is not None else problem.iter_worlds()):
             weight = _rounded(Fraction(p) * self.scale)
             if weight:
                 root.append((self.pseudo(w, weight, budget), s))
@@ -247,11 +262,29 @@ def relaxed_tree(search: RelaxedSearch) -> list[TreeNode]:
                     continue
                 children = rest[0] if kind == "exit" else {}
                 break
-        nodes.append(TreeNode(tuple(segment.actions), tuple(expected)))
+        nodes.append(TreeNode(tuple(segment.actions), tuple(expected), {},
+                              frozenset(search.origin[w] for w in worlds)))
         for o, child in sorted(children.items(), reverse=True):
             if child:
                 todo.append((child, index, o))
     return nodes
+
+
+def replanner(problem: Problem, dist, model: ObservationModel, deadline: float, max_nodes: int,
+              memory_limit: float):
+    """``replan(posterior)`` for :class:`Controller`: the noise-free optimal policy tree of the
+    posterior with its weights (J_0 from there), or None where a limit stops its search."""
+
+    def replan(posterior):
+        search = RelaxedSearch(problem, dist, model, 0, max_nodes, memory_limit, deadline,
+                               start=[(w, weight, s) for w, s, weight in posterior])
+        try:
+            search.solve(search.root, INFINITY)
+        except LimitReached:
+            return None
+        return relaxed_tree(search)
+
+    return replan
 
 
 @dataclass
@@ -327,7 +360,8 @@ def noisy_bounds(problem: Problem, time_limit: float = 120.0, max_nodes: int = 1
         on_clairvoyant(clairvoyant, worlds_done)
 
     def evaluate(tree, until: float) -> float:
-        cost = expected_cost(Controller(model, dist.plan, tree), worlds, until, MAX_CHAIN_STATES)
+        replan = replanner(problem, dist, model, until, REPLAN_NODES, memory_limit)
+        cost = expected_cost(Controller(model, dist.plan, tree, replan), worlds, until, MAX_CHAIN_STATES)
         return cost / total
 
     lower, upper, best, stopped, expansions, deepening = clairvoyant, INFINITY, None, None, 0, []
