@@ -106,7 +106,7 @@ def test_under_noise_lower_is_at_most_upper_and_every_relaxation_between_them(no
     assert solved[0] == pytest.approx(noise_free, rel=1e-12)  # J_0 is the noise-free optimum
     assert all(solved[0] <= j <= got.upper for j in solved)
     # Each policy's value is an upper end of its own; the interval keeps the least.
-    assert got.upper == min(row["upper"] for row in got.deepening)
+    assert got.upper == min(row["upper"] for row in got.deepening if row["upper"] is not None)
 
 
 def test_a_node_limit_under_noise_keeps_a_valid_interval():

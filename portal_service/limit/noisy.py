@@ -70,6 +70,8 @@ CLOSE_TOLERANCE = 1e-9
 MAX_CHAIN_STATES = 2_000_000
 # Expansions of each search that replans a posterior the policy tree has left.
 REPLAN_NODES = 200_000
+# The share of the time left that an evaluation during the deepening may take.
+EVALUATION_SHARE = 0.25
 # Weights in units of 2^-WEIGHT_BITS, kept to multiples of 2^GRID_BITS units (so that beliefs
 # reached by products taken in another order still merge); a raise of a bound is at least
 # 2^-MARGIN_BITS of the root's weight.
@@ -359,13 +361,14 @@ def noisy_bounds(problem: Problem, time_limit: float = 120.0, max_nodes: int = 1
     if on_clairvoyant is not None:
         on_clairvoyant(clairvoyant, worlds_done)
 
-    def evaluate(tree, until: float) -> float:
-        replan = replanner(problem, dist, model, until, REPLAN_NODES, memory_limit)
+    def evaluate(tree, until: float, by_trees: bool = True) -> float:
+        replan = replanner(problem, dist, model, until, REPLAN_NODES, memory_limit) if by_trees else None
         cost = expected_cost(Controller(model, dist.plan, tree, replan), worlds, until, MAX_CHAIN_STATES)
         return cost / total
 
     lower, upper, best, stopped, expansions, deepening = clairvoyant, INFINITY, None, None, 0, []
     evaluated = False  # whether the last solved search's policy was evaluated
+    starved = False  # whether an evaluation ran out of its time
     for budget in range(max_budget + 1):
         search = RelaxedSearch(problem, dist, model, budget, max(0, max_nodes - expansions), memory_limit,
                                deadline, slip_dist)
@@ -383,11 +386,15 @@ def noisy_bounds(problem: Problem, time_limit: float = 120.0, max_nodes: int = 1
         lower, best, evaluated = max(lower, value / search.total), search, False
         row = {"k": budget, "lower": value / search.total, "upper": None, "seconds": 0.0}
         deepening.append(row)
-        try:
-            row["upper"] = evaluate(relaxed_tree(search), deadline)
-            upper, evaluated = min(upper, row["upper"]), True
-        except LimitReached:
-            pass
+        if (_evaluated_at(budget) or not search.ran_out) and not starved:
+            # A slice of the time left, so that an evaluation too large to finish leaves the
+            # deepening its time; one that did not finish says the next would not either.
+            now = time.perf_counter()
+            try:
+                row["upper"] = evaluate(relaxed_tree(search), min(deadline, now + EVALUATION_SHARE * (deadline - now)))
+                upper, evaluated = min(upper, row["upper"]), True
+            except LimitReached:
+                starved = True
         row["seconds"] = time.perf_counter() - begun
         if _closed(lower, upper) or not search.ran_out:
             # The ends met; or the budget ran out nowhere, so J_k is the noisy optimum and deeper
@@ -395,11 +402,14 @@ def noisy_bounds(problem: Problem, time_limit: float = 120.0, max_nodes: int = 1
             break
     grace = max(deadline, time.perf_counter()) + completion_grace
     dist.deadline = grace
-    for tree in ([relaxed_tree(best)] if best is not None and not evaluated else []) + [None]:
-        if upper < INFINITY and tree is None:
-            break  # replanning alone is the fallback of a search that left no policy
+    # Without any upper end yet, the cheapest policy first (replanning by one world's plan, on
+    # half the grace), then the last solved search's; with one, that search's if not evaluated.
+    tries = [] if upper < INFINITY else [(None, False, (time.perf_counter() + grace) / 2)]
+    if best is not None and not evaluated:
+        tries.append((relaxed_tree(best), True, grace))
+    for tree, by_trees, until in tries:
         try:
-            upper = min(upper, evaluate(tree, grace))
+            upper = min(upper, evaluate(tree, until, by_trees))
         except LimitReached:
             continue
     if _closed(lower, upper):
@@ -409,6 +419,12 @@ def noisy_bounds(problem: Problem, time_limit: float = 120.0, max_nodes: int = 1
         stopped = "budget"
     return NoisyResult(lower, upper, clairvoyant, -1 if best is None else best_budget(deepening), stopped,
                        time.perf_counter() - started, expansions, distance_figures(dist), deepening)
+
+
+def _evaluated_at(budget: int) -> bool:
+    """Whether the policy of J_budget is evaluated as the deepening goes: at k = 0, 1, 2, 4, 8, ...
+    (each evaluation can cost more than its search; the last solved policy is evaluated anyway)."""
+    return budget & (budget - 1) == 0
 
 
 def best_budget(deepening: list) -> int:
