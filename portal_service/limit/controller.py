@@ -16,7 +16,7 @@ is one the tree expects and its posterior holds the worlds the tree's belief hol
 otherwise replans: a new tree for the posterior where it is given a way to make one (each
 posterior replanned once), else the cheapest plan of the most likely world of its posterior,
 one action at a time. Its posterior is exact Bayes over the worlds, each weight
-divided by the largest and kept to :data:`WEIGHT_DIGITS` significant digits (and at least
+divided by the largest and rounded to a power of :data:`WEIGHT_STEP` (and at least
 :data:`WEIGHT_FLOOR`, so no world the observations allow is ever dropped): beliefs equal up to
 that rounding are one memory state. The rounding defines the controller; its cost is exact.
 """
@@ -36,8 +36,10 @@ from portal_service.limit.stopping import LimitReached, check_deadline
 from portal_service.model.observation import ObservationModel
 
 INFINITY = math.inf
-WEIGHT_DIGITS = 3
+WEIGHT_STEP = 1.5
 WEIGHT_FLOOR = 1e-6
+LOG_STEP = math.log(WEIGHT_STEP)
+FLOOR_LEVEL = round(math.log(1 / WEIGHT_FLOOR) / LOG_STEP)
 # Chain states between two looks at the deadline.
 CHECK_EVERY = 1024
 
@@ -59,9 +61,15 @@ Posterior = tuple[tuple[int, int, float], ...]  # ((world, state, weight), ...) 
 
 
 def rounded(entries) -> Posterior:
-    """Weights divided by the largest, to WEIGHT_DIGITS significant digits, at least WEIGHT_FLOOR."""
+    """Weights divided by the largest and rounded to the nearest power of WEIGHT_STEP, at least
+    WEIGHT_FLOOR: a coarse grid, so that posteriors reached by many Bayes updates fall on few
+    points (rounded to digits instead, they drift apart by their rounding errors, without end)."""
     top = max(weight for _w, _s, weight in entries)
-    return tuple((w, s, max(WEIGHT_FLOOR, float(f"{weight / top:.{WEIGHT_DIGITS}g}"))) for w, s, weight in entries)
+    out = []
+    for w, s, weight in entries:
+        level = min(FLOOR_LEVEL, round(math.log(top / weight) / LOG_STEP)) if weight < top else 0
+        out.append((w, s, WEIGHT_STEP ** -level))
+    return tuple(out)
 
 
 class Controller:
