@@ -17,7 +17,10 @@ Blocks, each named in its marker:
   against the same planner and budget with the defaults (``portal:100``), paired by the variants
   both ran: mean ± SE of the difference in expected cost, and per variant;
 - ``lost-steps NAME`` (one per file ``lost-steps-NAME.jsonl``): where a planner lost its steps
-  against the exact optimum, :func:`bench.lost_steps.markdown`'s tables of that file's rows.
+  against the exact optimum, :func:`bench.lost_steps.markdown`'s tables of that file's rows;
+- ``noise``: from ``limit-noise-*.jsonl`` (``python -m bench.limit_noise``), the interval on the
+  optimal expected cost under a noisy model per variant and noise: lower, upper, width, and
+  whether the ends met or what stopped the deepening.
 
 A (setting, variant, algo) row that appears more than once (a later run adding variants, or
 rerunning some) counts once: the newest, files in name order (their names carry the date) and
@@ -280,6 +283,73 @@ def exact_solved_block(rows) -> str:
                                "time limit s", "stopped (interval, by)"], lines))
 
 
+# ---- the limit under noise ------------------------------------------------------------------
+
+LIMIT_NOISE = "limit-noise-*.jsonl"
+NOISE_FIELDS = ("variant", "miss", "false_alarm", "fail", "worlds", "solved", "lower", "upper", "width",
+                "stopped_by", "budget", "noise_free", "clairvoyant", "seconds", "time_limit")
+
+
+def noise_rows(results: Path) -> list[dict]:
+    """The rows of ``limit-noise-*.jsonl``, each (variant, noise) its newest, in table order."""
+    rows: dict[tuple, dict] = {}
+    for path in sorted(results.glob(LIMIT_NOISE), key=lambda p: p.name):
+        for r in read_rows(path):
+            for name in NOISE_FIELDS:
+                if name not in r:
+                    raise gd.DocError(f"{path.name}: a row has no {name!r}")
+            rows[(r["variant"], r["miss"], r["false_alarm"], r["fail"])] = r
+    return sorted(rows.values(), key=lambda r: _order(*_variant_parts(r["variant"])[:3])
+                  + (_variant_parts(r["variant"])[3], r["miss"], r["false_alarm"], r["fail"]))
+
+
+def _noise_text(r: dict) -> str:
+    parts = [f"miss {r['miss']:g}"]
+    parts += [f"false alarm {r['false_alarm']:g}"] if r["false_alarm"] else []
+    parts += [f"fail {r['fail']:g}"] if r["fail"] else []
+    return ", ".join(parts)
+
+
+def _ends(x: float | None) -> str:
+    return "inf" if x is None else f"{x:.4f}"
+
+
+def _width_text(width: float, solved: bool = False) -> str:
+    """A width as a percentage; an open one too small for two decimals says so."""
+    return "< 0.01 %" if not solved and width < 5e-5 else f"{100 * width:.2f} %"
+
+
+def noise_block(rows: list[dict]) -> str:
+    closed = [r for r in rows if r["solved"]]
+    open_ = [r for r in rows if not r["solved"]]
+    widths = [r["width"] for r in open_ if r["width"] is not None]
+    limits = sorted({r["time_limit"] for r in rows})
+    line = f"{len(closed)} of the {len(rows)} problems closed (lower = upper)"
+    if open_:
+        line += f"; the other {len(open_)} stopped"
+        if len(widths) < len(open_):
+            line += f", {len(open_) - len(widths)} of them with no upper end"
+        if widths:
+            line += f", {'the rest' if len(widths) < len(open_) else 'all'} with a width of at most " \
+                    f"{_width_text(max(widths))}"
+    line += f"; time limit {', '.join(f'{t:g}' for t in limits)} s per problem."
+    table = []
+    for r in rows:
+        if r["solved"]:
+            status = f"closed at k = {r['budget']}"
+        elif r["stopped_by"] == "budget":
+            status = f"open at the last budget, k = {r['budget']}"
+        elif r["budget"] < 0:
+            status = f"open: stopped by the {r['stopped_by']} limit before J_0 was solved"
+        else:
+            status = f"open: stopped by the {r['stopped_by']} limit (J_k solved to k = {r['budget']})"
+        width = "-" if r["width"] is None else _width_text(r["width"], r["solved"])
+        table.append([r["variant"], str(r["worlds"]), _noise_text(r), _ends(r["noise_free"]), _ends(r["lower"]),
+                      _ends(r["upper"]), width, status, f"{r['seconds']:.2f}"])
+    return "\n".join([line, ""] + gd.table(["variant", "worlds", "noise", "noise-free optimum", "lower",
+                                            "upper", "width", "ends", "seconds"], table))
+
+
 def blocks(results: Path) -> dict[str, str]:
     out: dict[str, str] = {}
     for path in sorted(results.glob("limit-times*.jsonl")):
@@ -291,6 +361,9 @@ def blocks(results: Path) -> dict[str, str]:
         out["expected-cost against-exact"] = against_exact_block(rows)
         out["expected-cost exact-solved"] = exact_solved_block(rows)
         out["expected-cost against-defaults"] = against_defaults_block(rows)
+    noisy = noise_rows(results)
+    if noisy:
+        out["noise"] = noise_block(noisy)
     return out
 
 

@@ -234,7 +234,8 @@ def test_the_docs_noise_table_takes_each_problem_once_the_newest_and_says_which_
     (tmp_path / "limit-noise-2026-01-02.jsonl").write_text("".join(json.dumps(r) + "\n" for r in newer))
     block = limit_doc.blocks(tmp_path)["noise"]
     lines = block.splitlines()
-    assert lines[0].startswith("2 of the 3 problems closed (lower = upper); 1 of the others with no upper end")
+    assert lines[0].startswith("2 of the 3 problems closed (lower = upper); the other 1 stopped, 1 of them with no "
+                               "upper end; time limit 60 s")
     rows = [line for line in lines if line.startswith("| ") and "---" not in line][1:]
     assert [r.split(" | ")[0] for r in rows] == ["| teaser", "| office:2:low:1", "| elevator:2:low:1"]
     assert "| 32.0000 | 32.0000 | 0.00 % | closed at k = 3 |" in rows[1]
