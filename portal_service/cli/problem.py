@@ -12,6 +12,10 @@ from portal_service.cli.arguments import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, 
                                           add_robot_noise_args, robot_noise)
 from portal_service.errors import ProblemError
 
+# Seconds past --time-limit that portal bounds gives the completion of its best policy (whose
+# value is the interval's upper end).
+COMPLETION_GRACE = 2.0
+
 
 def cmd_check(args) -> int:
     from portal_service.admission import describe_within, load_within_limits
@@ -104,28 +108,108 @@ def cmd_run(args) -> int:
 
 
 def cmd_bounds(args) -> int:
-    from portal_service.limit.exact import optimum
+    from portal_service.limit.interval import METHOD_NAMES, bounds
 
     problem = load_problem(args)
-    result = optimum(problem, max_nodes=args.max_nodes, time_limit=args.time_limit,
-                     memory_limit=args.memory_limit, max_states=args.max_states)
-    print(f"clairvoyant bound (expected optimal cost knowing the world): {result.clairvoyant:.4f}")
-    how = (f"{result.seconds:.2f} s, {result.expansions} expansions, distances by "
-           f"{result.distances['method']}")
+    noisy = problem.noise is not None and not problem.noise.silent
+    if noisy:
+        _refuse_under_noise(args)
+
+    def say_clairvoyant(value: float, worlds: int) -> None:
+        if worlds == problem.n_worlds:
+            slips = noisy and any(problem.noise.fail)
+            knowing = "knowing the world, a slipped action repeated" if slips else "knowing the world"
+            print(f"clairvoyant bound (expected optimal cost {knowing}): {value:.4f}", flush=True)
+        else:
+            print(f"clairvoyant bound: at least {value:.4f} (the distances of {worlds} of {problem.n_worlds} "
+                  f"worlds were had within the time limit)", flush=True)
+
+    if noisy:
+        return _noisy_bounds(args, problem, say_clairvoyant)
+    result = bounds(problem, args.search, time_limit=args.time_limit, max_nodes=args.max_nodes,
+                    memory_limit=args.memory_limit, max_states=args.max_states, on_clairvoyant=say_clairvoyant,
+                    completion_grace=COMPLETION_GRACE)
+    distances = f"distances by {result.distances.get('method', 'none')}"
     if result.solved:
-        print(f"exact optimum (expected cost of the best policy): {result.upper:.4f} ({how})")
+        others = [r for r in result.runs if r.method != result.method]
+        beside = "".join(f"; {r.name}, run beside it, was then at [{r.lower:.4f}, {_end(r.upper)}]" for r in others)
+        if args.search == "auto" and not others:
+            beside = "; " + " and ".join(name for m, name in METHOD_NAMES.items() if m != result.method) + \
+                     ", run beside it, was stopped then"
+        print(f"exact optimum (expected cost of the best policy): {result.upper:.4f} (closed by "
+              f"{METHOD_NAMES.get(result.method, result.method)} in {_run_of(result).seconds:.2f} s, "
+              f"{result.expansions} expansions, {distances}{beside})")
     else:
         limit = {"time": f"the time limit of {args.time_limit:g} s", "nodes": f"the limit of {args.max_nodes} "
                  "expansions", "memory": f"the memory limit of {args.memory_limit:g} MB"}[result.stopped_by]
-        print(f"exact optimum: in [{result.lower:.4f}, {result.upper:.4f}] (stopped by {limit}; raise it with "
-              f"{result.flag}; {how}); the upper end is the best policy found, evaluated over every world")
+        each = "; ".join(f"{r.name}: [{r.lower:.4f}, {_end(r.upper)}], {r.expansions} expansions"
+                         + (f" (failed: {r.error})" if r.error else "") for r in result.runs)
+        tail = ("the upper end is the best policy found, evaluated over every world" if result.policy is not None
+                else "no policy was completed within the time limit, so there is no upper end")
+        print(f"exact optimum: in [{result.lower:.4f}, {_end(result.upper)}] (stopped by {limit}; raise it with "
+              f"{result.flag}; {result.seconds:.2f} s; {each}; {distances}); {tail}")
     if args.policy:
         from portal_service.model.simulator import Simulator
 
+        if result.policy is None:
+            raise UsageError(f"portal bounds: no policy to write to {args.policy}: none was completed within the "
+                             f"time limit (raise --time-limit)")
         result.policy.write(args.policy, problem, Simulator(problem), lower=result.lower)
         print(f"wrote the {'optimal' if result.solved else 'best-found'} policy to {args.policy} "
               f"({len(result.policy.nodes)} nodes)")
     return EXIT_OK
+
+
+def _refuse_under_noise(args) -> None:
+    """What has no meaning under a noisy model: a search method, a policy tree file."""
+    if args.search != "auto":
+        raise UsageError(f"portal bounds: --search {args.search}: {args.problem} has a noisy model (miss, false "
+                         "alarm or fail), whose interval has one method; --search applies without noise")
+    if args.policy:
+        raise UsageError(f"portal bounds: --policy {args.policy}: {args.problem} has a noisy model (miss, false "
+                         "alarm or fail), whose best policy is not a tree that file can hold")
+
+
+def _noisy_bounds(args, problem, say_clairvoyant) -> int:
+    from portal_service.limit.noisy import noisy_bounds
+    from portal_service.limit.stopping import LIMIT_FLAGS
+
+    result = noisy_bounds(problem, time_limit=args.time_limit, max_nodes=args.max_nodes,
+                          memory_limit=args.memory_limit, max_states=args.max_states,
+                          on_clairvoyant=say_clairvoyant, completion_grace=COMPLETION_GRACE)
+    k = result.budget
+    if k > 0:
+        lower = f"lower: J_{k}, the optimum if the noise acted only on the first {k} noisy actions of each branch"
+    elif k == 0:
+        lower = "lower: J_0, the noise-free optimum"
+    else:
+        lower = "lower: the clairvoyant bound (no relaxation closed in time)"
+    upper = ("upper: the exact value, over every world and noise outcome, of the best policy found"
+             if result.upper < float("inf") else "no policy was evaluated within the time limit, so no upper end")
+    figures = f"{result.seconds:.2f} s, {result.expansions} expansions, distances by " \
+              f"{result.distances.get('method', 'none')}"
+    if result.solved:
+        print(f"optimal expected cost under the noisy model: {result.upper:.4f} (the ends met: {lower}; "
+              f"{upper}; {figures})")
+        return EXIT_OK
+    if result.stopped_by == "budget":
+        why = f"the relaxation's deepening reached its last budget, k = {k}"
+    else:
+        limit = {"time": f"the time limit of {args.time_limit:g} s", "nodes": f"the limit of {args.max_nodes} "
+                 "expansions", "memory": f"the memory limit of {args.memory_limit:g} MB"}[result.stopped_by]
+        why = f"stopped by {limit}; raise it with {LIMIT_FLAGS[result.stopped_by]}"
+    width = "inf" if result.width == float("inf") else f"{100 * result.width:.2f} %"
+    print(f"optimal expected cost under the noisy model: in [{result.lower:.4f}, {_end(result.upper)}], width "
+          f"{width} of the lower end ({lower}; {upper}; {why}; {figures})")
+    return EXIT_OK
+
+
+def _end(value: float) -> str:
+    return "inf" if value == float("inf") else f"{value:.4f}"
+
+
+def _run_of(result):
+    return next((r for r in result.runs if r.method == result.method), result)
 
 
 # ---- parsers ------------------------------------------------------------------------------
@@ -184,4 +268,7 @@ def add_bounds(sub) -> None:
                    help="enumerate a known world's state space up to this many states for its distances; "
                         "beyond, Fast Downward computes them (default 150000)")
     p.add_argument("--policy", metavar="FILE", help="write the optimal (or best-found) policy tree as JSON")
+    p.add_argument("--search", choices=("auto", "exact", "beliefs"), default="auto",
+                   help="exact: the A* search per level; beliefs: value iteration over the reachable belief "
+                        "graph; auto (default): both at once, in two processes, the first to close wins")
     p.set_defaults(func=cmd_bounds)
