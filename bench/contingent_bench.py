@@ -116,7 +116,7 @@ def run_bounds(folder: Path, seconds: float) -> dict:
     if m:
         lower, upper = (float(g) for g in m.group(1, 2))
         row.update(lower=lower, upper=upper if math.isfinite(upper) else None, stopped_by=m.group(3))
-        if abs(row["lower"] - row["upper"]) < 1e-9:
+        if row["upper"] is not None and abs(row["lower"] - row["upper"]) < 1e-9:  # inf: no policy completed
             row["value"] = row["lower"]
     else:
         m = re.search(r"exact optimum \(expected cost of the best policy\): ([\d.]+)", out)
