@@ -13,10 +13,12 @@ the committed doc disagree.
 
 from __future__ import annotations
 
+import argparse
 import math
 import re
 import sys
 from pathlib import Path
+from typing import Callable
 
 REPO = Path(__file__).resolve().parents[1]
 END = "<!-- end generated -->"
@@ -91,6 +93,22 @@ def run(main) -> None:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
     sys.exit(code)
+
+
+def blocks_main(description: str, module: str, doc: Path, blocks: Callable[[Path], dict[str, str]]) -> int:
+    """The command line of a generator whose blocks come from the folder of rows alone:
+    ``--check``, ``--doc`` (default ``doc``) and ``--results`` (default docs/results)."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--check", action="store_true", help="exit 1 if the doc differs from what the rows give")
+    ap.add_argument("--doc", type=Path, default=doc)
+    ap.add_argument("--results", type=Path, default=REPO / "docs" / "results")
+    args = ap.parse_args()
+    if not args.doc.is_file():
+        raise DocError(f"{args.doc}: no such file")
+    if not args.results.is_dir():
+        raise DocError(f"{args.results}: no such folder")
+    text = fill_blocks(args.doc.read_text(), module, blocks(args.results), args.doc.name)
+    return write_or_check(args.doc, text, args.check)
 
 
 def fmt(x: float | None, digits: int, sign: bool = False) -> str:

@@ -32,7 +32,6 @@ lines in order.
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import statistics
@@ -413,17 +412,7 @@ def blocks(results: Path) -> dict[str, str]:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--check", action="store_true", help="exit 1 if the doc differs from what the rows give")
-    ap.add_argument("--doc", type=Path, default=gd.REPO / "docs" / "limit.md")
-    ap.add_argument("--results", type=Path, default=gd.REPO / "docs" / "results")
-    args = ap.parse_args()
-    if not args.doc.is_file():
-        raise gd.DocError(f"{args.doc}: no such file")
-    if not args.results.is_dir():
-        raise gd.DocError(f"{args.results}: no such folder")
-    text = gd.fill_blocks(args.doc.read_text(), MODULE, blocks(args.results), args.doc.name)
-    return gd.write_or_check(args.doc, text, args.check)
+    return gd.blocks_main(__doc__.split("\n\n")[0], MODULE, gd.REPO / "docs" / "limit.md", blocks)
 
 
 if __name__ == "__main__":
