@@ -10,10 +10,13 @@ search alone (``--search exact``, ``--search beliefs``) and both at once (the de
 
 from __future__ import annotations
 
+import os
 import re
+import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -67,3 +70,34 @@ def test_the_clairvoyant_bound_is_said_before_the_search(balls):
         process.communicate(timeout=30)
     assert first.startswith("clairvoyant bound (expected optimal cost knowing the world): "), first
     assert float(first.rsplit(" ", 1)[1]) > 0
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except FileNotFoundError:
+        return []
+
+
+def test_a_killed_bounds_leaves_no_search_holding_its_output(balls):
+    """kill -9 of ``portal bounds`` while its searches run: they die with it, so whoever reads its
+    output sees the end at once, not when the searches' own time limit (300 s) runs out."""
+    process = subprocess.Popen([sys.executable, "-m", "portal_service.cli", "bounds", str(balls),
+                                "--time-limit", "300"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        process.stdout.readline()  # the clairvoyant bound: the searches start after it
+        deadline = time.monotonic() + 60
+        while not _children(process.pid) and process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        searches = _children(process.pid)
+        assert searches, "no search process started within 60 s"
+        process.kill()
+        process.communicate(timeout=30)  # before: the searches held the pipes for their 300 s
+        gone = time.monotonic() + 10
+        while any(Path(f"/proc/{c}").exists() for c in searches) and time.monotonic() < gone:
+            time.sleep(0.05)
+        assert not any(Path(f"/proc/{c}").exists() for c in searches), "a search outlived its command"
+    finally:
+        process.kill()
+        for child in _children(process.pid):
+            os.kill(child, signal.SIGKILL)

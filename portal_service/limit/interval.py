@@ -16,6 +16,7 @@ to ``on_clairvoyant`` as soon as it is had. Under a noisy observation model the 
 
 from __future__ import annotations
 
+import ctypes
 import logging
 import math
 import multiprocessing
@@ -117,9 +118,25 @@ def run_beliefs(search: ExactSearch, problem: Problem, completion_deadline: floa
 RUNNERS = {"exact": run_exact, "beliefs": run_beliefs}
 
 
-def _child(conn, method: str, problem: Problem, dist, max_nodes: int, memory_limit: float, deadline: float,
-           completion_deadline: float) -> None:
+PR_SET_PDEATHSIG = 1  # prctl(2): the signal the kernel sends a process when its parent dies
+
+
+def _die_with(parent: int) -> None:
+    """The kernel kills this process when ``parent`` dies (Linux; elsewhere only the alarm ends
+    it). A search must not outlive ``portal bounds`` killed by its user: it would run out its
+    time limit holding the command's output pipes, and whoever reads them waits as long."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # it died before the request was made
+        os._exit(1)
+
+
+def _child(conn, parent: int, method: str, problem: Problem, dist, max_nodes: int, memory_limit: float,
+           deadline: float, completion_deadline: float) -> None:
     os.setsid()  # its own process group: killing it ends its Fast Downward searches too
+    _die_with(parent)
     signal.alarm(int(math.ceil(completion_deadline - time.perf_counter() + KILL_MARGIN)) + 1)
     try:
         search = _fresh_search(problem, dist, max_nodes, memory_limit, deadline)
@@ -138,8 +155,8 @@ def run_both(problem: Problem, dist, max_nodes: int, memory_limit: float, deadli
     children = {}
     for method in RUNNERS:
         here, there = ctx.Pipe(duplex=False)
-        child = ctx.Process(target=_child, args=(there, method, problem, dist, max_nodes, memory_limit, deadline,
-                                                 completion_deadline))
+        child = ctx.Process(target=_child, args=(there, os.getpid(), method, problem, dist, max_nodes, memory_limit,
+                                                 deadline, completion_deadline))
         child.start()
         there.close()
         children[here] = (method, child)
