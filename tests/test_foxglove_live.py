@@ -97,18 +97,24 @@ def test_a_client_receives_each_robots_pictures_and_the_status(service):
         assert "foxglove.sdk.v1" in client.headers
         wanted = {live_topic(r, n) for r in ("robot1", "robot2") for n in ("scene", "log")} | {STATUS_TOPIC}
         received: dict[str, list] = {}
-        subscribed: set[str] = set()
+        asked: dict[str, tuple[int, float]] = {}  # topic -> (channel id, when it was last subscribed)
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline and not all(len(received.get(t, [])) >= 2 for t in wanted):
             event = client.next_event(deadline)
             if event[0] == "advertise":
                 for channel in event[1]:
-                    if channel["topic"] in wanted and channel["topic"] not in subscribed:
+                    if channel["topic"] in wanted and channel["topic"] not in asked:
                         client.subscribe(channel["id"])
-                        subscribed.add(channel["topic"])
+                        asked[channel["topic"]] = (channel["id"], time.monotonic())
             elif event[0] == "message":
                 _kind, channel, log_time, payload = event
                 received.setdefault(channel["topic"], []).append((channel, log_time, payload))
+            # The SDK can answer "Unknown channel ID" to a subscribe sent right after the channel's
+            # advertise (its first channel, about one run in ten): a channel quiet for 2 s is asked again.
+            for topic, (channel_id, when) in list(asked.items()):
+                if not received.get(topic) and time.monotonic() - when > 2.0:
+                    client.subscribe(channel_id)
+                    asked[topic] = (channel_id, time.monotonic())
         assert client.server_info is not None and client.server_info["name"] == "portal"
         assert {t for t in wanted if len(received.get(t, [])) >= 2} == wanted
     finally:
