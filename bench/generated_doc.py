@@ -14,6 +14,7 @@ the committed doc disagree.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import re
 import sys
@@ -93,6 +94,19 @@ def run(main) -> None:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
     sys.exit(code)
+
+
+def read_rows(path: Path) -> list[dict]:
+    """The rows of a JSONL file (blank lines skipped); a line that is not JSON is a DocError."""
+    rows = []
+    for i, line in enumerate(path.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            rows.append(json.loads(line))
+        except ValueError:
+            raise DocError(f"{path.name} line {i}: not JSON") from None
+    return rows
 
 
 def blocks_main(description: str, module: str, doc: Path, blocks: Callable[[Path], dict[str, str]]) -> int:

@@ -32,7 +32,6 @@ lines in order.
 
 from __future__ import annotations
 
-import json
 import re
 import statistics
 from collections import defaultdict
@@ -48,18 +47,6 @@ MODULE = "bench.limit_doc"
 VARIANCES = ("low", "medium", "high")
 ALGO_ORDER = ("ffreplan", "portal", "hindsight", "pomcp")
 ALGO_NAMES = {"ffreplan": "FF-Replan", "portal": "POrTAL", "hindsight": "hindsight", "pomcp": "POMCP"}
-
-
-def read_rows(path: Path) -> list[dict]:
-    rows = []
-    for i, line in enumerate(path.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            rows.append(json.loads(line))
-        except ValueError:
-            raise gd.DocError(f"{path.name} line {i}: not JSON") from None
-    return rows
 
 
 # ---- limit-times --------------------------------------------------------------------------
@@ -86,7 +73,7 @@ def _order(domain: str, n: int, variance: str) -> tuple:
 
 def times_blocks(path: Path) -> dict[str, str]:
     rows: dict[str, dict] = {}
-    for r in read_rows(path):
+    for r in gd.read_rows(path):
         for field in ("variant", "worlds", "solved", "lower", "upper", "clairvoyant", "seconds", "expansions"):
             if field not in r:
                 raise gd.DocError(f"{path.name}: a row has no {field!r}")
@@ -150,7 +137,7 @@ def newest_rows(paths: list[Path]) -> dict[tuple[str, int, str], dict]:
     as :func:`planner_of` names it)."""
     out: dict[tuple[str, int, str], dict] = {}
     for path in sorted(paths, key=lambda p: p.name):
-        for r in read_rows(path):
+        for r in gd.read_rows(path):
             try:
                 out[(r["setting"], int(r["variant"]), planner_of(r["algo"]))] = r
             except (KeyError, TypeError, ValueError):
@@ -290,7 +277,7 @@ def convergence_rows(results: Path) -> dict[tuple, dict]:
     the widening is (widen, widen_after), and (0, 0) when off."""
     out: dict[tuple, dict] = {}
     for path in sorted(results.glob("convergence-*.jsonl")):
-        for row in read_rows(path):
+        for row in gd.read_rows(path):
             widening = (row["widen"], row.get("widen_after", 0)) if row["widen"] else (0, 0)
             out[(row["setting"], row["variant"], widening, row["iterations"])] = row
     return out
@@ -335,7 +322,7 @@ def noise_rows(results: Path) -> list[dict]:
     """The rows of ``limit-noise-*.jsonl``, each (variant, noise) its newest, in table order."""
     rows: dict[tuple, dict] = {}
     for path in sorted(results.glob(LIMIT_NOISE), key=lambda p: p.name):
-        for r in read_rows(path):
+        for r in gd.read_rows(path):
             for name in NOISE_FIELDS:
                 if name not in r:
                     raise gd.DocError(f"{path.name}: a row has no {name!r}")

@@ -19,7 +19,6 @@ Blocks, each named in its marker:
 
 from __future__ import annotations
 
-import json
 import statistics
 from pathlib import Path
 
@@ -30,18 +29,6 @@ KIND_ORDER = ("random_bytes", "truncation", "garbled", "wrong_type", "oversized"
               "flood", "unknown_robot", "wrong_world")
 WORK_NAMES = {"at_once": "at once after the submit", "while_loading": "while its problem loads",
               "while_deciding": "while it decides a huge budget"}
-
-
-def read_rows(path: Path) -> list[dict]:
-    rows = []
-    for i, line in enumerate(path.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            rows.append(json.loads(line))
-        except ValueError:
-            raise gd.DocError(f"{path.name} line {i}: not JSON") from None
-    return rows
 
 
 def newest(results: Path) -> Path:
@@ -56,7 +43,7 @@ def _counts(counts: dict) -> str:
 
 
 def fuzz_table(path: Path) -> str:
-    rows = read_rows(path)
+    rows = gd.read_rows(path)
     summaries = [r for r in rows if r.get("kind") == "summary"]
     if len(summaries) != 1:
         raise gd.DocError(f"{path.name}: {len(summaries)} summary rows, expected 1")
@@ -110,7 +97,7 @@ def soak_table(results: Path) -> str:
     rows = []
     try:
         for path in files:
-            for row in read_rows(path):
+            for row in gd.read_rows(path):
                 reads = {k: v for k, v in row["rss_mb"].items() if k != "start"}
                 counts = sorted(reads, key=int)
                 rows.append([row["date"], row["scenario"], str(row["tasks"]), gd.fmt(row["rss_mb"]["start"], 1),
