@@ -237,6 +237,15 @@ class ExactSearch:
         self.exact[belief] = Segment(plan, self.prior[w] * d)
         return self.exact[belief].cost, True
 
+    def solve_root(self) -> tuple[float | None, str | None]:
+        """The root's exact value and None, or None and the limit that stopped the search."""
+        try:
+            value, solved = self.solve(self.root, INFINITY)
+        except LimitReached as stop:
+            return None, stop.which
+        assert solved
+        return value, None
+
     def solve(self, belief: Belief, bound):
         if not belief:
             return 0, True
@@ -412,12 +421,7 @@ def optimum(problem: Problem, max_nodes: int = 10_000_000, time_limit: float = 6
     if on_clairvoyant is not None:
         on_clairvoyant(clairvoyant / total, worlds_done)
     search.deadline = deadline
-    stopped_by, value = None, None
-    try:
-        value, solved = search.solve(search.root, INFINITY)
-        assert solved
-    except LimitReached as stop:
-        stopped_by = stop.which
+    value, stopped_by = search.solve_root()
     grace = None if completion_grace is None else max(deadline, time.perf_counter()) + completion_grace
     dist.deadline = grace
     try:

@@ -76,12 +76,7 @@ def run_exact(search: ExactSearch, problem: Problem, completion_deadline: float 
     """The A* search per level from the root, then its policy completed by the rules."""
     started = time.perf_counter()
     total = sum(search.prior)
-    stopped, value = None, None
-    try:
-        value, solved = search.solve(search.root, INFINITY)
-        assert solved
-    except LimitReached as stop:
-        stopped = stop.which
+    value, stopped = search.solve_root()
     search.dist.deadline = completion_deadline
     try:
         tree = complete_policy(problem, search.sim, search.dist, search.exact, search.prior, search.cost,

@@ -280,9 +280,7 @@ def replanner(problem: Problem, dist, model: ObservationModel, deadline: float, 
     def replan(posterior):
         search = RelaxedSearch(problem, dist, model, 0, max_nodes, memory_limit, deadline,
                                start=[(w, weight, s) for w, s, weight in posterior])
-        try:
-            search.solve(search.root, INFINITY)
-        except LimitReached:
+        if search.solve_root()[1] is not None:
             return None
         return relaxed_tree(search)
 
@@ -373,11 +371,9 @@ def noisy_bounds(problem: Problem, time_limit: float = 120.0, max_nodes: int = 1
         search = RelaxedSearch(problem, dist, model, budget, max(0, max_nodes - expansions), memory_limit,
                                deadline, slip_dist)
         begun = time.perf_counter()
-        try:
-            value, solved = search.solve(search.root, INFINITY)
-            assert solved
-        except LimitReached as stop:
-            stopped = stop.which
+        value, stopped_now = search.solve_root()
+        if stopped_now is not None:
+            stopped = stopped_now
             lower = max(lower, max(search.root_lower, search.lower.get(search.root, 0)) / search.total)
             expansions += search.expansions
             deepening.append({"k": budget, "lower": None, "upper": None, "seconds": time.perf_counter() - begun})
