@@ -47,7 +47,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from portal_service.service.processes import free_port
+from portal_service.service.processes import PROGRAMS, free_port
 from portal_service.transport import keys
 from portal_service.transport import messages as m
 from portal_service.transport.mcap_reader import Recording
@@ -137,7 +137,8 @@ class Run:
 
     def pattern(self, role: str, after: str = "") -> str:
         """`pgrep -f` pattern of this run's part ``role`` (``portal up`` puts --robot NAME first)."""
-        return f"portal_service.cli {role} .*--robot {self.robot} " + (f"{after} " if after else "")
+        program = PROGRAMS.get(role, f"portal_service.cli {role}")
+        return f"-m {program} .*--robot {self.robot} " + (f"{after} " if after else "")
 
     def start(self, *extra: str) -> None:
         self.started = time.perf_counter()
@@ -468,12 +469,14 @@ def losses(run: Run, result: dict, extra_sent: dict) -> dict:
     if not result.get("recording"):
         return {"executed": len(executed), "actions_missing": len(executed), "observations_missing": len(executed),
                 "sent_unrecorded": None}
-    records = list(Recording(result["recording"]).messages())
+    recording = Recording(result["recording"])
+    records = list(recording.messages())
     actions = {(r.message.episode, r.message.seq, r.message.action) for r in records if isinstance(r.message, m.Action)}
     answered = {(r.message.episode, r.message.seq) for r in records if isinstance(r.message, m.Observation)}
     counts: dict[str, int] = {}
-    for r in records:
-        counts[r.topic] = counts.get(r.topic, 0) + 1
+    # The pictures (viz/...) are JSON channels beside the messages: what was sent counts them too.
+    for topic in [*(r.topic for r in records), *(t.topic for t in recording.json_twins())]:
+        counts[topic] = counts.get(topic, 0) + 1
     sent = dict(result.get("sent", {}))
     for key, n in extra_sent.items():  # parts the bench started (late worker, restarted robot)
         sent[key] = sent.get(key, 0) + n

@@ -18,9 +18,9 @@ RANKS = {
     "episode": 5, "admission": 5, "testing": 5,
     "runner": 6,
     "evaluation": 7,
-    "workers": 8, "robot_sim": 8,
     "service": 9,
     "cli": 10,
+    "workers": 11, "robot_sim": 11,  # programs of their own, on the library; nothing in it imports them
 }
 
 

@@ -58,7 +58,7 @@ def robot_held(robot: str):
     observation and ponders, planning on the workers. What a test waits for inside the block
     happens mid-episode, never after its end. Keep the block short (HOLD): the robot's Zenoh
     lease (10 s) runs while it is stopped."""
-    robot_pid = wait_for(f"portal_service.cli robot .*--robot {robot}")[0]
+    robot_pid = wait_for(f"-m robot_sim .*--robot {robot}")[0]
     os.kill(robot_pid, signal.SIGSTOP)
     try:
         yield
@@ -203,7 +203,7 @@ def test_all_workers_gone_the_coordinator_plans_in_process(tmp_path):
     try:
         wait_until_acting(port, "rgone", 2)
         with robot_held("rgone"):  # so that the episode still needs plans once both have gone
-            for pid in pids("portal_service.cli worker .*--robot rgone"):
+            for pid in pids("-m workers .*--robot rgone"):
                 os.kill(pid, signal.SIGKILL)
             assert heard.wait_for("worker_left", "w1", HOLD) and heard.wait_for("worker_left", "w2", HOLD)
         out, err = proc.communicate(timeout=300)
@@ -227,7 +227,7 @@ def test_a_hung_worker_is_dropped_and_its_jobs_resent(tmp_path):
     heard = Events(port, "rhang")
     try:
         wait_until_acting(port, "rhang", 2)
-        victim = wait_for("portal_service.cli worker .*--robot rhang .*--id w1")[0]
+        victim = wait_for("-m workers .*--robot rhang .*--id w1")[0]
         with robot_held("rhang"):  # the lease must expire while the episode goes on
             os.kill(victim, signal.SIGSTOP)  # hangs: its sockets stay open, only its lease can expire
             try:
@@ -309,7 +309,7 @@ def test_robot_restarted_mid_episode_resumes_without_repeating_or_skipping(tmp_p
     port = free_port()
     proc = start_up(tmp_path, "rrest", "--workers", "1", "--time-per-action", "0.2", "--action-time", "0.2",
                     "--hub-port", str(port), "--action-timeout", "2", *SHORT)
-    robot_pattern = "portal_service.cli robot .*--robot rrest"
+    robot_pattern = "-m robot_sim .*--robot rrest"
     first = wait_for(robot_pattern)[0]
     argv = Path(f"/proc/{first}/cmdline").read_text().split("\0")[:-1]
     wait_for("portal_service.cli coordinator .*--robot rrest")

@@ -204,7 +204,7 @@ def test_worker_killed_mid_job_loses_no_job(tmp_path):
         # coordinator's roster with work.
         wait_until(lambda: answered.is_set() or proc.poll() is not None, 120)
         if answered.is_set():
-            victim = pids("portal_service.cli worker .*--robot rsvckill .*--id w1")[0]
+            victim = pids("-m workers .*--robot rsvckill .*--id w1")[0]
             os.kill(victim, signal.SIGKILL)
         sub.undeclare()
     finally:

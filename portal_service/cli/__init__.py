@@ -15,6 +15,7 @@ import logging
 import os
 import select
 import sys
+from typing import Callable
 
 from portal_service.cli import acl, bench, distributed, imports, problem, replay, status, tasks
 from portal_service.cli.arguments import EXIT_BAD_INPUT, EXIT_FAILED, Parser, UsageError
@@ -63,11 +64,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    return run(build_parser, argv)
+
+
+def run(build: Callable[[], argparse.ArgumentParser], argv: list[str] | None = None) -> int:
+    """Parse ``argv`` with the parser ``build()`` makes and run its command, turning errors into
+    the exit codes above: ``portal``'s main, and the worker's and the robot's (``python -m
+    workers``, ``python -m robot_sim``)."""
     try:
-        parser = build_parser()
+        parser = build()
         args = parser.parse_args(argv)
+        args.argv = list(sys.argv[1:] if argv is None else argv)  # what a part handed to its own program gets
         # PORTAL_LOG_LEVEL reaches the parts that portal up starts, which have no -v of their own.
-        level = "DEBUG" if args.verbose else os.environ.get("PORTAL_LOG_LEVEL", "WARNING").upper()
+        level = "DEBUG" if getattr(args, "verbose", False) else os.environ.get("PORTAL_LOG_LEVEL", "WARNING").upper()
         logging.basicConfig(level=getattr(logging, level, logging.WARNING),
                             format="%(levelname)s %(name)s: %(message)s")
         code = args.func(args)

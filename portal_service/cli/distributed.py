@@ -5,14 +5,15 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import sys
 import threading
 from pathlib import Path
 
 from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, add_budget_args, add_problem_args,
-                                          add_robot_noise_args, budget_from_args, load_problem, nonnegative_float,
+                                          add_robot_noise_args, budget_from_args, nonnegative_float,
                                           nonnegative_int, positive_float, positive_int, problem_argv, problem_ref,
-                                          resolve_problem, robot_noise, robot_noise_argv, settings_from_args,
+                                          resolve_problem, robot_noise_argv, settings_from_args,
                                           zenoh_options)
 
 
@@ -75,28 +76,19 @@ def add_foxglove_flag(p) -> None:
                         "protocol on 127.0.0.1:PORT (no PORT: a free one; printed as FOXGLOVE ws://...)")
 
 
-def cmd_worker(args) -> int:
-    from portal_service.service.processes import run_worker
+def hand_over(args) -> int:
+    """``portal worker|robot ...``: become ``python -m workers|robot_sim ...`` with the same
+    arguments (already checked here with the same flags), in this process, so signals, stdout and
+    the exit code are the program's own."""
+    from portal_service.service.processes import PROGRAMS
 
-    given = args.problem is not None or args.scenario is not None
-    sent = run_worker(load_problem(args) if given else None, args.id, zenoh_options(args), args.planner_config,
-                      args.max_tasks, ready=lambda: announce(f"worker {args.id}"))
-    report_sent(sent)
-    return EXIT_OK
-
-
-def cmd_robot(args) -> int:
-    from portal_service.seeding import draw_world
-    from portal_service.service.processes import run_robot
-
-    problem = load_problem(args)
-    world = draw_world(problem, args.seed) if args.world is None else args.world
-    if not 0 <= world < problem.n_worlds:
-        raise UsageError(f"portal robot: --world {world} is out of range 0..{problem.n_worlds - 1}")
-    sent = run_robot(problem, args.robot, world, zenoh_options(args), args.action_time, args.journal,
-                     ready=lambda: announce("robot"), noise=robot_noise(args, problem), seed=args.seed)
-    report_sent(sent)
-    return EXIT_OK
+    rest = args.argv[args.argv.index(args.command) + 1:]
+    if getattr(args, "verbose", False):
+        os.environ["PORTAL_LOG_LEVEL"] = "DEBUG"
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.execv(sys.executable, [sys.executable, "-m", PROGRAMS[args.command], *rest])
+    return EXIT_FAILED  # not reached: execv returns only by raising
 
 
 def cmd_record(args) -> int:
@@ -300,10 +292,16 @@ def add_coordinator(sub) -> None:
 
 
 def add_worker(sub) -> None:
+    p = sub.add_parser("worker", help="a Fast Downward planning worker, shared by every robot")
+    worker_flags(p)
+    p.set_defaults(func=hand_over)
+
+
+def worker_flags(p) -> None:
+    """``portal worker``'s flags, which ``python -m workers`` parses too."""
     from portal_service.planning.fast_downward import CONFIGS, DEFAULT_CONFIG
     from portal_service.transport.session import add_argparse_flags
 
-    p = sub.add_parser("worker", help="a Fast Downward planning worker, shared by every robot")
     add_problem_args(p, positional=False)  # optional: a task to translate before the first job
     p.add_argument("--id", required=True, help="unique worker id")
     p.add_argument("--planner-config", default=DEFAULT_CONFIG, choices=sorted(CONFIGS))
@@ -312,13 +310,18 @@ def add_worker(sub) -> None:
     p.add_argument("--robot", help="only a label: the robot it was started for (portal up names it, so its "
                                    "processes can be found); a worker serves every robot's jobs")
     add_argparse_flags(p)
-    p.set_defaults(func=cmd_worker)
 
 
 def add_robot(sub) -> None:
+    p = sub.add_parser("robot", help="the simulated robot holding the true world")
+    robot_flags(p)
+    p.set_defaults(func=hand_over)
+
+
+def robot_flags(p) -> None:
+    """``portal robot``'s flags, which ``python -m robot_sim`` parses too."""
     from portal_service.transport.session import add_argparse_flags
 
-    p = sub.add_parser("robot", help="the simulated robot holding the true world")
     add_problem_args(p, positional=False)
     p.add_argument("--world", type=nonnegative_int, help="fix the true world (else drawn from --seed)")
     p.add_argument("--action-time", type=nonnegative_float, default=0.0, help="seconds per action")
@@ -326,7 +329,6 @@ def add_robot(sub) -> None:
     add_robot_noise_args(p)
     _robot_flag(p)
     add_argparse_flags(p)
-    p.set_defaults(func=cmd_robot)
 
 
 def add_record(sub) -> None:

@@ -2,10 +2,11 @@
 
 A part prints ``READY <role>`` on stdout once its Zenoh session, subscriptions and tokens are
 declared, and ``SENT <json>`` (its counts of messages sent, by key) when it stops (the printing
-is the command line's, ``cli/distributed.py``; the functions here run the part and say when it
-is ready and what it sent). It stops on SIGTERM or SIGINT through a stop event, never by being
-killed mid-write. A part that does not stop can be asked where it is stuck: SIGUSR1 writes every
-thread's stack to its stderr.
+is the command line's, ``cli/distributed.py``, ``workers/program.py`` and ``robot_sim/program.py``;
+the functions here run the recorder, stop a part on a signal and start the parts of ``portal
+up``). A part stops on SIGTERM or SIGINT through a stop event, never by being killed mid-write.
+A part that does not stop can be asked where it is stuck: SIGUSR1 writes every thread's stack to
+its stderr.
 
 ``portal up`` starts the recorder first, as the hub listening on a free loopback port, then the
 workers, the robot and the coordinator, each connecting to it. When the coordinator ends the
@@ -37,6 +38,9 @@ from portal_service.transport.session import ZenohOptions
 log = logging.getLogger(__name__)
 
 EXPECT = "EXPECT"  # the line portal up writes to its recorder's stdin: what every other part sent
+PROGRAMS = {"worker": "workers", "robot": "robot_sim"}
+"""The parts that are programs of their own packages (``python -m workers``): ``portal worker`` and
+``portal robot`` hand over to them, and ``portal up`` starts them so; the library imports neither."""
 RECORDED_WAIT = 10.0  # seconds a recorder told what was sent waits for it before it stops anyway
 
 
@@ -52,32 +56,6 @@ def stop_on_signals() -> threading.Event:
     # where no Python handler runs; faulthandler's dump is written from the C signal handler.
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     return stop
-
-
-def run_worker(problem, worker_id: str, options: ZenohOptions, config: str, max_tasks: int,
-               ready: Callable[[], None]) -> dict[str, int]:
-    """A shared worker until SIGTERM; ``problem`` (or None) is translated before it takes jobs.
-    ``ready()`` is called once it serves; returns what it sent, by key."""
-    from portal_service.transport import keys
-    from workers.worker import Worker
-
-    worker = Worker(worker_id, options, problem, config, max_tasks)
-    stop = stop_on_signals()
-    worker.serve(stop, ready=ready)
-    return {keys.result_key(worker_id): worker.sent}
-
-
-def run_robot(problem, robot: str, world: int, options: ZenohOptions, action_time: float,
-              journal: str | None, ready: Callable[[], None], noise=None, seed: int = 0) -> dict[str, int]:
-    """The simulated robot until SIGTERM; ``ready()`` once it serves; returns what it sent, by key.
-    ``noise``: its sensor's and actions' figures (default: its problem's); ``seed``: its noise stream's."""
-    from portal_service.transport import keys
-    from robot_sim.robot import Robot
-
-    bot = Robot(problem, world, robot, options, action_time, journal, noise, seed)
-    stop = stop_on_signals()
-    bot.serve(stop, ready=ready)
-    return {keys.observation_key(robot): bot.sent["observation"], keys.state_key(robot): bot.sent["state"]}
 
 
 @dataclass(frozen=True)
@@ -199,7 +177,9 @@ class Part:
         self._ready_or_ended = threading.Event()
         self.stderr_path = log_dir / f"{prefix}{role.replace(' ', '-')}.stderr.log"
         self._stderr = open(self.stderr_path, "w")
-        self.proc = subprocess.Popen([sys.executable, "-m", "portal_service.cli", *argv], stdout=subprocess.PIPE,
+        program = ["-m", PROGRAMS[argv[0]], *argv[1:]] if argv[:1] and argv[0] in PROGRAMS else \
+            ["-m", "portal_service.cli", *argv]
+        self.proc = subprocess.Popen([sys.executable, *program], stdout=subprocess.PIPE,
                                      stderr=self._stderr, stdin=subprocess.PIPE if stdin else None, text=True,
                                      bufsize=1)
         self._reader = threading.Thread(target=self._read, daemon=True)

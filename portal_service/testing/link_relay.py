@@ -20,7 +20,7 @@ import threading
 def isolated_worker_argv(scenario: list[str], robot: str, worker_id: str, socket_path: str) -> list[str]:
     """``portal worker`` in a network namespace of its own (``unshare --net``: no interface but a
     down loopback), a Zenoh client whose only way out is the Unix socket of a :class:`LinkRelay`."""
-    return ["unshare", "--net", sys.executable, "-m", "portal_service.cli", "worker", *scenario, "--robot", robot,
+    return ["unshare", "--net", sys.executable, "-m", "workers", *scenario, "--robot", robot,
             "--id", worker_id, "--mode", "client", "--connect", f"unixsock-stream/{socket_path}"]
 
 

@@ -21,5 +21,5 @@ def up_argv(out: Path, robot: str, *extra: str) -> list[str]:
 
 def pids(pattern: str) -> list[int]:
     """Process ids whose command line matches ``pattern`` (``pgrep -f``)."""
-    found = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True)
+    found = subprocess.run(["pgrep", "-f", "--", pattern], capture_output=True, text=True)
     return [int(p) for p in found.stdout.split()]

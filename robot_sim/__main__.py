@@ -1,0 +1,5 @@
+import sys
+
+from robot_sim.program import main
+
+sys.exit(main())

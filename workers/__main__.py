@@ -1,0 +1,5 @@
+import sys
+
+from workers.program import main
+
+sys.exit(main())
