@@ -235,7 +235,7 @@ def load_expected(folder: Path) -> list[dict]:
                 row = json.loads(line)
             except ValueError:
                 continue  # a torn last line
-            key = (row["setting"], row["miss"], row["variant"], row["algo"], row["draws"])
+            key = (row["setting"], row["miss"], row["variant"], row["algo"], row["draws"], row.get("robot_miss"))
             if key not in seen:
                 seen.add(key)
                 rows.append(row)
@@ -243,11 +243,16 @@ def load_expected(folder: Path) -> list[dict]:
 
 
 def expected_groups(rows: list[dict]):
-    """(setting, miss) -> algo label -> variant -> row."""
+    """(setting, miss, robot's miss or -1: the model's) -> algo label -> variant -> row."""
     out: dict = defaultdict(lambda: defaultdict(dict))
     for r in rows:
-        out[(r["setting"], r["miss"])][r["algo"]][r["variant"]] = r
+        out[(r["setting"], r["miss"], r.get("robot_miss", -1))][r["algo"]][r["variant"]] = r
     return out
+
+
+def miss_text(miss: float, robot: float) -> str:
+    """The model's miss rate, and the robot's where it is another (-1: the model's)."""
+    return f"{miss:g}" if robot < 0 else f"{miss:g} (robot's {robot:g})"
 
 
 def _paired_expected(a: dict, b: dict) -> tuple[float, float, int]:
@@ -276,9 +281,10 @@ def expected_section(rows: list[dict]) -> list[str]:
     body = []
     verdict_rows = {o: [0, 0, 0] for o in others}  # cheaper, within, dearer
     missed = []
-    for (setting, miss) in sorted(groups):
-        by = groups[(setting, miss)]
-        row = [setting, f"{miss:g}"]
+    noisier = []  # (setting, miss text, goals, episodes) of POrTAL on a robot noisier than its model
+    for (setting, miss, robot) in sorted(groups):
+        by = groups[(setting, miss, robot)]
+        row = [setting, miss_text(miss, robot)]
         for a in algos:
             recs = list(by.get(a, {}).values())
             if not recs:
@@ -288,7 +294,9 @@ def expected_section(rows: list[dict]) -> list[str]:
             goals, eps = sum(r["goals"] for r in recs), sum(r["episodes"] for r in recs)
             row.append(f"{fmt(m, 2)} ± {fmt(se, 2)} ({goals}/{eps})")
             if a == portal and goals < eps:
-                missed.append(f"{setting} miss {miss:g}: {eps - goals} of {eps}")
+                missed.append(f"{setting} miss {miss_text(miss, robot)}: {eps - goals} of {eps}")
+            if a == portal and robot > miss:
+                noisier.append((setting, miss_text(miss, robot), goals, eps))
         for o in others:
             if not portal:
                 continue
@@ -311,6 +319,12 @@ def expected_section(rows: list[dict]) -> list[str]:
                        + ("not judged" if not total else "holds" if not worse else "does not hold")
                        + f" ({portal} cheaper by 2 SE in {better}, within 2 SE in {within}, dearer by 2 SE in "
                        f"{worse} of {total} settings).")
+        if noisier:
+            goals, eps = sum(n[2] for n in noisier), sum(n[3] for n in noisier)
+            out.append(f"- **{portal} reaches the goal on a robot noisier than its model**: "
+                       + ("holds" if goals == eps else "does not hold")
+                       + f" ({goals} of {eps} episodes in {len(noisier)} settings: "
+                       + "; ".join(f"{n[0]} miss {n[1]}" for n in noisier) + ").")
     return out
 
 

@@ -10,7 +10,9 @@ noise drawn from ``--draws`` streams (seeds i, i + 1000, ...); its score is
     E_i = sum_w P(w) * mean_k cost_i(w, k),
 
 the prior-weighted mean over the noise draws. An iteration budget makes every row the same on any
-machine. Rows already in ``--rows`` are not run again.
+machine. With ``--robot-miss`` the robot's sensor misses that often whatever the model says (the
+planners still plan with the model's figure), to see what a model too kind to the sensor costs.
+Rows already in ``--rows`` are not run again.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ DRAW_STRIDE = 1000  # the robot's k-th noise stream of variant i is seed i + k *
 
 
 def key(row: dict) -> tuple:
-    return row["setting"], row["miss"], row["variant"], row["algo"], row["draws"]
+    return row["setting"], row["miss"], row["variant"], row["algo"], row["draws"], row.get("robot_miss")
 
 
 def main(argv=None) -> int:
@@ -45,6 +47,8 @@ def main(argv=None) -> int:
     parser.add_argument("--draws", type=int, default=4)
     parser.add_argument("--algos", nargs="+", default=["portal:100", "ffreplan"])
     parser.add_argument("--max-steps", type=int, default=300)
+    parser.add_argument("--robot-miss", type=float,
+                        help="the robot's sensor misses this often whatever the model says (default: as the model)")
     parser.add_argument("--rows", required=True)
     args = parser.parse_args(argv)
     path = Path(args.rows)
@@ -58,9 +62,10 @@ def main(argv=None) -> int:
                 ref = ProblemRef.builtin(domain, int(n), variance, variant, noise=Noise(miss=miss))
                 problem = ref.load()
                 planner = FastDownward(problem)
+                world_noise = problem.noise if args.robot_miss is None else problem.ground_noise(miss=args.robot_miss)
                 for text in args.algos:
                     algo, iterations, settings = label_parts(text)
-                    row_key = (setting, miss, variant, text, args.draws)
+                    row_key = (setting, miss, variant, text, args.draws, args.robot_miss)
                     if row_key in done:
                         continue
                     settings = parse_settings(algo, settings.split(",")) if settings else {}
@@ -74,18 +79,20 @@ def main(argv=None) -> int:
                             result = run_episode(problem, algo, budget or Budget(iterations=1), variant, world=world,
                                                  max_steps=args.max_steps, settings=settings,
                                                  planner=planner if needs_planner(algo, settings) else None,
-                                                 world_noise=problem.noise, noise_seed=variant + k * DRAW_STRIDE)
+                                                 world_noise=world_noise, noise_seed=variant + k * DRAW_STRIDE)
                             costs.append(result.cost)
                             goals += result.reached_goal
                             episodes += 1
                         expected += p * sum(costs) / len(costs)
                     row = {"setting": setting, "miss": miss, "variant": variant, "algo": text, "draws": args.draws,
+                           **({} if args.robot_miss is None else {"robot_miss": args.robot_miss}),
                            "expected": expected, "goals": goals, "episodes": episodes, "scenario": ref.label,
                            "seconds": round(time.perf_counter() - started, 1), "machine": info,
                            "command": "python -m bench.noise_expected " + " ".join(argv or sys.argv[1:])}
                     with path.open("a") as f:
                         f.write(json.dumps(row) + "\n")
-                    print(f"{setting} miss {miss:g} v{variant} {text}: E {expected:.2f}, goal {goals}/{episodes} "
+                    robot = "" if args.robot_miss is None else f" (robot {args.robot_miss:g})"
+                    print(f"{setting} miss {miss:g}{robot} v{variant} {text}: E {expected:.2f}, goal {goals}/{episodes} "
                           f"({row['seconds']} s)", flush=True)
     return 0
 
