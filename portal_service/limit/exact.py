@@ -220,10 +220,11 @@ class ExactSearch:
             self._expansions[key] = out
         return out
 
-    def dominated(self, states, nxt) -> bool:
+    def dominated(self, states, nxt, effect=None) -> bool:
         """Whether every action at ``nxt`` does exactly what it does at ``states`` (then ``nxt``,
-        reached by a move that taught nothing, offers nothing ``states`` does not offer earlier)."""
-        step = self.sim.step
+        reached by a move that taught nothing, offers nothing ``states`` does not offer earlier).
+        What an action does is ``effect(state, action)``: by default the deterministic step."""
+        step = effect or self.sim.step
         for action in self.actions(nxt):
             for s, t in zip(states, nxt):
                 if step(s, action) != step(t, action):

@@ -213,14 +213,8 @@ class RelaxedSearch(ExactSearch):
         return out
 
     def _dominated(self, worlds, states, nxt) -> bool:
-        if self.budget[worlds[0]] == 0:
-            return self.dominated(states, nxt)
-        outcomes = self.model.outcomes
-        for action in self.actions(nxt):
-            for s, t in zip(states, nxt):
-                if outcomes(s, action) != outcomes(t, action):
-                    return False
-        return True
+        # With noise left to spend, an action is the same only if all its outcomes are.
+        return self.dominated(states, nxt, None if self.budget[worlds[0]] == 0 else self.model.outcomes)
 
     def _solve_single(self, belief):
         (w, s), = belief
