@@ -36,6 +36,7 @@ import time
 from pathlib import Path
 
 from bench.expected_steps import parse_contender
+from portal_service.journal_lines import read_lines
 
 REPO = Path(__file__).resolve().parents[1]
 BENCHMARKS = REPO / "benchmarks" / "contingent"
@@ -147,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     from portal_service.errors import ProblemError
     from portal_service.model.problem import load_problem
 
-    kept = [json.loads(line) for line in args.rows.read_text().splitlines()] if args.rows.is_file() else []
+    kept = read_lines(args.rows).entries
     named = contenders(args.portal_iterations, args.pomcp_iterations)
     for name in args.instances:
         folder = BENCHMARKS / name

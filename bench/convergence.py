@@ -14,13 +14,13 @@ interrupted run resumes.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 from bench import machine
 from portal_service import scenarios
+from portal_service.journal_lines import append, read_lines
 from portal_service.limit.exact import optimum
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.runner import run_every_world
@@ -47,7 +47,7 @@ def main(argv=None) -> int:
     parser.add_argument("--rows", required=True, help="JSONL file the rows are appended to (and resumed from)")
     args = parser.parse_args(argv)
     path = Path(args.rows)
-    done = {key(json.loads(line)) for line in path.read_text().splitlines() if line.strip()} if path.exists() else set()
+    done = {key(row) for row in read_lines(path).entries}
     path.parent.mkdir(parents=True, exist_ok=True)
     info = machine.machine()
     for setting in args.settings:
@@ -72,8 +72,7 @@ def main(argv=None) -> int:
                            "exact_upper": exact.upper, "exact_solved": exact.solved,
                            "gap": (expected - exact.upper) / exact.upper, "goal_in_every_world": all(r.reached_goal for r in runs),
                            "seconds": round(time.perf_counter() - started, 1), "machine": info}
-                    with path.open("a") as f:
-                        f.write(json.dumps(row) + "\n")
+                    append(path, row)  # a torn last line (an interrupted run) is cut first
                     print(f"{setting} v{variant} widen={widen:g} after {args.widen_after} {budget} it: E {expected:.3f}, exact "
                           f"{exact.upper:.3f}{'' if exact.solved else ' (upper)'}, gap {100 * row['gap']:+.2f}% "
                           f"({row['seconds']} s)", flush=True)

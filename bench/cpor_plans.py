@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bench.contingent_bench import BENCHMARKS, DATE, ROWS
+from portal_service.journal_lines import read_lines
 
 # (CPOR's test folder, the converted instance with the same files)
 PLANS = (("unix1", "clg/unix/unix1"), ("doors5", "clg/doors/doors5"),
@@ -107,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from portal_service.model.problem import load_problem
 
-    kept = [json.loads(line) for line in args.rows.read_text().splitlines()] if args.rows.is_file() else []
+    kept = read_lines(args.rows).entries
     for test, name in PLANS:
         source = args.checkout / "Tests" / test / "out.txt"
         if not source.is_file():

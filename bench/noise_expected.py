@@ -18,13 +18,13 @@ Rows already in ``--rows`` are not run again.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 from bench import machine
 from bench.labels import label_parts
+from portal_service.journal_lines import append, read_lines
 from portal_service.planning.fast_downward import FastDownward
 from portal_service.runner import run_episode
 from portal_service.scenarios import Noise
@@ -52,7 +52,7 @@ def main(argv=None) -> int:
     parser.add_argument("--rows", required=True)
     args = parser.parse_args(argv)
     path = Path(args.rows)
-    done = {key(json.loads(line)) for line in path.read_text().splitlines() if line.strip()} if path.exists() else set()
+    done = {key(row) for row in read_lines(path).entries}
     path.parent.mkdir(parents=True, exist_ok=True)
     info = machine.machine()
     for setting in args.settings:
@@ -89,8 +89,7 @@ def main(argv=None) -> int:
                            "expected": expected, "goals": goals, "episodes": episodes, "scenario": ref.label,
                            "seconds": round(time.perf_counter() - started, 1), "machine": info,
                            "command": "python -m bench.noise_expected " + " ".join(argv or sys.argv[1:])}
-                    with path.open("a") as f:
-                        f.write(json.dumps(row) + "\n")
+                    append(path, row)  # a torn last line (an interrupted run) is cut first
                     robot = "" if args.robot_miss is None else f" (robot {args.robot_miss:g})"
                     print(f"{setting} miss {miss:g}{robot} v{variant} {text}: E {expected:.2f}, goal {goals}/{episodes} "
                           f"({row['seconds']} s)", flush=True)
