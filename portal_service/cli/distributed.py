@@ -9,6 +9,7 @@ import os
 import sys
 import threading
 from pathlib import Path
+from typing import NoReturn
 
 from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, add_budget_args, add_problem_args,
                                           add_robot_noise_args, budget_from_args, nonnegative_float,
@@ -76,7 +77,7 @@ def add_foxglove_flag(p) -> None:
                         "protocol on 127.0.0.1:PORT (no PORT: a free one; printed as FOXGLOVE ws://...)")
 
 
-def hand_over(args) -> int:
+def hand_over(args) -> NoReturn:
     """``portal worker|robot ...``: become ``python -m workers|robot_sim ...`` with the same
     arguments (already checked here with the same flags), in this process, so signals, stdout and
     the exit code are the program's own."""
@@ -88,7 +89,6 @@ def hand_over(args) -> int:
     sys.stdout.flush()
     sys.stderr.flush()
     os.execv(sys.executable, [sys.executable, "-m", PROGRAMS[args.command], *rest])
-    return EXIT_FAILED  # not reached: execv returns only by raising
 
 
 def cmd_record(args) -> int:
