@@ -168,6 +168,19 @@ def test_world_filter_sample_is_seeded(load_scenario):
     assert set(a.counts) <= set(wf.states)
 
 
+@pytest.mark.parametrize("n", [1, 7, 1000])
+def test_a_proportional_root_holds_the_belief_to_within_one_particle(load_scenario, n):
+    problem = load_scenario("office", 2, "high", 1)
+    wf = WorldBelief(problem, ObservationModel(Simulator(problem)))
+    belief = wf.allocate(n)
+    assert belief.total == n and all(isinstance(c, int) and c > 0 for _s, c in belief.items())
+    distribution = wf.distribution()
+    assert set(belief.counts) <= set(distribution)
+    for state, p in distribution.items():
+        assert abs(belief.counts.get(state, 0) - n * p) < 1.0
+    assert list(wf.allocate(n).items()) == list(belief.items())  # no draw: the same every time
+
+
 # ---- export -> check -------------------------------------------------------------------------
 
 @pytest.mark.parametrize("args, worlds", [([], 64), (["--locations", "3", "--variance", "medium", "--seed", "2"], 27)])

@@ -254,6 +254,26 @@ class WorldBelief:
         return [(ent.name, [(c.facts, p) for c, p in zip(ent.candidates, probs)])
                 for ent, probs in zip(self.problem.uncertainty.entities, sums)]
 
+    def allocate(self, n: int) -> "ParticleBelief":
+        """n particles split among the belief's states in proportion to their probability, no
+        draw: each state gets floor(n p), and the particles left go one each to the largest
+        remainders (ties: the first state). The belief to within 1/n, where a draw of n has a
+        standard error of sqrt(p (1 - p) / n) per state."""
+        if not self.states:
+            raise BeliefError("the belief holds no world")
+        distribution = self.distribution()
+        shares = [(state, n * p) for state, p in distribution.items()]
+        counts = {state: int(share) for state, share in shares}
+        left = n - sum(counts.values())
+        by_remainder = sorted(range(len(shares)), key=lambda i: -(shares[i][1] - counts[shares[i][0]]))
+        for i in by_remainder[:left]:
+            counts[shares[i][0]] += 1
+        belief = ParticleBelief()
+        for state, count in counts.items():
+            if count:
+                belief.add(state, count)
+        return belief
+
     def sample(self, n: int, rng: np.random.Generator) -> "ParticleBelief":
         """n particles drawn from the belief with ``rng``."""
         if not self.states:

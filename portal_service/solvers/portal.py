@@ -40,7 +40,8 @@ Where the paper leaves a choice open, the choice is a setting (see :class:`Porta
   ends the iteration there instead.
 - ``particles``: the root holds this many particles; after the real step the child becomes the
   root, and a root with fewer than ``min_particles`` is refilled from the episode's belief (its
-  old subtree is dropped: it was built on other particles).
+  old subtree is dropped: it was built on other particles). ``root_belief="proportional"``
+  splits them among the belief's states in proportion instead of drawing them.
 - A planner call that finds no plan (a dead end for that particle) gives the leaf the value
   ``dead_end_value`` if it has no children.
 - ``choose``: the action executed. ``"value"`` is Algorithm 1's argmax_b V(hb). It can pick a
@@ -121,7 +122,9 @@ class Portal:
 
     def _new_root(self) -> ObservationNode:
         root = ObservationNode(None, None, 0, meaningful=True)  # the root is meaningful
-        root.belief = self.belief.sample(self.settings.particles, self.rng)
+        n = self.settings.particles
+        root.belief = self.belief.allocate(n) if self.settings.root_belief == "proportional" else \
+            self.belief.sample(n, self.rng)
         self._mark_terminal(root)
         return root
 

@@ -18,6 +18,11 @@ class PortalSettings:
     """Expand's exponent (paper: alpha = 1)."""
     particles: int = 1000
     """Particles at the root."""
+    root_belief: str = "drawn"
+    """How a new root's particles come from the episode's belief: "drawn" (``particles`` draws
+    with the solver's RNG) or "proportional" (split in proportion to each state's probability,
+    the belief to within 1/``particles``: the guarantee of ``widen`` is for the belief the root
+    holds, and a draw of 1,000 can tip a choice between two halves of it)."""
     min_particles: int = 20
     """A new root holding fewer (their total weight, with a noisy sensor) is refilled from the
     episode's belief."""
@@ -85,6 +90,8 @@ class PortalSettings:
             raise ValueError("leaf must be 'plan' or 'stop'")
         if self.choose not in ("value", "visits"):
             raise ValueError("choose must be 'value' or 'visits'")
+        if self.root_belief not in ("drawn", "proportional"):
+            raise ValueError("root_belief must be 'drawn' or 'proportional'")
         if self.particles < 1 or self.min_particles < 0:
             raise ValueError("particles must be >= 1 and min_particles >= 0")
         if not self.c >= 0:
