@@ -418,3 +418,14 @@ def test_inform_plans_is_the_default_and_splits_changes_the_tree():
     assert [t.info["tree_nodes"] for t in splits.trace] != [t.info["tree_nodes"] for t in default.trace]
     with pytest.raises(ValueError, match="inform"):
         PortalSettings(inform="all")
+
+
+def test_a_proportional_root_holds_the_prior_whatever_the_seed(tiny):
+    # The tiny cup is at t1 or t2, each 1/2: 1,000 drawn particles split unevenly, and by seed.
+    drawn = {tuple(sorted(c for _s, c in _portal(tiny, seed).root.belief.items())) for seed in range(8)}
+    assert len(drawn) > 1 and all(sum(counts) == 1000 for counts in drawn)
+    for seed in range(8):
+        root = _portal(tiny, seed, root_belief="proportional", particles=1001).root.belief
+        assert sorted(c for _s, c in root.items()) == [500, 501]
+    with pytest.raises(ValueError, match="root_belief"):
+        PortalSettings(root_belief="exact")
