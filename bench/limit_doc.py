@@ -11,6 +11,8 @@ Blocks, each named in its marker:
 - ``expected-cost against-exact``: from ``expected-cost-*.jsonl``, each planner's prior-weighted
   expected cost minus the exact optimum, per setting and algorithm, paired by variant over the
   variants whose optimum was solved: mean ± SE, mean percentage, variants, goals reached;
+- ``expected-cost targets``: POrTAL at 100 iterations against 2 % above the optimum and at 400
+  against 1 %, per setting of office, elevator and ward at N = 2 and 4, with the count met;
 - ``expected-cost exact-solved``: how often and how fast the exact optimum solved there, per
   domain, N and variance;
 - ``expected-cost against-defaults``: each planner run with settings (``portal:100:inform=splits``)
@@ -217,6 +219,36 @@ def against_exact_block(rows) -> str:
                                "exact optimum", "algorithm - exact", "mean %", "goals reached (worlds)"], lines))
 
 
+TARGETS = (("portal:100", 2.0), ("portal:400", 1.0))  # (planner, most % above the exact optimum)
+TARGET_SETTINGS = tuple(f"{d}:{n}:{v}" for d in ("office", "elevator", "ward") for n in (2, 4)
+                        for v in ("low", "medium", "high"))
+
+
+def targets_block(rows) -> str:
+    """The optimality targets: POrTAL at 100 iterations at most 2 % above the exact optimum and at
+    400 at most 1 %, in every setting of office, elevator and ward at N = 2 and 4 (the setting's
+    mean over its variants paired with a solved optimum)."""
+    found = {(g["setting"], g["algo"]): g for g in against_exact(rows) if g["paired"]}
+    lines, verdicts = [], []
+    for algo, most in TARGETS:
+        met = missed = 0
+        for setting in TARGET_SETTINGS:
+            g = found.get((setting, algo))
+            if g is None:
+                continue
+            mean = statistics.fmean(g["percent"])
+            ok = mean <= most
+            met, missed = met + ok, missed + (not ok)
+            lines.append([setting_label(setting), algo_label(algo), f"{g['paired']}", f"{mean:.2f} %",
+                          f"{max(g['percent']):.2f} %", f"at most {most:g} %", "met" if ok else "**missed**"])
+        untried = len(TARGET_SETTINGS) - met - missed
+        verdicts.append(f"- {algo_label(algo)} at most {most:g} % above the optimum: met in {met}, missed in "
+                        f"{missed} of the {met + missed} settings measured" + (f"; {untried} of the "
+                        f"{len(TARGET_SETTINGS)} not measured yet" if untried else "") + ".")
+    return "\n".join(gd.table(["setting", "algorithm", "variants", "mean % above", "largest % above", "target",
+                               "verdict"], lines) + [""] + verdicts)
+
+
 def _defaults_of(algo: str) -> str | None:
     """``portal:100`` of ``portal:100:inform=splits,approx_particle=sample``; None without settings."""
     name, iterations, settings = label_parts(algo)
@@ -387,6 +419,7 @@ def blocks(results: Path) -> dict[str, str]:
     rows = expected_rows(results)
     if rows:
         out["expected-cost against-exact"] = against_exact_block(rows)
+        out["expected-cost targets"] = targets_block(rows)
         out["expected-cost exact-solved"] = exact_solved_block(rows)
         out["expected-cost against-defaults"] = against_defaults_block(rows)
     convergence = convergence_rows(results)

@@ -144,11 +144,15 @@ def test_limit_doc_takes_each_variant_once_the_newest(tmp_path):
     want = (f"| office N2 low | POrTAL 100 it | 2 | {statistics.fmean(exact):.2f} ± {_sample_se(exact):.2f} | "
             f"{statistics.fmean(diffs):+.2f} ± {_sample_se(diffs):.2f} | {pct:.1f} % | 16/16 |")
     assert want in blocks["expected-cost against-exact"]
+    targets = blocks["expected-cost targets"]  # 20 % and 5 % above: a mean of 12.5 %, over the 2 %
+    assert "| office N2 low | POrTAL 100 it | 2 | 12.50 % | 20.00 % | at most 2 % | **missed** |" in targets
+    assert "met in 0, missed in 1 of the 1 settings measured; 17 of the 18 not measured yet" in targets
 
     # A doc whose block the data no longer give is stale; --check says so with exit 1.
     begin = generated_doc.begin(limit_doc.MODULE, "expected-cost against-exact")
     others = "".join(f"more\n{generated_doc.begin(limit_doc.MODULE, name)}\n{generated_doc.END}\n"
-                     for name in ("expected-cost exact-solved", "expected-cost against-defaults"))
+                     for name in ("expected-cost targets", "expected-cost exact-solved",
+                                  "expected-cost against-defaults"))
     doc = tmp_path / "limit.md"
     doc.write_text(f"prose\n{begin}\n{generated_doc.END}\n{others}")
     filled = generated_doc.fill_blocks(doc.read_text(), limit_doc.MODULE, blocks, "limit.md")
