@@ -317,6 +317,20 @@ def test_a_cells_settings_reach_its_solver_and_its_record():
     assert record["info_totals"]["samples"] == 3 * record["steps"]
 
 
+def test_a_cells_robot_noise_reaches_the_simulated_robot_and_its_record():
+    """The noise grid's robot noisier than its model: its sensor must miss as the cell says."""
+    from portal_service.evaluation.episodes import run_cell_episode
+    from portal_service.evaluation.grid import Cell
+
+    model = Cell("office", 2, "medium", "ffreplan", noise=(0.1, 0.0, 0.0), max_steps=60)
+    noisier = Cell("office", 2, "medium", "ffreplan", noise=(0.1, 0.0, 0.0), robot_noise=(0.9, 0.0, 0.0),
+                   max_steps=60)
+    as_modelled, missing = run_cell_episode(model, 0, "test"), run_cell_episode(noisier, 0, "test")
+    assert as_modelled["robot_noise"] is None and missing["robot_noise"] == [0.9, 0.0, 0.0]
+    assert missing["cell"] != as_modelled["cell"]
+    assert missing["actions"] != as_modelled["actions"]  # it missed what the other one saw
+
+
 def test_a_speed_setting_reaches_the_solver_but_not_the_cell_key():
     """Hindsight's d* from the state space: the same cell and the same actions, no planner call."""
     from portal_service.evaluation.episodes import run_cell_episode

@@ -58,6 +58,16 @@ def _numeric(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+def robot_noise(cell: Cell, problem):
+    """The simulated robot's sensor and actions where the cell says they are not the model's
+    (a robot noisier than its model), or None: the model's."""
+    if cell.robot_noise is None:
+        return None
+    from portal_service.scenarios import SLIP_ACTIONS
+
+    return problem.ground_noise(*cell.robot_noise, SLIP_ACTIONS.get(cell.domain, ()))
+
+
 def run_cell_episode(cell: Cell, episode: int, grid: str) -> dict:
     """Run episode ``episode`` (seed = episode) of ``cell``; one JSON-ready record."""
     started = time.perf_counter()
@@ -65,7 +75,7 @@ def run_cell_episode(cell: Cell, episode: int, grid: str) -> dict:
     problem = cell.setting.load(seed)
     world = draw_world(problem, seed)
     result = run_episode(problem, cell.algo, cell.budget(), seed, world=world, max_steps=cell.max_steps,
-                         settings=cell.solver_settings or None)
+                         settings=cell.solver_settings or None, world_noise=robot_noise(cell, problem))
     totals: dict[str, float] = {}
     for rec in result.trace:
         for k, v in rec.info.items():
@@ -83,6 +93,7 @@ def run_cell_episode(cell: Cell, episode: int, grid: str) -> dict:
         "locations": cell.locations,
         "variance": cell.variance,
         "noise": list(cell.noise),
+        "robot_noise": list(cell.robot_noise) if cell.robot_noise is not None else None,
         "algo": cell.algo,
         "budget_seconds": cell.budget_seconds,
         "budget_iterations": cell.budget_iterations,
