@@ -5,8 +5,8 @@ and states sent, by key) when it stops, as every part of ``portal up`` does."""
 from __future__ import annotations
 
 from portal_service.cli import run
-from portal_service.cli.arguments import EXIT_OK, Parser, UsageError, load_problem, robot_noise, zenoh_options
-from portal_service.cli.distributed import announce, report_sent, robot_flags
+from portal_service.cli.arguments import EXIT_OK, UsageError, load_problem, robot_noise, zenoh_options
+from portal_service.cli.distributed import announce, program_parser, report_sent, robot_flags
 from portal_service.seeding import draw_world
 from portal_service.service.processes import stop_on_signals
 from portal_service.transport import keys
@@ -29,13 +29,6 @@ def serve(args) -> int:
     return EXIT_OK
 
 
-def build_parser() -> Parser:
-    parser = Parser(prog="portal robot", description="the simulated robot holding the true world")
-    robot_flags(parser)
-    parser.set_defaults(func=serve, command="robot")
-    return parser
-
-
 def main(argv: list[str] | None = None) -> int:
-    return run(build_parser, argv)
+    return run(lambda: program_parser("robot", robot_flags, serve), argv)
 

@@ -5,8 +5,8 @@ sent, by key) when it stops, as every part of ``portal up`` does."""
 from __future__ import annotations
 
 from portal_service.cli import run
-from portal_service.cli.arguments import EXIT_OK, Parser, load_problem, zenoh_options
-from portal_service.cli.distributed import announce, report_sent, worker_flags
+from portal_service.cli.arguments import EXIT_OK, load_problem, zenoh_options
+from portal_service.cli.distributed import announce, program_parser, report_sent, worker_flags
 from portal_service.service.processes import stop_on_signals
 from portal_service.transport import keys
 from workers.worker import Worker
@@ -23,13 +23,6 @@ def serve(args) -> int:
     return EXIT_OK
 
 
-def build_parser() -> Parser:
-    parser = Parser(prog="portal worker", description="a Fast Downward planning worker, shared by every robot")
-    worker_flags(parser)
-    parser.set_defaults(func=serve, command="worker")
-    return parser
-
-
 def main(argv: list[str] | None = None) -> int:
-    return run(build_parser, argv)
+    return run(lambda: program_parser("worker", worker_flags, serve), argv)
 

@@ -11,7 +11,7 @@ import threading
 from pathlib import Path
 from typing import NoReturn
 
-from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, UsageError, add_budget_args, add_problem_args,
+from portal_service.cli.arguments import (EXIT_FAILED, EXIT_OK, Parser, UsageError, add_budget_args, add_problem_args,
                                           add_robot_noise_args, budget_from_args, nonnegative_float,
                                           nonnegative_int, positive_float, positive_int, problem_argv, problem_ref,
                                           resolve_problem, robot_noise_argv, settings_from_args,
@@ -291,8 +291,21 @@ def add_coordinator(sub) -> None:
     p.set_defaults(func=cmd_coordinator)
 
 
+def program_parser(command: str, flags, serve) -> Parser:
+    """The parser of a part that is a program of its own (``python -m workers``): the flags of
+    ``portal <command>``, running ``serve(args)``."""
+    parser = Parser(prog=f"portal {command}", description=PROGRAM_HELP[command])
+    flags(parser)
+    parser.set_defaults(func=serve, command=command)
+    return parser
+
+
+PROGRAM_HELP = {"worker": "a Fast Downward planning worker, shared by every robot",
+                "robot": "the simulated robot holding the true world"}
+
+
 def add_worker(sub) -> None:
-    p = sub.add_parser("worker", help="a Fast Downward planning worker, shared by every robot")
+    p = sub.add_parser("worker", help=PROGRAM_HELP["worker"])
     worker_flags(p)
     p.set_defaults(func=hand_over)
 
@@ -313,7 +326,7 @@ def worker_flags(p) -> None:
 
 
 def add_robot(sub) -> None:
-    p = sub.add_parser("robot", help="the simulated robot holding the true world")
+    p = sub.add_parser("robot", help=PROGRAM_HELP["robot"])
     robot_flags(p)
     p.set_defaults(func=hand_over)
 
