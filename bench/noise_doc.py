@@ -328,6 +328,17 @@ def expected_section(rows: list[dict]) -> list[str]:
     return out
 
 
+def coverage(records: list[dict]) -> str:
+    """What the grid's records hold so far, per planner: its episodes and the Ns they are at."""
+    parts = []
+    for algo, name in ALGOS:
+        mine = [r for r in records if r["algo"] == algo]
+        if mine:
+            ns = ", ".join(str(n) for n in sorted({r["locations"] for r in mine}))
+            parts.append(f"{name} {len(mine)} (N = {ns})")
+    return "By planner: " + "; ".join(parts) + "."
+
+
 def document(records: list[dict], expected: list[dict]) -> str:
     groups = group(records)
     episodes = len(records)
@@ -353,9 +364,11 @@ def document(records: list[dict], expected: list[dict]) -> str:
               "Episode i of every cell is the same variant, world and robot noise stream (seed i), so differences "
               "are paired. A cell reads `goals/episodes: mean cost ± SE`; a planner's column is empty where it "
               "has not run yet.", "",
-              f"Records: {episodes} episodes of {len({r['cell'] for r in records})} cells.", "",
+              f"Records: {episodes} episodes of {len({r['cell'] for r in records})} cells. " + coverage(records), "",
               "### Verdicts (from the sampled episodes)", ""]
     lines += verdicts(groups)
+    lines += ["", "Where a difference is within 2 SE, ten sampled episodes decide nothing: their SE is mostly which "
+              "world each drew. The verdicts that decide are the expectation's, above."]
     lines += ["", "### Per setting"]
     lines += tables(groups)
     lines += ["", "### Plots", "", f"![mean cost and goal rate against the miss rate](figures/{FIGURE})"]
