@@ -35,6 +35,8 @@ from portal_service.transport import messages as m
 from portal_service.transport.pubsub import MessagePublisher
 from portal_service.transport.session import ZenohOptions, close_session, open_session
 
+HEARTBEAT = 1.0  # seconds between the robot's states while no action comes
+
 log = logging.getLogger(__name__)
 
 
@@ -107,15 +109,22 @@ class Robot:
             state_pub = MessagePublisher(session, keys.state_key(self.robot), m.RobotState, block=False)
             if ready is not None:
                 ready()
-            next_heartbeat = 0.0
+            started = next_heartbeat = time.perf_counter()
             while not stop.is_set():
                 try:
                     key, payload = self.inbox.get(timeout=0.1)
                 except queue.Empty:
-                    if time.perf_counter() >= next_heartbeat:
+                    now = time.perf_counter()
+                    # A restarted robot's first state is what tells serve it is back: sent before a
+                    # subscriber's declaration has reached this new session it would reach no one,
+                    # and serve would hear of it a heartbeat later. So it waits for one (a heartbeat
+                    # at most: under access control the match is never seen).
+                    first = not self.sent["state"]
+                    if now >= next_heartbeat and (not first or state_pub.has_subscribers
+                                                  or now - started >= HEARTBEAT):
                         state_pub.publish(self._robot_state(self.last[0] if self.last else "idle"))
                         self.sent["state"] += 1
-                        next_heartbeat = time.perf_counter() + 1.0
+                        next_heartbeat = now + HEARTBEAT
                     continue
                 action = m.decode_or_drop(payload, m.Action, key, self.drops)
                 if action is None:
@@ -133,7 +142,7 @@ class Robot:
                 self.sent["observation"] += 1
                 state_pub.publish(self._robot_state(action.episode))
                 self.sent["state"] += 1
-                next_heartbeat = time.perf_counter() + 1.0
+                next_heartbeat = time.perf_counter() + HEARTBEAT
             sub.undeclare()
         finally:
             close_session(session)
