@@ -247,6 +247,27 @@ class ExactSearch:
         assert solved
         return value, None
 
+    def completed(self, problem: Problem, value: float | None, stopped_by: str | None,
+                  completion_deadline: float | None, floor: float = 0) -> tuple[float, float, PolicyTree | None]:
+        """After :meth:`solve_root` gave ``value`` (or ``stopped_by``): its policy completed by the
+        rules before ``completion_deadline``, as (lower, upper, the policy or None), the ends per
+        unit of prior. A stopped search's lower end is the best of its own bounds and ``floor``
+        (in the prior's units: the weighted clairvoyant); a policy not completed in time leaves
+        the upper end infinite."""
+        total = sum(self.prior)
+        self.dist.deadline = completion_deadline
+        try:
+            tree = complete_policy(problem, self.sim, self.dist, self.exact, self.prior, self.cost, self.scale,
+                                   completion_deadline)
+            upper = tree.value / total
+        except LimitReached:
+            tree, upper = None, INFINITY
+        if stopped_by is None:
+            lower = upper = value / total
+        else:
+            lower = max(floor, self.root_lower, self.lower.get(self.root, 0)) / total
+        return lower, upper, tree
+
     def solve(self, belief: Belief, bound):
         if not belief:
             return 0, True
@@ -424,16 +445,7 @@ def optimum(problem: Problem, max_nodes: int = 10_000_000, time_limit: float = 6
     search.deadline = deadline
     value, stopped_by = search.solve_root()
     grace = None if completion_grace is None else max(deadline, time.perf_counter()) + completion_grace
-    dist.deadline = grace
-    try:
-        tree = complete_policy(problem, sim, dist, search.exact, search.prior, search.cost, search.scale, grace)
-        upper = tree.value / total
-    except LimitReached:
-        tree, upper = None, INFINITY
-    if stopped_by is None:
-        lower = upper = value / total
-    else:
-        lower = max(clairvoyant, search.root_lower, search.lower.get(search.root, 0)) / total
+    lower, upper, tree = search.completed(problem, value, stopped_by, grace, clairvoyant)
     return LimitResult(solved=stopped_by is None, lower=lower, upper=upper, clairvoyant=clairvoyant / total,
                        stopped_by=stopped_by, expansions=search.expansions, beliefs_solved=len(search.exact),
                        seconds=time.perf_counter() - started, distances=distance_figures(dist), policy=tree,

@@ -75,19 +75,8 @@ def _fresh_search(problem: Problem, dist, max_nodes: int, memory_limit: float, d
 def run_exact(search: ExactSearch, problem: Problem, completion_deadline: float | None) -> Run:
     """The A* search per level from the root, then its policy completed by the rules."""
     started = time.perf_counter()
-    total = sum(search.prior)
     value, stopped = search.solve_root()
-    search.dist.deadline = completion_deadline
-    try:
-        tree = complete_policy(problem, search.sim, search.dist, search.exact, search.prior, search.cost,
-                               search.scale, completion_deadline)
-        upper = tree.value / total
-    except LimitReached:
-        tree, upper = None, INFINITY
-    if stopped is None:
-        lower = upper = value / total
-    else:
-        lower = max(search.root_lower, search.lower.get(search.root, 0)) / total
+    lower, upper, tree = search.completed(problem, value, stopped, completion_deadline)
     return Run("exact", stopped is None, lower, upper, stopped, search.expansions, len(search.exact),
                time.perf_counter() - started, distance_figures(search.dist), tree)
 
