@@ -247,6 +247,11 @@ class ExactSearch:
         assert solved
         return value, None
 
+    def proven_lower(self) -> float:
+        """What a search stopped by a limit has proved the root's value to be at least (in the
+        prior's units): the best of the root's own bound and its stored lower bound."""
+        return max(self.root_lower, self.lower.get(self.root, 0))
+
     def completed(self, problem: Problem, value: float | None, stopped_by: str | None,
                   completion_deadline: float | None, floor: float = 0) -> tuple[float, float, PolicyTree | None]:
         """After :meth:`solve_root` gave ``value`` (or ``stopped_by``): its policy completed by the
@@ -265,7 +270,7 @@ class ExactSearch:
         if stopped_by is None:
             lower = upper = value / total
         else:
-            lower = max(floor, self.root_lower, self.lower.get(self.root, 0)) / total
+            lower = max(floor, self.proven_lower()) / total
         return lower, upper, tree
 
     def solve(self, belief: Belief, bound):

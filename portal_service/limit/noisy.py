@@ -368,7 +368,7 @@ def noisy_bounds(problem: Problem, time_limit: float = 120.0, max_nodes: int = 1
         value, stopped_now = search.solve_root()
         if stopped_now is not None:
             stopped = stopped_now
-            lower = max(lower, max(search.root_lower, search.lower.get(search.root, 0)) / search.total)
+            lower = max(lower, search.proven_lower() / search.total)
             expansions += search.expansions
             deepening.append({"k": budget, "lower": None, "upper": None, "seconds": time.perf_counter() - begun})
             break
