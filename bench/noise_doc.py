@@ -20,13 +20,15 @@ give.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import statistics
 from collections import defaultdict
 from pathlib import Path
 
 from bench.generated_doc import REPO, DocError, fmt, run, table, write_or_check
+from bench.noise_expected import key as row_key
+from portal_service.evaluation.store import results_file
+from portal_service.journal_lines import read_lines
 
 DOC = REPO / "docs" / "NOISE.md"
 RESULTS = REPO / "docs" / "results" / "noise"
@@ -39,20 +41,9 @@ CLIFF = 0.30
 
 
 def load(folder: Path) -> list[dict]:
-    path = folder / "results.jsonl"
-    if not path.exists():
-        return []
-    out, seen = [], set()
-    for line in path.read_text().splitlines():
-        try:
-            rec = json.loads(line)
-        except ValueError:
-            continue  # a torn last line
-        key = (rec["cell"], rec["episode"])
-        if key not in seen:
-            seen.add(key)
-            out.append(rec)
-    return out
+    """The grid's records in ``folder`` (its results.jsonl as the grid reads it when it resumes:
+    the first record of each cell and episode, a torn line skipped)."""
+    return list(results_file(folder).values())
 
 
 def _noise(rec: dict) -> tuple[float, float, float]:
@@ -230,12 +221,8 @@ def load_expected(folder: Path) -> list[dict]:
     repeated (a resumed run) counts once."""
     rows, seen = [], set()
     for path in sorted(folder.glob("noise-expected-*.jsonl")):
-        for line in path.read_text().splitlines():
-            try:
-                row = json.loads(line)
-            except ValueError:
-                continue  # a torn last line
-            key = (row["setting"], row["miss"], row["variant"], row["algo"], row["draws"], row.get("robot_miss"))
+        for row in read_lines(path).entries:
+            key = row_key(row)
             if key not in seen:
                 seen.add(key)
                 rows.append(row)
